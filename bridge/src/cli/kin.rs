@@ -1,0 +1,156 @@
+//! `bridge kin`: forward kinematics and configuration control of one arm
+//! model, for users checking a model file.
+
+use crate::parse::floats_arg;
+use anyhow::{Context, bail};
+use clap::Args;
+use controller::config_control::{self, Params, TaskTarget};
+use controller::kinematics::forward;
+use controller::model::ArmModel;
+use controller::singularity::{REPORT_THRESHOLD, SingularityMeasures};
+use controller::{JointVector, Vec3, so3};
+use nalgebra::Isometry3;
+use serde_json::json;
+use std::process::ExitCode;
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose"])))]
+pub struct KinArgs {
+    /// Arm model: `rrc-k1207i`, `iiwa14`, `panda`, or a path to a model TOML file.
+    #[arg(long)]
+    pub arm: String,
+    /// Forward kinematics of these 7 joint angles (rad), e.g. `0,0.3,0,-1.2,0,0.9,0`.
+    #[arg(long, value_parser = floats_arg::<7>, allow_hyphen_values = true)]
+    pub q: Option<[f64; 7]>,
+    /// Configuration control to this tool pose: `x,y,z,roll,pitch,yaw` (m, rad;
+    /// R = Rz(yaw)·Ry(pitch)·Rx(roll)). Needs --phi.
+    #[arg(long, value_parser = floats_arg::<6>, allow_hyphen_values = true, requires = "phi")]
+    pub pose: Option<[f64; 6]>,
+    /// Commanded arm angle φ (rad), with --pose.
+    #[arg(long, allow_hyphen_values = true, requires = "pose")]
+    pub phi: Option<f64>,
+    /// Start configuration for --pose (rad); default: the model's home pose.
+    #[arg(long, value_parser = floats_arg::<7>, allow_hyphen_values = true, requires = "pose")]
+    pub start: Option<[f64; 7]>,
+    /// Arm-angle reference vector v (world frame); default: the model's.
+    #[arg(long, value_parser = floats_arg::<3>, allow_hyphen_values = true)]
+    pub v: Option<[f64; 3]>,
+    /// Iteration budget of configuration control for --pose.
+    #[arg(long, default_value_t = 2000)]
+    pub iterations: usize,
+    /// Print JSON (keys S, E, W, T, R, rpy, phi, q, residual, singular) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A --pose solve that ends with a residual above this is "unreachable".
+pub const REACHED: f64 = 1e-6;
+
+pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
+    let model = ArmModel::load(&args.arm)?;
+    let v = match args.v {
+        Some(v) => so3::unit(&Vec3::from(v)).context("--v must be a non-zero vector")?.into_inner(),
+        None => model.arm_angle_reference,
+    };
+    let base = Isometry3::identity();
+    let (q, solve) = if let Some(q) = args.q {
+        let q = JointVector::from(q);
+        model.check_joints(&q).context("--q")?;
+        (q, None)
+    } else {
+        let (Some(p), Some(phi)) = (args.pose, args.phi) else {
+            bail!("--pose needs --phi");
+        };
+        let start = match args.start {
+            Some(s) => {
+                let s = JointVector::from(s);
+                model.check_joints(&s).context("--start")?;
+                s
+            }
+            None => model.home_q,
+        };
+        let target = TaskTarget {
+            position: Vec3::new(p[0], p[1], p[2]),
+            rotation: so3::from_rpy(p[3], p[4], p[5]),
+            phi,
+        };
+        let params = Params { max_iterations: args.iterations, reference: v, ..Params::for_model(&model) };
+        let out = config_control::solve(&model, &base, &start, &target, &params);
+        (out.q, Some(out))
+    };
+    let pose = forward(&model, &base, &q);
+    let angle = pose.arm_angle(&v);
+    let flags = SingularityMeasures::of(&pose, &angle).flags(REPORT_THRESHOLD);
+    let singular: Vec<&str> = flags.names().collect();
+    let r = pose.rotation();
+    let rpy = so3::to_rpy(&r);
+    let reached = solve.is_none_or(|o| o.residual.max() < REACHED);
+    if args.json {
+        let v3 = |x: &Vec3| json!([x.x, x.y, x.z]);
+        let mut doc = json!({
+            "arm": model.name,
+            "S": v3(&pose.s), "E": v3(&pose.e), "W": v3(&pose.w), "T": v3(&pose.t),
+            "R": [[r[(0,0)], r[(0,1)], r[(0,2)]], [r[(1,0)], r[(1,1)], r[(1,2)]], [r[(2,0)], r[(2,1)], r[(2,2)]]],
+            "rpy": rpy,
+            "phi": if angle.defined { json!(angle.phi) } else { json!(null) },
+            "q": q.as_slice(),
+            "residual": solve.map(|o| o.residual.max()),
+            "singular": singular,
+        });
+        if let Some(o) = solve {
+            doc["reached"] = json!(reached);
+            doc["iterations"] = json!(o.iterations);
+            doc["residual_position_m"] = json!(o.residual.position);
+            doc["residual_orientation_rad"] = json!(o.residual.orientation);
+            doc["residual_arm_angle_rad"] = json!(o.residual.arm_angle);
+            doc["position_limited"] = json!(o.position_limited);
+            doc["damped"] = json!(o.damping > 0.0);
+        }
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        let p = |name: &str, x: &Vec3| println!("{name} = [{:9.5}, {:9.5}, {:9.5}] m", x.x, x.y, x.z);
+        println!("arm {} ({})", model.name, model.description);
+        p("S", &pose.s);
+        p("E", &pose.e);
+        p("W", &pose.w);
+        p("T", &pose.t);
+        for i in 0..3 {
+            println!("R{} = [{:9.5}, {:9.5}, {:9.5}]", i + 1, r[(i, 0)], r[(i, 1)], r[(i, 2)]);
+        }
+        println!(
+            "roll/pitch/yaw = [{:.5}, {:.5}, {:.5}] rad  ({:.2}°, {:.2}°, {:.2}°)",
+            rpy[0],
+            rpy[1],
+            rpy[2],
+            rpy[0].to_degrees(),
+            rpy[1].to_degrees(),
+            rpy[2].to_degrees()
+        );
+        if angle.defined {
+            println!("phi = {:.6} rad ({:.3}°)", angle.phi, angle.phi.to_degrees());
+        } else {
+            println!("phi = undefined (singular)");
+        }
+        println!("q = {:?}", q.as_slice());
+        if let Some(o) = solve {
+            println!(
+                "residual: position {:.3e} m, orientation {:.3e} rad, arm angle {:.3e} rad after {} iterations{}{}",
+                o.residual.position,
+                o.residual.orientation,
+                o.residual.arm_angle,
+                o.iterations,
+                if o.position_limited { "; a joint limit held it back" } else { "" },
+                if o.damping > 0.0 { "; damped near a singularity" } else { "" },
+            );
+        }
+        println!("singular: {}", if singular.is_empty() { "none".to_owned() } else { singular.join(", ") });
+    }
+    if !reached {
+        eprintln!(
+            "unreachable: configuration control ended with residual {:.3e} (> {REACHED:e}); printed the best q found",
+            solve.map_or(0.0, |o| o.residual.max())
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,32 @@
+//! The `bridge` command line: one module per subcommand.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+pub mod demo;
+pub mod kin;
+
+/// standoff: real-time whole-arm collision avoidance for 7-DOF arms
+/// (Seraji & Bon's method), as a hardware-in-the-loop bridge.
+#[derive(Debug, Parser)]
+#[command(name = "bridge", version, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check an arm model: forward kinematics (--q) or configuration control (--pose/--phi).
+    Kin(Box<kin::KinArgs>),
+    /// The embedded demo (README's first command).
+    Demo(demo::DemoArgs),
+}
+
+/// Run a parsed command line; the exit code says how it went.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Kin(args) => kin::run(&args),
+        Command::Demo(args) => demo::run(&args),
+    }
+}

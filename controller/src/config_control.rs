@@ -1,0 +1,384 @@
+//! Configuration control (SPEC §1): joint angles from the 7 commanded task
+//! coordinates — tool position, tool rotation, arm angle.
+//!
+//! Each iteration solves the augmented system by damped least squares,
+//!
+//! `J_a = [J_pose; ∂φ/∂q]` (7×7), `Δq = J_aᵀ (J_a J_aᵀ + λ² I)⁻¹ Δx`,
+//!
+//! with `Δx = [p_c − T; log(R_c Rᵀ); wrap(φ_c − φ)]` (the rotation error
+//! as a world rotation vector), each part clamped to a maximum step so a
+//! far target is approached along a straight task-space line.
+//!
+//! **Damping.** Two signals, the larger damping wins, each on Nakamura &
+//! Hanafusa's schedule `λ² = λ_max² (1 − (m/ε)²)` for m < ε, else 0:
+//! - m = the smallest geometric singularity measure
+//!   ([`SingularityMeasures`], each a sine), ε = `damping_zone`;
+//! - m = σ_min(J_a), estimated by five steps of inverse power iteration on
+//!   the Cholesky factor of J_a J_aᵀ (σ_min² = 1/λ_max((J_a J_aᵀ)⁻¹)),
+//!   ε = `sigma_zone`. Arms with offsets (the Panda) have augmented-Jacobian
+//!   singularities no simple geometric test sees; this one sees them all.
+//!
+//! The scheduled λ² is then scaled by `clamp(|Δx|∞ / error_zone, f, 1)`
+//! (Levenberg–Marquardt style): far from the target the full damping keeps
+//! steps bounded; close to it the bias of damping fades, so a target near a
+//! singularity is still reached to 1e-10, while the floor f keeps some
+//! damping at a singularity itself.
+//!
+//! Away from singularities the steps are exact Newton steps; near them,
+//! joint motion stays bounded. Where φ is undefined its row is dropped (zero row and
+//! unit regularisation on its diagonal), so the pose is still tracked.
+//!
+//! Each joint step is bounded (∞-norm, `max_step_joint`, scaled
+//! uniformly): near a singularity even a damped step can be large.
+//!
+//! **Limits.** Joint positions are kept in `[q_min, q_max]`; with a control
+//! period `dt`, joint speeds too: every iterate stays in the box
+//! `q_start ± v_max·dt`. A step is scaled uniformly to stay in the box
+//! (its direction is kept); a joint already pressed against a bound in the
+//! step's direction is held and the others move.
+
+use crate::arm_angle::wrap;
+use crate::kinematics::{ArmPose, forward};
+use crate::model::ArmModel;
+use crate::singularity::{REPORT_THRESHOLD, SingularFlags, SingularityMeasures};
+use crate::{JointVector, Matrix7, N_JOINTS, Vec3, so3};
+use nalgebra::{Isometry3, Matrix3, SVector};
+
+/// The 7 task coordinates as configuration control takes them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskTarget {
+    /// Tool-tip position (world, m).
+    pub position: Vec3,
+    /// Tool rotation R (world).
+    pub rotation: Matrix3<f64>,
+    /// Arm angle φ (rad).
+    pub phi: f64,
+}
+
+impl TaskTarget {
+    /// The task coordinates of a pose (φ with reference vector `v`).
+    pub fn of(pose: &ArmPose, v: &Vec3) -> Self {
+        TaskTarget { position: pose.t, rotation: pose.rotation(), phi: pose.arm_angle(v).phi }
+    }
+
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.position.iter().chain(self.rotation.iter()).all(|x| x.is_finite()) && self.phi.is_finite()
+    }
+}
+
+/// Tuning of configuration control.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Iteration budget per call.
+    pub max_iterations: usize,
+    /// Converged when position error < tol (m) and both angle errors < tol (rad).
+    pub tolerance: f64,
+    /// λ_max: damping at an exact singularity.
+    pub damping_max: f64,
+    /// ε: damping starts when the smallest singularity measure falls below it.
+    pub damping_zone: f64,
+    /// ε_σ: damping starts when σ_min of the augmented Jacobian falls below it.
+    pub sigma_zone: f64,
+    /// Largest task-space position step per iteration (m).
+    pub max_step_position: f64,
+    /// Largest rotation / arm-angle step per iteration (rad).
+    pub max_step_angle: f64,
+    /// Largest joint step per iteration (rad, ∞-norm; the step is scaled
+    /// uniformly). Near a singularity a damped step can still be large;
+    /// this keeps every iterate close to the last.
+    pub max_step_joint: f64,
+    /// Control period (s): when set, joint speeds are limited to v_max.
+    pub dt: Option<f64>,
+    /// Arm-angle reference vector v̂ (unit, world frame).
+    pub reference: Vec3,
+}
+
+impl Params {
+    /// Defaults for `model`: its reference vector, no speed limit, 100 iterations.
+    pub fn for_model(model: &ArmModel) -> Self {
+        Params {
+            max_iterations: 100,
+            tolerance: 1e-10,
+            damping_max: 0.05,
+            damping_zone: 0.08,
+            sigma_zone: 0.04,
+            max_step_position: 0.05,
+            max_step_angle: 0.2,
+            max_step_joint: 0.2,
+            dt: None,
+            reference: model.arm_angle_reference,
+        }
+    }
+
+    /// Servo-cycle settings: speed limits for period `dt`, a small budget.
+    pub fn servo(model: &ArmModel, dt: f64, iterations: usize) -> Self {
+        Params { dt: Some(dt), max_iterations: iterations, ..Self::for_model(model) }
+    }
+}
+
+/// Remaining task error.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residual {
+    /// |p_c − T| (m).
+    pub position: f64,
+    /// |log(R_c Rᵀ)| (rad).
+    pub orientation: f64,
+    /// |wrap(φ_c − φ)| (rad); 0 where φ is undefined.
+    pub arm_angle: f64,
+}
+
+impl Residual {
+    pub fn max(&self) -> f64 {
+        self.position.max(self.orientation).max(self.arm_angle)
+    }
+}
+
+/// What configuration control achieved and what held it back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    pub q: JointVector,
+    pub residual: Residual,
+    pub iterations: usize,
+    pub converged: bool,
+    /// A joint position limit stopped a step.
+    pub position_limited: bool,
+    /// The joint speed box (v_max·dt) stopped a step.
+    pub velocity_limited: bool,
+    /// The largest λ² used (0: plain least squares throughout).
+    pub damping: f64,
+    /// Singularities near the final configuration.
+    pub singular: SingularFlags,
+    /// φ was undefined at some iterate (its row was dropped).
+    pub arm_angle_dropped: bool,
+    /// Estimated smallest singular value of J_a at the last step taken
+    /// (∞ when no step was needed).
+    pub sigma_min: f64,
+}
+
+type Vector7 = SVector<f64, 7>;
+
+struct Step {
+    dx: Vector7,
+    residual: Residual,
+    jac: Matrix7,
+    measures: SingularityMeasures,
+    phi_defined: bool,
+}
+
+fn linearise(
+    model: &ArmModel,
+    base: &Isometry3<f64>,
+    q: &JointVector,
+    target: &TaskTarget,
+    v: &Vec3,
+) -> Step {
+    let pose = forward(model, base, q);
+    let (angle, row) = pose.arm_angle_jacobian(model, v);
+    let jp = pose.pose_jacobian();
+    let mut jac = Matrix7::zeros();
+    jac.fixed_view_mut::<6, 7>(0, 0).copy_from(&jp);
+    jac.fixed_view_mut::<1, 7>(6, 0).copy_from(&row);
+    let dp = target.position - pose.t;
+    let dr = so3::log(&(target.rotation * pose.rotation().transpose()));
+    let dphi = if angle.defined { wrap(target.phi - angle.phi) } else { 0.0 };
+    let mut dx = Vector7::zeros();
+    dx.fixed_rows_mut::<3>(0).copy_from(&dp);
+    dx.fixed_rows_mut::<3>(3).copy_from(&dr);
+    dx[6] = dphi;
+    Step {
+        dx,
+        residual: Residual { position: dp.norm(), orientation: dr.norm(), arm_angle: dphi.abs() },
+        jac,
+        measures: SingularityMeasures::of(&pose, &angle),
+        phi_defined: angle.defined,
+    }
+}
+
+fn clamp_norm(v: &mut Vec3, max: f64) {
+    let n = v.norm();
+    if n > max {
+        *v *= max / n;
+    }
+}
+
+/// Task error (m or rad, ∞-norm) above which damping is applied in full.
+const ERROR_ZONE: f64 = 0.01;
+/// The least fraction of the scheduled damping, however small the error.
+const ERROR_FLOOR: f64 = 0.05;
+
+fn schedule(m: f64, zone: f64, lambda_max: f64) -> f64 {
+    if m < zone {
+        let r = m / zone;
+        lambda_max * lambda_max * (1.0 - r * r)
+    } else {
+        0.0
+    }
+}
+
+/// σ_min of J from the Cholesky factor of JJᵀ: inverse power iteration.
+fn sigma_min_estimate(chol: &nalgebra::Cholesky<f64, nalgebra::Const<7>>) -> f64 {
+    let mut x = Vector7::repeat(1.0 / 7f64.sqrt());
+    let mut mu = 0.0;
+    for _ in 0..5 {
+        let y = chol.solve(&x);
+        mu = y.norm();
+        if !(mu > 0.0 && mu.is_finite()) {
+            return 0.0;
+        }
+        x = y / mu;
+    }
+    // Rayleigh quotient of A⁻¹ at the converged direction is ≈ mu.
+    (1.0 / mu).sqrt()
+}
+
+/// Damped-least-squares solve `Δq = Jᵀ(JJᵀ + λ²I)⁻¹Δx`; returns Δq, λ², σ_min.
+fn dls(step: &Step, p: &Params) -> (JointVector, f64, f64) {
+    let j = &step.jac;
+    let mut a0 = j * j.transpose();
+    if !step.phi_defined {
+        a0[(6, 6)] += 1.0;
+    }
+    let mut probe = a0;
+    for i in 0..7 {
+        probe[(i, i)] += 1e-12;
+    }
+    let sigma = probe.cholesky().map_or(0.0, |c| sigma_min_estimate(&c));
+    let near = (step.dx.amax() / ERROR_ZONE).clamp(ERROR_FLOOR, 1.0);
+    let lambda2 = near
+        * schedule(step.measures.min(), p.damping_zone, p.damping_max).max(schedule(
+            sigma,
+            p.sigma_zone,
+            p.damping_max,
+        ));
+    let mut a = a0;
+    for i in 0..7 {
+        a[(i, i)] += lambda2;
+    }
+    let mut dx = step.dx;
+    let mut dp: Vec3 = dx.fixed_rows::<3>(0).into();
+    let mut dr: Vec3 = dx.fixed_rows::<3>(3).into();
+    clamp_norm(&mut dp, p.max_step_position);
+    clamp_norm(&mut dr, p.max_step_angle);
+    dx.fixed_rows_mut::<3>(0).copy_from(&dp);
+    dx.fixed_rows_mut::<3>(3).copy_from(&dr);
+    dx[6] = dx[6].clamp(-p.max_step_angle, p.max_step_angle);
+    let y = match a.cholesky() {
+        Some(c) => c.solve(&dx),
+        None => {
+            // Exactly singular with no damping scheduled: regularise minimally.
+            for i in 0..7 {
+                a[(i, i)] += 1e-9;
+            }
+            match a.cholesky() {
+                Some(c) => c.solve(&dx),
+                None => Vector7::zeros(),
+            }
+        }
+    };
+    (j.transpose() * y, lambda2, sigma)
+}
+
+/// Configuration control from `q_start` toward `target`, within the
+/// iteration budget of `params`. Never returns non-finite joints: a
+/// non-finite target or start leaves `q_start` unchanged (not converged).
+pub fn solve(
+    model: &ArmModel,
+    base: &Isometry3<f64>,
+    q_start: &JointVector,
+    target: &TaskTarget,
+    params: &Params,
+) -> Outcome {
+    let v = params.reference;
+    let mut out = Outcome {
+        q: *q_start,
+        residual: Residual { position: f64::INFINITY, orientation: f64::INFINITY, arm_angle: f64::INFINITY },
+        iterations: 0,
+        converged: false,
+        position_limited: false,
+        velocity_limited: false,
+        damping: 0.0,
+        singular: SingularFlags::default(),
+        arm_angle_dropped: false,
+        sigma_min: f64::INFINITY,
+    };
+    if !target.is_finite() || !q_start.iter().all(|x| x.is_finite()) || !v.iter().all(|x| x.is_finite()) {
+        return out;
+    }
+    // The box every iterate stays in, and which bound each side is.
+    let mut lo = model.q_min;
+    let mut hi = model.q_max;
+    let mut lo_is_speed = [false; N_JOINTS];
+    let mut hi_is_speed = [false; N_JOINTS];
+    if let Some(dt) = params.dt {
+        for i in 0..N_JOINTS {
+            let reach = model.v_max[i] * dt;
+            if q_start[i] - reach > lo[i] {
+                lo[i] = q_start[i] - reach;
+                lo_is_speed[i] = true;
+            }
+            if q_start[i] + reach < hi[i] {
+                hi[i] = q_start[i] + reach;
+                hi_is_speed[i] = true;
+            }
+        }
+    }
+    let mut q = *q_start;
+    for i in 0..N_JOINTS {
+        q[i] = q[i].clamp(lo[i].min(hi[i]), hi[i].max(lo[i]));
+    }
+    let mut step = linearise(model, base, &q, target, &v);
+    while out.iterations < params.max_iterations {
+        if step.residual.max() < params.tolerance {
+            break;
+        }
+        out.arm_angle_dropped |= !step.phi_defined;
+        let (mut dq, lambda2, sigma) = dls(&step, params);
+        out.damping = out.damping.max(lambda2);
+        out.sigma_min = sigma;
+        let big = dq.amax();
+        if big > params.max_step_joint {
+            dq *= params.max_step_joint / big;
+        }
+        // Hold joints pressed against a bound; scale the rest into the box.
+        let mut scale: f64 = 1.0;
+        let mut binding: Option<(usize, bool)> = None;
+        for i in 0..N_JOINTS {
+            if dq[i] > 0.0 && q[i] >= hi[i] {
+                dq[i] = 0.0;
+                if hi_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
+            } else if dq[i] < 0.0 && q[i] <= lo[i] {
+                dq[i] = 0.0;
+                if lo_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
+            }
+        }
+        for i in 0..N_JOINTS {
+            let room = if dq[i] > 0.0 { hi[i] - q[i] } else { lo[i] - q[i] };
+            if dq[i] != 0.0 {
+                let s = room / dq[i];
+                if s < scale {
+                    scale = s.max(0.0);
+                    binding = Some((i, dq[i] > 0.0));
+                }
+            }
+        }
+        if let Some((i, up)) = binding {
+            let speed = if up { hi_is_speed[i] } else { lo_is_speed[i] };
+            if speed { out.velocity_limited = true } else { out.position_limited = true }
+        }
+        q += dq * scale;
+        for i in 0..N_JOINTS {
+            q[i] = q[i].clamp(lo[i], hi[i]);
+        }
+        out.iterations += 1;
+        step = linearise(model, base, &q, target, &v);
+        if scale == 0.0 && dq.iter().all(|x| *x == 0.0) {
+            break; // every joint is held: nothing more this call.
+        }
+    }
+    out.q = q;
+    out.residual = step.residual;
+    out.converged = step.residual.max() < params.tolerance;
+    out.singular = step.measures.flags(REPORT_THRESHOLD);
+    out
+}
