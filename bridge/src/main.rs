@@ -2,6 +2,7 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    bridge::cli::restore_sigpipe();
     let cli = bridge::cli::Cli::parse();
     match bridge::cli::run(cli) {
         Ok(code) => code,

@@ -14,6 +14,9 @@ fn bench(c: &mut Criterion) {
         let Ok(model) = ArmModel::load(name) else { continue };
         let q = model.home_q;
         let v = model.arm_angle_reference;
+        c.bench_function(&format!("{name}/fk"), |b| {
+            b.iter(|| black_box(forward(&model, &base, black_box(&q))))
+        });
         c.bench_function(&format!("{name}/fk+pose_jacobian+arm_angle_jacobian"), |b| {
             b.iter(|| {
                 let pose = forward(&model, &base, black_box(&q));
@@ -33,5 +36,14 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+fn bench_solve(c: &mut Criterion) {
+    let mut a = controller::Matrix7::from_fn(|i, j| ((i * 7 + j) as f64 * 0.37).sin());
+    a = a * a.transpose() + controller::Matrix7::identity() * 0.1;
+    let x = nalgebra::SVector::<f64, 7>::repeat(1.0);
+    c.bench_function("7x7 cholesky + solve", |b| {
+        b.iter(|| black_box(black_box(a).cholesky().map(|ch| ch.solve(&x))))
+    });
+}
+
+criterion_group!(benches, bench, bench_solve);
 criterion_main!(benches);

@@ -41,8 +41,8 @@ use crate::arm_angle::wrap;
 use crate::kinematics::{ArmPose, forward};
 use crate::model::ArmModel;
 use crate::singularity::{REPORT_THRESHOLD, SingularFlags, SingularityMeasures};
-use crate::{JointVector, Matrix7, N_JOINTS, Vec3, so3};
-use nalgebra::{Isometry3, Matrix3, SVector};
+use crate::{JointVector, Matrix7, N_JOINTS, Vec3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, SVector, UnitQuaternion};
 
 /// The 7 task coordinates as configuration control takes them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,40 +158,51 @@ pub struct Outcome {
 
 type Vector7 = SVector<f64, 7>;
 
+/// One evaluation of the task error at an iterate. The Jacobian is formed
+/// only when a step is taken from it ([`Step::jacobian`]).
 struct Step {
+    pose: ArmPose,
     dx: Vector7,
     residual: Residual,
-    jac: Matrix7,
     measures: SingularityMeasures,
     phi_defined: bool,
 }
 
-fn linearise(
-    model: &ArmModel,
-    base: &Isometry3<f64>,
-    q: &JointVector,
-    target: &TaskTarget,
-    v: &Vec3,
-) -> Step {
+/// The target with its rotation as a unit quaternion, converted once per call.
+struct Goal {
+    position: Vec3,
+    rotation: UnitQuaternion<f64>,
+    phi: f64,
+}
+
+fn evaluate(model: &ArmModel, base: &Isometry3<f64>, q: &JointVector, target: &Goal, v: &Vec3) -> Step {
     let pose = forward(model, base, q);
-    let (angle, row) = pose.arm_angle_jacobian(model, v);
-    let jp = pose.pose_jacobian();
-    let mut jac = Matrix7::zeros();
-    jac.fixed_view_mut::<6, 7>(0, 0).copy_from(&jp);
-    jac.fixed_view_mut::<1, 7>(6, 0).copy_from(&row);
+    let angle = pose.arm_angle(v);
     let dp = target.position - pose.t;
-    let dr = so3::log(&(target.rotation * pose.rotation().transpose()));
+    // log(R_c Rᵀ) as a world rotation vector.
+    let dr = (target.rotation * pose.tool.rotation.inverse()).scaled_axis();
     let dphi = if angle.defined { wrap(target.phi - angle.phi) } else { 0.0 };
     let mut dx = Vector7::zeros();
     dx.fixed_rows_mut::<3>(0).copy_from(&dp);
     dx.fixed_rows_mut::<3>(3).copy_from(&dr);
     dx[6] = dphi;
     Step {
+        pose,
         dx,
         residual: Residual { position: dp.norm(), orientation: dr.norm(), arm_angle: dphi.abs() },
-        jac,
         measures: SingularityMeasures::of(&pose, &angle),
         phi_defined: angle.defined,
+    }
+}
+
+impl Step {
+    /// The augmented Jacobian `[J_pose; ∂φ/∂q]` at this iterate.
+    fn jacobian(&self, model: &ArmModel, v: &Vec3) -> Matrix7 {
+        let (_, row) = self.pose.arm_angle_jacobian(model, v);
+        let mut jac = Matrix7::zeros();
+        jac.fixed_view_mut::<6, 7>(0, 0).copy_from(&self.pose.pose_jacobian());
+        jac.fixed_view_mut::<1, 7>(6, 0).copy_from(&row);
+        jac
     }
 }
 
@@ -233,8 +244,8 @@ fn sigma_min_estimate(chol: &nalgebra::Cholesky<f64, nalgebra::Const<7>>) -> f64
 }
 
 /// Damped-least-squares solve `Δq = Jᵀ(JJᵀ + λ²I)⁻¹Δx`; returns Δq, λ², σ_min.
-fn dls(step: &Step, p: &Params) -> (JointVector, f64, f64) {
-    let j = &step.jac;
+fn dls(step: &Step, model: &ArmModel, p: &Params) -> (JointVector, f64, f64) {
+    let j = &step.jacobian(model, &p.reference);
     let mut a0 = j * j.transpose();
     if !step.phi_defined {
         a0[(6, 6)] += 1.0;
@@ -243,7 +254,8 @@ fn dls(step: &Step, p: &Params) -> (JointVector, f64, f64) {
     for i in 0..7 {
         probe[(i, i)] += 1e-12;
     }
-    let sigma = probe.cholesky().map_or(0.0, |c| sigma_min_estimate(&c));
+    let probe = probe.cholesky();
+    let sigma = probe.as_ref().map_or(0.0, sigma_min_estimate);
     let near = (step.dx.amax() / ERROR_ZONE).clamp(ERROR_FLOOR, 1.0);
     let lambda2 = near
         * schedule(step.measures.min(), p.damping_zone, p.damping_max).max(schedule(
@@ -263,7 +275,9 @@ fn dls(step: &Step, p: &Params) -> (JointVector, f64, f64) {
     dx.fixed_rows_mut::<3>(0).copy_from(&dp);
     dx.fixed_rows_mut::<3>(3).copy_from(&dr);
     dx[6] = dx[6].clamp(-p.max_step_angle, p.max_step_angle);
-    let y = match a.cholesky() {
+    // Undamped: the probe's factor (JJᵀ + 1e-12·I) serves for the solve too.
+    let factor = if lambda2 == 0.0 { probe } else { a.cholesky() };
+    let y = match factor {
         Some(c) => c.solve(&dx),
         None => {
             // Exactly singular with no damping scheduled: regularise minimally.
@@ -327,13 +341,19 @@ pub fn solve(
     for i in 0..N_JOINTS {
         q[i] = q[i].clamp(lo[i].min(hi[i]), hi[i].max(lo[i]));
     }
-    let mut step = linearise(model, base, &q, target, &v);
+    let goal = Goal {
+        position: target.position,
+        rotation: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(target.rotation)),
+        phi: target.phi,
+    };
+    let target = &goal;
+    let mut step = evaluate(model, base, &q, target, &v);
     while out.iterations < params.max_iterations {
         if step.residual.max() < params.tolerance {
             break;
         }
         out.arm_angle_dropped |= !step.phi_defined;
-        let (mut dq, lambda2, sigma) = dls(&step, params);
+        let (mut dq, lambda2, sigma) = dls(&step, model, params);
         out.damping = out.damping.max(lambda2);
         out.sigma_min = sigma;
         let big = dq.amax();
@@ -371,7 +391,7 @@ pub fn solve(
             q[i] = q[i].clamp(lo[i], hi[i]);
         }
         out.iterations += 1;
-        step = linearise(model, base, &q, target, &v);
+        step = evaluate(model, base, &q, target, &v);
         if scale == 0.0 && dq.iter().all(|x| *x == 0.0) {
             break; // every joint is held: nothing more this call.
         }

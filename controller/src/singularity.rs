@@ -10,6 +10,10 @@
 //! | `shoulder` | |ω̂₁ × ω̂₃| | roll axes 1 and 3 aligned: one task direction lost |
 //! | `wrist` | |ω̂₅ × ω̂₇| | roll axes 5 and 7 aligned (the wrist singularity) |
 //!
+//! A fifth flag, `augmented_jacobian`, reports a small σ_min of the whole
+//! augmented Jacobian ([`augmented_sigma_min`]); offset arms have
+//! singularities that none of the four geometric tests see.
+//!
 //! These are cheap (a few cross products), so configuration control can
 //! raise its damping from them every iteration instead of taking an SVD.
 
@@ -80,3 +84,17 @@ impl SingularFlags {
 
 /// Default: a measure under sin(3°) is reported as "near singular".
 pub const REPORT_THRESHOLD: f64 = 0.052;
+
+/// σ_min of the augmented 7×7 Jacobian `[J_pose; ∂φ/∂q]` by a full SVD.
+/// For reports (`bridge kin`), not the servo path: configuration control
+/// estimates it far more cheaply.
+pub fn augmented_sigma_min(pose: &ArmPose, model: &crate::model::ArmModel, v: &crate::Vec3) -> f64 {
+    let (_, row) = pose.arm_angle_jacobian(model, v);
+    let mut j = crate::Matrix7::zeros();
+    j.fixed_view_mut::<6, 7>(0, 0).copy_from(&pose.pose_jacobian());
+    j.fixed_view_mut::<1, 7>(6, 0).copy_from(&row);
+    j.singular_values().min()
+}
+
+/// Below this σ_min the augmented Jacobian is reported as near singular.
+pub const AUGMENTED_REPORT_THRESHOLD: f64 = 0.01;

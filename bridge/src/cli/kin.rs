@@ -7,7 +7,9 @@ use clap::Args;
 use controller::config_control::{self, Params, TaskTarget};
 use controller::kinematics::forward;
 use controller::model::ArmModel;
-use controller::singularity::{REPORT_THRESHOLD, SingularityMeasures};
+use controller::singularity::{
+    AUGMENTED_REPORT_THRESHOLD, REPORT_THRESHOLD, SingularityMeasures, augmented_sigma_min,
+};
 use controller::{JointVector, Vec3, so3};
 use nalgebra::Isometry3;
 use serde_json::json;
@@ -81,7 +83,11 @@ pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
     let pose = forward(&model, &base, &q);
     let angle = pose.arm_angle(&v);
     let flags = SingularityMeasures::of(&pose, &angle).flags(REPORT_THRESHOLD);
-    let singular: Vec<&str> = flags.names().collect();
+    let mut singular: Vec<&str> = flags.names().collect();
+    let sigma = augmented_sigma_min(&pose, &model, &v);
+    if !(sigma >= AUGMENTED_REPORT_THRESHOLD) {
+        singular.push("augmented_jacobian");
+    }
     let r = pose.rotation();
     let rpy = so3::to_rpy(&r);
     let reached = solve.is_none_or(|o| o.residual.max() < REACHED);
@@ -96,6 +102,7 @@ pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
             "q": q.as_slice(),
             "residual": solve.map(|o| o.residual.max()),
             "singular": singular,
+            "sigma_min": sigma,
         });
         if let Some(o) = solve {
             doc["reached"] = json!(reached);

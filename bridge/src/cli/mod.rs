@@ -30,3 +30,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo(args) => demo::run(&args),
     }
 }
+
+/// Let `bridge kin ... | head` end quietly: Rust ignores SIGPIPE, so a
+/// closed pipe would make `println!` panic; the default action ends the
+/// process the way every Unix tool ends.
+pub fn restore_sigpipe() {
+    // SAFETY: setting a signal's disposition to SIG_DFL at start-up, before
+    // any thread exists, has no memory-safety preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}

@@ -1,0 +1,120 @@
+//! `bridge kin` as a user runs it: the real binary, its JSON and exit codes.
+
+use serde_json::Value;
+use std::process::Command;
+
+fn bridge(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_bridge")).args(args).output().expect("run bridge");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn json(args: &[&str]) -> (i32, Value) {
+    let (code, out, err) = bridge(args);
+    let v = serde_json::from_str(&out).unwrap_or_else(|e| panic!("not JSON ({e}): {out}\n{err}"));
+    (code, v)
+}
+
+fn vec3(v: &Value) -> [f64; 3] {
+    let a: Vec<f64> = serde_json::from_value(v.clone()).unwrap();
+    [a[0], a[1], a[2]]
+}
+
+#[test]
+fn forward_kinematics_json_has_the_documented_keys_and_geometry() {
+    let (code, v) = json(&["kin", "--arm", "iiwa14", "--q", "0,0.3,0,-1.2,0,0.9,0", "--json"]);
+    assert_eq!(code, 0);
+    for key in ["S", "E", "W", "T", "R", "rpy", "phi", "q", "residual", "singular"] {
+        assert!(v.get(key).is_some(), "missing key {key}: {v}");
+    }
+    // Independent check by hand: the iiwa's S is d1 = 0.36 m up, and with
+    // q2 = 0.3 and q1 = q3 = 0 the elbow lies d3 = 0.42 m from S, tilted 0.3 rad toward +x.
+    let s = vec3(&v["S"]);
+    let e = vec3(&v["E"]);
+    assert!((s[2] - 0.36).abs() < 1e-12);
+    assert!((e[0] - 0.42 * 0.3f64.sin()).abs() < 1e-12);
+    assert!((e[2] - (0.36 + 0.42 * 0.3f64.cos())).abs() < 1e-12);
+    // The whole arm lies in the x-z plane, so the elbow is in the reference plane: φ = 0 (or π).
+    let phi = v["phi"].as_f64().unwrap();
+    assert!(phi.abs() < 1e-9 || (phi.abs() - std::f64::consts::PI).abs() < 1e-9, "{phi}");
+    assert!(v["residual"].is_null());
+}
+
+#[test]
+fn configuration_control_round_trips_through_the_cli() {
+    let (_, fk) = json(&["kin", "--arm", "panda", "--q", "0.2,-0.5,0.1,-2.0,0.3,1.8,0.5", "--json"]);
+    let t = vec3(&fk["T"]);
+    let rpy = vec3(&fk["rpy"]);
+    let phi = fk["phi"].as_f64().unwrap();
+    let pose = format!("{},{},{},{},{},{}", t[0], t[1], t[2], rpy[0], rpy[1], rpy[2]);
+    let phi_s = phi.to_string();
+    let (code, ik) = json(&["kin", "--arm", "panda", "--pose", &pose, "--phi", &phi_s, "--json"]);
+    assert_eq!(code, 0, "{ik}");
+    assert!(ik["residual"].as_f64().unwrap() < 1e-6);
+    let t2 = vec3(&ik["T"]);
+    for i in 0..3 {
+        assert!((t[i] - t2[i]).abs() < 1e-6);
+    }
+    assert!((ik["phi"].as_f64().unwrap() - phi).abs() < 1e-6);
+}
+
+#[test]
+fn an_unreachable_target_says_so_with_a_nonzero_exit_and_the_best_q() {
+    // 5 m away: beyond any shipped arm's reach.
+    let (code, out, err) =
+        bridge(&["kin", "--arm", "iiwa14", "--pose", "5,0,0.5,0,0,0", "--phi", "0", "--json"]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("unreachable"), "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["reached"], Value::Bool(false));
+    assert_eq!(v["q"].as_array().unwrap().len(), 7);
+}
+
+#[test]
+fn singular_configurations_are_flagged() {
+    // iiwa straight up: S–W ∥ v, elbow straight, axes 1 ∥ 3 and 5 ∥ 7.
+    let (code, v) = json(&["kin", "--arm", "iiwa14", "--q", "0,0,0,0,0,0,0", "--json"]);
+    assert_eq!(code, 0);
+    let flags: Vec<String> = serde_json::from_value(v["singular"].clone()).unwrap();
+    for f in ["arm_angle_reference", "elbow_straight", "shoulder", "wrist"] {
+        assert!(flags.iter().any(|x| x == f), "{f} not in {flags:?}");
+    }
+    assert!(v["phi"].is_null());
+}
+
+#[test]
+fn bad_input_gets_a_clear_message_and_exit_code_2() {
+    for (args, needle) in [
+        (vec!["kin", "--arm", "iiwa14", "--q", "0,0,0"], "expected 7"),
+        (vec!["kin", "--arm", "iiwa14", "--q", "0,0,0,0,0,0,nan"], "not finite"),
+        (vec!["kin", "--arm", "iiwa14", "--q", "0,3,0,0,0,0,0"], "joint 2"),
+        (vec!["kin", "--arm", "ur5", "--q", "0,0,0,0,0,0,0"], "unknown arm model"),
+        (vec!["kin", "--arm", "/no/such/arm.toml", "--q", "0,0,0,0,0,0,0"], "cannot read"),
+        (vec!["kin", "--arm", "iiwa14", "--pose", "0,0,1,0,0,0"], "--phi"),
+    ] {
+        let (code, out, err) = bridge(&args);
+        assert_eq!(code, 2, "{args:?}: {out}{err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn kin_help_explains_every_option() {
+    let (code, out, _) = bridge(&["kin", "--help"]);
+    assert_eq!(code, 0);
+    for opt in ["--arm", "--q", "--pose", "--phi", "--start", "--v", "--iterations", "--json"] {
+        assert!(out.contains(opt), "{opt} missing from help");
+    }
+}
+
+#[test]
+fn the_stage_demo_runs_and_keeps_the_tool_still_during_self_motion() {
+    let (code, out, err) = bridge(&["demo"]);
+    assert_eq!(code, 0, "{err}");
+    let line = out.lines().find(|l| l.contains("tool tip moved")).expect("self-motion line");
+    let moved: f64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
+    assert!(moved < 1e-6, "{line}");
+}
