@@ -1,4 +1,5 @@
 //! `bridge kin` as a user runs it: the real binary, its JSON and exit codes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 
 use serde_json::Value;
 use std::process::Command;

@@ -1,4 +1,5 @@
 //! `hand-controller` as a user runs it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 use std::process::Command;
 
 #[test]
