@@ -14,6 +14,7 @@
 //! | [`arm_angle`] | the arm angle φ and its analytic 1×7 Jacobian | §1 |
 //! | [`singularity`] | geometric singularity measures and flags | §1 |
 //! | [`config_control`] | configuration control: augmented 7×7 Jacobian, damped least squares | §1 |
+//! | [`geometry`] | exact distances: segment–segment, –polygon, –box, –sphere, –polyhedron, –mesh (BVH), hollow bounding box | §8 |
 //! | [`trajectory`] | trapezoidal profiles in the 7 task coordinates | §9 (Test buttons) |
 //!
 //! Units are SI throughout: metres, radians, seconds. Model files may be
@@ -21,6 +22,7 @@
 
 pub mod arm_angle;
 pub mod config_control;
+pub mod geometry;
 pub mod kinematics;
 pub mod model;
 pub mod singularity;

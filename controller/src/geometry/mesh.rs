@@ -1,0 +1,204 @@
+//! Segment – triangle mesh distance with a bounding-volume hierarchy, for
+//! obstacles with many faces.
+//!
+//! The BVH is an axis-aligned box tree built once at load (median split of
+//! triangle centroids along the longest axis, leaves of ≤ 4 triangles).
+//! A query is branch and bound: a node is opened only if the distance
+//! between the segment's box and the node's box — a lower bound on the
+//! distance to anything inside — is below the best distance found so far
+//! (or the caller's cut-off), nearer child first, on a fixed-size stack.
+//! Cost therefore grows with the number of triangles *near* the segment,
+//! roughly logarithmically in the mesh size.
+
+use super::polygon::{ConvexPolygon, PolygonError, segment_polygon};
+use super::{Closest, LineSegment};
+use crate::Vec3;
+
+const LEAF: usize = 4;
+/// Stack depth of a query; a median-split tree of 2^40 triangles fits.
+const STACK: usize = 64;
+
+/// Why a triangle list is not a valid mesh.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    #[error("triangle {triangle}: vertex index {index} is out of range (there are {count} vertices)")]
+    UnknownVertex { triangle: usize, index: usize, count: usize },
+    #[error("triangle {triangle}: {source}")]
+    Triangle {
+        triangle: usize,
+        #[source]
+        source: PolygonError,
+    },
+    #[error("a mesh needs at least one triangle")]
+    Empty,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Aabb {
+    min: Vec3,
+    max: Vec3,
+}
+
+impl Aabb {
+    fn empty() -> Self {
+        Aabb { min: Vec3::repeat(f64::INFINITY), max: Vec3::repeat(f64::NEG_INFINITY) }
+    }
+
+    fn grow(&mut self, p: &Vec3) {
+        self.min = self.min.inf(p);
+        self.max = self.max.sup(p);
+    }
+
+    /// Distance between two boxes (0 if they overlap).
+    #[inline]
+    fn distance(&self, o: &Aabb) -> f64 {
+        let gap = (o.min - self.max).sup(&(self.min - o.max)).sup(&Vec3::zeros());
+        gap.norm()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Node {
+    bounds: Aabb,
+    /// Leaf: first triangle and count (count > 0). Inner: left child at
+    /// `first`, right child at `first + 1`, count = 0.
+    first: u32,
+    count: u32,
+}
+
+/// A triangle mesh with its BVH.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TriangleMesh {
+    triangles: Vec<ConvexPolygon>,
+    nodes: Vec<Node>,
+}
+
+impl TriangleMesh {
+    /// From vertices and triangles (vertex indices, counter-clockwise seen
+    /// from outside).
+    pub fn new(vertices: &[Vec3], triangles: &[[usize; 3]]) -> Result<Self, MeshError> {
+        if triangles.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        let mut tris = Vec::with_capacity(triangles.len());
+        for (t, idx) in triangles.iter().enumerate() {
+            let mut vs = Vec::with_capacity(3);
+            for &i in idx {
+                vs.push(*vertices.get(i).ok_or(MeshError::UnknownVertex {
+                    triangle: t,
+                    index: i,
+                    count: vertices.len(),
+                })?);
+            }
+            tris.push(ConvexPolygon::new(vs).map_err(|source| MeshError::Triangle { triangle: t, source })?);
+        }
+        let mut mesh = TriangleMesh { triangles: tris, nodes: Vec::new() };
+        mesh.build();
+        Ok(mesh)
+    }
+
+    pub fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    pub fn triangles(&self) -> &[ConvexPolygon] {
+        &self.triangles
+    }
+
+    fn build(&mut self) {
+        let n = self.triangles.len();
+        self.nodes.clear();
+        self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: n as u32 });
+        // Iterative build: (node index, first, count).
+        let mut work = vec![(0usize, 0usize, n)];
+        while let Some((ni, first, count)) = work.pop() {
+            let mut bounds = Aabb::empty();
+            let mut cbounds = Aabb::empty();
+            for t in &self.triangles[first..first + count] {
+                for v in t.vertices() {
+                    bounds.grow(v);
+                }
+                cbounds.grow(&t.centroid());
+            }
+            self.nodes[ni].bounds = bounds;
+            if count <= LEAF {
+                self.nodes[ni].first = first as u32;
+                self.nodes[ni].count = count as u32;
+                continue;
+            }
+            let ext = cbounds.max - cbounds.min;
+            let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                0
+            } else if ext.y >= ext.z {
+                1
+            } else {
+                2
+            };
+            let mid = count / 2;
+            self.triangles[first..first + count]
+                .select_nth_unstable_by(mid, |a, b| a.centroid()[axis].total_cmp(&b.centroid()[axis]));
+            let left = self.nodes.len();
+            self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: 0 });
+            self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: 0 });
+            self.nodes[ni].first = left as u32;
+            self.nodes[ni].count = 0;
+            work.push((left, first, mid));
+            work.push((left + 1, first + mid, count - mid));
+        }
+    }
+
+    /// Nearest pair between `seg` and the mesh surface, considering only
+    /// triangles closer than `cutoff` (use ∞ for the exact nearest).
+    /// Returns distance ∞ when nothing is within the cut-off.
+    pub fn segment_distance(&self, seg: &LineSegment, cutoff: f64) -> Closest {
+        let mut sb = Aabb::empty();
+        sb.grow(&seg.a);
+        sb.grow(&seg.b);
+        let mut best = Closest::far();
+        best.distance = cutoff;
+        let mut found = false;
+        let mut stack = [0u32; STACK];
+        let mut top = 1usize;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if sb.distance(&node.bounds) >= best.distance {
+                continue;
+            }
+            if node.count > 0 {
+                let (f, c) = (node.first as usize, node.count as usize);
+                for t in &self.triangles[f..f + c] {
+                    let r = segment_polygon(seg, t);
+                    if r.distance < best.distance {
+                        best = r;
+                        found = true;
+                    }
+                }
+            } else {
+                let (l, r) = (node.first, node.first + 1);
+                let dl = sb.distance(&self.nodes[l as usize].bounds);
+                let dr = sb.distance(&self.nodes[r as usize].bounds);
+                // Push the farther first so the nearer is opened first.
+                let (far, near) = if dl < dr { (r, l) } else { (l, r) };
+                if top + 2 <= STACK {
+                    stack[top] = far;
+                    stack[top + 1] = near;
+                    top += 2;
+                }
+            }
+        }
+        if !found {
+            best = Closest::far();
+        }
+        best
+    }
+
+    /// The same answer by testing every triangle (for tests and benchmarks).
+    pub fn segment_distance_brute(&self, seg: &LineSegment) -> Closest {
+        self.triangles.iter().fold(Closest::far(), |b, t| b.min(segment_polygon(seg, t)))
+    }
+}
