@@ -23,12 +23,12 @@ pub struct Obb {
 
 impl Obb {
     #[inline]
-    fn to_local(&self, p: &Vec3) -> Vec3 {
+    fn local_of(&self, p: &Vec3) -> Vec3 {
         self.rotation.tr_mul(&(p - self.center))
     }
 
     #[inline]
-    fn to_world(&self, p: &Vec3) -> Vec3 {
+    fn world_of(&self, p: &Vec3) -> Vec3 {
         self.center + self.rotation * p
     }
 
@@ -36,7 +36,7 @@ impl Obb {
     pub fn corners(&self) -> [Vec3; 8] {
         std::array::from_fn(|i| {
             let s = |bit: usize| if i & (1 << bit) != 0 { 1.0 } else { -1.0 };
-            self.to_world(&Vec3::new(s(0) * self.half.x, s(1) * self.half.y, s(2) * self.half.z))
+            self.world_of(&Vec3::new(s(0) * self.half.x, s(1) * self.half.y, s(2) * self.half.z))
         })
     }
 }
@@ -67,8 +67,8 @@ fn clip(a: &Vec3, b: &Vec3, h: &Vec3) -> Option<f64> {
 
 /// Exact nearest pair between `seg` and the solid box `b`.
 pub fn segment_box(seg: &LineSegment, b: &Obb) -> Closest {
-    let la = b.to_local(&seg.a);
-    let lb = b.to_local(&seg.b);
+    let la = b.local_of(&seg.a);
+    let lb = b.local_of(&seg.b);
     let h = b.half;
     if let Some(t) = clip(&la, &lb, &h) {
         let x = seg.at(t);
@@ -95,7 +95,7 @@ pub fn segment_box(seg: &LineSegment, b: &Obb) -> Closest {
     Closest {
         distance: best.distance,
         s: best.s,
-        on_segment: b.to_world(&best.on_segment),
-        on_obstacle: b.to_world(&best.on_obstacle),
+        on_segment: b.world_of(&best.on_segment),
+        on_obstacle: b.world_of(&best.on_obstacle),
     }
 }
