@@ -1,4 +1,5 @@
 //! Broken model files are refused with an error naming the file and the field.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 
 use controller::model::{ArmModel, ModelError};
 

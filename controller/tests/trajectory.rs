@@ -1,4 +1,5 @@
 //! Trapezoidal trajectories: limits respected, endpoints reached,
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 //! coordinates synchronised, velocity the derivative of position.
 
 use controller::trajectory::{TaskTrajectory, TaskVector, Trapezoid};
