@@ -1,8 +1,7 @@
 //! Forward kinematics of iiwa14 and Panda against vectors made by an
-#![allow(clippy::unwrap_used)] // test data: a malformed fixture is a failed test
-
 //! independent implementation (roboticstoolbox-python, from the DH tables;
 //! `tests/data/make_fk_reference.py` made `tests/data/fk_reference.json`).
+#![allow(clippy::unwrap_used)] // test data: a malformed fixture is a failed test
 
 use controller::JointVector;
 use controller::kinematics::forward;
