@@ -1,6 +1,6 @@
 //! Kinematics benchmarks (issue: FK + both Jacobians ≤ 1 µs, one
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 //! damped-least-squares step ≤ 2 µs). Run: `cargo bench -p controller --bench kinematics`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 
 use controller::config_control::{self, Params, TaskTarget};
 use controller::kinematics::forward;

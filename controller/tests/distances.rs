@@ -1,8 +1,8 @@
 //! Distance queries against two independent oracles: parry3d (f64) and a
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 //! brute-force line search (the distance from a point sliding along the
 //! arm segment to a convex obstacle is convex in the slide parameter: dense
 //! sampling, then golden-section refinement around the best sample).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 
 mod common;
 

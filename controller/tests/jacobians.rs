@@ -1,6 +1,6 @@
 //! Both Jacobians against central finite differences: ≥ 1000 random
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 //! configurations per model, agreement ≤ 1e-6 relative.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 
 mod common;
 

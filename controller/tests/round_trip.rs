@@ -1,6 +1,6 @@
 //! Round trip: random q → (pose, φ) → configuration control from a
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 //! perturbed start recovers (pose, φ) within 1e-6.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 
 mod common;
 

@@ -1,6 +1,6 @@
 //! Trapezoidal trajectories: limits respected, endpoints reached,
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 //! coordinates synchronised, velocity the derivative of position.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 
 use controller::trajectory::{TaskTrajectory, TaskVector, Trapezoid};
 use nalgebra::Matrix3;
