@@ -1,1 +1,170 @@
-fn main() {}
+//! Detection benchmarks, parry3d on the same inputs in the same run.
+//! Run: `cargo bench -p controller --bench detection`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // benchmark code
+
+use controller::Vec3;
+use controller::detection::Detector;
+use controller::geometry::LineSegment;
+use controller::geometry::mesh::TriangleMesh;
+use controller::geometry::segment::segment_segment;
+use controller::scene::Scene;
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use parry3d_f64::na as pna;
+use std::hint::black_box;
+
+fn pairs() -> Vec<(LineSegment, LineSegment)> {
+    // A fixed spread of generic pairs (deterministic LCG).
+    let mut x: u64 = 12345;
+    let mut r = || {
+        x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((x >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    (0..64)
+        .map(|_| {
+            let mut p = || Vec3::new(r(), r(), r());
+            (LineSegment::new(p(), p()), LineSegment::new(p(), p()))
+        })
+        .collect()
+}
+
+fn pt(v: &Vec3) -> pna::Point3<f64> {
+    pna::Point3::new(v.x, v.y, v.z)
+}
+
+fn segment_pairs(c: &mut Criterion) {
+    let ps = pairs();
+    let id = pna::Isometry3::identity();
+    let parry_segs: Vec<_> = ps
+        .iter()
+        .map(|(a, b)| {
+            (
+                parry3d_f64::shape::Segment::new(pt(&a.a), pt(&a.b)),
+                parry3d_f64::shape::Segment::new(pt(&b.a), pt(&b.b)),
+            )
+        })
+        .collect();
+    let parry_caps: Vec<_> = ps
+        .iter()
+        .map(|(a, b)| {
+            (
+                parry3d_f64::shape::Capsule::new(pt(&a.a), pt(&a.b), 0.05),
+                parry3d_f64::shape::Capsule::new(pt(&b.a), pt(&b.b), 0.07),
+            )
+        })
+        .collect();
+    let mut g = c.benchmark_group("segment_segment (64 pairs)");
+    g.bench_function("standoff", |b| {
+        b.iter(|| ps.iter().map(|(p, q)| segment_segment(black_box(p), black_box(q)).distance).sum::<f64>())
+    });
+    g.bench_function("parry3d query::distance", |b| {
+        b.iter(|| {
+            parry_segs
+                .iter()
+                .map(|(p, q)| parry3d_f64::query::distance(&id, black_box(p), &id, black_box(q)).unwrap())
+                .sum::<f64>()
+        })
+    });
+    g.finish();
+    let mut g = c.benchmark_group("capsule_capsule (64 pairs)");
+    g.bench_function("standoff", |b| {
+        b.iter(|| {
+            ps.iter()
+                .map(|(p, q)| segment_segment(black_box(p), black_box(q)).distance - 0.05 - 0.07)
+                .sum::<f64>()
+        })
+    });
+    g.bench_function("parry3d query::distance (GJK)", |b| {
+        b.iter(|| {
+            parry_caps
+                .iter()
+                .map(|(p, q)| parry3d_f64::query::distance(&id, black_box(p), &id, black_box(q)).unwrap())
+                .sum::<f64>()
+        })
+    });
+    g.finish();
+}
+
+fn whole_detection(c: &mut Criterion) {
+    let mut db = Scene::load("ranger").unwrap().database;
+    let arm = db.arm_index("left").unwrap();
+    let mut det = Detector::new(&db);
+    // Home pose, and the busiest of 2 000 seeded random configurations
+    // (the most objects within the threshold).
+    let home = db.arms[arm].pose.q;
+    let model = db.arms[arm].model.clone();
+    let mut x: u64 = 99;
+    let mut busiest = (0, home);
+    for _ in 0..2_000 {
+        let q = controller::JointVector::from_fn(|i, _| {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+            model.q_min[i] + u * (model.q_max[i] - model.q_min[i])
+        });
+        db.set_joints(arm, &q).unwrap();
+        let n = det.detect(&db, arm, &[]).within.len();
+        if n > busiest.0 {
+            busiest = (n, q);
+        }
+    }
+    for (name, q) in [("home", home), ("busiest", busiest.1)] {
+        db.set_joints(arm, &q).unwrap();
+        let n = det.detect(&db, arm, &[]).within.len();
+        c.bench_function(&format!("ranger left arm detection, {name} ({n} objects within threshold)"), |b| {
+            b.iter(|| black_box(det.detect(black_box(&db), arm, &[]).zones.nearest().map(|p| p.distance)))
+        });
+    }
+}
+
+/// A UV sphere of radius 0.5 with about `n` triangles.
+fn uv_sphere(n: usize) -> TriangleMesh {
+    let rings = ((n as f64 / 2.0).sqrt().round() as usize).max(2);
+    let sectors = (n / (2 * rings)).max(3);
+    let mut v = Vec::new();
+    for i in 0..=rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..sectors {
+            let ph = std::f64::consts::TAU * j as f64 / sectors as f64;
+            v.push(Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * 0.5);
+        }
+    }
+    let mut t = Vec::new();
+    for i in 0..rings {
+        for j in 0..sectors {
+            let a = i * sectors + j;
+            let b = i * sectors + (j + 1) % sectors;
+            let c2 = (i + 1) * sectors + j;
+            let d = (i + 1) * sectors + (j + 1) % sectors;
+            if i > 0 {
+                t.push([a, c2, b]);
+            }
+            if i + 1 < rings {
+                t.push([b, c2, d]);
+            }
+        }
+    }
+    TriangleMesh::new(&v, &t).unwrap()
+}
+
+fn mesh_scaling(c: &mut Criterion) {
+    let seg = LineSegment::new(Vec3::new(0.7, -0.2, 0.1), Vec3::new(0.75, 0.3, 0.2));
+    let mut g = c.benchmark_group("segment–mesh");
+    for n in [10, 100, 1_000, 10_000] {
+        let m = uv_sphere(n);
+        let tris = m.len();
+        g.bench_with_input(BenchmarkId::new("bvh", tris), &m, |b, m| {
+            b.iter(|| black_box(m.segment_distance(black_box(&seg), f64::INFINITY).distance))
+        });
+        g.bench_with_input(BenchmarkId::new("bvh, 0.4 m cut-off", tris), &m, |b, m| {
+            b.iter(|| black_box(m.segment_distance(black_box(&seg), 0.4).distance))
+        });
+        if tris <= 1_000 {
+            g.bench_with_input(BenchmarkId::new("every triangle", tris), &m, |b, m| {
+                b.iter(|| black_box(m.segment_distance_brute(black_box(&seg)).distance))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, segment_pairs, whole_detection, mesh_scaling);
+criterion_main!(benches);

@@ -13,18 +13,24 @@
 //! | [`kinematics`] | forward kinematics, S/E/W/T, capsules, 6×7 pose Jacobian | §1 |
 //! | [`arm_angle`] | the arm angle φ and its analytic 1×7 Jacobian | §1 |
 //! | [`singularity`] | geometric singularity measures and flags | §1 |
+//! | [`avoidance`] | perturbations per zone (PI + nonlinear gain), whole arm, Popov stability, simulation harness | §3–7 |
 //! | [`config_control`] | configuration control: augmented 7×7 Jacobian, damped least squares | §1 |
 //! | [`geometry`] | exact distances: segment–segment, –polygon, –box, –sphere, –polyhedron, –mesh (BVH), hollow bounding box | §8 |
+//! | [`detection`] | the collision detection database, obstacle lists, zones | §8, §2 |
+//! | [`scene`] | scene files (TOML) into a detection database | §8 |
 //! | [`trajectory`] | trapezoidal profiles in the 7 task coordinates | §9 (Test buttons) |
 //!
 //! Units are SI throughout: metres, radians, seconds. Model files may be
 //! written in inches or degrees; they are converted once, at load.
 
 pub mod arm_angle;
+pub mod avoidance;
 pub mod config_control;
+pub mod detection;
 pub mod geometry;
 pub mod kinematics;
 pub mod model;
+pub mod scene;
 pub mod singularity;
 pub mod so3;
 pub mod trajectory;

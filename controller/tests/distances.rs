@@ -298,3 +298,110 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn the_mesh_bvh_finds_the_same_nearest_triangle_as_testing_every_one() {
+    use controller::geometry::mesh::TriangleMesh;
+    let mut rng = common::rng(15);
+    // A bumpy closed surface: a UV sphere with random radial noise (triangles stay valid).
+    let (rings, sectors) = (20, 30);
+    let mut v = Vec::new();
+    for i in 0..=rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..sectors {
+            let ph = std::f64::consts::TAU * j as f64 / sectors as f64;
+            let r = 0.5 + rng.random_range(-0.02..0.02);
+            v.push(Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * r);
+        }
+    }
+    let mut t = Vec::new();
+    for i in 0..rings {
+        for j in 0..sectors {
+            let (a, b) = (i * sectors + j, i * sectors + (j + 1) % sectors);
+            let (c, d) = ((i + 1) * sectors + j, (i + 1) * sectors + (j + 1) % sectors);
+            if i > 0 {
+                t.push([a, c, b]);
+            }
+            if i + 1 < rings {
+                t.push([b, c, d]);
+            }
+        }
+    }
+    let mesh = TriangleMesh::new(&v, &t).unwrap();
+    for _ in 0..2_000 {
+        let seg = LineSegment::new(random_point(&mut rng, 1.2), random_point(&mut rng, 1.2));
+        let brute = mesh.segment_distance_brute(&seg);
+        let bvh = mesh.segment_distance(&seg, f64::INFINITY);
+        assert!((bvh.distance - brute.distance).abs() < 1e-12, "{} vs {}", bvh.distance, brute.distance);
+        // With a cut-off: the same answer when within it, nothing when not.
+        let cut = mesh.segment_distance(&seg, 0.1);
+        if brute.distance < 0.1 {
+            assert!((cut.distance - brute.distance).abs() < 1e-12);
+        } else {
+            assert!(cut.distance.is_infinite());
+        }
+    }
+}
+
+/// A random convex prism or frustum: an n-gon at z = −h scaled by 1 and at
+/// z = +h scaled by `taper`, rotated and moved at random.
+fn random_polyhedron(rng: &mut impl Rng) -> (controller::geometry::polyhedron::ConvexPolyhedron, Vec<Vec3>) {
+    let n = rng.random_range(3..10);
+    let (r, h, taper) = (rng.random_range(0.1..0.8), rng.random_range(0.05..0.6), rng.random_range(0.3..1.0));
+    let rot = controller::so3::exp(&random_point(rng, 3.0));
+    let c = random_point(rng, 0.5);
+    let mut v = Vec::new();
+    for (z, k) in [(-h, 1.0), (h, taper)] {
+        for i in 0..n {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            v.push(c + rot * Vec3::new(r * k * a.cos(), r * k * a.sin(), z));
+        }
+    }
+    let mut faces = vec![(0..n).rev().collect::<Vec<_>>(), (n..2 * n).collect()];
+    for i in 0..n {
+        faces.push(vec![i, (i + 1) % n, n + (i + 1) % n, n + i]);
+    }
+    (controller::geometry::polyhedron::ConvexPolyhedron::new(&v, &faces).unwrap(), v)
+}
+
+fn point_polyhedron(p: &Vec3, poly: &controller::geometry::polyhedron::ConvexPolyhedron) -> f64 {
+    if poly.faces().iter().all(|f| f.plane_distance(p) <= 0.0) {
+        return 0.0;
+    }
+    poly.faces().iter().map(|f| point_polygon(p, f)).fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn segment_polyhedron_agrees_with_brute_force_and_with_the_box_query() {
+    use controller::geometry::polyhedron::segment_polyhedron;
+    let mut rng = common::rng(16);
+    let mut worst = 0.0f64;
+    for _ in 0..5_000 {
+        let (poly, _) = random_polyhedron(&mut rng);
+        let (p, _) = random_pair(&mut rng);
+        let c = segment_polyhedron(&p, &poly);
+        let brute = convex_min(|s| point_polyhedron(&p.at(s), &poly));
+        worst = worst.max((c.distance - brute).abs());
+        check_pair_realises(&c, &p, point_polyhedron(&c.on_obstacle, &poly));
+    }
+    assert!(worst <= 1e-9, "worst {worst:e}");
+    // A box as a polyhedron gives what the box query gives.
+    for _ in 0..2_000 {
+        let b = random_box(&mut rng);
+        let k = b.corners();
+        // corners(): bit 0 → x, bit 1 → y, bit 2 → z.
+        let faces = vec![
+            vec![0, 2, 3, 1],
+            vec![4, 5, 7, 6],
+            vec![0, 1, 5, 4],
+            vec![2, 6, 7, 3],
+            vec![0, 4, 6, 2],
+            vec![1, 3, 7, 5],
+        ];
+        let poly = controller::geometry::polyhedron::ConvexPolyhedron::new(&k, &faces).unwrap();
+        let (p, _) = random_pair(&mut rng);
+        let a = segment_polyhedron(&p, &poly).distance;
+        let bb = segment_box(&p, &b).distance;
+        assert!((a - bb).abs() < 1e-9, "{a} vs {bb}");
+    }
+}

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 pub mod demo;
+pub mod detect;
 pub mod kin;
 
 /// standoff: real-time whole-arm collision avoidance for 7-DOF arms
@@ -19,6 +20,8 @@ pub struct Cli {
 pub enum Command {
     /// Check an arm model: forward kinematics (--q) or configuration control (--pose/--phi).
     Kin(Box<kin::KinArgs>),
+    /// One obstacle-detection query: nearest object per zone and everything within the threshold.
+    Detect(Box<detect::DetectArgs>),
     /// The embedded demo (README's first command).
     Demo(demo::DemoArgs),
 }
@@ -27,6 +30,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Kin(args) => kin::run(&args),
+        Command::Detect(args) => detect::run(&args),
         Command::Demo(args) => demo::run(&args),
     }
 }

@@ -1,13 +1,13 @@
 //! Segment – solid box (oriented) distance.
 //!
-//! In the box frame the box is `[−h, h]`. If the segment enters the box
-//! (slab clipping) the distance is 0. Otherwise the nearest pair is either
-//! an end point against the box (clamp the point to `[−h, h]`) or the
-//! segment against one of the 12 edges: a nearest point inside a face with
-//! an interior segment point would need the segment parallel to that face,
-//! and then an end point or an edge crossing does as well.
-
-use super::segment::segment_segment;
+//! In the box frame the box is `[−h, h]` and the segment is
+//! `x(s) = a + s·d`, s ∈ [0, 1]. The squared distance from x(s) to the box,
+//! `g(s) = Σₖ excessₖ(s)²` with `excessₖ = max(0, |xₖ(s)| − hₖ)` (signed
+//! toward the violated face), is convex and piecewise quadratic: its pieces
+//! change only where xₖ(s) = ±hₖ, at most six breakpoints. On each piece
+//! every excess is affine, `αₖ + βₖ·s`, so the piece's minimum is at
+//! `s* = −Σαβ / Σβ²` clamped to the piece. The least over the pieces is the
+//! exact distance — zero when the segment enters the box.
 use super::{Closest, LineSegment};
 use crate::Vec3;
 use nalgebra::Matrix3;
@@ -41,61 +41,78 @@ impl Obb {
     }
 }
 
-/// Entry parameter of `seg` (local frame) into `[−h, h]`, if it enters.
-fn clip(a: &Vec3, b: &Vec3, h: &Vec3) -> Option<f64> {
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    let d = b - a;
-    for k in 0..3 {
-        if d[k].abs() < 1e-300 {
-            if a[k] < -h[k] || a[k] > h[k] {
-                return None;
-            }
-        } else {
-            let (mut u, mut v) = ((-h[k] - a[k]) / d[k], (h[k] - a[k]) / d[k]);
-            if u > v {
-                std::mem::swap(&mut u, &mut v);
-            }
-            t0 = t0.max(u);
-            t1 = t1.min(v);
-            if t0 > t1 {
-                return None;
-            }
-        }
-    }
-    Some(t0)
-}
-
 /// Exact nearest pair between `seg` and the solid box `b`.
 pub fn segment_box(seg: &LineSegment, b: &Obb) -> Closest {
     let la = b.local_of(&seg.a);
     let lb = b.local_of(&seg.b);
     let h = b.half;
-    if let Some(t) = clip(&la, &lb, &h) {
-        let x = seg.at(t);
-        return Closest { distance: 0.0, s: t, on_segment: x, on_obstacle: x };
-    }
-    let local = LineSegment::new(la, lb);
-    let mut best = Closest::far();
-    for (s, p) in [(0.0, la), (1.0, lb)] {
-        let q = Vec3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z));
-        best = best.min(Closest { distance: (p - q).norm(), s, on_segment: p, on_obstacle: q });
-    }
-    for axis in 0..3 {
-        let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-        for (su, sv) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
-            let mut p = Vec3::zeros();
-            p[u] = su * h[u];
-            p[v] = sv * h[v];
-            let mut q = p;
-            p[axis] = -h[axis];
-            q[axis] = h[axis];
-            best = best.min(segment_segment(&local, &LineSegment::new(p, q)));
+    let d = lb - la;
+    // Breakpoints in (0, 1), sorted (insertion sort on a fixed array).
+    let mut cuts = [0.0f64; 8];
+    let mut n = 1;
+    for k in 0..3 {
+        if d[k] != 0.0 {
+            for plane in [-h[k], h[k]] {
+                let t = (plane - la[k]) / d[k];
+                if t > 0.0 && t < 1.0 {
+                    let mut i = n;
+                    while i > 1 && cuts[i - 1] > t {
+                        cuts[i] = cuts[i - 1];
+                        i -= 1;
+                    }
+                    cuts[i] = t;
+                    n += 1;
+                }
+            }
         }
     }
-    Closest {
-        distance: best.distance,
-        s: best.s,
-        on_segment: b.world_of(&best.on_segment),
-        on_obstacle: b.world_of(&best.on_obstacle),
+    cuts[n] = 1.0;
+    let (mut best_s, mut best_g) = (0.0, f64::INFINITY);
+    for i in 0..n {
+        let (lo, hi) = (cuts[i], cuts[i + 1]);
+        let mid = 0.5 * (lo + hi);
+        // Affine excess on this piece: α + β·s per violated axis.
+        let (mut sab, mut sbb) = (0.0, 0.0);
+        let mut violated = false;
+        for k in 0..3 {
+            let xm = la[k] + d[k] * mid;
+            let (alpha, beta) = if xm > h[k] {
+                (la[k] - h[k], d[k])
+            } else if xm < -h[k] {
+                (la[k] + h[k], d[k])
+            } else {
+                continue;
+            };
+            sab += alpha * beta;
+            sbb += beta * beta;
+            violated = true;
+        }
+        if !violated {
+            // This piece runs inside the box: the segment enters it.
+            let x = seg.at(mid);
+            return Closest { distance: 0.0, s: mid, on_segment: x, on_obstacle: x };
+        }
+        let s = if sbb > 0.0 { (-sab / sbb).clamp(lo, hi) } else { lo };
+        let x = la + d * s;
+        let excess = Vec3::new(excess(x.x, h.x), excess(x.y, h.y), excess(x.z, h.z));
+        let g = excess.norm_squared();
+        if g < best_g {
+            best_g = g;
+            best_s = s;
+        }
+    }
+    let x = la + d * best_s;
+    let q = Vec3::new(x.x.clamp(-h.x, h.x), x.y.clamp(-h.y, h.y), x.z.clamp(-h.z, h.z));
+    Closest { distance: best_g.sqrt(), s: best_s, on_segment: seg.at(best_s), on_obstacle: b.world_of(&q) }
+}
+
+#[inline]
+fn excess(x: f64, h: f64) -> f64 {
+    if x > h {
+        x - h
+    } else if x < -h {
+        x + h
+    } else {
+        0.0
     }
 }

@@ -14,7 +14,9 @@
 //!   segment pierces the face; otherwise the least of (each end point whose
 //!   projection falls inside: |d_f|) and (the segment against each edge).
 //!   Both sets are convex, so the nearest pair has an end point of the
-//!   segment against the face, or the segment against the boundary;
+//!   segment against the face, or the segment against the boundary. When
+//!   both end points project inside (and the segment does not pierce), the
+//!   nearer end point is the answer and the edges are skipped;
 //! - **the paper's variant** ([`paper_endpoint_projection`]): only the
 //!   link's distal end point is projected, and the face is ignored when the
 //!   projection falls outside it.
@@ -51,6 +53,7 @@ pub struct ConvexPolygon {
     normal: Vec3,
     offset: f64,
     centroid: Vec3,
+    radius: f64,
 }
 
 impl ConvexPolygon {
@@ -100,7 +103,8 @@ impl ConvexPolygon {
         let edge_normals =
             (0..n).map(|i| (vertices[(i + 1) % n] - vertices[i]).cross(&normal).normalize()).collect();
         let offset = normal.dot(&centroid);
-        Ok(ConvexPolygon { vertices, edge_normals, normal, offset, centroid })
+        let radius = vertices.iter().map(|v| (v - centroid).norm()).fold(0.0, f64::max);
+        Ok(ConvexPolygon { vertices, edge_normals, normal, offset, centroid, radius })
     }
 
     pub fn vertices(&self) -> &[Vec3] {
@@ -114,6 +118,11 @@ impl ConvexPolygon {
 
     pub fn centroid(&self) -> Vec3 {
         self.centroid
+    }
+
+    /// Radius of the sphere about the centroid that holds the face.
+    pub fn radius(&self) -> f64 {
+        self.radius
     }
 
     /// Signed distance of `p` from the face's plane (eq. 29–30), + outside.
@@ -150,11 +159,19 @@ pub fn segment_polygon(seg: &LineSegment, poly: &ConvexPolygon) -> Closest {
         }
     }
     let mut best = Closest::far();
+    let mut inside = 0;
     for (s, p, d) in [(0.0, seg.a, da), (1.0, seg.b, db)] {
         let q = p - poly.normal * d;
         if poly.contains_projection(&q) {
             best = best.min(Closest { distance: d.abs(), s, on_segment: p, on_obstacle: q });
+            inside += 1;
         }
+    }
+    // Both ends over the face (so the whole segment is, the face being
+    // convex) and on one side: the plane distance is affine along the
+    // segment, so its least |d_f| is at an end point. No edge can be nearer.
+    if inside == 2 {
+        return best;
     }
     for edge in poly.edges() {
         best = best.min(segment_segment(seg, &edge));

@@ -2,8 +2,15 @@
 //! its faces' half-spaces (n̂·p ≤ n̂·p₀). A segment that enters it (clipped
 //! against every plane, Cyrus–Beck) is at distance 0; otherwise the nearest
 //! pair lies on the boundary: the least segment–face distance.
+//!
+//! Two prunings keep this cheap, both exact: a face with both segment end
+//! points behind its plane cannot hold the nearest point (the nearest
+//! segment point x lies in front of the nearest face, and x is a convex
+//! combination of the end points); and a face whose bounding sphere is
+//! farther than the best found so far (or the caller's cut-off) is skipped.
 
-use super::polygon::{ConvexPolygon, PolygonError, segment_polygon};
+use super::polygon::{ConvexPolygon, PolygonError};
+use super::segment::{point_segment, segment_segment};
 use super::{Closest, LineSegment};
 use crate::Vec3;
 
@@ -30,6 +37,8 @@ pub enum PolyhedronError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConvexPolyhedron {
     faces: Vec<ConvexPolygon>,
+    /// Each edge once, with the two faces it borders.
+    edges: Vec<(LineSegment, [usize; 2])>,
 }
 
 impl ConvexPolyhedron {
@@ -66,7 +75,20 @@ impl ConvexPolyhedron {
                 }
             }
         }
-        Ok(ConvexPolyhedron { faces: out })
+        // Unique edges: a closed surface has each (i, j) once in each winding.
+        let mut edges: Vec<((usize, usize), LineSegment, [usize; 2])> = Vec::new();
+        for (f, idx) in faces.iter().enumerate() {
+            for k in 0..idx.len() {
+                let (i, j) = (idx[k], idx[(k + 1) % idx.len()]);
+                let key = (i.min(j), i.max(j));
+                match edges.iter_mut().find(|(e, _, _)| *e == key) {
+                    Some((_, _, adj)) => adj[1] = f,
+                    None => edges.push((key, LineSegment::new(vertices[i], vertices[j]), [f, f])),
+                }
+            }
+        }
+        let edges = edges.into_iter().map(|(_, s, adj)| (s, adj)).collect();
+        Ok(ConvexPolyhedron { faces: out, edges })
     }
 
     pub fn faces(&self) -> &[ConvexPolygon] {
@@ -97,9 +119,62 @@ impl ConvexPolyhedron {
 
 /// Exact nearest pair between `seg` and the solid `poly`.
 pub fn segment_polyhedron(seg: &LineSegment, poly: &ConvexPolyhedron) -> Closest {
+    segment_polyhedron_within(seg, poly, f64::INFINITY)
+}
+
+/// The same, considering only answers nearer than `cutoff` (distance ∞ when none).
+///
+/// Outside the solid, the nearest obstacle point lies on a face that an end
+/// point of the segment is in front of (a *front* face): candidates are the
+/// end points over front faces and the segment against each edge that
+/// borders a front face — each shared edge once.
+pub fn segment_polyhedron_within(seg: &LineSegment, poly: &ConvexPolyhedron, cutoff: f64) -> Closest {
     if let Some(t) = poly.clip(seg) {
         let x = seg.at(t);
         return Closest { distance: 0.0, s: t, on_segment: x, on_obstacle: x };
     }
-    poly.faces.iter().fold(Closest::far(), |best, f| best.min(segment_polygon(seg, f)))
+    const MAX_FACES: usize = 64;
+    let mut front = [false; MAX_FACES];
+    let many = poly.faces.len() > MAX_FACES;
+    let mut best = Closest::far();
+    let mut bound = cutoff;
+    let mut all_inside_some_face = false;
+    for (i, f) in poly.faces.iter().enumerate() {
+        let (da, db) = (f.plane_distance(&seg.a), f.plane_distance(&seg.b));
+        if da <= 0.0 && db <= 0.0 {
+            continue;
+        }
+        if i < MAX_FACES {
+            front[i] = true;
+        }
+        if point_segment(seg, &f.centroid()).distance - f.radius() >= bound {
+            continue;
+        }
+        let mut inside = 0;
+        for (s, p, d) in [(0.0, seg.a, da), (1.0, seg.b, db)] {
+            let q = p - f.normal() * d;
+            if d > 0.0 && f.contains_projection(&q) {
+                inside += 1;
+                if d < best.distance {
+                    best = Closest { distance: d, s, on_segment: p, on_obstacle: q };
+                    bound = bound.min(d);
+                }
+            }
+        }
+        all_inside_some_face |= inside == 2;
+    }
+    // Both end points over one front face: the nearer end point is exact.
+    if all_inside_some_face {
+        return best;
+    }
+    for (e, adj) in &poly.edges {
+        if !(many || front[adj[0]] || front[adj[1]]) {
+            continue;
+        }
+        let c = segment_segment(seg, e);
+        if c.distance < best.distance {
+            best = c;
+        }
+    }
+    if best.distance >= cutoff { Closest::far() } else { best }
 }

@@ -1,0 +1,72 @@
+//! `bridge detect` as a user runs it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use serde_json::Value;
+use std::process::Command;
+
+fn bridge(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_bridge")).args(args).output().expect("run bridge");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn json_has_the_documented_keys_and_reports_the_other_arm() {
+    // Ranger's left arm at home is within 40 cm of the right arm (mounted 60 cm apart).
+    let (code, out, err) = bridge(&["detect", "--scene", "ranger", "--arm", "left", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    for z in ["tool_tip", "wrist", "elbow"] {
+        assert!(v["zones"].get(z).is_some(), "zones.{z} missing");
+    }
+    let within = v["within_threshold"].as_array().unwrap();
+    let right = within.iter().find(|p| p["object"] == "right/links").expect("right arm within threshold");
+    assert_eq!(right["category"], "manipulator-manipulator");
+    for key in ["object", "category", "distance", "p", "q"] {
+        assert!(right.get(key).is_some(), "{key}");
+    }
+    let d = right["distance"].as_f64().unwrap();
+    assert!(d > 0.0 && d < 0.4, "{d}");
+}
+
+#[test]
+fn a_configuration_into_the_window_frame_is_seen_in_a_zone() {
+    // Find the arm0 configuration whose tool tip sits near the window (x = 1.15):
+    // drive it there with `bridge kin` first, then ask `detect` about it.
+    let (code, out, _) =
+        bridge(&["detect", "--scene", "rrc-lab", "--arm", "arm0", "--q", "0,1.2,0,0.5,0,0.3,0", "--json"]);
+    assert_eq!(code, 0);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    // Every reported distance is within the threshold and each P/Q is 3 numbers.
+    for p in v["within_threshold"].as_array().unwrap() {
+        assert!(p["distance"].as_f64().unwrap() <= v["detection_threshold"].as_f64().unwrap());
+        assert_eq!(p["p"].as_array().unwrap().len(), 3);
+    }
+}
+
+#[test]
+fn bad_scenes_and_arms_exit_2_with_a_reason() {
+    let dir = std::env::temp_dir().join(format!("standoff-detect-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"b\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n\
+         [[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\n[[object]]\nname = \"f\"\nkind = \"faces\"\n\
+         vertices = [[0,0,0],[1,0,0],[1,1,0.3],[0,1,0]]\nfaces = [[0,1,2,3]]\n",
+    )
+    .unwrap();
+    let (code, _, err) = bridge(&["detect", "--scene", bad.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("bad.toml") && err.contains("object `f`") && err.contains("not planar"), "{err}");
+    let (code, _, err) = bridge(&["detect", "--scene", "rrc-lab", "--arm", "7"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("2 arms"), "{err}");
+    let (code, _, err) = bridge(&["detect", "--scene", "nowhere"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown scene"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,378 @@
+//! The collision-avoidance controller (SPEC §3–6): one PI loop per zone,
+//! perturbing the reference task coordinates so the virtual force of each
+//! zone's nearest obstacle is nullified.
+//!
+//! | zone | perturbs | equations |
+//! |---|---|---|
+//! | tool tip | tool position: `x_c = x_r + x⃗_f`, `x⃗_f = k(K_p e⃗ + K_i ∫e⃗)` | eq. 1–3 |
+//! | wrist | tool orientation about T: `R_c = exp([R⃗_f]×)·R_r`, `R⃗_f = (r⃗/r²) × Q⃗_f` | eq. 4–9 (eq. 7 corrected) |
+//! | elbow | arm angle: `φ_c = φ_r + φ_f`, `φ_f = (k/r)(k_p e_m + k_i ∫e_m)` | eq. 10–13 |
+//!
+//! K, K_p, K_i are the paper's 7×7 diagonals ([`Gains`]): entries 0–2 act on
+//! the position perturbation's world x, y, z; 3–5 on the rotation vector's
+//! world x, y, z; 6 on the arm angle. K scales the nonlinear gain per
+//! coordinate (1 = the paper's; 0 switches a coordinate's avoidance off).
+//!
+//! **Frames (SPEC §4).** R⃗_f is a world-frame rotation vector, so the
+//! command is `R_c = ΔR·R_r`; the tool tip T does not move. **Sign of the
+//! arm-angle intrusion (SPEC §5).** `e_m = sign((u × (Q − H))·(Q − P))·|e⃗|`
+//! with u = unit(W − S) and H the foot of Q on S–W: positive e_m means that
+//! increasing φ moves Q away from P.
+//!
+//! Each step is allocation-free. A non-finite distance or point holds that
+//! zone's last perturbation and says so in the status; a NaN never reaches
+//! a command.
+
+pub mod pi;
+pub mod sim;
+pub mod stability;
+
+use crate::config_control::TaskTarget;
+use crate::detection::{Zone, Zones};
+use crate::kinematics::ArmPose;
+use crate::{Vec3, so3};
+pub use pi::{IntrusionLoop, LoopParams, nonlinear_gain};
+
+/// The paper's diagonal gain matrices K, K_p, K_i (7 entries each).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    pub k: [f64; 7],
+    pub kp: [f64; 7],
+    pub ki: [f64; 7],
+}
+
+impl Gains {
+    /// The same k_p and k_i for all 7 coordinates, K = 1.
+    pub fn uniform(kp: f64, ki: f64) -> Self {
+        Gains { k: [1.0; 7], kp: [kp; 7], ki: [ki; 7] }
+    }
+
+    fn is_valid(&self) -> bool {
+        self.k.iter().chain(&self.kp).chain(&self.ki).all(|x| x.is_finite() && *x >= 0.0)
+    }
+}
+
+/// Everything the controller is tuned by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AvoidanceParams {
+    pub gains: Gains,
+    pub loops: LoopParams,
+    /// A global stand-off distance d_r (m) overriding each object's.
+    pub stand_off: Option<f64>,
+    /// Below this lever arm (m) the wrist and elbow perturbations hold
+    /// (r⃗ = Q − T or Q − H too short to turn into a rotation).
+    pub min_lever: f64,
+    /// Avoidance on; when off the perturbations ramp to zero at the rate limit.
+    pub enabled: bool,
+}
+
+impl Default for AvoidanceParams {
+    fn default() -> Self {
+        AvoidanceParams {
+            gains: Gains::uniform(0.2, 0.2),
+            loops: LoopParams::default(),
+            stand_off: None,
+            min_lever: 0.01,
+            enabled: true,
+        }
+    }
+}
+
+/// Why parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AvoidanceError {
+    #[error("gains must be finite and ≥ 0")]
+    Gains,
+    #[error("loop parameters must be finite, ≥ 0, with rate limit and reset time > 0")]
+    Loop,
+    #[error("stand-off distance must be finite and ≥ 0")]
+    StandOff,
+    #[error("minimum lever arm must be finite and > 0")]
+    Lever,
+}
+
+/// The arm points the perturbations need: S and W (the arm-angle axis)
+/// and the tool tip T (the wrist rotation's centre), world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPoints {
+    pub s: Vec3,
+    pub w: Vec3,
+    pub t: Vec3,
+}
+
+impl From<&ArmPose> for ArmPoints {
+    fn from(p: &ArmPose) -> Self {
+        ArmPoints { s: p.s, w: p.w, t: p.t }
+    }
+}
+
+/// The perturbation applied to the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Perturbation {
+    /// x⃗_f (m, world).
+    pub position: Vec3,
+    /// R⃗_f (rad, world rotation vector).
+    pub rotation: Vec3,
+    /// φ_f (rad).
+    pub arm_angle: f64,
+}
+
+/// One zone's view for reports and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ZoneStatus {
+    /// An obstacle is in this zone (within the detection threshold).
+    pub present: bool,
+    /// e = d_r − d_m (m; ≤ 0 when not intruding).
+    pub intrusion: f64,
+    /// The nonlinear gain k.
+    pub gain: f64,
+    /// Spring part k·K_i·∫e and damper part k·K_p·e, as the signed length
+    /// along the perturbation's direction (m; for the elbow, arc length).
+    pub spring: f64,
+    pub damper: f64,
+    /// The virtual force F = k_i·e + k_p·ė.
+    pub force: f64,
+    /// A non-finite input was seen this step; the last perturbation is held.
+    pub held: bool,
+}
+
+/// What the last step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AvoidanceStatus {
+    pub perturbation: Perturbation,
+    /// Tool tip, wrist, elbow.
+    pub zones: [ZoneStatus; 3],
+    /// Any perturbation is non-zero.
+    pub applying: bool,
+    /// The reference was not finite: the last finite command was held.
+    pub reference_held: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct ZoneState {
+    lp: IntrusionLoop,
+    /// The last rate-limited output (position: x⃗_f; wrist: R⃗_f; elbow: (φ_f, 0, 0)).
+    out: Vec3,
+}
+
+/// The whole-arm avoidance controller (SPEC §6).
+#[derive(Debug, Clone)]
+pub struct Avoidance {
+    params: AvoidanceParams,
+    zones: [ZoneState; 3],
+    status: AvoidanceStatus,
+    last_command: Option<TaskTarget>,
+}
+
+fn finite3(v: &Vec3) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn sub3(a: &[f64; 7], i: usize) -> Vec3 {
+    Vec3::new(a[i], a[i + 1], a[i + 2])
+}
+
+impl Avoidance {
+    pub fn new(params: AvoidanceParams) -> Result<Self, AvoidanceError> {
+        Self::validate(&params)?;
+        Ok(Avoidance {
+            params,
+            zones: Default::default(),
+            status: AvoidanceStatus::default(),
+            last_command: None,
+        })
+    }
+
+    fn validate(p: &AvoidanceParams) -> Result<(), AvoidanceError> {
+        if !p.gains.is_valid() {
+            return Err(AvoidanceError::Gains);
+        }
+        if !p.loops.is_valid() {
+            return Err(AvoidanceError::Loop);
+        }
+        if p.stand_off.is_some_and(|d| !(d.is_finite() && d >= 0.0)) {
+            return Err(AvoidanceError::StandOff);
+        }
+        if !(p.min_lever.is_finite() && p.min_lever > 0.0) {
+            return Err(AvoidanceError::Lever);
+        }
+        Ok(())
+    }
+
+    pub fn params(&self) -> &AvoidanceParams {
+        &self.params
+    }
+
+    /// Change parameters on line (validated; a refused change changes nothing).
+    pub fn set_params(&mut self, params: AvoidanceParams) -> Result<(), AvoidanceError> {
+        Self::validate(&params)?;
+        self.params = params;
+        Ok(())
+    }
+
+    pub fn status(&self) -> &AvoidanceStatus {
+        &self.status
+    }
+
+    /// Forget all state (a new run).
+    pub fn reset(&mut self) {
+        self.zones = Default::default();
+        self.status = AvoidanceStatus::default();
+        self.last_command = None;
+    }
+
+    /// One iteration: from the zones' nearest obstacles and the current pose,
+    /// perturb `reference` into the command. Allocation-free. `None` only if
+    /// the reference is not finite and no finite command was ever made: the
+    /// caller must then hold the arm.
+    pub fn step(
+        &mut self,
+        dt: f64,
+        zones: &Zones,
+        pose: &ArmPoints,
+        reference: &TaskTarget,
+    ) -> Option<TaskTarget> {
+        let lp = self.params.loops;
+        let g = self.params.gains;
+        let on = self.params.enabled && dt > 0.0 && dt.is_finite();
+        let ones = Vec3::repeat(1.0);
+        let d_r = self.params.stand_off;
+        let min_lever = self.params.min_lever;
+        for (zi, zone) in Zone::ALL.into_iter().enumerate() {
+            let prox = if on { zones.get(zone).copied() } else { None };
+            let state = &mut self.zones[zi];
+            let st = &mut self.status.zones[zi];
+            st.present = prox.is_some();
+            st.held = false;
+            // The target output of this zone, before the rate limit; `None` = hold.
+            let target: Option<(Vec3, f64)> = match prox {
+                None => {
+                    // Clear (or avoidance off): decay and ramp the output to zero.
+                    let clear_dt = if dt > 0.0 && dt.is_finite() { dt } else { 0.0 };
+                    state.lp.integral *= (-clear_dt / lp.reset_tau).exp();
+                    state.lp.k = 0.0;
+                    state.lp.e = f64::NEG_INFINITY;
+                    state.lp.force = 0.0;
+                    st.intrusion = f64::NEG_INFINITY;
+                    st.gain = 0.0;
+                    st.spring = 0.0;
+                    st.damper = 0.0;
+                    st.force = 0.0;
+                    Some((Vec3::zeros(), lp.rate_limit))
+                }
+                Some(p) => {
+                    let e = d_r.unwrap_or(p.stand_off) - p.distance;
+                    let qp = p.q - p.p;
+                    let ok = e.is_finite() && finite3(&p.p) && finite3(&p.q) && finite3(&pose.t);
+                    if !ok {
+                        None
+                    } else {
+                        let n = qp.norm();
+                        let dir = if n > 0.0 { qp / n } else { Vec3::zeros() };
+                        match zone {
+                            Zone::ToolTip => {
+                                let (kp, ki, kk) = (sub3(&g.kp, 0), sub3(&g.ki, 0), sub3(&g.k, 0));
+                                state.lp.update(dt, e, &dir, &kp, &ki, &lp).map(|o| {
+                                    let spring = kk.component_mul(&o.spring);
+                                    let damper = kk.component_mul(&o.damper);
+                                    st.spring = spring.dot(&dir);
+                                    st.damper = damper.dot(&dir);
+                                    (spring + damper, lp.rate_limit)
+                                })
+                            }
+                            Zone::Wrist => {
+                                let r = p.q - pose.t;
+                                let rn = r.norm();
+                                if rn < min_lever {
+                                    None
+                                } else {
+                                    state.lp.update(dt, e, &dir, &ones, &ones, &lp).map(|o| {
+                                        let lever = r / (rn * rn);
+                                        let (kp, ki, kk) = (sub3(&g.kp, 3), sub3(&g.ki, 3), sub3(&g.k, 3));
+                                        let spring =
+                                            kk.component_mul(&ki.component_mul(&lever.cross(&o.spring)));
+                                        let damper =
+                                            kk.component_mul(&kp.component_mul(&lever.cross(&o.damper)));
+                                        // As displacements of Q along e⃗: |R_f|·r.
+                                        st.spring = spring.norm() * rn;
+                                        st.damper = damper.norm() * rn;
+                                        (spring + damper, lp.rate_limit / rn)
+                                    })
+                                }
+                            }
+                            Zone::Elbow => {
+                                let (s, w) = (pose.s, pose.w);
+                                let sw = w - s;
+                                let swn = sw.norm();
+                                let u = if swn > 0.0 { sw / swn } else { Vec3::zeros() };
+                                let h = s + u * (p.q - s).dot(&u);
+                                let qh = p.q - h;
+                                let r = qh.norm();
+                                if r < min_lever || swn == 0.0 {
+                                    None
+                                } else {
+                                    let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
+                                    let d = Vec3::new(sign, 0.0, 0.0);
+                                    let one = Vec3::new(1.0, 0.0, 0.0);
+                                    state.lp.update(dt, e, &d, &one, &one, &lp).map(|o| {
+                                        let spring = g.k[6] * g.ki[6] * o.spring.x;
+                                        let damper = g.k[6] * g.kp[6] * o.damper.x;
+                                        st.spring = spring;
+                                        st.damper = damper;
+                                        (Vec3::new((spring + damper) / r, 0.0, 0.0), lp.rate_limit / r)
+                                    })
+                                }
+                            }
+                        }
+                    }
+                }
+            };
+            match target {
+                Some((t, limit)) => {
+                    let mut t = t;
+                    // Cap the perturbation's size (position: m; rotations: rad ≈ m/lever).
+                    let n = t.norm();
+                    let cap = if zi == 0 { lp.max_perturbation } else { std::f64::consts::FRAC_PI_2 };
+                    if n > cap {
+                        t *= cap / n;
+                    }
+                    let limit = if prox.is_none() && zi > 0 {
+                        // Ramping a rotation to zero with no lever arm at hand:
+                        // the rate limit over a 10 cm lever.
+                        lp.rate_limit / 0.1
+                    } else {
+                        limit
+                    };
+                    state.out = pi::rate_limit(&state.out, &t, limit);
+                    if let Some(_p) = prox {
+                        st.intrusion = state.lp.e;
+                        st.gain = state.lp.k;
+                        st.force = state.lp.force;
+                    }
+                }
+                None => st.held = true,
+            }
+        }
+        let pert = Perturbation {
+            position: self.zones[0].out,
+            rotation: self.zones[1].out,
+            arm_angle: self.zones[2].out.x,
+        };
+        self.status.perturbation = pert;
+        self.status.applying =
+            pert.position.norm() > 0.0 || pert.rotation.norm() > 0.0 || pert.arm_angle != 0.0;
+        let cmd = TaskTarget {
+            position: reference.position + pert.position,
+            rotation: so3::exp(&pert.rotation) * reference.rotation,
+            phi: reference.phi + pert.arm_angle,
+        };
+        self.status.reference_held = false;
+        if cmd.is_finite() {
+            self.last_command = Some(cmd);
+            Some(cmd)
+        } else {
+            self.status.reference_held = true;
+            self.last_command
+        }
+    }
+}

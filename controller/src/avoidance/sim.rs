@@ -1,0 +1,358 @@
+//! A closed-loop simulation harness (no I/O, injected clock): the inner
+//! loop of each task coordinate is `G(s) = b/(s² + a·s + b)` (SPEC §7),
+//! the avoidance controller closes the outer loop, and the paper's
+//! Simulations 1 and 2 (SPEC §9) are canned drivers over it.
+//!
+//! Time is a step counter times Δt: a run is a pure function of its
+//! configuration, so it replays bit-for-bit.
+//!
+//! The drivers record traces (they allocate: they are test and plotting
+//! harnesses, not the servo path); the avoidance step inside does not.
+
+use super::{ArmPoints, Avoidance, AvoidanceError, AvoidanceParams};
+use crate::Vec3;
+use crate::config_control::TaskTarget;
+use crate::detection::{Category, Proximity, Zone, Zones};
+use crate::kinematics::Segment;
+use crate::trajectory::Trapezoid;
+use nalgebra::Matrix3;
+
+/// One coordinate's closed inner loop: `ẍ = b·(u − x) − a·ẋ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisPlant {
+    pub a: f64,
+    pub b: f64,
+    pub x: f64,
+    pub v: f64,
+}
+
+impl AxisPlant {
+    /// At rest at `x`.
+    pub fn new(a: f64, b: f64, x: f64) -> Self {
+        AxisPlant { a, b, x, v: 0.0 }
+    }
+
+    /// Advance by `dt` holding the command `u` (RK4, 4 sub-steps).
+    pub fn step(&mut self, u: f64, dt: f64) {
+        let f = |x: f64, v: f64| (v, self.b * (u - x) - self.a * v);
+        let h = dt / 4.0;
+        for _ in 0..4 {
+            let (k1x, k1v) = f(self.x, self.v);
+            let (k2x, k2v) = f(self.x + 0.5 * h * k1x, self.v + 0.5 * h * k1v);
+            let (k3x, k3v) = f(self.x + 0.5 * h * k2x, self.v + 0.5 * h * k2v);
+            let (k4x, k4v) = f(self.x + h * k3x, self.v + h * k3v);
+            self.x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            self.v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        }
+    }
+}
+
+/// The injected clock: step k is at time k·Δt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    pub dt: f64,
+    pub step: u64,
+}
+
+impl Clock {
+    pub fn new(rate_hz: f64) -> Self {
+        Clock { dt: 1.0 / rate_hz, step: 0 }
+    }
+
+    pub fn now(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    pub fn tick(&mut self) {
+        self.step += 1;
+    }
+}
+
+/// A recorded run: one row per iteration.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trace {
+    pub t: Vec<f64>,
+    /// The reference coordinate (m or rad).
+    pub reference: Vec<f64>,
+    /// The commanded (perturbed) coordinate.
+    pub commanded: Vec<f64>,
+    /// The achieved coordinate (the inner loop's output).
+    pub achieved: Vec<f64>,
+    /// Intrusion e = d_r − d_m (m; < 0 clear).
+    pub intrusion: Vec<f64>,
+    /// Spring and damper parts of the perturbation (m; the elbow's as arc length).
+    pub spring: Vec<f64>,
+    pub damper: Vec<f64>,
+}
+
+impl Trace {
+    /// The largest intrusion (m), 0 if it never intruded.
+    pub fn max_intrusion(&self) -> f64 {
+        self.intrusion.iter().fold(0.0f64, |m, e| m.max(*e))
+    }
+
+    /// The largest intrusion from time `t0` on.
+    pub fn max_intrusion_after(&self, t0: f64) -> f64 {
+        self.t.iter().zip(&self.intrusion).filter(|(t, _)| **t >= t0).fold(0.0f64, |m, (_, e)| m.max(*e))
+    }
+
+    /// The largest change of the commanded coordinate between iterations.
+    pub fn max_command_step(&self) -> f64 {
+        self.commanded.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max)
+    }
+
+    #[allow(clippy::too_many_arguments)] // one row of seven columns
+    fn push(&mut self, t: f64, r: f64, c: f64, x: f64, e: f64, sp: f64, dm: f64) {
+        self.t.push(t);
+        self.reference.push(r);
+        self.commanded.push(c);
+        self.achieved.push(x);
+        self.intrusion.push(e);
+        self.spring.push(sp);
+        self.damper.push(dm);
+    }
+}
+
+/// A trapezoid out and back: `start → peak` (move), hold, `peak → start`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutAndBack {
+    pub start: f64,
+    pub peak: f64,
+    pub v_max: f64,
+    pub a_max: f64,
+    /// Rest before the move (s).
+    pub lead: f64,
+    /// Hold at the peak (s).
+    pub hold: f64,
+}
+
+impl OutAndBack {
+    pub fn sample(&self, t: f64) -> f64 {
+        let out = Trapezoid::new(self.start, self.peak, self.v_max, self.a_max);
+        let back = Trapezoid::new(self.peak, self.start, self.v_max, self.a_max);
+        let t1 = self.lead + out.duration();
+        let t2 = t1 + self.hold;
+        if t < self.lead {
+            self.start
+        } else if t < t1 {
+            out.sample(t - self.lead).0
+        } else if t < t2 {
+            self.peak
+        } else {
+            back.sample(t - t2).0
+        }
+    }
+
+    /// When the back move ends.
+    pub fn end(&self) -> f64 {
+        self.lead + 2.0 * Trapezoid::new(self.start, self.peak, self.v_max, self.a_max).duration() + self.hold
+    }
+
+    /// When the reference, on its way back, leaves the zone beyond `boundary`.
+    pub fn leaves(&self, boundary: f64) -> f64 {
+        let mut t = self.lead;
+        while t < self.end() {
+            if t > self.lead + self.hold && (self.sample(t) - boundary) * (self.peak - boundary) < 0.0 {
+                return t;
+            }
+            t += 1e-3;
+        }
+        self.end()
+    }
+}
+
+/// Simulation 1 (SPEC §9): the tool's x driven at a bounding-box wall.
+///
+/// The paper gives the wall (x = 107 cm), the safety boundary including the
+/// link radius (99.65 cm), the intrusion without avoidance (3.15 cm) and the
+/// move limit (0.04 cm per iteration); not the inner loop, the gains or the
+/// speed. Ours, stated: ξ = 1, ω = 20 rad/s (a = 40, b = 400: the
+/// configuration-controlled arm settles in 10/a = 0.25 s); k_p = 0.2 as in
+/// the paper; k_i = 20 s⁻¹ (Popov: k_max = a/(k_i − a·k_p) = 3.3 > 1);
+/// d_k = 2 mm; the reference moves at 2 cm/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sim1 {
+    pub wall_x: f64,
+    pub boundary_x: f64,
+    pub link_radius: f64,
+    pub reference: OutAndBack,
+    pub a: f64,
+    pub b: f64,
+    pub rate_hz: f64,
+    pub params: AvoidanceParams,
+}
+
+impl Default for Sim1 {
+    fn default() -> Self {
+        let mut params =
+            AvoidanceParams { gains: super::Gains::uniform(0.2, 20.0), ..AvoidanceParams::default() };
+        params.loops.d_k = 0.002;
+        params.loops.rate_limit = 0.0004;
+        Sim1 {
+            wall_x: 1.07,
+            boundary_x: 0.9965,
+            link_radius: 0.0335,
+            reference: OutAndBack {
+                start: 0.90,
+                peak: 0.9965 + 0.0315,
+                v_max: 0.02,
+                a_max: 0.05,
+                lead: 0.5,
+                hold: 4.0,
+            },
+            a: 40.0,
+            b: 400.0,
+            rate_hz: 400.0,
+            params,
+        }
+    }
+}
+
+impl Sim1 {
+    /// The stand-off distance d_r this geometry implies.
+    pub fn stand_off(&self) -> f64 {
+        self.wall_x - self.link_radius - self.boundary_x
+    }
+
+    /// Run with avoidance on or off.
+    pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
+        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
+        let mut clock = Clock::new(self.rate_hz);
+        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
+        let mut trace = Trace::default();
+        let d_r = self.stand_off();
+        let end = self.reference.end() + 2.0;
+        while clock.now() <= end {
+            let t = clock.now();
+            let x = plant.x;
+            let q = Vec3::new(x, 0.0, 1.0);
+            let distance = self.wall_x - x - self.link_radius;
+            let prox = Proximity {
+                object: 0,
+                feature: 1,
+                category: Category::ArmBoundingBox,
+                segment: Segment::Tool,
+                s: 1.0,
+                distance,
+                p: Vec3::new(self.wall_x, 0.0, 1.0),
+                q,
+                link_radius: self.link_radius,
+                stand_off: d_r,
+                zone: Zone::ToolTip,
+            };
+            let zones = Zones { tool_tip: Some(prox), ..Zones::default() };
+            let xr = self.reference.sample(t);
+            let reference =
+                TaskTarget { position: Vec3::new(xr, 0.0, 1.0), rotation: Matrix3::identity(), phi: 0.0 };
+            let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(x - 0.2, 0.0, 1.0), t: q };
+            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(xr, |c| c.position.x);
+            let st = av.status().zones[0];
+            trace.push(t, xr, cmd, x, d_r - distance, -st.spring, -st.damper);
+            plant.step(cmd, clock.dt);
+            clock.tick();
+        }
+        Ok(trace)
+    }
+}
+
+/// Simulation 2 (SPEC §9): an elbow obstacle limits the arm angle.
+///
+/// Geometry (ours, stated): S at the origin, W 1 m up the z axis, the elbow
+/// E on a circle of radius 0.4 m about S–W at height 0.5 m, φ measured from
+/// x about z. A vertical bar (radius 2 cm) stands at radius 0.4 m, placed so
+/// the safety boundary (d_r = 10 cm, forearm radius 5 cm) is at
+/// φ = 101.6°, the paper's limit. φ's inner loop and gains as Sim 1; the
+/// reference sweeps 60° → 115° at 10°/s and back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sim2 {
+    pub elbow_radius: f64,
+    pub link_radius: f64,
+    pub bar_radius: f64,
+    pub stand_off: f64,
+    /// The arm angle of the safety boundary (rad).
+    pub phi_limit: f64,
+    pub reference: OutAndBack,
+    pub a: f64,
+    pub b: f64,
+    pub rate_hz: f64,
+    pub params: AvoidanceParams,
+}
+
+impl Default for Sim2 {
+    fn default() -> Self {
+        let sim1 = Sim1::default();
+        Sim2 {
+            elbow_radius: 0.4,
+            link_radius: 0.05,
+            bar_radius: 0.02,
+            stand_off: 0.10,
+            phi_limit: 101.6f64.to_radians(),
+            reference: OutAndBack {
+                start: 60f64.to_radians(),
+                peak: 115f64.to_radians(),
+                v_max: 10f64.to_radians(),
+                a_max: 20f64.to_radians(),
+                lead: 0.5,
+                hold: 3.0,
+            },
+            a: sim1.a,
+            b: sim1.b,
+            rate_hz: sim1.rate_hz,
+            params: sim1.params,
+        }
+    }
+}
+
+impl Sim2 {
+    fn elbow(&self, phi: f64) -> Vec3 {
+        Vec3::new(self.elbow_radius * phi.cos(), self.elbow_radius * phi.sin(), 0.5)
+    }
+
+    /// The bar's axis point at the elbow's height: at the angle where the
+    /// chord from the boundary elbow is d_r + link + bar radius.
+    pub fn bar(&self) -> Vec3 {
+        let chord = self.stand_off + self.link_radius + self.bar_radius;
+        let dphi = 2.0 * (chord / (2.0 * self.elbow_radius)).asin();
+        self.elbow(self.phi_limit + dphi)
+    }
+
+    pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
+        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
+        let mut clock = Clock::new(self.rate_hz);
+        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
+        let mut trace = Trace::default();
+        let bar = self.bar();
+        let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.0, 0.0, 1.0), t: Vec3::new(0.0, 0.0, 1.2) };
+        let end = self.reference.end() + 2.0;
+        while clock.now() <= end {
+            let t = clock.now();
+            let phi = plant.x;
+            let q = self.elbow(phi);
+            let qb = q - bar;
+            let n = qb.norm();
+            let distance = n - self.link_radius - self.bar_radius;
+            let prox = Proximity {
+                object: 0,
+                feature: 0,
+                category: Category::ArmVehicle,
+                segment: Segment::Forearm,
+                s: 0.0,
+                distance,
+                p: bar + qb * (self.bar_radius / n),
+                q,
+                link_radius: self.link_radius,
+                stand_off: self.stand_off,
+                zone: Zone::Elbow,
+            };
+            let zones = Zones { elbow: Some(prox), ..Zones::default() };
+            let pr = self.reference.sample(t);
+            let reference = TaskTarget { position: points.t, rotation: Matrix3::identity(), phi: pr };
+            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(pr, |c| c.phi);
+            let st = av.status().zones[2];
+            trace.push(t, pr, cmd, phi, self.stand_off - distance, st.spring, st.damper);
+            plant.step(cmd, clock.dt);
+            clock.tick();
+        }
+        Ok(trace)
+    }
+}

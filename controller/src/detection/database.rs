@@ -1,0 +1,453 @@
+//! The collision detection database: arms, objects, features and the
+//! per-segment obstacle lists (see the module docs of [`super`]).
+
+use super::Category;
+use crate::geometry::LineSegment;
+use crate::geometry::bounding_box::HollowBox;
+use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::obb::Obb;
+use crate::geometry::polygon::ConvexPolygon;
+use crate::geometry::polyhedron::ConvexPolyhedron;
+use crate::geometry::segment::point_segment;
+use crate::geometry::sphere::Sphere;
+use crate::kinematics::{ArmPose, Segment, forward};
+use crate::model::{ArmModel, JointLimitError, LinkPoint};
+use crate::{JointVector, Vec3};
+use nalgebra::Isometry3;
+
+/// How link–face distances are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FaceMethod {
+    /// The exact segment–polygon distance (default).
+    #[default]
+    Exact,
+    /// The paper's: only the distal end point, projected on the face plane,
+    /// the face ignored when the projection falls outside (SPEC §8).
+    PaperEndpoint,
+}
+
+/// A primitive of the database.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FeatureShape {
+    /// An edge (vertex pair); a non-zero radius makes it a bar.
+    Edge {
+        segment: LineSegment,
+        radius: f64,
+    },
+    Face(ConvexPolygon),
+    Polyhedron(ConvexPolyhedron),
+    Sphere(Sphere),
+    Box(Obb),
+    Mesh(TriangleMesh),
+    /// One of the six walls of the hollow bounding box (0..6: x_min, x_max, y_min, …).
+    Wall {
+        bounds: HollowBox,
+        wall: usize,
+    },
+    /// An arm's segment capsule, following that arm's joint state.
+    ArmLink {
+        arm: usize,
+        segment: Segment,
+    },
+}
+
+/// A feature and its bounding sphere (static features; arm links are
+/// bounded by their arm's reach).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Feature {
+    pub object: usize,
+    pub shape: FeatureShape,
+    pub center: Vec3,
+    pub radius: f64,
+}
+
+/// An obstacle: a name, a category and its stand-off distance d_r.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    pub name: String,
+    pub category: Category,
+    /// d_r (m).
+    pub stand_off: f64,
+    pub features: std::ops::Range<usize>,
+    /// For arm-link objects: the arm they belong to.
+    pub arm: Option<usize>,
+}
+
+/// An arm in the scene and its current state.
+#[derive(Debug, Clone)]
+pub struct ArmInstance {
+    pub name: String,
+    pub model: ArmModel,
+    pub base: Isometry3<f64>,
+    pub pose: ArmPose,
+    /// The world shoulder point S (fixed: it rides on the base).
+    pub shoulder: Vec3,
+    /// Per segment (upper arm, forearm, tool): the radius of a ball about S
+    /// that holds the capsule in every configuration.
+    pub reach: [f64; 3],
+}
+
+/// One arm's obstacle lists.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ObstacleLists {
+    /// Per segment (upper arm, forearm, tool): the features it can reach.
+    pub per_segment: [Vec<u32>; 3],
+    /// The union: each feature once, with a bit mask of the segments (bit i ↔ `Segment::ALL[i]`).
+    pub features: Vec<(u32, u8)>,
+    /// Segments whose list the scene set by hand.
+    pub overridden: [bool; 3],
+}
+
+/// Why the database refused something.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DatabaseError {
+    #[error("`{0}`: must be a finite number ≥ 0")]
+    BadDistance(&'static str),
+    #[error(
+        "object `{object}`: stand-off distance {stand_off} m is beyond the detection threshold {threshold} m (it could never act)"
+    )]
+    StandOffBeyondThreshold { object: String, stand_off: f64, threshold: f64 },
+    #[error("object `{object}`: {reason}")]
+    BadObject { object: String, reason: String },
+    #[error("the name `{0}` is used twice")]
+    DuplicateName(String),
+    #[error("unknown object `{0}`")]
+    UnknownObject(String),
+    #[error("unknown arm `{0}`")]
+    UnknownArm(String),
+    #[error("arm `{arm}`: {source}")]
+    Joints {
+        arm: String,
+        #[source]
+        source: JointLimitError,
+    },
+}
+
+/// The collision detection database.
+#[derive(Debug, Clone)]
+pub struct Database {
+    pub arms: Vec<ArmInstance>,
+    pub objects: Vec<Object>,
+    pub features: Vec<Feature>,
+    /// Per arm.
+    pub lists: Vec<ObstacleLists>,
+    /// D: the tool-tip zone reaches this far from T along W–T (m).
+    pub tool_zone: f64,
+    /// Detection threshold (m): obstacles farther than this are not reported.
+    pub threshold: f64,
+    /// Default stand-off distance d_r (m).
+    pub stand_off: f64,
+    pub face_method: FaceMethod,
+}
+
+fn nonneg(name: &'static str, x: f64) -> Result<f64, DatabaseError> {
+    if x.is_finite() && x >= 0.0 { Ok(x) } else { Err(DatabaseError::BadDistance(name)) }
+}
+
+/// Reach bound R(X) of a point fixed in link `p.link` (see the module docs).
+fn reach_of(model: &ArmModel, p: &LinkPoint, s_home: &Vec3) -> f64 {
+    if p.link == 0 {
+        return (p.home - s_home).norm();
+    }
+    let c = &model.axis_points;
+    let mut r = (c[0] - s_home).norm();
+    for i in 0..p.link - 1 {
+        r += (c[i + 1] - c[i]).norm();
+    }
+    r + (p.home - c[p.link - 1]).norm()
+}
+
+impl Database {
+    pub fn new(tool_zone: f64, threshold: f64, stand_off: f64) -> Result<Self, DatabaseError> {
+        let db = Database {
+            arms: Vec::new(),
+            objects: Vec::new(),
+            features: Vec::new(),
+            lists: Vec::new(),
+            tool_zone: nonneg("tool_zone", tool_zone)?,
+            threshold: nonneg("detection_threshold", threshold)?,
+            stand_off: nonneg("stand_off", stand_off)?,
+            face_method: FaceMethod::Exact,
+        };
+        if db.stand_off > db.threshold {
+            return Err(DatabaseError::StandOffBeyondThreshold {
+                object: "(default)".into(),
+                stand_off: db.stand_off,
+                threshold: db.threshold,
+            });
+        }
+        Ok(db)
+    }
+
+    fn check_name(&self, name: &str) -> Result<(), DatabaseError> {
+        if self.objects.iter().any(|o| o.name == name) || self.arms.iter().any(|a| a.name == name) {
+            return Err(DatabaseError::DuplicateName(name.to_owned()));
+        }
+        Ok(())
+    }
+
+    fn stand_off_for(&self, object: &str, d: Option<f64>) -> Result<f64, DatabaseError> {
+        let d = match d {
+            Some(d) => nonneg("stand_off", d)?,
+            None => self.stand_off,
+        };
+        if d > self.threshold {
+            return Err(DatabaseError::StandOffBeyondThreshold {
+                object: object.to_owned(),
+                stand_off: d,
+                threshold: self.threshold,
+            });
+        }
+        Ok(d)
+    }
+
+    /// Add an arm at `base` in configuration `q`; its three capsules become
+    /// the object `NAME/links` (features upper arm, forearm, tool).
+    pub fn add_arm(
+        &mut self,
+        name: &str,
+        model: ArmModel,
+        base: Isometry3<f64>,
+        q: JointVector,
+        stand_off: Option<f64>,
+    ) -> Result<usize, DatabaseError> {
+        self.check_name(name)?;
+        model.check_joints(&q).map_err(|source| DatabaseError::Joints { arm: name.to_owned(), source })?;
+        let pose = forward(&model, &base, &q);
+        let s_home = model.shoulder.home;
+        let rs = reach_of(&model, &model.shoulder, &s_home);
+        let re = reach_of(&model, &model.elbow, &s_home);
+        let rw = reach_of(&model, &model.wrist, &s_home);
+        let t_link = LinkPoint { link: crate::N_JOINTS, home: model.tool_home.translation.vector };
+        let rt = reach_of(&model, &t_link, &s_home);
+        let reach = [
+            rs.max(re) + model.radii.upper_arm,
+            re.max(rw) + model.radii.forearm,
+            rw.max(rt) + model.radii.tool,
+        ];
+        let arm = self.arms.len();
+        self.arms.push(ArmInstance { name: name.to_owned(), model, base, pose, shoulder: pose.s, reach });
+        let links = format!("{name}/links");
+        let d = self.stand_off_for(&links, stand_off)?;
+        let first = self.features.len();
+        for (k, seg) in Segment::ALL.into_iter().enumerate() {
+            self.features.push(Feature {
+                object: self.objects.len(),
+                shape: FeatureShape::ArmLink { arm, segment: seg },
+                center: pose.s,
+                radius: reach[k],
+            });
+        }
+        self.objects.push(Object {
+            name: links,
+            category: Category::ArmArm,
+            stand_off: d,
+            features: first..self.features.len(),
+            arm: Some(arm),
+        });
+        Ok(arm)
+    }
+
+    /// Add a static object made of `shapes`.
+    pub fn add_object(
+        &mut self,
+        name: &str,
+        category: Category,
+        stand_off: Option<f64>,
+        shapes: Vec<FeatureShape>,
+    ) -> Result<usize, DatabaseError> {
+        self.check_name(name)?;
+        if shapes.is_empty() {
+            return Err(DatabaseError::BadObject { object: name.into(), reason: "has no features".into() });
+        }
+        let d = self.stand_off_for(name, stand_off)?;
+        let id = self.objects.len();
+        let first = self.features.len();
+        for shape in shapes {
+            let (center, radius) = bounding_sphere(&shape);
+            let finite = center.iter().all(|x| x.is_finite()) && radius.is_finite();
+            if !finite && !matches!(shape, FeatureShape::Wall { .. }) {
+                return Err(DatabaseError::BadObject {
+                    object: name.into(),
+                    reason: "non-finite geometry".into(),
+                });
+            }
+            self.features.push(Feature { object: id, shape, center, radius });
+        }
+        self.objects.push(Object {
+            name: name.to_owned(),
+            category,
+            stand_off: d,
+            features: first..self.features.len(),
+            arm: None,
+        });
+        Ok(id)
+    }
+
+    /// The hollow bounding box: an object `bounding_box` of six walls.
+    pub fn set_bounding_box(
+        &mut self,
+        bounds: HollowBox,
+        stand_off: Option<f64>,
+    ) -> Result<usize, DatabaseError> {
+        for k in 0..3 {
+            if !(bounds.min[k].is_finite() && bounds.max[k].is_finite() && bounds.min[k] < bounds.max[k]) {
+                return Err(DatabaseError::BadObject {
+                    object: "bounding_box".into(),
+                    reason: format!("limit {} must be finite with min < max", ["x", "y", "z"][k]),
+                });
+            }
+        }
+        let walls = (0..6).map(|wall| FeatureShape::Wall { bounds, wall }).collect();
+        self.add_object("bounding_box", Category::ArmBoundingBox, stand_off, walls)
+    }
+
+    /// Build every arm's obstacle lists from reach (segments whose list was
+    /// set by hand keep it).
+    pub fn build_lists(&mut self) {
+        let n = self.arms.len();
+        self.lists.resize_with(n, ObstacleLists::default);
+        for arm in 0..n {
+            for k in 0..3 {
+                if self.lists[arm].overridden[k] {
+                    continue;
+                }
+                let list = (0..self.features.len())
+                    .filter(|&f| self.reachable(arm, k, f))
+                    .map(|f| f as u32)
+                    .collect();
+                self.lists[arm].per_segment[k] = list;
+            }
+            self.rebuild_union(arm);
+        }
+    }
+
+    fn rebuild_union(&mut self, arm: usize) {
+        let lists = &mut self.lists[arm];
+        let mut union: Vec<(u32, u8)> = Vec::new();
+        for (k, list) in lists.per_segment.iter().enumerate() {
+            for &f in list {
+                match union.iter_mut().find(|(g, _)| *g == f) {
+                    Some((_, m)) => *m |= 1 << k,
+                    None => union.push((f, 1 << k)),
+                }
+            }
+        }
+        union.sort_unstable_by_key(|(f, _)| *f);
+        lists.features = union;
+    }
+
+    /// Whether segment `k` of `arm` can come within the threshold of feature `f`.
+    pub fn reachable(&self, arm: usize, k: usize, f: usize) -> bool {
+        let a = &self.arms[arm];
+        let feat = &self.features[f];
+        let reach = a.reach[k];
+        match &feat.shape {
+            FeatureShape::ArmLink { arm: other, segment } => {
+                if *other == arm {
+                    // Only the tool link against its own upper arm: the other pairs share a joint.
+                    return Segment::ALL[k] == Segment::Tool && *segment == Segment::UpperArm;
+                }
+                let o = &self.arms[*other];
+                let j = Segment::ALL.iter().position(|s| s == segment).unwrap_or(0);
+                (a.shoulder - o.shoulder).norm() - reach - o.reach[j] <= self.threshold
+            }
+            FeatureShape::Wall { bounds, wall } => {
+                let axis = wall / 2;
+                let gap = if wall % 2 == 1 {
+                    bounds.max[axis] - a.shoulder[axis]
+                } else {
+                    a.shoulder[axis] - bounds.min[axis]
+                };
+                gap - reach <= self.threshold
+            }
+            _ => (feat.center - a.shoulder).norm() - feat.radius - reach <= self.threshold,
+        }
+    }
+
+    /// Replace the obstacle list of one segment by hand: every feature of
+    /// the named objects.
+    pub fn override_list(
+        &mut self,
+        arm: &str,
+        segment: Segment,
+        objects: &[String],
+    ) -> Result<(), DatabaseError> {
+        let a = self.arm_index(arm)?;
+        self.lists.resize_with(self.arms.len(), ObstacleLists::default);
+        let mut list = Vec::new();
+        for name in objects {
+            let o = self
+                .objects
+                .iter()
+                .find(|o| &o.name == name)
+                .ok_or_else(|| DatabaseError::UnknownObject(name.clone()))?;
+            for f in o.features.clone() {
+                let self_link =
+                    matches!(self.features[f].shape, FeatureShape::ArmLink { arm: x, .. } if x == a);
+                if !self_link
+                    || (segment == Segment::Tool
+                        && matches!(
+                            self.features[f].shape,
+                            FeatureShape::ArmLink { segment: Segment::UpperArm, .. }
+                        ))
+                {
+                    list.push(f as u32);
+                }
+            }
+        }
+        let k = Segment::ALL.iter().position(|s| *s == segment).unwrap_or(0);
+        self.lists[a].per_segment[k] = list;
+        self.lists[a].overridden[k] = true;
+        self.rebuild_union(a);
+        Ok(())
+    }
+
+    pub fn arm_index(&self, name: &str) -> Result<usize, DatabaseError> {
+        self.arms
+            .iter()
+            .position(|a| a.name == name)
+            .ok_or_else(|| DatabaseError::UnknownArm(name.to_owned()))
+    }
+
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// Move an arm (forward kinematics; allocation-free). Refuses non-finite
+    /// or out-of-limit joints and leaves the arm where it was.
+    pub fn set_joints(&mut self, arm: usize, q: &JointVector) -> Result<(), DatabaseError> {
+        let a = &mut self.arms[arm];
+        a.model.check_joints(q).map_err(|source| DatabaseError::Joints { arm: a.name.clone(), source })?;
+        a.pose = forward(&a.model, &a.base, q);
+        Ok(())
+    }
+}
+
+/// A bounding sphere of a static feature (walls: the box's, unused).
+fn bounding_sphere(shape: &FeatureShape) -> (Vec3, f64) {
+    fn of_points<'a>(pts: impl Iterator<Item = &'a Vec3> + Clone) -> (Vec3, f64) {
+        let n = pts.clone().count().max(1) as f64;
+        let c = pts.clone().sum::<Vec3>() / n;
+        let r = pts.map(|p| (p - c).norm()).fold(0.0, f64::max);
+        (c, r)
+    }
+    match shape {
+        FeatureShape::Edge { segment, radius } => {
+            ((segment.a + segment.b) / 2.0, segment.length() / 2.0 + radius)
+        }
+        FeatureShape::Face(p) => of_points(p.vertices().iter()),
+        FeatureShape::Polyhedron(p) => of_points(p.faces().iter().flat_map(|f| f.vertices().iter())),
+        FeatureShape::Sphere(s) => (s.center, s.radius),
+        FeatureShape::Box(b) => (b.center, b.half.norm()),
+        FeatureShape::Mesh(m) => of_points(m.triangles().iter().flat_map(|t| t.vertices().iter())),
+        FeatureShape::Wall { bounds, .. } => ((bounds.min + bounds.max) / 2.0, f64::INFINITY),
+        FeatureShape::ArmLink { .. } => (Vec3::zeros(), f64::INFINITY),
+    }
+}
+
+/// Lower bound of the distance from `seg` to anything in the sphere (c, r).
+#[inline]
+pub(crate) fn sphere_lower_bound(seg: &LineSegment, c: &Vec3, r: f64) -> f64 {
+    point_segment(seg, c).distance - r
+}

@@ -1,0 +1,333 @@
+//! The per-cycle detection query (see the module docs of [`super`]).
+
+use super::Category;
+use super::database::{Database, FaceMethod, FeatureShape, sphere_lower_bound};
+use crate::Vec3;
+use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::obb::segment_box;
+use crate::geometry::polygon::{paper_endpoint_projection, segment_polygon};
+use crate::geometry::polyhedron::segment_polyhedron_within;
+use crate::geometry::segment::segment_segment;
+use crate::geometry::sphere::segment_sphere;
+use crate::geometry::{Closest, LineSegment};
+use crate::kinematics::Segment;
+
+/// The paper's three obstacle zones (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Zone {
+    /// Q on W–T within D of T: perturb the tool position.
+    ToolTip,
+    /// Q on W–T farther than D from T: perturb the tool orientation.
+    Wrist,
+    /// Q on S–E or E–W: perturb the arm angle.
+    Elbow,
+}
+
+impl Zone {
+    pub const ALL: [Zone; 3] = [Zone::ToolTip, Zone::Wrist, Zone::Elbow];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Zone::ToolTip => "tool_tip",
+            Zone::Wrist => "wrist",
+            Zone::Elbow => "elbow",
+        }
+    }
+}
+
+/// One obstacle's nearest approach to the active arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Proximity {
+    /// Index into `Database::objects` (`usize::MAX` for a sensor reading).
+    pub object: usize,
+    /// Index into `Database::features` (or the sensor's index).
+    pub feature: usize,
+    pub category: Category,
+    /// The arm segment Q lies on, and where along it (0 at its proximal end).
+    pub segment: Segment,
+    pub s: f64,
+    /// d_m: surface-to-surface distance (m); negative when overlapping.
+    pub distance: f64,
+    /// P: the nearest point on the obstacle's surface (world).
+    pub p: Vec3,
+    /// Q: the nearest point on the arm segment's centre line (world).
+    pub q: Vec3,
+    /// The radius of the arm segment (d_t of SPEC §5): |Q − P| = d_m + d_t.
+    pub link_radius: f64,
+    /// The obstacle's stand-off distance d_r (m).
+    pub stand_off: f64,
+    pub zone: Zone,
+}
+
+/// The single nearest obstacle in each zone, within the detection threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Zones {
+    pub tool_tip: Option<Proximity>,
+    pub wrist: Option<Proximity>,
+    pub elbow: Option<Proximity>,
+}
+
+impl Zones {
+    pub fn get(&self, z: Zone) -> Option<&Proximity> {
+        match z {
+            Zone::ToolTip => self.tool_tip.as_ref(),
+            Zone::Wrist => self.wrist.as_ref(),
+            Zone::Elbow => self.elbow.as_ref(),
+        }
+    }
+
+    fn slot(&mut self, z: Zone) -> &mut Option<Proximity> {
+        match z {
+            Zone::ToolTip => &mut self.tool_tip,
+            Zone::Wrist => &mut self.wrist,
+            Zone::Elbow => &mut self.elbow,
+        }
+    }
+
+    fn offer(&mut self, p: Proximity) {
+        let slot = self.slot(p.zone);
+        if slot.is_none_or(|b| p.distance < b.distance) {
+            *slot = Some(p);
+        }
+    }
+
+    /// The nearest of the three.
+    pub fn nearest(&self) -> Option<&Proximity> {
+        Zone::ALL.iter().filter_map(|z| self.get(*z)).min_by(|a, b| a.distance.total_cmp(&b.distance))
+    }
+}
+
+/// A distance measured by an external proximity sensor on the active arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorReading {
+    /// Where the sensor sits: segment and parameter along it.
+    pub segment: Segment,
+    pub s: f64,
+    /// Measured surface-to-surface distance (m).
+    pub distance: f64,
+    /// Unit direction from the obstacle toward the arm (world).
+    pub direction: Vec3,
+    /// Stand-off distance to keep from what it sees (m).
+    pub stand_off: f64,
+}
+
+/// What one query found.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct DetectionReport {
+    pub zones: Zones,
+    /// Each object (and sensor reading) within the threshold, once, at its nearest.
+    pub within: Vec<Proximity>,
+    /// Sensor readings refused (non-finite, bad direction, no room).
+    pub rejected_sensors: usize,
+}
+
+/// Runs queries against a [`Database`], with all scratch space allocated
+/// once ([`Detector::new`]).
+#[derive(Debug, Clone)]
+pub struct Detector {
+    per_object: Vec<Option<Proximity>>,
+    report: DetectionReport,
+}
+
+/// Room for sensor readings in the report beyond the objects.
+pub const MAX_SENSORS: usize = 32;
+
+impl Detector {
+    pub fn new(db: &Database) -> Self {
+        Detector {
+            per_object: vec![None; db.objects.len()],
+            report: DetectionReport {
+                zones: Zones::default(),
+                within: Vec::with_capacity(db.objects.len() + MAX_SENSORS),
+                rejected_sensors: 0,
+            },
+        }
+    }
+
+    /// The last report.
+    pub fn report(&self) -> &DetectionReport {
+        &self.report
+    }
+
+    /// Detect for arm `arm` (its pose as last set in `db`), with optional
+    /// external sensor readings. Allocation-free.
+    pub fn detect(&mut self, db: &Database, arm: usize, sensors: &[SensorReading]) -> &DetectionReport {
+        if self.per_object.len() != db.objects.len() {
+            // The database grew since `new`: resize once (not a per-cycle path).
+            self.per_object.resize(db.objects.len(), None);
+        }
+        self.per_object.iter_mut().for_each(|p| *p = None);
+        let report = &mut self.report;
+        report.zones = Zones::default();
+        report.within.clear();
+        report.rejected_sensors = 0;
+        let a = &db.arms[arm];
+        let t = a.pose.t;
+        let threshold = db.threshold;
+        let Some(lists) = db.lists.get(arm) else { return &self.report };
+        let caps = a.pose.capsules(&a.model);
+        for &(f, mask) in &lists.features {
+            let feat = &db.features[f as usize];
+            let mut best: Option<(f64, Closest, usize, f64)> = None; // (d_m, pair, segment, extra radius)
+            for (k, cap) in caps.iter().enumerate() {
+                if mask & (1 << k) == 0 {
+                    continue;
+                }
+                let seg = LineSegment::new(cap.a, cap.b);
+                // Only an answer nearer than this feature's best so far can matter.
+                let limit = best.map_or(threshold, |b| b.0.min(threshold));
+                let Some((c, extra)) =
+                    nearest(db, &feat.shape, &seg, cap.radius, limit, &feat.center, feat.radius)
+                else {
+                    continue;
+                };
+                let d = c.distance - cap.radius - extra;
+                if best.is_none_or(|b| d < b.0) {
+                    best = Some((d, c, k, extra));
+                }
+            }
+            let Some((d, c, k, extra)) = best else { continue };
+            if !(d <= threshold) {
+                continue;
+            }
+            let obj = &db.objects[feat.object];
+            let segment = Segment::ALL[k];
+            let zone = match segment {
+                Segment::Tool if (c.on_segment - t).norm() <= db.tool_zone => Zone::ToolTip,
+                Segment::Tool => Zone::Wrist,
+                _ => Zone::Elbow,
+            };
+            // P on the obstacle's surface: move out by the obstacle's own radius.
+            let mut p = c.on_obstacle;
+            if extra > 0.0 {
+                let dir = c.on_segment - c.on_obstacle;
+                let n = dir.norm();
+                if n > 0.0 {
+                    p += dir * (extra.min(n) / n);
+                }
+            }
+            let category = match obj.arm {
+                Some(x) if x == arm => Category::SelfCollision,
+                _ => obj.category,
+            };
+            let prox = Proximity {
+                object: feat.object,
+                feature: f as usize,
+                category,
+                segment,
+                s: c.s,
+                distance: d,
+                p,
+                q: c.on_segment,
+                link_radius: caps[k].radius,
+                stand_off: obj.stand_off,
+                zone,
+            };
+            report.zones.offer(prox);
+            let slot = &mut self.per_object[feat.object];
+            if slot.is_none_or(|b| d < b.distance) {
+                *slot = Some(prox);
+            }
+        }
+        for p in self.per_object.iter().flatten() {
+            report.within.push(*p);
+        }
+        for (i, r) in sensors.iter().enumerate() {
+            let ok = r.distance.is_finite()
+                && r.s.is_finite()
+                && (0.0..=1.0).contains(&r.s)
+                && r.stand_off.is_finite()
+                && r.direction.iter().all(|x| x.is_finite())
+                && (r.direction.norm() - 1.0).abs() < 1e-6;
+            if !ok || report.within.len() == report.within.capacity() {
+                report.rejected_sensors += 1;
+                continue;
+            }
+            if !(r.distance <= threshold) {
+                continue;
+            }
+            let k = Segment::ALL.iter().position(|s| *s == r.segment).unwrap_or(0);
+            let cap = &caps[k];
+            let q = cap.a + (cap.b - cap.a) * r.s;
+            let zone = match r.segment {
+                Segment::Tool if (q - t).norm() <= db.tool_zone => Zone::ToolTip,
+                Segment::Tool => Zone::Wrist,
+                _ => Zone::Elbow,
+            };
+            let prox = Proximity {
+                object: usize::MAX,
+                feature: i,
+                category: Category::Sensor,
+                segment: r.segment,
+                s: r.s,
+                distance: r.distance,
+                p: q - r.direction * (r.distance + cap.radius),
+                q,
+                link_radius: cap.radius,
+                stand_off: r.stand_off,
+                zone,
+            };
+            report.zones.offer(prox);
+            report.within.push(prox);
+        }
+        &self.report
+    }
+}
+
+/// The nearest pair between `seg` and a feature, with the feature's own
+/// radius (bars, other capsules); `None` when it cannot be within `threshold`
+/// (surface distance; the caller passes the feature's best so far when
+/// that is smaller), or, for the paper's face test, when the face does not
+/// apply.
+fn nearest(
+    db: &Database,
+    shape: &FeatureShape,
+    seg: &LineSegment,
+    r: f64,
+    threshold: f64,
+    center: &Vec3,
+    bound: f64,
+) -> Option<(Closest, f64)> {
+    let cutoff = threshold + r;
+    let culled = |extra: f64| sphere_lower_bound(seg, center, bound) > cutoff + extra;
+    match shape {
+        FeatureShape::Edge { segment, radius } => {
+            if culled(*radius) {
+                return None;
+            }
+            Some((segment_segment(seg, segment), *radius))
+        }
+        FeatureShape::Face(poly) => {
+            if culled(0.0) {
+                return None;
+            }
+            match db.face_method {
+                FaceMethod::Exact => Some((segment_polygon(seg, poly), 0.0)),
+                FaceMethod::PaperEndpoint => paper_endpoint_projection(seg, poly).map(|c| (c, 0.0)),
+            }
+        }
+        FeatureShape::Polyhedron(p) => {
+            if culled(0.0) {
+                return None;
+            }
+            let c = segment_polyhedron_within(seg, p, cutoff);
+            c.distance.is_finite().then_some((c, 0.0))
+        }
+        FeatureShape::Sphere(s) => (!culled(0.0)).then(|| (segment_sphere(seg, s), 0.0)),
+        FeatureShape::Box(b) => (!culled(0.0)).then(|| (segment_box(seg, b), 0.0)),
+        FeatureShape::Mesh(m) => mesh(m, seg, cutoff),
+        FeatureShape::Wall { bounds, wall } => Some((bounds.wall(seg, *wall), 0.0)),
+        FeatureShape::ArmLink { arm, segment } => {
+            let o = &db.arms[*arm];
+            let cap = o.pose.capsule(*segment, &o.model);
+            let other = LineSegment::new(cap.a, cap.b);
+            let c = segment_segment(seg, &other);
+            Some((c, cap.radius))
+        }
+    }
+}
+
+fn mesh(m: &TriangleMesh, seg: &LineSegment, cutoff: f64) -> Option<(Closest, f64)> {
+    let c = m.segment_distance(seg, cutoff);
+    c.distance.is_finite().then_some((c, 0.0))
+}

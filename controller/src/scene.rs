@@ -1,0 +1,403 @@
+//! Scene files (TOML): arms, objects, bounding box, D, detection threshold
+//! and stand-off distances, loaded into a detection [`Database`].
+//!
+//! ```toml
+//! name = "example"
+//! length_unit = "m"          # m | cm | mm | in
+//! angle_unit = "deg"         # deg | rad (base rpy, arm q, box rpy)
+//! tool_zone = 0.10           # D
+//! detection_threshold = 0.40
+//! stand_off = 0.10           # default d_r
+//! face_distance = "exact"    # exact | paper
+//!
+//! [bounding_box]
+//! min = [-1, -1, 0]
+//! max = [1, 1, 2]
+//!
+//! [[arm]]
+//! name = "left"
+//! model = "rrc-k1207i"       # or a model file path, relative to the scene file
+//! base_xyz = [0, 0, 0.5]
+//! base_rpy = [0, -90, 0]
+//! q = [0, 30, 0, 70, 0, 40, 0]
+//!
+//! [[object]]
+//! name = "window"
+//! kind = "edges"             # edges | faces | polyhedron | mesh | sphere | box
+//! vertices = [[0.8, -0.3, 0.7], [0.8, 0.3, 0.7], [0.8, 0.3, 1.3], [0.8, -0.3, 1.3]]
+//! edges = [[0, 1], [1, 2], [2, 3], [3, 0]]
+//! radius = 0.02
+//! stand_off = 0.10
+//!
+//! [[obstacle_list]]          # optional: replace a segment's automatic list
+//! arm = "left"
+//! segment = "tool"           # upper_arm | forearm | tool
+//! objects = ["window"]
+//! ```
+//!
+//! Faces are convex and planar, vertices counter-clockwise seen from
+//! outside; a polyhedron's faces must all wind that way. Errors name the
+//! file, the object and the reason.
+
+use crate::detection::{Category, Database, DatabaseError, FaceMethod, FeatureShape};
+use crate::geometry::LineSegment;
+use crate::geometry::bounding_box::HollowBox;
+use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::obb::Obb;
+use crate::geometry::polygon::ConvexPolygon;
+use crate::geometry::polyhedron::ConvexPolyhedron;
+use crate::geometry::sphere::Sphere;
+use crate::kinematics::Segment;
+use crate::model::ArmModel;
+use crate::{JointVector, Vec3, so3};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The scenes shipped in `scenes/`, by name.
+pub const BUILTIN_NAMES: [&str; 2] = ["rrc-lab", "ranger"];
+
+const BUILTIN: [(&str, &str); 2] = [
+    ("rrc-lab", include_str!("../../scenes/rrc-lab.toml")),
+    ("ranger", include_str!("../../scenes/ranger.toml")),
+];
+
+/// Why a scene could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: {what}: {reason}")]
+    Invalid { file: String, what: String, reason: String },
+    #[error("unknown scene `{0}`: use one of {names} or a path to a scene file", names = BUILTIN_NAMES.join(", "))]
+    Unknown(String),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    name: String,
+    #[serde(default)]
+    description: String,
+    length_unit: String,
+    angle_unit: String,
+    tool_zone: f64,
+    detection_threshold: f64,
+    stand_off: f64,
+    #[serde(default)]
+    face_distance: Option<String>,
+    #[serde(default)]
+    bounding_box: Option<RawBox>,
+    #[serde(default)]
+    arm: Vec<RawArm>,
+    #[serde(default)]
+    object: Vec<RawObject>,
+    #[serde(default)]
+    obstacle_list: Vec<RawList>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBox {
+    min: [f64; 3],
+    max: [f64; 3],
+    stand_off: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawArm {
+    name: String,
+    model: String,
+    #[serde(default)]
+    base_xyz: [f64; 3],
+    #[serde(default)]
+    base_rpy: [f64; 3],
+    q: Option<Vec<f64>>,
+    stand_off: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    name: String,
+    kind: String,
+    #[serde(default)]
+    vertices: Vec<[f64; 3]>,
+    #[serde(default)]
+    edges: Vec<[usize; 2]>,
+    #[serde(default)]
+    faces: Vec<Vec<usize>>,
+    #[serde(default)]
+    triangles: Vec<[usize; 3]>,
+    center: Option<[f64; 3]>,
+    radius: Option<f64>,
+    half_extents: Option<[f64; 3]>,
+    #[serde(default)]
+    rpy: [f64; 3],
+    stand_off: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawList {
+    arm: String,
+    segment: String,
+    objects: Vec<String>,
+}
+
+/// A loaded scene: its database and descriptive fields.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub name: String,
+    pub description: String,
+    pub database: Database,
+}
+
+impl Scene {
+    /// A shipped scene by name (`rrc-lab`, `ranger`) or a scene file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
+        if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Self::from_toml_str(text, &format!("scenes/{name}.toml"), None);
+        }
+        let path = Path::new(name_or_path);
+        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+            let file = path.display().to_string();
+            let text = std::fs::read_to_string(path)
+                .map_err(|source| SceneError::Io { file: file.clone(), source })?;
+            return Self::from_toml_str(&text, &file, path.parent().map(Path::to_path_buf));
+        }
+        Err(SceneError::Unknown(name_or_path.to_owned()))
+    }
+
+    /// Parse and validate scene text; `file` names it in errors, `dir` is
+    /// where relative model paths are looked up.
+    pub fn from_toml_str(text: &str, file: &str, dir: Option<PathBuf>) -> Result<Self, SceneError> {
+        let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        Loader { file, dir }.build(raw)
+    }
+}
+
+struct Loader<'a> {
+    file: &'a str,
+    dir: Option<PathBuf>,
+}
+
+impl Loader<'_> {
+    fn err(&self, what: impl Into<String>, reason: impl ToString) -> SceneError {
+        SceneError::Invalid { file: self.file.to_owned(), what: what.into(), reason: reason.to_string() }
+    }
+
+    fn db_err(&self, e: DatabaseError) -> SceneError {
+        self.err("scene", e)
+    }
+
+    fn finite(&self, what: &str, xs: &[f64]) -> Result<(), SceneError> {
+        match xs.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(self.err(what, format!("value {} ({}) is not a finite number", i, xs[i]))),
+            None => Ok(()),
+        }
+    }
+
+    fn build(&self, raw: RawScene) -> Result<Scene, SceneError> {
+        let lu = match raw.length_unit.as_str() {
+            "m" => 1.0,
+            "cm" => 0.01,
+            "mm" => 0.001,
+            "in" => 0.0254,
+            other => return Err(self.err("length_unit", format!("`{other}` is not one of m, cm, mm, in"))),
+        };
+        let au = match raw.angle_unit.as_str() {
+            "deg" => std::f64::consts::PI / 180.0,
+            "rad" => 1.0,
+            other => return Err(self.err("angle_unit", format!("`{other}` is not one of deg, rad"))),
+        };
+        self.finite("tool_zone", &[raw.tool_zone])?;
+        self.finite("detection_threshold", &[raw.detection_threshold])?;
+        self.finite("stand_off", &[raw.stand_off])?;
+        let mut db = Database::new(raw.tool_zone * lu, raw.detection_threshold * lu, raw.stand_off * lu)
+            .map_err(|e| self.db_err(e))?;
+        db.face_method = match raw.face_distance.as_deref() {
+            None | Some("exact") => FaceMethod::Exact,
+            Some("paper") => FaceMethod::PaperEndpoint,
+            Some(other) => {
+                return Err(self.err("face_distance", format!("`{other}` is not one of exact, paper")));
+            }
+        };
+        let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
+        for a in &raw.arm {
+            let what = format!("arm `{}`", a.name);
+            let model = self.model(&a.model).map_err(|e| self.err(&what, e))?;
+            self.finite(&format!("{what}: base_xyz"), &a.base_xyz)?;
+            self.finite(&format!("{what}: base_rpy"), &a.base_rpy)?;
+            let r = v3(a.base_rpy) * au;
+            let base = Isometry3::from_parts(
+                Translation3::from(v3(a.base_xyz) * lu),
+                UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(so3::from_rpy(
+                    r.x, r.y, r.z,
+                ))),
+            );
+            let q = match &a.q {
+                None => model.home_q,
+                Some(q) if q.len() == 7 => {
+                    self.finite(&format!("{what}: q"), q)?;
+                    JointVector::from_iterator(q.iter().map(|x| x * au))
+                }
+                Some(q) => {
+                    return Err(self.err(&what, format!("q: expected 7 joint angles, found {}", q.len())));
+                }
+            };
+            db.add_arm(&a.name, model, base, q, a.stand_off.map(|d| d * lu))
+                .map_err(|e| self.err(&what, e))?;
+        }
+        for o in &raw.object {
+            let what = format!("object `{}`", o.name);
+            let shapes = self.shapes(o, lu, au).map_err(|reason| self.err(&what, reason))?;
+            db.add_object(&o.name, Category::ArmVehicle, o.stand_off.map(|d| d * lu), shapes)
+                .map_err(|e| self.err(&what, e))?;
+        }
+        if let Some(b) = &raw.bounding_box {
+            self.finite("bounding_box: min", &b.min)?;
+            self.finite("bounding_box: max", &b.max)?;
+            db.set_bounding_box(
+                HollowBox { min: v3(b.min) * lu, max: v3(b.max) * lu },
+                b.stand_off.map(|d| d * lu),
+            )
+            .map_err(|e| self.err("bounding_box", e))?;
+        }
+        db.build_lists();
+        for l in &raw.obstacle_list {
+            let what = format!("obstacle_list for arm `{}`", l.arm);
+            let seg = match l.segment.as_str() {
+                "upper_arm" => Segment::UpperArm,
+                "forearm" => Segment::Forearm,
+                "tool" => Segment::Tool,
+                other => {
+                    return Err(
+                        self.err(&what, format!("segment `{other}` is not one of upper_arm, forearm, tool"))
+                    );
+                }
+            };
+            db.override_list(&l.arm, seg, &l.objects).map_err(|e| self.err(&what, e))?;
+        }
+        Ok(Scene { name: raw.name, description: raw.description, database: db })
+    }
+
+    fn model(&self, name: &str) -> Result<ArmModel, crate::model::ModelError> {
+        if crate::model::BUILTIN_NAMES.contains(&name) {
+            return ArmModel::load(name);
+        }
+        let p = Path::new(name);
+        let p = match (&self.dir, p.is_relative()) {
+            (Some(d), true) => d.join(p),
+            _ => p.to_path_buf(),
+        };
+        ArmModel::from_file(&p)
+    }
+
+    fn shapes(&self, o: &RawObject, lu: f64, au: f64) -> Result<Vec<FeatureShape>, String> {
+        let verts: Vec<Vec3> = o.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2]) * lu).collect();
+        if let Some(i) = verts.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+            return Err(format!("vertex {i} is not finite"));
+        }
+        let vertex = |i: usize| {
+            verts.get(i).copied().ok_or_else(|| {
+                format!("vertex index {i} is out of range (there are {} vertices)", verts.len())
+            })
+        };
+        let num = |what: &str, x: Option<f64>| -> Result<f64, String> {
+            match x {
+                Some(x) if x.is_finite() && x >= 0.0 => Ok(x * lu),
+                Some(x) => Err(format!("{what} must be a finite number ≥ 0, found {x}")),
+                None => Err(format!("kind `{}` needs `{what}`", o.kind)),
+            }
+        };
+        let point = |what: &str, x: Option<[f64; 3]>| -> Result<Vec3, String> {
+            let x = x.ok_or_else(|| format!("kind `{}` needs `{what}`", o.kind))?;
+            if x.iter().all(|v| v.is_finite()) {
+                Ok(Vec3::new(x[0], x[1], x[2]) * lu)
+            } else {
+                Err(format!("{what} is not finite"))
+            }
+        };
+        match o.kind.as_str() {
+            "edges" => {
+                if o.edges.is_empty() {
+                    return Err("kind `edges` needs `edges`".into());
+                }
+                let radius = match o.radius {
+                    None => 0.0,
+                    r => num("radius", r)?,
+                };
+                o.edges
+                    .iter()
+                    .enumerate()
+                    .map(|(k, [i, j])| {
+                        let (a, b) = (vertex(*i)?, vertex(*j)?);
+                        if i == j || (a - b).norm() < 1e-9 {
+                            return Err(format!("edge {k} ({i}–{j}) is degenerate (zero length)"));
+                        }
+                        Ok(FeatureShape::Edge { segment: LineSegment::new(a, b), radius })
+                    })
+                    .collect()
+            }
+            "faces" => {
+                if o.faces.is_empty() {
+                    return Err("kind `faces` needs `faces`".into());
+                }
+                let centroid = verts.iter().sum::<Vec3>() / verts.len().max(1) as f64;
+                o.faces
+                    .iter()
+                    .enumerate()
+                    .map(|(k, idx)| {
+                        let vs = idx.iter().map(|&i| vertex(i)).collect::<Result<Vec<_>, _>>()?;
+                        let poly = ConvexPolygon::new(vs).map_err(|e| format!("face {k}: {e}"))?;
+                        // Faces of one object wind counter-clockwise seen from outside:
+                        // their normals point away from the object's vertex centroid.
+                        if o.faces.len() > 1 && poly.plane_distance(&centroid) > 1e-9 {
+                            return Err(format!(
+                                "face {k} is wound clockwise seen from outside (its normal points inward)"
+                            ));
+                        }
+                        Ok(FeatureShape::Face(poly))
+                    })
+                    .collect()
+            }
+            "polyhedron" => Ok(vec![FeatureShape::Polyhedron(
+                ConvexPolyhedron::new(&verts, &o.faces).map_err(|e| e.to_string())?,
+            )]),
+            "mesh" => Ok(vec![FeatureShape::Mesh(
+                TriangleMesh::new(&verts, &o.triangles).map_err(|e| e.to_string())?,
+            )]),
+            "sphere" => Ok(vec![FeatureShape::Sphere(Sphere {
+                center: point("center", o.center)?,
+                radius: num("radius", o.radius)?,
+            })]),
+            "box" => {
+                let half = point("half_extents", o.half_extents)?;
+                if half.iter().any(|h| *h <= 0.0) {
+                    return Err("half_extents must all be > 0".into());
+                }
+                if !o.rpy.iter().all(|x| x.is_finite()) {
+                    return Err("rpy is not finite".into());
+                }
+                let r = Vec3::new(o.rpy[0], o.rpy[1], o.rpy[2]) * au;
+                Ok(vec![FeatureShape::Box(Obb {
+                    center: point("center", o.center)?,
+                    rotation: so3::from_rpy(r.x, r.y, r.z),
+                    half,
+                })])
+            }
+            other => Err(format!("kind `{other}` is not one of edges, faces, polyhedron, mesh, sphere, box")),
+        }
+    }
+}

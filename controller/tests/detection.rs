@@ -1,0 +1,345 @@
+//! Detection: zones on geometry whose answer is known by hand, obstacle
+//! lists checked against an all-pairs search, moving arms, sensors, and
+//! broken scene files.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code
+
+mod common;
+
+use controller::detection::{Category, Database, Detector, FeatureShape, SensorReading, Zone};
+use controller::geometry::LineSegment;
+use controller::geometry::sphere::Sphere;
+use controller::kinematics::Segment;
+use controller::model::ArmModel;
+use controller::scene::Scene;
+use controller::{JointVector, Vec3};
+use nalgebra::Isometry3;
+
+/// An iiwa at the origin with q1 = q3 = q5 = q7 = 0: the whole arm lies in
+/// the x–z plane, so an obstacle straight out along y from a point of a
+/// link is nearest to that point, at a distance known by hand.
+fn iiwa_db(q4: f64, tool_zone: f64) -> Database {
+    let mut db = Database::new(tool_zone, 0.5, 0.1).unwrap();
+    let model = ArmModel::load("iiwa14").unwrap();
+    let mut q = JointVector::zeros();
+    q[1] = 0.2;
+    q[3] = q4;
+    q[5] = 0.4;
+    db.add_arm("a", model, Isometry3::identity(), q, None).unwrap();
+    db
+}
+
+fn sphere(c: Vec3, r: f64) -> Vec<FeatureShape> {
+    vec![FeatureShape::Sphere(Sphere { center: c, radius: r })]
+}
+
+#[test]
+fn zones_follow_where_the_nearest_arm_point_lies() {
+    let mut db = iiwa_db(-0.3, 0.03);
+    let a = db.arms[0].pose;
+    let (s, e, w, t) = (a.s, a.e, a.w, a.t);
+    assert!(a.axes.iter().all(|ax| ax.y.abs() < 1e-12 || ax.y.abs() > 1.0 - 1e-12), "arm not planar");
+    let y = Vec3::y();
+    let tool_dir = (t - w).normalize();
+    // 1.5 cm from T (within D = 3 cm): tool-tip zone. 5 cm from T: wrist zone (the
+    // forearm's surface there is 0.8 cm farther: its radius is 1 cm larger but its
+    // end W is 7.6 cm away). Mid upper arm: elbow.
+    let q_tip = t - tool_dir * 0.015;
+    let q_wrist = t - tool_dir * 0.05;
+    let q_elbow = s + (e - s) * 0.5;
+    db.add_object("tip", Category::ArmVehicle, None, sphere(q_tip + y * 0.25, 0.05)).unwrap();
+    db.add_object("wrist", Category::ArmVehicle, None, sphere(q_wrist - y * 0.15, 0.0)).unwrap();
+    db.add_object("elbow", Category::ArmVehicle, None, sphere(q_elbow + y * 0.30, 0.05)).unwrap();
+    db.build_lists();
+    let mut det = Detector::new(&db);
+    let r = det.detect(&db, 0, &[]).clone();
+    let m = ArmModel::load("iiwa14").unwrap();
+    let tip = r.zones.tool_tip.expect("tool-tip zone");
+    assert_eq!(db.objects[tip.object].name, "tip");
+    // By hand: centre 25 cm from the link's axis, sphere radius 5 cm, less the link radius.
+    assert!((tip.distance - (0.25 - 0.05 - m.radii.tool)).abs() < 1e-9, "{}", tip.distance);
+    assert!((tip.q - q_tip).norm() < 1e-9);
+    assert_eq!(tip.segment, Segment::Tool);
+    let wr = r.zones.wrist.expect("wrist zone");
+    assert_eq!(db.objects[wr.object].name, "wrist");
+    assert!((wr.distance - (0.15 - m.radii.tool)).abs() < 1e-9);
+    assert!((wr.q - q_wrist).norm() < 1e-9);
+    let el = r.zones.elbow.expect("elbow zone");
+    assert_eq!(db.objects[el.object].name, "elbow");
+    assert!((el.distance - (0.30 - 0.05 - m.radii.upper_arm)).abs() < 1e-9);
+    assert!((el.s - 0.5).abs() < 1e-9);
+    assert!((el.link_radius - m.radii.upper_arm).abs() < 1e-12);
+    // |Q − P| = d_m + d_t (SPEC §5), P on the sphere's surface.
+    assert!(((el.q - el.p).norm() - (el.distance + el.link_radius)).abs() < 1e-9);
+    assert!(((el.p - (q_elbow + y * 0.30)).norm() - 0.05).abs() < 1e-9);
+    // The three spheres plus the arm's own upper arm (self, seen from the tool link).
+    let named: Vec<&str> = r.within.iter().map(|p| db.objects[p.object].name.as_str()).collect();
+    for n in ["tip", "wrist", "elbow"] {
+        assert!(named.contains(&n), "{named:?}");
+    }
+}
+
+#[test]
+fn beyond_the_threshold_nothing_is_reported() {
+    let mut db = iiwa_db(-0.5, 0.1);
+    let t = db.arms[0].pose.t;
+    db.add_object("far", Category::ArmVehicle, None, sphere(t + Vec3::new(0.0, 0.0, 1.0), 0.05)).unwrap();
+    db.build_lists();
+    let mut det = Detector::new(&db);
+    let r = det.detect(&db, 0, &[]);
+    // Only the arm's own upper arm (seen by its tool link) may be within 0.5 m.
+    assert!(r.within.iter().all(|p| p.category == Category::SelfCollision), "{:?}", r.within);
+}
+
+/// All-pairs oracle: every feature against every capsule of the arm with
+/// the plain geometry queries, no lists, no culling.
+fn all_pairs_min(db: &Database, arm: usize) -> Vec<(usize, f64)> {
+    use controller::geometry::segment::segment_segment;
+    let a = &db.arms[arm];
+    let caps = a.pose.capsules(&a.model);
+    let mut out = Vec::new();
+    for (fi, f) in db.features.iter().enumerate() {
+        let mut best = f64::INFINITY;
+        for (k, cap) in caps.iter().enumerate() {
+            let seg = LineSegment::new(cap.a, cap.b);
+            let d = match &f.shape {
+                FeatureShape::ArmLink { arm: o, segment } => {
+                    if *o == arm && !(k == 2 && *segment == Segment::UpperArm) {
+                        continue;
+                    }
+                    let oa = &db.arms[*o];
+                    let oc = oa.pose.capsule(*segment, &oa.model);
+                    segment_segment(&seg, &LineSegment::new(oc.a, oc.b)).distance - oc.radius
+                }
+                FeatureShape::Edge { segment, radius } => segment_segment(&seg, segment).distance - radius,
+                FeatureShape::Face(p) => controller::geometry::polygon::segment_polygon(&seg, p).distance,
+                FeatureShape::Polyhedron(p) => {
+                    controller::geometry::polyhedron::segment_polyhedron(&seg, p).distance
+                }
+                FeatureShape::Sphere(s) => controller::geometry::sphere::segment_sphere(&seg, s).distance,
+                FeatureShape::Box(b) => controller::geometry::obb::segment_box(&seg, b).distance,
+                FeatureShape::Mesh(m) => m.segment_distance_brute(&seg).distance,
+                FeatureShape::Wall { bounds, wall } => bounds.wall(&seg, *wall).distance,
+            } - cap.radius;
+            best = best.min(d);
+        }
+        out.push((fi, best));
+    }
+    out
+}
+
+#[test]
+fn obstacle_lists_never_leave_out_anything_reachable() {
+    // Random configurations of every arm in both shipped scenes: whatever the
+    // all-pairs search finds within the threshold, the detector reports.
+    let mut rng = common::rng(20);
+    for name in controller::scene::BUILTIN_NAMES {
+        let mut db = Scene::load(name).unwrap().database;
+        let mut det = Detector::new(&db);
+        for _ in 0..300 {
+            for arm in 0..db.arms.len() {
+                let q = common::random_q(&db.arms[arm].model, &mut rng, 0.0);
+                db.set_joints(arm, &q).unwrap();
+            }
+            for arm in 0..db.arms.len() {
+                let truth = all_pairs_min(&db, arm);
+                let report = det.detect(&db, arm, &[]).clone();
+                for (f, d) in truth {
+                    if d <= db.threshold {
+                        let obj = db.features[f].object;
+                        let got = report.within.iter().find(|p| p.object == obj);
+                        let got = got.unwrap_or_else(|| {
+                            panic!("{name}: arm {arm} misses {} at {d}", db.objects[obj].name)
+                        });
+                        assert!(
+                            got.distance <= d + 1e-9,
+                            "{name}: {} reported {} > true {d}",
+                            db.objects[obj].name,
+                            got.distance
+                        );
+                    }
+                }
+                // And what is reported is real: the per-object minimum matches the oracle's.
+                for p in &report.within {
+                    let oracle = all_pairs_min(&db, arm)
+                        .into_iter()
+                        .filter(|(f, _)| db.features[*f].object == p.object)
+                        .map(|(_, d)| d)
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(
+                        (p.distance - oracle).abs() < 1e-9,
+                        "{name}: {} {} vs {oracle}",
+                        db.objects[p.object].name,
+                        p.distance
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_other_arm_is_a_moving_obstacle() {
+    let mut db = Scene::load("rrc-lab").unwrap().database;
+    let mut det = Detector::new(&db);
+    let arm1 = db.arm_index("arm1").unwrap();
+    let before =
+        det.detect(&db, 0, &[]).within.iter().find(|p| p.category == Category::ArmArm).map(|p| p.distance);
+    // Swing arm1 toward arm0 (joint 1 turns the whole arm about the vertical).
+    let mut q = db.arms[arm1].pose.q;
+    let mut closest = f64::INFINITY;
+    for k in 0..36 {
+        q[0] = -std::f64::consts::PI + k as f64 * 0.1745;
+        q[1] = 1.2;
+        db.set_joints(arm1, &q).unwrap();
+        if let Some(p) = det.detect(&db, 0, &[]).within.iter().find(|p| p.category == Category::ArmArm) {
+            closest = closest.min(p.distance);
+            // Its P follows arm1's capsules: it lies on one of them (at their surface).
+            let oa = &db.arms[arm1];
+            let on_some = oa.pose.capsules(&oa.model).iter().any(|c| {
+                let d =
+                    controller::geometry::segment::point_segment(&LineSegment::new(c.a, c.b), &p.p).distance;
+                (d - c.radius).abs() < 1e-9
+            });
+            assert!(on_some);
+        }
+    }
+    assert!(closest < before.unwrap_or(f64::INFINITY), "moving arm1 never came closer");
+}
+
+#[test]
+fn sensor_readings_feed_the_same_zones() {
+    let mut db = iiwa_db(-0.4, 0.1);
+    db.build_lists();
+    let mut det = Detector::new(&db);
+    let reading = SensorReading {
+        segment: Segment::Forearm,
+        s: 0.5,
+        distance: 0.07,
+        direction: Vec3::new(0.0, 1.0, 0.0),
+        stand_off: 0.1,
+    };
+    let bad = SensorReading { distance: f64::NAN, ..reading };
+    let r = det.detect(&db, 0, &[reading, bad]);
+    let e = r.zones.elbow.expect("sensor in elbow zone");
+    assert_eq!(e.category, Category::Sensor);
+    assert!((e.distance - 0.07).abs() < 1e-12);
+    assert_eq!(r.rejected_sensors, 1);
+    assert_eq!(e.zone, Zone::Elbow);
+}
+
+#[test]
+fn the_papers_face_test_only_sees_a_distal_end_inside_the_face() {
+    // A square face 20 cm below the tool tip: both tests see it. A square off to the
+    // side (along y, out of the arm's x–z plane): within the threshold of the tool
+    // link, but no link's distal end projects inside it, so the paper's test misses it.
+    let mut db = iiwa_db(-1.2, 0.1);
+    let t = db.arms[0].pose.t;
+    let sq = |c: Vec3, h: f64| {
+        vec![FeatureShape::Face(
+            controller::geometry::polygon::ConvexPolygon::new(vec![
+                c + Vec3::new(-h, -h, 0.0),
+                c + Vec3::new(h, -h, 0.0),
+                c + Vec3::new(h, h, 0.0),
+                c + Vec3::new(-h, h, 0.0),
+            ])
+            .unwrap(),
+        )]
+    };
+    db.add_object("under", Category::ArmVehicle, None, sq(Vec3::new(t.x, t.y, t.z - 0.2), 0.05)).unwrap();
+    db.add_object("aside", Category::ArmVehicle, None, sq(Vec3::new(t.x, t.y + 0.15, t.z - 0.2), 0.05))
+        .unwrap();
+    db.build_lists();
+    let mut det = Detector::new(&db);
+    let exact: Vec<usize> = det.detect(&db, 0, &[]).within.iter().map(|p| p.object).collect();
+    db.face_method = controller::detection::FaceMethod::PaperEndpoint;
+    let paper = det.detect(&db, 0, &[]).clone();
+    let under = db.object_index("under").unwrap();
+    let aside = db.object_index("aside").unwrap();
+    assert!(exact.contains(&under) && exact.contains(&aside));
+    assert!(!paper.within.iter().any(|p| p.object == aside));
+    let p = paper.within.iter().find(|p| p.object == under).unwrap();
+    // The paper's answer: the tool tip's height above the face, less the link radius.
+    assert!((p.q - t).norm() < 1e-12 && (p.distance - (0.2 - p.link_radius)).abs() < 1e-9);
+}
+
+fn scene_err(text: &str) -> String {
+    match Scene::from_toml_str(text, "bad.toml", None) {
+        Ok(_) => panic!("accepted a broken scene"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const HEAD: &str = "name = \"t\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n";
+
+fn with_object(body: &str) -> String {
+    format!("{HEAD}\n[[object]]\nname = \"thing\"\n{body}\n")
+}
+
+#[test]
+fn broken_scenes_name_the_file_the_object_and_the_reason() {
+    let cases = [
+        (
+            with_object(
+                "kind = \"faces\"\nvertices = [[0,0,0],[1,0,0],[1,1,0.2],[0,1,0]]\nfaces = [[0,1,2,3]]",
+            ),
+            "not planar",
+        ),
+        (
+            with_object(
+                "kind = \"faces\"\nvertices = [[0,0,0],[2,0,0],[0.5,0.5,0],[0,2,0]]\nfaces = [[0,1,2,3]]",
+            ),
+            "not convex",
+        ),
+        (
+            with_object(
+                "kind = \"polyhedron\"\nvertices = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]]\nfaces = [[0,1,2],[0,1,3],[1,2,3],[0,3,2]]",
+            ),
+            "clockwise",
+        ),
+        (with_object("kind = \"edges\"\nvertices = [[0,0,0],[1,0,0]]\nedges = [[0,0]]"), "degenerate"),
+        (with_object("kind = \"edges\"\nvertices = [[0,0,0],[1,0,0]]\nedges = [[0,5]]"), "out of range"),
+        (with_object("kind = \"sphere\"\ncenter = [0,nan,0]\nradius = 0.1"), "not finite"),
+        (with_object("kind = \"blob\""), "not one of"),
+        (
+            format!("{HEAD}\n[[obstacle_list]]\narm = \"nobody\"\nsegment = \"tool\"\nobjects = []\n"),
+            "unknown arm",
+        ),
+        (
+            format!(
+                "{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\n[[obstacle_list]]\narm = \"a\"\nsegment = \"tool\"\nobjects = [\"ghost\"]\n"
+            ),
+            "unknown object `ghost`",
+        ),
+        (format!("{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\nq = [0,0,0,0,0,0,500]\n"), "joint 7"),
+        (
+            with_object("kind = \"sphere\"\ncenter = [0,0,0]\nradius = 0.1\nstand_off = 0.9"),
+            "beyond the detection threshold",
+        ),
+    ];
+    for (text, needle) in cases {
+        let e = scene_err(&text);
+        assert!(e.contains("bad.toml"), "{e}");
+        assert!(e.contains(needle), "expected `{needle}` in: {e}");
+        if text.contains("name = \"thing\"") {
+            assert!(e.contains("object `thing`"), "{e}");
+        }
+    }
+}
+
+#[test]
+fn the_shipped_scenes_load_and_their_arms_start_clear() {
+    for name in controller::scene::BUILTIN_NAMES {
+        let db = Scene::load(name).unwrap().database;
+        let mut det = Detector::new(&db);
+        for arm in 0..db.arms.len() {
+            let r = det.detect(&db, arm, &[]);
+            if let Some(n) = r.zones.nearest() {
+                assert!(
+                    n.distance > n.stand_off,
+                    "{name}: arm {arm} starts inside the safety zone of {}",
+                    db.objects[n.object].name
+                );
+            }
+        }
+    }
+}
