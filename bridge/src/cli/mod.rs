@@ -6,6 +6,7 @@ use std::process::ExitCode;
 pub mod demo;
 pub mod detect;
 pub mod kin;
+pub mod stability;
 
 /// standoff: real-time whole-arm collision avoidance for 7-DOF arms
 /// (Seraji & Bon's method), as a hardware-in-the-loop bridge.
@@ -22,6 +23,8 @@ pub enum Command {
     Kin(Box<kin::KinArgs>),
     /// One obstacle-detection query: nearest object per zone and everything within the threshold.
     Detect(Box<detect::DetectArgs>),
+    /// Popov stability of the avoidance loop: k_max, and whether k in [0, 1] is safe.
+    Stability(Box<stability::StabilityArgs>),
     /// The embedded demo (README's first command).
     Demo(demo::DemoArgs),
 }
@@ -31,6 +34,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Kin(args) => kin::run(&args),
         Command::Detect(args) => detect::run(&args),
+        Command::Stability(args) => stability::run(&args),
         Command::Demo(args) => demo::run(&args),
     }
 }

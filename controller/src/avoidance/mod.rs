@@ -272,7 +272,7 @@ impl Avoidance {
                         match zone {
                             Zone::ToolTip => {
                                 let (kp, ki, kk) = (sub3(&g.kp, 0), sub3(&g.ki, 0), sub3(&g.k, 0));
-                                state.lp.update(dt, e, &dir, &kp, &ki, &lp).map(|o| {
+                                state.lp.update(dt, e, &dir, &kp, &ki, ki.amax(), &lp).map(|o| {
                                     let spring = kk.component_mul(&o.spring);
                                     let damper = kk.component_mul(&o.damper);
                                     st.spring = spring.dot(&dir);
@@ -286,9 +286,10 @@ impl Avoidance {
                                 if rn < min_lever {
                                     None
                                 } else {
-                                    state.lp.update(dt, e, &dir, &ones, &ones, &lp).map(|o| {
+                                    let (kp, ki, kk) = (sub3(&g.kp, 3), sub3(&g.ki, 3), sub3(&g.k, 3));
+                                    // The cap is on Q's displacement, as for the tool tip.
+                                    state.lp.update(dt, e, &dir, &ones, &ones, ki.amax(), &lp).map(|o| {
                                         let lever = r / (rn * rn);
-                                        let (kp, ki, kk) = (sub3(&g.kp, 3), sub3(&g.ki, 3), sub3(&g.k, 3));
                                         let spring =
                                             kk.component_mul(&ki.component_mul(&lever.cross(&o.spring)));
                                         let damper =
@@ -314,7 +315,7 @@ impl Avoidance {
                                     let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
                                     let d = Vec3::new(sign, 0.0, 0.0);
                                     let one = Vec3::new(1.0, 0.0, 0.0);
-                                    state.lp.update(dt, e, &d, &one, &one, &lp).map(|o| {
+                                    state.lp.update(dt, e, &d, &one, &one, g.ki[6], &lp).map(|o| {
                                         let spring = g.k[6] * g.ki[6] * o.spring.x;
                                         let damper = g.k[6] * g.kp[6] * o.damper.x;
                                         st.spring = spring;

@@ -27,8 +27,17 @@
 //! while holding it forever would kick the arm when it next enters. The
 //! perturbation itself needs no reset for continuity: k → 0 as e → 0, so it
 //! fades to zero as the arm leaves, and the rate limit bounds every step.
-//! The integral's length is also capped (anti-windup) at the value whose
-//! spring part alone equals `max_perturbation`.
+//! ## Anti-windup: a cap on the local gain
+//! With k = e/d_k multiplying the integral, the spring part `k·k_i·∫e`
+//! has, at a held intrusion, the local gain ∂x_f/∂e = k_i·|∫e|/d_k ≈ D/e
+//! (D the perturbation needed). The integral keeps growing while e > 0, so
+//! left alone this gain grows without bound: past ≈ 40 the loop through the
+//! inner loop's lag and one sample of delay oscillates, e crosses zero, k
+//! drops to 0 and the perturbation collapses (seen in Sim 2 before this
+//! cap). So the integral is capped at `k_i·|∫e| ≤ G_max·d_k`
+//! (`max_local_gain`, default 30): the equilibrium intrusion is then
+//! `e = D/G_max` and the largest spring part is `G_max·d_k`. It is also
+//! capped at the value whose spring part alone equals `max_perturbation`.
 //!
 //! ## Rate limit
 //! The perturbation changes by at most `rate_limit` per iteration (the
@@ -49,6 +58,8 @@ pub struct LoopParams {
     pub derivative_tau: f64,
     /// τ_reset (s): how fast the integral decays once the intrusion ends.
     pub reset_tau: f64,
+    /// G_max: cap on the spring part's local gain k_i·|∫e|/d_k (see above).
+    pub max_local_gain: f64,
 }
 
 impl Default for LoopParams {
@@ -59,6 +70,7 @@ impl Default for LoopParams {
             max_perturbation: 0.5,
             derivative_tau: 0.01,
             reset_tau: 0.5,
+            max_local_gain: 30.0,
         }
     }
 }
@@ -66,11 +78,19 @@ impl Default for LoopParams {
 impl LoopParams {
     /// Whether every setting is finite and in range.
     pub fn is_valid(&self) -> bool {
-        [self.d_k, self.rate_limit, self.max_perturbation, self.derivative_tau, self.reset_tau]
-            .iter()
-            .all(|x| x.is_finite() && *x >= 0.0)
+        [
+            self.d_k,
+            self.rate_limit,
+            self.max_perturbation,
+            self.derivative_tau,
+            self.reset_tau,
+            self.max_local_gain,
+        ]
+        .iter()
+        .all(|x| x.is_finite() && *x >= 0.0)
             && self.rate_limit > 0.0
             && self.reset_tau > 0.0
+            && self.max_local_gain > 0.0
     }
 }
 
@@ -112,8 +132,12 @@ pub struct PiOutput {
 
 impl IntrusionLoop {
     /// Advance by `dt` with intrusion `e` along `dir` (unit, P → Q) and
-    /// per-component gains; `None` if any input is not finite (the state is
-    /// left untouched). When `e ≤ 0` the direction may be anything finite.
+    /// per-component gains; `cap_ki` is the k_i the anti-windup cap is
+    /// computed for (callers that apply their gains after this loop pass
+    /// unit `kp`, `ki` and their real k_i here). `None` if any input is not
+    /// finite (the state is left untouched). When `e ≤ 0` the direction may
+    /// be anything finite.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         dt: f64,
@@ -121,6 +145,7 @@ impl IntrusionLoop {
         dir: &Vec3,
         kp: &Vec3,
         ki: &Vec3,
+        cap_ki: f64,
         p: &LoopParams,
     ) -> Option<PiOutput> {
         if !(dt > 0.0 && dt.is_finite() && e.is_finite() && dir.iter().all(|x| x.is_finite())) {
@@ -133,12 +158,12 @@ impl IntrusionLoop {
         self.e_prev = Some(e);
         self.e = e;
         self.k = nonlinear_gain(e, p.d_k);
-        let kimax = ki.amax();
+        let kimax = cap_ki;
         if e > 0.0 {
             self.integral += dir * (e * dt);
-            // Anti-windup: the spring part alone never exceeds max_perturbation.
+            // Anti-windup: the local gain and the spring part stay bounded.
             if kimax > 0.0 {
-                let cap = p.max_perturbation / kimax;
+                let cap = p.max_perturbation.min(p.max_local_gain * p.d_k.max(1e-6)) / kimax;
                 let n = self.integral.norm();
                 if n > cap {
                     self.integral *= cap / n;

@@ -143,6 +143,11 @@ impl OutAndBack {
         }
     }
 
+    /// When the hold at the peak ends.
+    pub fn hold_end(&self) -> f64 {
+        self.lead + Trapezoid::new(self.start, self.peak, self.v_max, self.a_max).duration() + self.hold
+    }
+
     /// When the back move ends.
     pub fn end(&self) -> f64 {
         self.lead + 2.0 * Trapezoid::new(self.start, self.peak, self.v_max, self.a_max).duration() + self.hold
@@ -150,9 +155,11 @@ impl OutAndBack {
 
     /// When the reference, on its way back, leaves the zone beyond `boundary`.
     pub fn leaves(&self, boundary: f64) -> f64 {
-        let mut t = self.lead;
+        let back_starts =
+            self.lead + Trapezoid::new(self.start, self.peak, self.v_max, self.a_max).duration() + self.hold;
+        let mut t = back_starts;
         while t < self.end() {
-            if t > self.lead + self.hold && (self.sample(t) - boundary) * (self.peak - boundary) < 0.0 {
+            if (self.sample(t) - boundary) * (self.peak - boundary) < 0.0 {
                 return t;
             }
             t += 1e-3;
@@ -168,8 +175,9 @@ impl OutAndBack {
 /// move limit (0.04 cm per iteration); not the inner loop, the gains or the
 /// speed. Ours, stated: ξ = 1, ω = 20 rad/s (a = 40, b = 400: the
 /// configuration-controlled arm settles in 10/a = 0.25 s); k_p = 0.2 as in
-/// the paper; k_i = 20 s⁻¹ (Popov: k_max = a/(k_i − a·k_p) = 3.3 > 1);
-/// d_k = 2 mm; the reference moves at 2 cm/s.
+/// the paper; k_i = 30 s⁻¹ (Popov: k_max = a/(k_i − a·k_p) = 1.8 > 1);
+/// d_k = 2 mm, G_max = 50 (so the spring part reaches 10 cm); the reference
+/// moves at 1 cm/s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sim1 {
     pub wall_x: f64,
@@ -185,8 +193,9 @@ pub struct Sim1 {
 impl Default for Sim1 {
     fn default() -> Self {
         let mut params =
-            AvoidanceParams { gains: super::Gains::uniform(0.2, 20.0), ..AvoidanceParams::default() };
+            AvoidanceParams { gains: super::Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
         params.loops.d_k = 0.002;
+        params.loops.max_local_gain = 50.0;
         params.loops.rate_limit = 0.0004;
         Sim1 {
             wall_x: 1.07,
@@ -195,7 +204,7 @@ impl Default for Sim1 {
             reference: OutAndBack {
                 start: 0.90,
                 peak: 0.9965 + 0.0315,
-                v_max: 0.02,
+                v_max: 0.01,
                 a_max: 0.05,
                 lead: 0.5,
                 hold: 4.0,
@@ -247,7 +256,7 @@ impl Sim1 {
             let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(x - 0.2, 0.0, 1.0), t: q };
             let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(xr, |c| c.position.x);
             let st = av.status().zones[0];
-            trace.push(t, xr, cmd, x, d_r - distance, -st.spring, -st.damper);
+            trace.push(t, xr, cmd, x, d_r - distance, st.spring, st.damper);
             plant.step(cmd, clock.dt);
             clock.tick();
         }
@@ -262,7 +271,7 @@ impl Sim1 {
 /// x about z. A vertical bar (radius 2 cm) stands at radius 0.4 m, placed so
 /// the safety boundary (d_r = 10 cm, forearm radius 5 cm) is at
 /// φ = 101.6°, the paper's limit. φ's inner loop and gains as Sim 1; the
-/// reference sweeps 60° → 115° at 10°/s and back.
+/// reference sweeps 60° → 115° at 3°/s (2 cm/s at the elbow) and back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sim2 {
     pub elbow_radius: f64,
@@ -290,7 +299,7 @@ impl Default for Sim2 {
             reference: OutAndBack {
                 start: 60f64.to_radians(),
                 peak: 115f64.to_radians(),
-                v_max: 10f64.to_radians(),
+                v_max: 3f64.to_radians(),
                 a_max: 20f64.to_radians(),
                 lead: 0.5,
                 hold: 3.0,

@@ -1,0 +1,78 @@
+//! `bridge stability` as a user runs it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use serde_json::Value;
+use std::process::Command;
+
+fn bridge(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_bridge")).args(args).output().expect("run bridge");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn the_worked_example_gives_k_max_5_and_never_crosses_for_kp_2() {
+    let (code, out, _) = bridge(&["stability", "--a", "10", "--b", "25", "--kp", "0", "--ki", "2", "--json"]);
+    assert_eq!(code, 0);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["crosses"], true);
+    assert!((v["k_max"].as_f64().unwrap() - 5.0).abs() < 1e-12);
+    assert!((v["re_w_at_crossing"].as_f64().unwrap() + 0.2).abs() < 1e-12);
+    assert!((v["omega_o"].as_f64().unwrap() - 5.0).abs() < 1e-12);
+    assert_eq!(v["gain_range_stable"], true);
+    let (_, out, _) = bridge(&["stability", "--a", "10", "--b", "25", "--kp", "2", "--ki", "2", "--json"]);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["crosses"], false);
+    assert!(v["k_max"].is_null());
+    assert_eq!(v["gain_range_stable"], true);
+}
+
+#[test]
+fn an_unsafe_gain_range_is_said_plainly_and_the_plot_is_written() {
+    let dir = std::env::temp_dir().join(format!("standoff-stab-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plot = dir.join("popov.svg");
+    let (code, out, _) = bridge(&[
+        "stability",
+        "--a",
+        "10",
+        "--b",
+        "25",
+        "--kp",
+        "0",
+        "--ki",
+        "15",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert!(out.contains("NOT guaranteed stable"), "{out}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("<path") && svg.contains("k_max"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn settling_time_sets_a_and_bad_numbers_exit_2() {
+    // t_s = 1 s → a = 10: the worked example again.
+    let (code, out, _) =
+        bridge(&["stability", "--settling-time", "1", "--b", "25", "--kp", "0", "--ki", "2", "--json"]);
+    assert_eq!(code, 0);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert!((v["k_max"].as_f64().unwrap() - 5.0).abs() < 1e-12);
+    for bad in [
+        vec!["stability", "--a", "-10", "--b", "25", "--kp", "0", "--ki", "2"],
+        vec!["stability", "--a", "0", "--b", "25", "--kp", "0", "--ki", "2"],
+        vec!["stability", "--a", "10", "--b", "NaN", "--kp", "0", "--ki", "2"],
+        vec!["stability", "--a", "10", "--b", "25", "--kp", "-1", "--ki", "2"],
+        vec!["stability", "--a", "10", "--b", "25", "--kp", "0", "--ki", "inf"],
+        vec!["stability", "--settling-time", "0", "--b", "25", "--kp", "0", "--ki", "2"],
+    ] {
+        let (code, _, err) = bridge(&bad);
+        assert_eq!(code, 2, "{bad:?}");
+        assert!(err.contains("must be a finite number"), "{bad:?}: {err}");
+    }
+}

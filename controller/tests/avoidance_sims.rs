@@ -1,0 +1,210 @@
+//! The paper's Simulations 1 and 2 (SPEC §9) through the closed-loop
+//! harness, the reset rule's continuity, and an empirical check of the
+//! Popov result.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use controller::Vec3;
+use controller::avoidance::sim::{AxisPlant, Sim1, Sim2, Trace};
+use controller::avoidance::stability::Loop;
+use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams, Gains};
+use controller::config_control::TaskTarget;
+use controller::detection::{Category, Proximity, Zone, Zones};
+use controller::kinematics::Segment;
+use nalgebra::Matrix3;
+
+fn at(tr: &Trace, t: f64) -> usize {
+    tr.t.iter().position(|x| *x >= t).unwrap_or(tr.t.len() - 1)
+}
+
+#[test]
+fn sim1_tool_at_the_bounding_box_wall() {
+    let s = Sim1::default();
+    assert!((s.stand_off() + s.link_radius - (1.07 - 0.9965)).abs() < 1e-12);
+    let off = s.run(false).unwrap();
+    let on = s.run(true).unwrap();
+    // Avoidance off: the reference's full 3.15 cm intrusion.
+    assert!((off.max_intrusion() - 0.0315).abs() < 2e-4, "off: {}", off.max_intrusion());
+    // On: peak < 0.2 cm, settled < 0.1 cm by the end of the hold.
+    assert!(on.max_intrusion() < 0.002, "peak {}", on.max_intrusion());
+    let hold_end = at(&on, s.reference.hold_end() - 0.01);
+    assert!(
+        on.intrusion[hold_end] < 0.001 && on.intrusion[hold_end] > 0.0,
+        "settled {}",
+        on.intrusion[hold_end]
+    );
+    // The spring part grows while the damper part decays, from the peak to the end of the hold.
+    let peak =
+        on.intrusion.iter().enumerate().fold((0, f64::MIN), |b, (i, e)| if *e > b.1 { (i, *e) } else { b }).0;
+    assert!(on.spring[hold_end] > on.spring[peak] && on.damper[hold_end] < on.damper[peak]);
+    assert!(on.spring[hold_end] > 0.025, "the spring part holds the arm out: {}", on.spring[hold_end]);
+    // The command never moves more than the rate limit plus the reference's own step.
+    let dt = 1.0 / s.rate_hz;
+    for i in 1..on.t.len() {
+        let step = (on.commanded[i] - on.commanded[i - 1]) - (on.reference[i] - on.reference[i - 1]);
+        assert!(step.abs() <= s.params.loops.rate_limit + 1e-12, "jump {step} at t = {}", on.t[i]);
+    }
+    // After the reference leaves the zone, the command rejoins it.
+    let leave = s.reference.leaves(s.boundary_x);
+    let late = at(&on, leave + 1.0);
+    for i in late..on.t.len() {
+        assert!((on.commanded[i] - on.reference[i]).abs() < 1e-9);
+    }
+    let _ = dt;
+}
+
+#[test]
+fn sim2_the_elbow_obstacle_limits_the_arm_angle() {
+    let s = Sim2::default();
+    let off = s.run(false).unwrap();
+    let on = s.run(true).unwrap();
+    assert!(off.max_intrusion() > 0.05, "the reference must go deep: {}", off.max_intrusion());
+    // The paper: max intrusion ≈ 0.28 cm. Ours must not be worse.
+    assert!(on.max_intrusion() > 0.0 && on.max_intrusion() < 0.0028, "max intrusion {}", on.max_intrusion());
+    // φ is held near the 101.6° boundary.
+    let max_phi = on.achieved.iter().fold(f64::MIN, |m, x| m.max(*x));
+    assert!(
+        max_phi > s.phi_limit && max_phi < s.phi_limit + 0.5f64.to_radians(),
+        "max φ {}",
+        max_phi.to_degrees()
+    );
+    // Once the reference leaves the zone, φ rejoins it: the same as with avoidance off.
+    let leave = s.reference.leaves(s.phi_limit);
+    for i in at(&on, leave + 1.0)..on.t.len() {
+        assert!(
+            (on.achieved[i] - off.achieved[i]).abs() < 1e-4,
+            "t = {}: {} vs {}",
+            on.t[i],
+            on.achieved[i],
+            off.achieved[i]
+        );
+    }
+    // No command step beyond the rate limit (as arc length at the elbow) plus the reference's.
+    for i in 1..on.t.len() {
+        let step = (on.commanded[i] - on.commanded[i - 1]) - (on.reference[i] - on.reference[i - 1]);
+        assert!(step.abs() * s.elbow_radius <= s.params.loops.rate_limit * 1.05, "jump at t = {}", on.t[i]);
+    }
+}
+
+fn wall_prox(x: f64, wall: f64, d_r: f64) -> Proximity {
+    Proximity {
+        object: 0,
+        feature: 0,
+        category: Category::ArmBoundingBox,
+        segment: Segment::Tool,
+        s: 1.0,
+        distance: wall - x,
+        p: Vec3::new(wall, 0.0, 0.0),
+        q: Vec3::new(x, 0.0, 0.0),
+        link_radius: 0.0,
+        stand_off: d_r,
+        zone: Zone::ToolTip,
+    }
+}
+
+#[test]
+fn leaving_the_zone_never_jumps_the_command() {
+    // The arm held inside, then pulled out suddenly (the obstacle vanishes from
+    // the zone): the perturbation ramps down at the rate limit, no jump.
+    let params = AvoidanceParams { gains: Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
+    let mut av = Avoidance::new(params).unwrap();
+    let pts = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.5, 0.0, 0.0), t: Vec3::new(0.9, 0.0, 0.0) };
+    let r = TaskTarget { position: Vec3::new(0.95, 0.0, 0.0), rotation: Matrix3::identity(), phi: 0.0 };
+    let mut last = r.position;
+    let mut max_step = 0.0f64;
+    for k in 0..2000 {
+        let zones = if k < 1000 {
+            Zones { tool_tip: Some(wall_prox(0.95, 1.0, 0.1)), ..Zones::default() }
+        } else {
+            Zones::default()
+        };
+        let c = av.step(0.0025, &zones, &pts, &r).unwrap();
+        max_step = max_step.max((c.position - last).norm());
+        last = c.position;
+    }
+    assert!(max_step <= params.loops.rate_limit + 1e-15, "{max_step}");
+    assert!((last - r.position).norm() < 1e-12, "the command returns to the reference");
+}
+
+#[test]
+fn non_finite_distances_hold_the_last_perturbation_and_say_so() {
+    let mut av = Avoidance::new(AvoidanceParams::default()).unwrap();
+    let pts = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.5, 0.0, 0.0), t: Vec3::new(0.9, 0.0, 0.0) };
+    let r = TaskTarget { position: Vec3::new(0.95, 0.0, 0.0), rotation: Matrix3::identity(), phi: 0.0 };
+    for _ in 0..200 {
+        av.step(0.0025, &Zones { tool_tip: Some(wall_prox(0.95, 1.0, 0.1)), ..Zones::default() }, &pts, &r)
+            .unwrap();
+    }
+    let before = av.status().perturbation;
+    let mut bad = wall_prox(0.95, 1.0, 0.1);
+    bad.distance = f64::NAN;
+    let c = av.step(0.0025, &Zones { tool_tip: Some(bad), ..Zones::default() }, &pts, &r).unwrap();
+    assert!(av.status().zones[0].held);
+    assert_eq!(av.status().perturbation, before);
+    assert!(c.is_finite());
+    // A NaN reference: the last finite command is held, never a NaN.
+    let mut nan_ref = r;
+    nan_ref.position.y = f64::NAN;
+    let c2 = av.step(0.0025, &Zones::default(), &pts, &nan_ref).unwrap();
+    assert!(c2.is_finite() && av.status().reference_held);
+    // Bad gains are refused.
+    assert!(
+        Avoidance::new(AvoidanceParams {
+            gains: Gains::uniform(f64::NAN, 1.0),
+            ..AvoidanceParams::default()
+        })
+        .is_err()
+    );
+    assert!(
+        Avoidance::new(AvoidanceParams { gains: Gains::uniform(-1.0, 1.0), ..AvoidanceParams::default() })
+            .is_err()
+    );
+}
+
+/// The linear loop the Popov analysis is about, with k fixed: the wall at
+/// x = 0, the reference 5 cm inside, e = x (intrusion), x_f = k·(k_p e + k_i ∫e),
+/// x_c = x_r − x_f through G(s). Returns the last second's peak-to-peak of e.
+fn linear_loop_swing(a: f64, b: f64, kp: f64, ki: f64, k: f64) -> f64 {
+    let dt = 1e-3;
+    let mut plant = AxisPlant::new(a, b, 0.0);
+    let mut integral = 0.0;
+    let xr = 0.05;
+    let n = 40_000;
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    for i in 0..n {
+        let e = plant.x;
+        integral += e * dt;
+        let xf = k * (kp * e + ki * integral);
+        plant.step(xr - xf, dt);
+        if i > n - 1000 {
+            lo = lo.min(plant.x);
+            hi = hi.max(plant.x);
+        }
+        if !plant.x.is_finite() || plant.x.abs() > 1e6 {
+            return f64::INFINITY;
+        }
+    }
+    hi - lo
+}
+
+#[test]
+fn popov_stable_gains_settle_and_k_max_below_one_oscillates() {
+    // The worked example: k_max = 5. With k = 1 (inside (0, 5)) it settles…
+    let ok = Loop::new(10.0, 25.0, 0.0, 2.0).unwrap().popov();
+    assert!(ok.gain_range_stable);
+    assert!(linear_loop_swing(10.0, 25.0, 0.0, 2.0, 1.0) < 1e-6);
+    // …and k just above k_max = 5 does not.
+    assert!(linear_loop_swing(10.0, 25.0, 0.0, 2.0, 5.5) > 1e-3);
+    // k_i = 15, k_p = 0: k_max = 10/15 < 1, so the nonlinear gain's range is not safe,
+    // and at k = 1 the loop oscillates or diverges.
+    let bad = Loop::new(10.0, 25.0, 0.0, 15.0).unwrap().popov();
+    assert!(!bad.gain_range_stable && bad.k_max.unwrap() < 1.0);
+    assert!(linear_loop_swing(10.0, 25.0, 0.0, 15.0, 1.0) > 1e-3);
+    // k_p = 2 never crosses: any k settles.
+    for k in [0.5, 1.0, 10.0] {
+        assert!(linear_loop_swing(10.0, 25.0, 2.0, 2.0, k) < 1e-6, "k = {k}");
+    }
+    // The Sim 1 controller is inside its Popov bound.
+    let s = Sim1::default();
+    let p = Loop::new(s.a, s.b, s.params.gains.kp[0], s.params.gains.ki[0]).unwrap().popov();
+    assert!(p.gain_range_stable, "{p:?}");
+}

@@ -1,0 +1,134 @@
+//! The whole arm (SPEC §6): detection → avoidance → configuration control
+//! on a real model, each zone's perturbation moving its point away.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams, Gains};
+use controller::config_control::{self, Params, TaskTarget};
+use controller::detection::{Category, Database, Detector, FeatureShape};
+use controller::geometry::sphere::Sphere;
+use controller::kinematics::forward;
+use controller::model::ArmModel;
+use controller::{JointVector, Vec3, so3};
+use nalgebra::Isometry3;
+
+fn setup(obstacle: Vec3, r: f64) -> (Database, Detector) {
+    let mut db = Database::new(0.05, 0.4, 0.10).unwrap();
+    let model = ArmModel::load("iiwa14").unwrap();
+    let q = JointVector::from_row_slice(&[0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]);
+    db.add_arm("a", model, Isometry3::identity(), q, Some(0.10)).unwrap();
+    db.add_object(
+        "ball",
+        Category::ArmVehicle,
+        None,
+        vec![FeatureShape::Sphere(Sphere { center: obstacle, radius: r })],
+    )
+    .unwrap();
+    db.build_lists();
+    let det = Detector::new(&db);
+    (db, det)
+}
+
+/// Run the loop for 5 s with the reference ramping from the start pose by
+/// `push` (tool position), `dphi` and `drot`; returns the least distance to the ball.
+fn run(avoid: bool, obstacle: Vec3, push: Vec3, dphi: f64, drot: Vec3) -> f64 {
+    let (mut db, mut det) = setup(obstacle, 0.05);
+    let model = db.arms[0].model.clone();
+    let v = model.arm_angle_reference;
+    let start = db.arms[0].pose;
+    let origin = TaskTarget::of(&start, &v);
+    let params =
+        AvoidanceParams { gains: Gains::uniform(0.2, 30.0), enabled: avoid, ..AvoidanceParams::default() };
+    let mut av = Avoidance::new(params).unwrap();
+    let cc = Params::servo(&model, 0.0025, 3);
+    let mut q = start.q;
+    let mut least = f64::INFINITY;
+    for k in 0..2000 {
+        // The reference ramps to its goal over 2 s (5 cm/s for a 10 cm push).
+        let f = (k as f64 * 0.0025 / 2.0).min(1.0);
+        let reference = TaskTarget {
+            position: origin.position + push * f,
+            rotation: so3::exp(&(drot * f)) * origin.rotation,
+            phi: origin.phi + dphi * f,
+        };
+        let pose = db.arms[0].pose;
+        let report = det.detect(&db, 0, &[]);
+        if let Some(p) = report.within.iter().find(|p| p.category == Category::ArmVehicle) {
+            least = least.min(p.distance);
+        }
+        let zones = report.zones;
+        let cmd = av.step(0.0025, &zones, &ArmPoints::from(&pose), &reference).unwrap();
+        q = config_control::solve(&model, &Isometry3::identity(), &q, &cmd, &cc).q;
+        db.set_joints(0, &q).unwrap();
+    }
+    least
+}
+
+#[test]
+fn each_zone_keeps_its_clearance_where_the_reference_would_intrude() {
+    let model = ArmModel::load("iiwa14").unwrap();
+    let q = JointVector::from_row_slice(&[0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]);
+    let p = forward(&model, &Isometry3::identity(), &q);
+    let y = Vec3::y();
+    // Tool tip: a ball 22 cm beside T; the reference moves T 10 cm toward it.
+    let tip_ball = p.t + y * 0.22;
+    let off = run(false, tip_ball, y * 0.10, 0.0, Vec3::zeros());
+    let on = run(true, tip_ball, y * 0.10, 0.0, Vec3::zeros());
+    assert!(off < 0.05, "without avoidance it intrudes: {off}");
+    assert!(on > 0.10 - 0.01, "tool tip: {on}");
+    // Elbow: a ball 22 cm beside E; the reference swings φ toward it (self-motion).
+    let elbow_ball = p.e + y * 0.25;
+    let toward = {
+        // Which way of φ brings E toward +y? Try both with avoidance off.
+        let a = run(false, elbow_ball, Vec3::zeros(), 0.5, Vec3::zeros());
+        let b = run(false, elbow_ball, Vec3::zeros(), -0.5, Vec3::zeros());
+        if a < b { 0.5 } else { -0.5 }
+    };
+    let off = run(false, elbow_ball, Vec3::zeros(), toward, Vec3::zeros());
+    let on = run(true, elbow_ball, Vec3::zeros(), toward, Vec3::zeros());
+    assert!(off < 0.08, "elbow without avoidance: {off}");
+    assert!(on > 0.10 - 0.01, "elbow: {on}");
+}
+
+#[test]
+fn the_wrist_rotation_turns_the_tool_link_away_about_the_tool_tip() {
+    use controller::detection::{Proximity, Zone, Zones};
+    use controller::kinematics::Segment;
+    // Q on W–T, 10 cm from T; P beside it. One step of the wrist loop must rotate
+    // about T so that Q moves away from P, and leave T where it is.
+    let t = Vec3::new(1.0, 0.0, 1.0);
+    let w = Vec3::new(0.8, 0.0, 1.0);
+    let q = Vec3::new(0.9, 0.0, 1.0);
+    let p = Vec3::new(0.9, 0.05, 1.0);
+    let prox = Proximity {
+        object: 0,
+        feature: 0,
+        category: Category::ArmVehicle,
+        segment: Segment::Tool,
+        s: 0.5,
+        distance: 0.05 - 0.03,
+        p,
+        q,
+        link_radius: 0.03,
+        stand_off: 0.1,
+        zone: Zone::Wrist,
+    };
+    let mut av = Avoidance::new(AvoidanceParams::default()).unwrap();
+    let reference = TaskTarget { position: t, rotation: nalgebra::Matrix3::identity(), phi: 0.0 };
+    let mut cmd = reference;
+    for _ in 0..50 {
+        cmd = av
+            .step(
+                0.0025,
+                &Zones { wrist: Some(prox), ..Zones::default() },
+                &ArmPoints { s: Vec3::zeros(), w, t },
+                &reference,
+            )
+            .unwrap();
+    }
+    assert_eq!(cmd.position, t, "the tool tip does not move");
+    let moved = t + cmd.rotation * (q - t);
+    assert!((moved - q).dot(&(q - p)) > 0.0, "Q moved toward P");
+    // R_f = (r/r²) × Q_f with r = Q − T along −x and Q_f along −y: about +z… → rotation axis ∥ z.
+    let rf = av.status().perturbation.rotation;
+    assert!(rf.x.abs() < 1e-12 && rf.y.abs() < 1e-12 && rf.z.abs() > 0.0, "{rf:?}");
+}
