@@ -4,4 +4,5 @@
 //! lives in its own module under [`cli`].
 
 pub mod cli;
+pub mod lcm;
 pub mod parse;

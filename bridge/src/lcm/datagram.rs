@@ -1,0 +1,377 @@
+//! LCM's UDP datagrams, pure (no sockets): parsing, building, and the
+//! reassembly of fragmented messages.
+//!
+//! - **short** (magic `LC02`): u32 magic, u32 sequence, channel, NUL,
+//!   payload — when channel + NUL + payload ≤ 65 499 bytes;
+//! - **fragment** (magic `LC03`, 20-byte header): u32 magic, u32 sequence,
+//!   u32 message size, u32 fragment offset, u16 fragment number, u16
+//!   fragment count; the first fragment carries channel + NUL before its
+//!   data; each fragment carries at most 65 487 bytes after the header.
+//!
+//! All integers big-endian. Channel names are at most 63 bytes.
+
+use std::collections::VecDeque;
+use std::net::SocketAddr;
+
+pub const MAGIC_SHORT: u32 = 0x4c43_3032; // "LC02"
+pub const MAGIC_FRAGMENT: u32 = 0x4c43_3033; // "LC03"
+/// Largest channel + NUL + payload sent as one short datagram.
+pub const SHORT_MAX: usize = 65_499;
+/// Largest payload of a fragment (after its 20-byte header).
+pub const FRAGMENT_MAX_PAYLOAD: usize = 65_487;
+pub const MAX_CHANNEL: usize = 63;
+/// Largest message we reassemble (LCM's own sender never exceeds this order).
+pub const MAX_MESSAGE: usize = 64 * 1024 * 1024;
+
+/// Why a datagram was dropped. Each has a counter in [`DropCounts`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DropReason {
+    #[error("datagram too short for its header")]
+    Truncated,
+    #[error("unknown magic")]
+    BadMagic,
+    #[error("channel without NUL, longer than 63 bytes or not UTF-8")]
+    BadChannel,
+    #[error("fragment fields out of range")]
+    FragmentOutOfRange,
+    #[error("fragment inconsistent with earlier ones of its message")]
+    FragmentInconsistent,
+    #[error("partial message discarded as stale")]
+    Stale,
+}
+
+/// Drops per reason, and what got through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DropCounts {
+    pub truncated: u64,
+    pub bad_magic: u64,
+    pub bad_channel: u64,
+    pub fragment_out_of_range: u64,
+    pub fragment_inconsistent: u64,
+    pub stale: u64,
+    /// Complete messages delivered.
+    pub messages: u64,
+}
+
+impl DropCounts {
+    pub fn count(&mut self, r: DropReason) {
+        match r {
+            DropReason::Truncated => self.truncated += 1,
+            DropReason::BadMagic => self.bad_magic += 1,
+            DropReason::BadChannel => self.bad_channel += 1,
+            DropReason::FragmentOutOfRange => self.fragment_out_of_range += 1,
+            DropReason::FragmentInconsistent => self.fragment_inconsistent += 1,
+            DropReason::Stale => self.stale += 1,
+        }
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.truncated
+            + self.bad_magic
+            + self.bad_channel
+            + self.fragment_out_of_range
+            + self.fragment_inconsistent
+            + self.stale
+    }
+}
+
+/// A parsed datagram, borrowing the receive buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Datagram<'a> {
+    Short {
+        seq: u32,
+        channel: &'a str,
+        payload: &'a [u8],
+    },
+    Fragment {
+        seq: u32,
+        msg_size: u32,
+        offset: u32,
+        index: u16,
+        count: u16,
+        channel: Option<&'a str>,
+        data: &'a [u8],
+    },
+}
+
+fn be32(b: &[u8], i: usize) -> u32 {
+    u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
+}
+
+fn be16(b: &[u8], i: usize) -> u16 {
+    u16::from_be_bytes([b[i], b[i + 1]])
+}
+
+fn channel(b: &[u8]) -> Result<(&str, &[u8]), DropReason> {
+    let n = b.iter().take(MAX_CHANNEL + 1).position(|c| *c == 0).ok_or(DropReason::BadChannel)?;
+    let ch = std::str::from_utf8(&b[..n]).map_err(|_| DropReason::BadChannel)?;
+    Ok((ch, &b[n + 1..]))
+}
+
+/// Parse one datagram; never panics, whatever the bytes.
+pub fn parse(b: &[u8]) -> Result<Datagram<'_>, DropReason> {
+    if b.len() < 8 {
+        return Err(DropReason::Truncated);
+    }
+    match be32(b, 0) {
+        MAGIC_SHORT => {
+            let (channel, payload) = channel(&b[8..])?;
+            Ok(Datagram::Short { seq: be32(b, 4), channel, payload })
+        }
+        MAGIC_FRAGMENT => {
+            if b.len() < 20 {
+                return Err(DropReason::Truncated);
+            }
+            let (seq, msg_size, offset) = (be32(b, 4), be32(b, 8), be32(b, 12));
+            let (index, count) = (be16(b, 16), be16(b, 18));
+            if count == 0 || index >= count || msg_size as usize > MAX_MESSAGE {
+                return Err(DropReason::FragmentOutOfRange);
+            }
+            let (ch, data) = if index == 0 {
+                let (c, d) = channel(&b[20..])?;
+                (Some(c), d)
+            } else {
+                (None, &b[20..])
+            };
+            if (offset as u64) + (data.len() as u64) > msg_size as u64 {
+                return Err(DropReason::FragmentOutOfRange);
+            }
+            Ok(Datagram::Fragment { seq, msg_size, offset, index, count, channel: ch, data })
+        }
+        _ => Err(DropReason::BadMagic),
+    }
+}
+
+/// Why a message cannot be sent.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SendError {
+    #[error("channel `{0}` is longer than 63 bytes or holds a NUL")]
+    BadChannel(String),
+    #[error("message of {0} bytes is too large for LCM's fragment count")]
+    TooLarge(usize),
+}
+
+/// Build the datagrams of one message into `out` (cleared; reused).
+pub fn build(seq: u32, channel: &str, payload: &[u8], out: &mut Vec<Vec<u8>>) -> Result<(), SendError> {
+    if channel.len() > MAX_CHANNEL || channel.as_bytes().contains(&0) {
+        return Err(SendError::BadChannel(channel.to_owned()));
+    }
+    let ch = channel.len() + 1;
+    out.clear();
+    if ch + payload.len() <= SHORT_MAX {
+        let mut d = Vec::with_capacity(8 + ch + payload.len());
+        d.extend_from_slice(&MAGIC_SHORT.to_be_bytes());
+        d.extend_from_slice(&seq.to_be_bytes());
+        d.extend_from_slice(channel.as_bytes());
+        d.push(0);
+        d.extend_from_slice(payload);
+        out.push(d);
+        return Ok(());
+    }
+    let total = ch + payload.len();
+    let count = total.div_ceil(FRAGMENT_MAX_PAYLOAD);
+    if count > u16::MAX as usize || payload.len() > u32::MAX as usize {
+        return Err(SendError::TooLarge(payload.len()));
+    }
+    let mut offset = 0usize;
+    for index in 0..count {
+        let room = if index == 0 { FRAGMENT_MAX_PAYLOAD - ch } else { FRAGMENT_MAX_PAYLOAD };
+        let n = room.min(payload.len() - offset);
+        let mut d = Vec::with_capacity(20 + FRAGMENT_MAX_PAYLOAD);
+        d.extend_from_slice(&MAGIC_FRAGMENT.to_be_bytes());
+        d.extend_from_slice(&seq.to_be_bytes());
+        d.extend_from_slice(&(payload.len() as u32).to_be_bytes());
+        d.extend_from_slice(&(offset as u32).to_be_bytes());
+        d.extend_from_slice(&(index as u16).to_be_bytes());
+        d.extend_from_slice(&(count as u16).to_be_bytes());
+        if index == 0 {
+            d.extend_from_slice(channel.as_bytes());
+            d.push(0);
+        }
+        d.extend_from_slice(&payload[offset..offset + n]);
+        offset += n;
+        out.push(d);
+    }
+    Ok(())
+}
+
+#[derive(Debug)]
+struct Partial {
+    from: SocketAddr,
+    seq: u32,
+    channel: Option<String>,
+    data: Vec<u8>,
+    count: u16,
+    seen: Vec<bool>,
+    received: u16,
+    age: u64,
+}
+
+/// A complete message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Message {
+    pub channel: String,
+    pub data: Vec<u8>,
+    pub from: SocketAddr,
+}
+
+/// Reassembles fragmented messages, keyed by sender and sequence. At most
+/// `MAX_PARTIALS` messages are in flight; a newer message from the same
+/// sender, or too many in flight, discards the oldest partial (counted
+/// stale), as does a partial untouched for `STALE_AFTER` datagrams.
+#[derive(Debug, Default)]
+pub struct Reassembler {
+    partials: VecDeque<Partial>,
+    clock: u64,
+    pub counts: DropCounts,
+}
+
+const MAX_PARTIALS: usize = 16;
+const STALE_AFTER: u64 = 4096;
+
+impl Reassembler {
+    /// Feed one datagram; a complete message comes out when it completes one.
+    pub fn push(&mut self, from: SocketAddr, bytes: &[u8]) -> Option<Message> {
+        self.clock += 1;
+        let d = match parse(bytes) {
+            Ok(d) => d,
+            Err(r) => {
+                self.counts.count(r);
+                return None;
+            }
+        };
+        match d {
+            Datagram::Short { channel, payload, .. } => {
+                self.counts.messages += 1;
+                Some(Message { channel: channel.to_owned(), data: payload.to_vec(), from })
+            }
+            Datagram::Fragment { seq, msg_size, offset, index, count, channel, data } => {
+                // Expire old partials.
+                let clock = self.clock;
+                let before = self.partials.len();
+                self.partials.retain(|p| {
+                    clock - p.age <= STALE_AFTER && !(p.from == from && p.seq != seq && p.seq < seq)
+                });
+                self.counts.stale += (before - self.partials.len()) as u64;
+                let pos = self.partials.iter().position(|p| p.from == from && p.seq == seq);
+                let i = match pos {
+                    Some(i) => i,
+                    None => {
+                        if self.partials.len() >= MAX_PARTIALS {
+                            self.partials.pop_front();
+                            self.counts.stale += 1;
+                        }
+                        self.partials.push_back(Partial {
+                            from,
+                            seq,
+                            channel: None,
+                            data: vec![0; msg_size as usize],
+                            count,
+                            seen: vec![false; count as usize],
+                            received: 0,
+                            age: clock,
+                        });
+                        self.partials.len() - 1
+                    }
+                };
+                let p = &mut self.partials[i];
+                if p.count != count || p.data.len() != msg_size as usize || p.seen[index as usize] {
+                    self.counts.fragment_inconsistent += 1;
+                    if p.count != count || p.data.len() != msg_size as usize {
+                        self.partials.remove(i);
+                    }
+                    return None;
+                }
+                p.seen[index as usize] = true;
+                p.received += 1;
+                p.age = clock;
+                if let Some(c) = channel {
+                    p.channel = Some(c.to_owned());
+                }
+                p.data[offset as usize..offset as usize + data.len()].copy_from_slice(data);
+                if p.received == p.count {
+                    let p = self.partials.remove(i)?;
+                    match p.channel {
+                        Some(channel) => {
+                            self.counts.messages += 1;
+                            Some(Message { channel, data: p.data, from })
+                        }
+                        None => {
+                            self.counts.fragment_inconsistent += 1;
+                            None
+                        }
+                    }
+                } else {
+                    None
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn addr() -> SocketAddr {
+        "127.0.0.1:9".parse().unwrap_or_else(|_| SocketAddr::from(([127, 0, 0, 1], 9)))
+    }
+
+    #[test]
+    fn a_short_message_round_trips() {
+        let mut out = Vec::new();
+        build(7, "CHAN", b"hello", &mut out).unwrap();
+        assert_eq!(out.len(), 1);
+        assert_eq!(&out[0][..4], b"LC02");
+        let mut r = Reassembler::default();
+        let m = r.push(addr(), &out[0]).unwrap();
+        assert_eq!((m.channel.as_str(), m.data.as_slice()), ("CHAN", &b"hello"[..]));
+    }
+
+    #[test]
+    fn a_200_kb_message_fragments_and_reassembles_in_any_order() {
+        let payload: Vec<u8> = (0..200_000u32).map(|i| (i * 7 % 251) as u8).collect();
+        let mut out = Vec::new();
+        build(9, "BIG", &payload, &mut out).unwrap();
+        assert_eq!(out.len(), 4);
+        assert!(out.iter().all(|d| d.len() <= 20 + FRAGMENT_MAX_PAYLOAD && &d[..4] == b"LC03"));
+        let mut r = Reassembler::default();
+        for i in [2, 0, 3] {
+            assert!(r.push(addr(), &out[i]).is_none());
+        }
+        let m = r.push(addr(), &out[1]).unwrap();
+        assert_eq!(m.channel, "BIG");
+        assert_eq!(m.data, payload);
+    }
+
+    #[test]
+    fn bad_datagrams_are_counted_by_reason() {
+        let mut r = Reassembler::default();
+        r.push(addr(), b"LC0");
+        r.push(addr(), b"XXXXXXXXXXXX");
+        r.push(addr(), b"LC02\0\0\0\x01no-nul-here");
+        let mut frag = Vec::new();
+        build(1, "F", &vec![1u8; 70_000], &mut frag).unwrap();
+        let mut bad = frag[1].clone();
+        bad[17] = 9; // index 9 of 2
+        r.push(addr(), &bad);
+        r.push(addr(), &frag[0]);
+        r.push(addr(), &frag[0]); // duplicate
+        let c = r.counts;
+        assert_eq!(
+            (c.truncated, c.bad_magic, c.bad_channel, c.fragment_out_of_range, c.fragment_inconsistent),
+            (1, 1, 1, 1, 1)
+        );
+        assert_eq!(c.messages, 0);
+    }
+
+    #[test]
+    fn long_channels_are_refused_on_both_sides() {
+        let mut out = Vec::new();
+        assert!(build(1, &"x".repeat(64), b"", &mut out).is_err());
+        let mut d = b"LC02\0\0\0\x01".to_vec();
+        d.extend_from_slice(&[b'x'; 64]);
+        d.push(0);
+        assert_eq!(parse(&d), Err(DropReason::BadChannel));
+    }
+}

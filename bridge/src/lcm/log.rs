@@ -1,0 +1,167 @@
+//! LCM event logs (lcm-logger's format), to record and replay any run.
+//!
+//! Each event: u32 sync word 0xEDA1DA01, i64 event number, i64 timestamp
+//! (µs since the epoch), i32 channel length, i32 data length, the channel
+//! bytes, the data bytes; all big-endian. The reader skips forward to the
+//! next sync word after garbage, counting the bytes it skipped.
+
+use std::io::{self, Read, Write};
+
+pub const SYNC: u32 = 0xEDA1_DA01;
+
+/// One logged event.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Event {
+    pub number: i64,
+    pub utime: i64,
+    pub channel: String,
+    pub data: Vec<u8>,
+}
+
+/// Why a log could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("log I/O: {0}")]
+    Io(#[from] io::Error),
+    #[error("event {number}: bad lengths (channel {channel}, data {data})")]
+    BadLengths { number: i64, channel: i32, data: i32 },
+    #[error("event {0}: channel is not UTF-8")]
+    BadChannel(i64),
+    #[error("log ends inside an event")]
+    Truncated,
+}
+
+/// Writes events, numbering them from 0.
+#[derive(Debug)]
+pub struct LogWriter<W: Write> {
+    out: W,
+    next: i64,
+}
+
+impl<W: Write> LogWriter<W> {
+    pub fn new(out: W) -> Self {
+        LogWriter { out, next: 0 }
+    }
+
+    pub fn write(&mut self, utime: i64, channel: &str, data: &[u8]) -> io::Result<()> {
+        let mut head = [0u8; 28];
+        head[0..4].copy_from_slice(&SYNC.to_be_bytes());
+        head[4..12].copy_from_slice(&self.next.to_be_bytes());
+        head[12..20].copy_from_slice(&utime.to_be_bytes());
+        head[20..24].copy_from_slice(&(channel.len() as i32).to_be_bytes());
+        head[24..28].copy_from_slice(&(data.len() as i32).to_be_bytes());
+        self.out.write_all(&head)?;
+        self.out.write_all(channel.as_bytes())?;
+        self.out.write_all(data)?;
+        self.next += 1;
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+/// Reads events.
+#[derive(Debug)]
+pub struct LogReader<R: Read> {
+    input: R,
+    /// Bytes skipped looking for a sync word.
+    pub skipped: u64,
+}
+
+/// Largest event data accepted (LCM messages are far smaller).
+const MAX_DATA: i32 = 256 * 1024 * 1024;
+
+impl<R: Read> LogReader<R> {
+    pub fn new(input: R) -> Self {
+        LogReader { input, skipped: 0 }
+    }
+
+    fn read_exact_or_eof(&mut self, buf: &mut [u8]) -> Result<bool, LogError> {
+        let mut got = 0;
+        while got < buf.len() {
+            match self.input.read(&mut buf[got..]) {
+                Ok(0) if got == 0 => return Ok(false),
+                Ok(0) => return Err(LogError::Truncated),
+                Ok(n) => got += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Ok(true)
+    }
+
+    /// The next event, or `None` at the end of the log.
+    pub fn next_event(&mut self) -> Result<Option<Event>, LogError> {
+        // Find the sync word.
+        let mut w = [0u8; 4];
+        if !self.read_exact_or_eof(&mut w)? {
+            return Ok(None);
+        }
+        while u32::from_be_bytes(w) != SYNC {
+            let mut b = [0u8; 1];
+            if !self.read_exact_or_eof(&mut b)? {
+                self.skipped += 4;
+                return Ok(None);
+            }
+            w = [w[1], w[2], w[3], b[0]];
+            self.skipped += 1;
+        }
+        let mut head = [0u8; 24];
+        if !self.read_exact_or_eof(&mut head)? {
+            return Err(LogError::Truncated);
+        }
+        let number = i64::from_be_bytes(head[0..8].try_into().unwrap_or([0; 8]));
+        let utime = i64::from_be_bytes(head[8..16].try_into().unwrap_or([0; 8]));
+        let clen = i32::from_be_bytes(head[16..20].try_into().unwrap_or([0; 4]));
+        let dlen = i32::from_be_bytes(head[20..24].try_into().unwrap_or([0; 4]));
+        if !(0..=4096).contains(&clen) || !(0..=MAX_DATA).contains(&dlen) {
+            return Err(LogError::BadLengths { number, channel: clen, data: dlen });
+        }
+        let mut channel = vec![0u8; clen as usize];
+        let mut data = vec![0u8; dlen as usize];
+        if !(self.read_exact_or_eof(&mut channel)? || clen == 0) {
+            return Err(LogError::Truncated);
+        }
+        if !(self.read_exact_or_eof(&mut data)? || dlen == 0) {
+            return Err(LogError::Truncated);
+        }
+        let channel = String::from_utf8(channel).map_err(|_| LogError::BadChannel(number))?;
+        Ok(Some(Event { number, utime, channel, data }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn events_round_trip_and_garbage_is_skipped() {
+        let mut w = LogWriter::new(Vec::new());
+        w.write(1_000, "A", b"xyz").unwrap();
+        w.write(2_000, "BB", b"").unwrap();
+        let mut bytes = w.into_inner();
+        bytes.splice(0..0, [1u8, 2, 3]);
+        let mut r = LogReader::new(bytes.as_slice());
+        let a = r.next_event().unwrap().unwrap();
+        assert_eq!((a.number, a.utime, a.channel.as_str(), a.data.as_slice()), (0, 1_000, "A", &b"xyz"[..]));
+        let b = r.next_event().unwrap().unwrap();
+        assert_eq!((b.number, b.channel.as_str(), b.data.len()), (1, "BB", 0));
+        assert!(r.next_event().unwrap().is_none());
+        assert_eq!(r.skipped, 3);
+    }
+
+    #[test]
+    fn a_truncated_log_says_so() {
+        let mut w = LogWriter::new(Vec::new());
+        w.write(1, "A", b"0123456789").unwrap();
+        let bytes = w.into_inner();
+        let mut r = LogReader::new(&bytes[..bytes.len() - 3]);
+        assert!(matches!(r.next_event(), Err(LogError::Truncated)));
+    }
+}

@@ -1,0 +1,22 @@
+//! LCM, byte-exact with the real library: the codec, the message types,
+//! UDP transport and event logs. No maintained Rust LCM crate gets nested
+//! fingerprints right, so this is ours; every part is tested against the
+//! real LCM (the PyPI `lcm` package: lcm-gen, lcm-logger, lcm-logplayer).
+//!
+//! | module | what |
+//! |---|---|
+//! | [`schema`] | the `.lcm` language and lcm-gen's fingerprint algorithm |
+//! | [`codec`] | big-endian encoding, decode errors by reason |
+//! | [`types`] | standoff's messages and Drake's iiwa pair (`lcmtypes/`) |
+//! | [`datagram`] | LC02 / LC03 datagrams and fragment reassembly (pure) |
+//! | [`transport`] | UDP multicast and unicast on tokio; URLs; subscriptions |
+//! | [`log`] | lcm-logger event logs: writer and reader |
+
+pub mod codec;
+pub mod datagram;
+pub mod log;
+pub mod schema;
+pub mod transport;
+pub mod types;
+
+pub use codec::{DecodeError, LcmType, decode};

@@ -1,0 +1,226 @@
+//! LCM over UDP on tokio: multicast (`udpm://GROUP:PORT?ttl=N&recv_buf_size=B`,
+//! LCM's provider, shared with real LCM processes through SO_REUSEADDR)
+//! and plain unicast (`udp://BIND:PORT?peer=HOST:PORT`, for a
+//! point-to-point link to an arm unit).
+//!
+//! The URL comes from `--lcm-url`, else `LCM_DEFAULT_URL`, else LCM's
+//! default `udpm://239.255.76.67:7667?ttl=0`.
+
+use super::datagram::{self, DropCounts, Message, Reassembler, SendError};
+use socket2::{Domain, Protocol, Socket, Type};
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+
+pub const DEFAULT_URL: &str = "udpm://239.255.76.67:7667?ttl=0";
+/// Receive buffer asked for by default: fragmented bursts need room.
+pub const DEFAULT_RECV_BUF: usize = 2 * 1024 * 1024;
+
+/// A parsed provider URL.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LcmUrl {
+    pub kind: Kind,
+    pub recv_buf_size: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Kind {
+    Multicast { group: Ipv4Addr, port: u16, ttl: u32 },
+    Unicast { bind: SocketAddr, peer: SocketAddr },
+}
+
+/// Why a URL or a socket failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("LCM URL `{url}`: {reason}")]
+    Url { url: String, reason: String },
+    #[error("socket: {0}")]
+    Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Send(#[from] SendError),
+}
+
+impl LcmUrl {
+    /// The URL to use: `explicit`, else `LCM_DEFAULT_URL`, else LCM's default.
+    pub fn resolve(explicit: Option<&str>) -> Result<Self, TransportError> {
+        let env = std::env::var("LCM_DEFAULT_URL").ok().filter(|s| !s.is_empty());
+        let url = explicit.map(str::to_owned).or(env).unwrap_or_else(|| DEFAULT_URL.to_owned());
+        Self::parse(&url)
+    }
+
+    pub fn parse(url: &str) -> Result<Self, TransportError> {
+        let bad = |reason: &str| TransportError::Url { url: url.to_owned(), reason: reason.to_owned() };
+        let (scheme, rest) = url.split_once("://").ok_or_else(|| bad("expected udpm://… or udp://…"))?;
+        let (addr, query) = rest.split_once('?').unwrap_or((rest, ""));
+        let mut ttl = 0u32;
+        let mut recv_buf_size = DEFAULT_RECV_BUF;
+        let mut peer = None;
+        for kv in query.split('&').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').ok_or_else(|| bad("options are key=value"))?;
+            match k {
+                "ttl" => ttl = v.parse().map_err(|_| bad("ttl must be a number 0–255"))?,
+                "recv_buf_size" => {
+                    recv_buf_size = v.parse().map_err(|_| bad("recv_buf_size must be a number of bytes"))?
+                }
+                "peer" => peer = Some(v.parse::<SocketAddr>().map_err(|_| bad("peer must be HOST:PORT"))?),
+                other => return Err(bad(&format!("unknown option `{other}`"))),
+            }
+        }
+        if ttl > 255 {
+            return Err(bad("ttl must be 0–255"));
+        }
+        let kind = match scheme {
+            "udpm" => {
+                let sa: SocketAddrV4 = addr.parse().map_err(|_| bad("expected GROUP:PORT"))?;
+                if !sa.ip().is_multicast() {
+                    return Err(bad("not a multicast group"));
+                }
+                Kind::Multicast { group: *sa.ip(), port: sa.port(), ttl }
+            }
+            "udp" => {
+                let bind: SocketAddr = addr.parse().map_err(|_| bad("expected BIND_HOST:PORT"))?;
+                Kind::Unicast { bind, peer: peer.ok_or_else(|| bad("udp:// needs ?peer=HOST:PORT"))? }
+            }
+            _ => return Err(bad("scheme must be udpm or udp")),
+        };
+        Ok(LcmUrl { kind, recv_buf_size })
+    }
+}
+
+/// A connected LCM endpoint: publish and receive whole messages.
+#[derive(Debug)]
+pub struct Lcm {
+    socket: tokio::net::UdpSocket,
+    dest: SocketAddr,
+    seq: u32,
+    reassembler: Reassembler,
+    out: Vec<Vec<u8>>,
+    buf: Vec<u8>,
+    /// The receive buffer the kernel granted (bytes).
+    pub recv_buf_granted: usize,
+}
+
+impl Lcm {
+    /// Open the socket of `url` (must run inside a tokio runtime).
+    pub fn connect(url: &LcmUrl) -> Result<Self, TransportError> {
+        let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
+        socket.set_reuse_address(true)?;
+        // SO_REUSEPORT too where LCM peers set it: the kernel then shares the port.
+        #[cfg(unix)]
+        {
+            let _ = socket.set_reuse_port(true);
+        }
+        let _ = socket.set_recv_buffer_size(url.recv_buf_size);
+        let granted = socket.recv_buffer_size().unwrap_or(0);
+        let dest = match &url.kind {
+            Kind::Multicast { group, port, ttl } => {
+                socket.bind(&SocketAddr::from((Ipv4Addr::UNSPECIFIED, *port)).into())?;
+                socket.set_multicast_loop_v4(true)?;
+                socket.set_multicast_ttl_v4(*ttl)?;
+                socket.join_multicast_v4(group, &Ipv4Addr::UNSPECIFIED)?;
+                SocketAddr::from((*group, *port))
+            }
+            Kind::Unicast { bind, peer } => {
+                socket.bind(&(*bind).into())?;
+                *peer
+            }
+        };
+        socket.set_nonblocking(true)?;
+        let socket = tokio::net::UdpSocket::from_std(socket.into())?;
+        Ok(Lcm {
+            socket,
+            dest,
+            seq: 0,
+            reassembler: Reassembler::default(),
+            out: Vec::new(),
+            buf: vec![0; 65_536],
+            recv_buf_granted: granted,
+        })
+    }
+
+    /// The local address (a unicast link bound to port 0 learns its port here).
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// Publish `payload` on `channel` (fragmented when large).
+    pub async fn publish(&mut self, channel: &str, payload: &[u8]) -> Result<(), TransportError> {
+        datagram::build(self.seq, channel, payload, &mut self.out)?;
+        self.seq = self.seq.wrapping_add(1);
+        for d in &self.out {
+            self.socket.send_to(d, self.dest).await?;
+        }
+        Ok(())
+    }
+
+    /// The next complete message (bad datagrams are counted and skipped).
+    pub async fn recv(&mut self) -> Result<Message, TransportError> {
+        loop {
+            let (n, from) = self.socket.recv_from(&mut self.buf).await?;
+            if let Some(m) = self.reassembler.push(from, &self.buf[..n]) {
+                return Ok(m);
+            }
+        }
+    }
+
+    /// Drops per reason so far.
+    pub fn counts(&self) -> DropCounts {
+        self.reassembler.counts
+    }
+}
+
+/// Which channels a subscriber wants: LCM's exact names or regular
+/// expressions matched against the whole channel name.
+#[derive(Debug, Clone)]
+pub enum Subscription {
+    Exact(String),
+    Regex(regex::Regex),
+}
+
+impl Subscription {
+    /// A regex subscription, anchored like LCM's (`^(…)$`).
+    pub fn regex(pattern: &str) -> Result<Self, regex::Error> {
+        Ok(Subscription::Regex(regex::Regex::new(&format!("^(?:{pattern})$"))?))
+    }
+
+    pub fn matches(&self, channel: &str) -> bool {
+        match self {
+            Subscription::Exact(c) => c == channel,
+            Subscription::Regex(r) => r.is_match(channel),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn urls_parse_and_bad_ones_say_why() {
+        let u = LcmUrl::parse("udpm://239.255.76.67:7667?ttl=0").unwrap();
+        assert_eq!(u.kind, Kind::Multicast { group: Ipv4Addr::new(239, 255, 76, 67), port: 7667, ttl: 0 });
+        assert_eq!(u.recv_buf_size, DEFAULT_RECV_BUF);
+        let u = LcmUrl::parse("udpm://239.1.2.3:7000?ttl=1&recv_buf_size=4194304").unwrap();
+        assert_eq!(u.recv_buf_size, 4_194_304);
+        let u = LcmUrl::parse("udp://127.0.0.1:0?peer=127.0.0.1:7100").unwrap();
+        assert!(matches!(u.kind, Kind::Unicast { .. }));
+        for bad in [
+            "tcp://x:1",
+            "udpm://10.0.0.1:7667",
+            "udpm://239.1.1.1",
+            "udpm://239.1.1.1:1?ttl=300",
+            "udp://127.0.0.1:1",
+            "udpm://239.1.1.1:1?color=red",
+        ] {
+            let e = LcmUrl::parse(bad).unwrap_err().to_string();
+            assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn subscriptions_match_whole_names() {
+        assert!(Subscription::Exact("A".into()).matches("A"));
+        let r = Subscription::regex("STANDOFF_.*").unwrap();
+        assert!(r.matches("STANDOFF_STATUS") && !r.matches("X_STANDOFF_STATUS"));
+        let alt = Subscription::regex("A|B").unwrap();
+        assert!(alt.matches("B") && !alt.matches("AB"));
+    }
+}

@@ -1,0 +1,383 @@
+//! standoff's LCM against the real LCM (PyPI `lcm` 1.5.3: lcm-gen, the
+//! Python bindings, lcm-logger, lcm-logplayer), over real multicast on
+//! loopback. The venv lives under `target/lcm-venv`; it is created on
+//! first use (`tools/test` creates it up front).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::codec::LcmType;
+use bridge::lcm::log::{LogReader, LogWriter};
+use bridge::lcm::transport::{Lcm, LcmUrl};
+use bridge::lcm::types::*;
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+struct Peer {
+    python: PathBuf,
+    bin: PathBuf,
+    gen_dir: PathBuf,
+}
+
+fn peer() -> &'static Peer {
+    static P: OnceLock<Peer> = OnceLock::new();
+    P.get_or_init(|| {
+        let venv = workspace().join("target/lcm-venv");
+        let python = venv.join("bin/python");
+        let ok = Command::new(&python).args(["-c", "import lcm"]).status().is_ok_and(|s| s.success());
+        if !ok {
+            let s = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap();
+            assert!(s.success(), "python3 -m venv failed");
+            let s =
+                Command::new(venv.join("bin/pip")).args(["install", "-q", "lcm==1.5.3"]).status().unwrap();
+            assert!(s.success(), "pip install lcm==1.5.3 failed");
+        }
+        let gen_dir = workspace().join("target/lcm-gen-python");
+        std::fs::create_dir_all(&gen_dir).unwrap();
+        let mut lcm_gen = Command::new(venv.join("bin/lcm-gen"));
+        lcm_gen.arg("-p").arg("--ppath").arg(&gen_dir);
+        for e in std::fs::read_dir(workspace().join("lcmtypes")).unwrap() {
+            lcm_gen.arg(e.unwrap().path());
+        }
+        let s = lcm_gen.status().unwrap();
+        assert!(s.success(), "lcm-gen failed on lcmtypes/");
+        Peer { python, bin: venv.join("bin"), gen_dir }
+    })
+}
+
+fn py(args: &[&str]) -> Command {
+    let p = peer();
+    let mut c = grouped(Command::new(&p.python));
+    c.arg(workspace().join("bridge/tests/lcm_peer/peer.py")).args(args).env("PYTHONPATH", &p.gen_dir);
+    c
+}
+
+fn py_out(args: &[&str]) -> String {
+    let out = py(args).output().unwrap();
+    assert!(out.status.success(), "peer.py {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn hex(s: &str) -> Vec<u8> {
+    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+}
+
+fn tohex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// Decode `data` as the named type and re-encode it.
+fn reencode(type_name: &str, data: &[u8]) -> Vec<u8> {
+    fn go<T: LcmType + Default>(data: &[u8]) -> Vec<u8> {
+        bridge::lcm::decode::<T>(data).unwrap_or_else(|e| panic!("{}: {e}", T::NAME)).to_bytes()
+    }
+    match type_name {
+        "standoff.servo_command_t" => go::<ServoCommand>(data),
+        "standoff.servo_status_t" => go::<ServoStatus>(data),
+        "standoff.teleop_command_t" => go::<TeleopCommand>(data),
+        "standoff.proximity_t" => go::<Proximity>(data),
+        "standoff.detection_report_t" => go::<DetectionReport>(data),
+        "standoff.avoidance_report_t" => go::<AvoidanceReport>(data),
+        "standoff.loop_timing_t" => go::<LoopTiming>(data),
+        "drake.lcmt_iiwa_command" => go::<IiwaCommand>(data),
+        "drake.lcmt_iiwa_status" => go::<IiwaStatus>(data),
+        other => panic!("unknown type {other}"),
+    }
+}
+
+fn fingerprints() -> Vec<(&'static str, u64)> {
+    vec![
+        (ServoCommand::NAME, ServoCommand::fingerprint()),
+        (ServoStatus::NAME, ServoStatus::fingerprint()),
+        (TeleopCommand::NAME, TeleopCommand::fingerprint()),
+        (Proximity::NAME, Proximity::fingerprint()),
+        (DetectionReport::NAME, DetectionReport::fingerprint()),
+        (AvoidanceReport::NAME, AvoidanceReport::fingerprint()),
+        (LoopTiming::NAME, LoopTiming::fingerprint()),
+        (IiwaCommand::NAME, IiwaCommand::fingerprint()),
+        (IiwaStatus::NAME, IiwaStatus::fingerprint()),
+    ]
+}
+
+#[test]
+fn every_fingerprint_equals_lcm_gens() {
+    let theirs: Value = serde_json::from_str(&py_out(&["fingerprints"])).unwrap();
+    for (name, ours) in fingerprints() {
+        assert_eq!(theirs[name].as_u64(), Some(ours), "{name}");
+    }
+}
+
+#[test]
+fn python_encodings_decode_identically_and_re_encode_byte_for_byte() {
+    let samples: Value = serde_json::from_str(&py_out(&["samples"])).unwrap();
+    let samples = samples.as_array().unwrap();
+    assert_eq!(samples.len(), 9);
+    for s in samples {
+        let t = s["type"].as_str().unwrap();
+        let bytes = hex(s["hex"].as_str().unwrap());
+        assert_eq!(tohex(&reencode(t, &bytes)), tohex(&bytes), "{t}");
+    }
+    // Spot values against Python's own view.
+    let status = samples.iter().find(|s| s["type"] == "standoff.servo_status_t").unwrap();
+    let ours: ServoStatus = bridge::lcm::decode(&hex(status["hex"].as_str().unwrap())).unwrap();
+    assert_eq!(ours.message, status["value"]["message"].as_str().unwrap());
+    assert_eq!(ours.command_sequence, -1);
+    let det = samples.iter().find(|s| s["type"] == "standoff.detection_report_t").unwrap();
+    let ours: DetectionReport = bridge::lcm::decode(&hex(det["hex"].as_str().unwrap())).unwrap();
+    assert!(ours.wrist.is_none() && ours.tool_tip.is_some());
+    assert_eq!(ours.within.len(), 4);
+    assert_eq!(ours.within[2].object, det["value"]["within"][2]["object"].as_str().unwrap());
+}
+
+/// A distinct multicast port per test (they run in parallel).
+fn url(port: u16) -> String {
+    format!("udpm://239.255.76.67:{port}?ttl=0")
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
+}
+
+/// A peer process in its own process group (LCM's `bin/` entry points are
+/// Python wrappers around the real binaries): dropped, the whole group gets
+/// SIGINT, so lcm-logger flushes and closes its file, then SIGKILL.
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let pg = self.0.id() as i32;
+        // SAFETY: kill(2) on our own child's process group; no memory is touched.
+        unsafe {
+            libc::kill(-pg, libc::SIGINT);
+        }
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        unsafe {
+            libc::kill(-pg, libc::SIGKILL);
+        }
+        let _ = self.0.wait();
+    }
+}
+
+fn grouped(mut c: Command) -> Command {
+    use std::os::unix::process::CommandExt;
+    c.process_group(0);
+    c
+}
+
+#[test]
+fn python_publishes_and_rust_decodes_including_a_fragmented_message() {
+    let u = url(17811);
+    let rt = runtime();
+    rt.block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
+        assert!(lcm.recv_buf_granted >= 2 * 1024 * 1024, "receive buffer {}", lcm.recv_buf_granted);
+        let _pub = Kill(py(&["publish", &u, "PY", "40"]).stdout(Stdio::null()).spawn().unwrap());
+        let mut seen = std::collections::HashMap::new();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while seen.len() < 10 && Instant::now() < deadline {
+            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(5), lcm.recv()).await else { break };
+            let Some(rest) = m.channel.strip_prefix("PY-") else { continue };
+            let (t, big) = match rest.strip_suffix("-big") {
+                Some(t) => (t.to_owned(), true),
+                None => (rest.to_owned(), false),
+            };
+            assert_eq!(reencode(&t, &m.data), m.data, "{t}");
+            if big {
+                assert!(m.data.len() > 65_536, "the big report must cross fragmented: {}", m.data.len());
+                let d: DetectionReport = bridge::lcm::decode(&m.data).unwrap();
+                assert_eq!(d.within.len(), 800);
+            }
+            seen.insert(m.channel.clone(), m.data.len());
+        }
+        assert_eq!(seen.len(), 10, "received {seen:?}; drops {:?}", lcm.counts());
+    });
+}
+
+#[test]
+fn rust_publishes_and_python_decodes_including_a_fragmented_message() {
+    let u = url(17812);
+    let samples: Value = serde_json::from_str(&py_out(&["samples"])).unwrap();
+    let mut sub = py(&["subscribe", &u, "40"]).stdout(Stdio::piped()).spawn().unwrap();
+    let mut lines = BufReader::new(sub.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "ready");
+    let _guard = Kill(sub);
+    // Our own encodings of Python's samples (byte-exact, tested above), plus a big report.
+    let mut big = DetectionReport { detection_threshold: 0.4, ..Default::default() };
+    big.within = (0..800)
+        .map(|i| Proximity { object: format!("o{i}"), distance: i as f64, ..Default::default() })
+        .collect();
+    let rt = runtime();
+    rt.block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
+        for _ in 0..4 {
+            for s in samples.as_array().unwrap() {
+                let t = s["type"].as_str().unwrap();
+                let bytes = reencode(t, &hex(s["hex"].as_str().unwrap()));
+                lcm.publish(&format!("RS-{t}"), &bytes).await.unwrap();
+            }
+            lcm.publish("RS-big", &big.to_bytes()).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    });
+    let got: Vec<Value> = lines.map_while(Result::ok).map(|l| serde_json::from_str(&l).unwrap()).collect();
+    let mut kinds = std::collections::HashSet::new();
+    for g in &got {
+        let ch = g["channel"].as_str().unwrap();
+        if ch == "RS-big" {
+            assert_eq!(g["type"], "standoff.detection_report_t");
+            assert!(g["len"].as_u64().unwrap() > 65_536);
+            assert_eq!(g["value"]["num_within"], 800);
+            assert_eq!(g["value"]["within"][799]["object"], "o799");
+        } else {
+            let t = ch.strip_prefix("RS-").unwrap();
+            // proximity_t and detection_report_t are decoded by type; the rest must match.
+            assert_eq!(g["type"].as_str().unwrap(), t, "python decoded {ch} as {}", g["type"]);
+            let want = samples.as_array().unwrap().iter().find(|s| s["type"] == t).unwrap();
+            assert_eq!(g["value"], want["value"], "{t}");
+        }
+        kinds.insert(ch.to_owned());
+    }
+    assert_eq!(kinds.len(), 10, "python saw {kinds:?}");
+}
+
+#[test]
+fn lcm_logger_records_our_traffic_and_our_reader_reads_it() {
+    let u = url(17813);
+    let dir = tempdir("logger");
+    let file = dir.join("run.lcmlog");
+    let logger = grouped(Command::new(peer().bin.join("lcm-logger")))
+        .arg(format!("--lcm-url={u}"))
+        .arg("-q")
+        .arg("-f")
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let logger = Kill(logger);
+    std::thread::sleep(Duration::from_millis(800));
+    let status = ServoStatus {
+        utime: 1,
+        sequence: 2,
+        position: vec![0.5; 7],
+        velocity: vec![0.0; 7],
+        message: "ok".into(),
+        ..Default::default()
+    };
+    runtime().block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
+        for i in 0..20 {
+            let mut s = status.clone();
+            s.sequence = i;
+            lcm.publish("LOGGED", &s.to_bytes()).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    });
+    std::thread::sleep(Duration::from_millis(800));
+    drop(logger);
+    let mut r = LogReader::new(std::fs::File::open(&file).unwrap());
+    let mut seqs = Vec::new();
+    while let Some(e) = r.next_event().unwrap() {
+        assert_eq!(e.channel, "LOGGED");
+        seqs.push(bridge::lcm::decode::<ServoStatus>(&e.data).unwrap().sequence);
+    }
+    assert_eq!(seqs, (0..20).collect::<Vec<_>>());
+}
+
+#[test]
+fn our_logs_read_in_lcm_and_lcm_logs_read_in_ours() {
+    let dir = tempdir("logs");
+    // Ours → lcm.EventLog.
+    let ours = dir.join("ours.lcmlog");
+    let mut w = LogWriter::new(std::fs::File::create(&ours).unwrap());
+    let t = TeleopCommand {
+        utime: 9,
+        sequence: 3,
+        enable: true,
+        tool: [0.1, 0.2, 0.3, 0.0, 0.0, 0.5],
+        ..Default::default()
+    };
+    for i in 0..5 {
+        w.write(1_000_000 + i, &format!("CH{i}"), &t.to_bytes()).unwrap();
+    }
+    w.flush().unwrap();
+    let out = py_out(&["readlog", ours.to_str().unwrap()]);
+    let events: Vec<Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(events.len(), 5);
+    for (i, e) in events.iter().enumerate() {
+        assert_eq!(e["channel"], format!("CH{i}"));
+        assert_eq!(e["eventnum"], i as u64);
+        assert_eq!(e["timestamp"], 1_000_000 + i as u64);
+        assert_eq!(e["hex"].as_str().unwrap(), tohex(&t.to_bytes()));
+    }
+    // lcm.EventLog → ours.
+    let theirs = dir.join("theirs.lcmlog");
+    py_out(&["writelog", theirs.to_str().unwrap()]);
+    let mut r = LogReader::new(std::fs::File::open(&theirs).unwrap());
+    let mut n = 0;
+    while let Some(e) = r.next_event().unwrap() {
+        let t = e.channel.strip_prefix("LOG-").unwrap();
+        assert_eq!(reencode(t, &e.data), e.data);
+        assert_eq!(e.utime, 1000 + n);
+        n += 1;
+    }
+    assert_eq!(n, 9);
+}
+
+#[test]
+fn lcm_logplayer_replays_a_log_into_our_subscriber() {
+    let u = url(17814);
+    let dir = tempdir("player");
+    let file = dir.join("play.lcmlog");
+    let mut w = LogWriter::new(std::fs::File::create(&file).unwrap());
+    let base = 1_765_540_000_000_000i64;
+    for i in 0..30 {
+        let c = ServoCommand {
+            utime: i,
+            sequence: i,
+            position: vec![i as f64; 7],
+            velocity: vec![0.0; 7],
+            mode: 1,
+            ..Default::default()
+        };
+        w.write(base + i * 10_000, "PLAYED", &c.to_bytes()).unwrap();
+    }
+    w.flush().unwrap();
+    runtime().block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
+        let _player = Kill(
+            grouped(Command::new(peer().bin.join("lcm-logplayer")))
+                .arg(format!("--lcm-url={u}"))
+                .arg(&file)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+        let mut got = Vec::new();
+        while got.len() < 30 {
+            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(10), lcm.recv()).await else { break };
+            if m.channel == "PLAYED" {
+                got.push(bridge::lcm::decode::<ServoCommand>(&m.data).unwrap().sequence);
+            }
+        }
+        assert_eq!(got, (0..30).collect::<Vec<_>>());
+    });
+}
+
+fn tempdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("standoff-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
