@@ -1,39 +1,160 @@
-//! `sim-arm`: the simulated RRC arm control unit.
-//!
-//! This stage loads and describes the arm model the unit will simulate; the
-//! 400 Hz servo-level protocol arrives with the loop issue (see README,
-//! "Status").
+//! `sim-arm`: a thin wrapper over [`sim_arm::server::run`].
 
 use anyhow::Context;
 use clap::Parser;
+use controller::JointVector;
 use controller::model::ArmModel;
+use sim_arm::server::{Config, Sweep, run};
+use sim_arm::unit::UnitParams;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
-/// A simulated RRC arm control unit (servo-level protocol: not yet served;
-/// today it loads and describes the arm model it will simulate).
+/// A simulated RRC arm control unit: streams servo status at a fixed rate
+/// (it is the loop's clock) and tracks the servo commands it receives.
 #[derive(Debug, Parser)]
 #[command(name = "sim-arm", version)]
 struct Cli {
     /// Arm model to simulate: `rrc-k1207i`, `iiwa14`, `panda`, or a model TOML file.
     #[arg(long, default_value = "rrc-k1207i")]
     arm: String,
+    /// Start configuration, 7 joint angles (rad); default: the model's home pose.
+    #[arg(long, value_parser = bridge::parse::floats_arg::<7>, allow_hyphen_values = true)]
+    q0: Option<[f64; 7]>,
+    /// Status rate (Hz): 400 as RRC's servo-level interface, 1000 as KUKA FRI.
+    #[arg(long, default_value_t = 400.0)]
+    rate: f64,
+    /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long)]
+    lcm_url: Option<String>,
+    /// Channel the status is published on.
+    #[arg(long, default_value = "STANDOFF_STATUS")]
+    status_channel: String,
+    /// Channel commands are read from.
+    #[arg(long, default_value = "STANDOFF_COMMAND")]
+    command_channel: String,
+    /// Joint servo natural frequency ω (rad/s).
+    #[arg(long, default_value_t = 30.0)]
+    omega: f64,
+    /// Joint servo damping ratio ζ.
+    #[arg(long, default_value_t = 1.0)]
+    zeta: f64,
+    /// Periods without a valid command before the watchdog holds position.
+    #[arg(long, default_value_t = 40)]
+    watchdog_periods: u32,
+    /// A setpoint may lead the position by at most this many periods at the speed limit.
+    #[arg(long, default_value_t = 4.0)]
+    jump_periods: f64,
+    /// Start in IDLE (brakes on): a HOLD command makes it READY.
+    #[arg(long)]
+    start_idle: bool,
+    /// Play a moving obstacle: JOINT:AMPLITUDE:PERIOD (1-based joint, rad, s); commands are ignored.
+    #[arg(long)]
+    sweep: Option<String>,
+    /// Stop after this many seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Write the run's counters as JSON here at exit.
+    #[arg(long)]
+    stats_json: Option<std::path::PathBuf>,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
+    let p: Vec<&str> = s.split(':').collect();
+    anyhow::ensure!(p.len() == 3, "--sweep takes JOINT:AMPLITUDE:PERIOD");
+    let joint: usize = p[0].parse().context("--sweep joint")?;
+    let amplitude: f64 = p[1].parse().context("--sweep amplitude")?;
+    let period: f64 = p[2].parse().context("--sweep period")?;
+    anyhow::ensure!((1..=7).contains(&joint), "--sweep joint must be 1..7");
+    anyhow::ensure!(
+        amplitude.is_finite() && period.is_finite() && period > 0.0,
+        "--sweep needs a finite amplitude and a period > 0"
+    );
+    Ok(Sweep { joint: joint - 1, amplitude, period })
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     let model = ArmModel::load(&cli.arm).context("loading the arm model")?;
-    println!("sim-arm: model {} — {}", model.name, model.description);
-    for i in 0..7 {
-        println!(
-            "  joint {}: axis [{:5.2}, {:5.2}, {:5.2}]  limits [{:8.2}°, {:8.2}°]  speed {:6.1}°/s",
-            i + 1,
-            model.axes[i].x,
-            model.axes[i].y,
-            model.axes[i].z,
-            model.q_min[i].to_degrees(),
-            model.q_max[i].to_degrees(),
-            model.v_max[i].to_degrees()
-        );
+    let q0 = match cli.q0 {
+        Some(q) => {
+            let q = JointVector::from(q);
+            model.check_joints(&q).context("--q0")?;
+            q
+        }
+        None => model.home_q,
+    };
+    anyhow::ensure!(
+        cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 10_000.0,
+        "--rate must be in (0, 10000] Hz"
+    );
+    anyhow::ensure!(
+        cli.omega.is_finite() && cli.omega > 0.0 && cli.zeta.is_finite() && cli.zeta > 0.0,
+        "--omega and --zeta must be > 0"
+    );
+    anyhow::ensure!(cli.jump_periods.is_finite() && cli.jump_periods > 0.0, "--jump-periods must be > 0");
+    let duration = match cli.duration {
+        Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
+        Some(_) => anyhow::bail!("--duration must be > 0"),
+        None => None,
+    };
+    let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
+    let url = bridge::lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
+    // SAFETY: installing an async-signal-safe handler (one atomic store) at start-up.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
-    println!("sim-arm: the servo-level protocol is not served yet (it arrives with the loop issue); exiting");
+    let stop = Arc::new(AtomicBool::new(false));
+    let watcher = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                if STOP.load(Ordering::Relaxed) {
+                    stop.store(true, Ordering::Relaxed);
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        })
+    };
+    eprintln!(
+        "sim-arm: {} at {} Hz, status on {}, commands on {}{}",
+        model.name,
+        cli.rate,
+        cli.status_channel,
+        cli.command_channel,
+        if sweep.is_some() { " (sweeping: commands ignored)" } else { "" }
+    );
+    let cfg = Config {
+        url,
+        model,
+        q0,
+        rate_hz: cli.rate,
+        params: UnitParams {
+            omega: cli.omega,
+            zeta: cli.zeta,
+            watchdog_periods: cli.watchdog_periods,
+            jump_periods: cli.jump_periods,
+            start_idle: cli.start_idle,
+        },
+        status_channel: cli.status_channel,
+        command_channel: cli.command_channel,
+        duration,
+        sweep,
+    };
+    let stats = run(cfg, Arc::clone(&stop))?;
+    stop.store(true, Ordering::Relaxed);
+    let _ = watcher.join();
+    eprintln!("sim-arm: {}", serde_json::to_string(&stats)?);
+    if let Some(path) = cli.stats_json {
+        std::fs::write(&path, serde_json::to_string_pretty(&stats)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
 }

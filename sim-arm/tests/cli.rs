@@ -1,22 +1,156 @@
-//! `sim-arm` as a user runs it.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
-use std::process::Command;
+//! `sim-arm` as a user runs it: the real binary over real multicast.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::codec::LcmType;
+use bridge::lcm::transport::{Lcm, LcmUrl};
+use bridge::lcm::types::{ServoCommand, ServoStatus};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 #[test]
-fn help_explains_every_option_and_a_bad_model_is_refused() {
+fn help_explains_every_option_and_bad_input_is_refused() {
     let out = Command::new(env!("CARGO_BIN_EXE_sim-arm")).arg("--help").output().unwrap();
-    assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("--arm"));
-    let out = Command::new(env!("CARGO_BIN_EXE_sim-arm")).args(["--arm", "nope"]).output().unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown arm model"));
+    let help = String::from_utf8_lossy(&out.stdout);
+    for opt in [
+        "--arm",
+        "--q0",
+        "--rate",
+        "--lcm-url",
+        "--status-channel",
+        "--command-channel",
+        "--omega",
+        "--zeta",
+        "--watchdog-periods",
+        "--jump-periods",
+        "--start-idle",
+        "--sweep",
+        "--duration",
+        "--stats-json",
+    ] {
+        assert!(help.contains(opt), "{opt} missing from --help");
+    }
+    for (args, needle) in [
+        (vec!["--arm", "nope"], "unknown arm model"),
+        (vec!["--rate", "0"], "--rate"),
+        (vec!["--arm", "iiwa14", "--q0", "0,3,0,0,0,0,0"], "joint 2"),
+        (vec!["--sweep", "9:0.1:2"], "--sweep"),
+        (vec!["--lcm-url", "tcp://x:1"], "udpm"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-arm")).args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+async fn next(lcm: &mut Lcm) -> ServoStatus {
+    loop {
+        let m =
+            tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.expect("status stream").unwrap();
+        if m.channel == "STANDOFF_STATUS" {
+            return bridge::lcm::decode::<ServoStatus>(&m.data).unwrap();
+        }
+    }
 }
 
 #[test]
-fn it_describes_the_model_in_degrees() {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim-arm")).args(["--arm", "iiwa14"]).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    // iiwa joint 4: ±120°, 75°/s (the datasheet figures, converted at load and back for display).
-    let j4 = text.lines().find(|l| l.contains("joint 4")).unwrap();
-    assert!(j4.contains("-120.00°") && j4.contains("120.00°") && j4.contains("75.0°/s"), "{j4}");
+fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() {
+    let url = "udpm://239.255.76.67:17901?ttl=0";
+    let dir = std::env::temp_dir().join(format!("standoff-simarm-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let stats_path = dir.join("stats.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
+        .args(["--arm", "iiwa14", "--lcm-url", url, "--duration", "4", "--stats-json"])
+        .arg(&stats_path)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
+        // 1. It is the clock: count statuses over one second.
+        let first = next(&mut lcm).await;
+        assert_eq!(first.state, ServoStatus::STATE_READY);
+        let t0 = Instant::now();
+        let mut n = 0;
+        let mut last = first.clone();
+        while t0.elapsed() < Duration::from_secs(1) {
+            let s = next(&mut lcm).await;
+            assert_eq!(s.sequence, last.sequence + 1, "a status went missing");
+            last = s;
+            n += 1;
+        }
+        assert!((360..=440).contains(&n), "{n} statuses in 1 s at 400 Hz");
+    });
+    rt.block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
+        let mut status = ServoStatus::default();
+        // 2. Commands answered per status: move joint 1 by 0.1 rad over 0.5 s.
+        let mut q0: Vec<f64> = Vec::new();
+        let mut seq = 0;
+        let start = Instant::now();
+        let mut jumped = false;
+        let mut garbage_sent = false;
+        while start.elapsed() < Duration::from_millis(2500) {
+            let m = tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.unwrap().unwrap();
+            if m.channel != "STANDOFF_STATUS" {
+                continue;
+            }
+            status.decode_into(&m.data).unwrap();
+            if q0.is_empty() {
+                q0 = status.position.clone();
+            }
+            let t = start.elapsed().as_secs_f64();
+            let mut sp = q0.clone();
+            sp[0] += 0.1 * (t / 0.5).min(1.0);
+            if t > 1.5 && !jumped {
+                // 3. A jump: refused with a fault, and the arm holds.
+                sp[0] += 0.5;
+                jumped = true;
+            }
+            if t > 1.0 && !garbage_sent {
+                // 4. Garbage on the command channel and raw junk datagrams.
+                lcm.publish("STANDOFF_COMMAND", b"not an lcm message").await.unwrap();
+                let mut wrong = ServoStatus::default().to_bytes();
+                wrong.truncate(12);
+                lcm.publish("STANDOFF_COMMAND", &wrong).await.unwrap();
+                garbage_sent = true;
+            }
+            if status.state == ServoStatus::STATE_FAULT {
+                break;
+            }
+            seq += 1;
+            let c = ServoCommand {
+                sequence: seq,
+                status_sequence: status.sequence,
+                mode: 1,
+                position: sp,
+                velocity: vec![0.0; 7],
+                ..Default::default()
+            };
+            lcm.publish("STANDOFF_COMMAND", &c.to_bytes()).await.unwrap();
+        }
+        assert!(jumped);
+        assert_eq!(status.state, ServoStatus::STATE_FAULT, "{}", status.message);
+        assert!(status.faults & ServoStatus::FAULT_JUMP != 0);
+        assert!(status.message.contains("jump"), "{}", status.message);
+        assert!(
+            (status.position[0] - (q0[0] + 0.1)).abs() < 0.01,
+            "tracked to {} (wanted {})",
+            status.position[0],
+            q0[0] + 0.1
+        );
+    });
+    let ok = child.wait().unwrap();
+    assert!(ok.success());
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats_path).unwrap()).unwrap();
+    assert!(stats["commands_accepted"].as_u64().unwrap() > 300, "{stats}");
+    assert!(stats["commands_refused"].as_u64().unwrap() >= 1, "{stats}");
+    assert!(stats["bad_messages"].as_u64().unwrap() >= 2, "{stats}");
+    assert!(stats["cycles"].as_u64().unwrap() >= 1500, "{stats}");
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -101,30 +101,9 @@ pub struct Lcm {
 impl Lcm {
     /// Open the socket of `url` (must run inside a tokio runtime).
     pub fn connect(url: &LcmUrl) -> Result<Self, TransportError> {
-        let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
-        socket.set_reuse_address(true)?;
-        // SO_REUSEPORT too where LCM peers set it: the kernel then shares the port.
-        #[cfg(unix)]
-        {
-            let _ = socket.set_reuse_port(true);
-        }
-        let _ = socket.set_recv_buffer_size(url.recv_buf_size);
-        let granted = socket.recv_buffer_size().unwrap_or(0);
-        let dest = match &url.kind {
-            Kind::Multicast { group, port, ttl } => {
-                socket.bind(&SocketAddr::from((Ipv4Addr::UNSPECIFIED, *port)).into())?;
-                socket.set_multicast_loop_v4(true)?;
-                socket.set_multicast_ttl_v4(*ttl)?;
-                socket.join_multicast_v4(group, &Ipv4Addr::UNSPECIFIED)?;
-                SocketAddr::from((*group, *port))
-            }
-            Kind::Unicast { bind, peer } => {
-                socket.bind(&(*bind).into())?;
-                *peer
-            }
-        };
+        let (socket, dest, granted) = std_socket(url)?;
         socket.set_nonblocking(true)?;
-        let socket = tokio::net::UdpSocket::from_std(socket.into())?;
+        let socket = tokio::net::UdpSocket::from_std(socket)?;
         Ok(Lcm {
             socket,
             dest,
@@ -165,6 +144,35 @@ impl Lcm {
     pub fn counts(&self) -> DropCounts {
         self.reassembler.counts
     }
+}
+
+/// A blocking socket for `url` (for real-time threads that must not wait
+/// on an async scheduler), its destination address, and the receive buffer
+/// the kernel granted.
+pub fn std_socket(url: &LcmUrl) -> Result<(std::net::UdpSocket, SocketAddr, usize), TransportError> {
+    let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
+    socket.set_reuse_address(true)?;
+    // SO_REUSEPORT too where LCM peers set it: the kernel then shares the port.
+    #[cfg(unix)]
+    {
+        let _ = socket.set_reuse_port(true);
+    }
+    let _ = socket.set_recv_buffer_size(url.recv_buf_size);
+    let granted = socket.recv_buffer_size().unwrap_or(0);
+    let dest = match &url.kind {
+        Kind::Multicast { group, port, ttl } => {
+            socket.bind(&SocketAddr::from((Ipv4Addr::UNSPECIFIED, *port)).into())?;
+            socket.set_multicast_loop_v4(true)?;
+            socket.set_multicast_ttl_v4(*ttl)?;
+            socket.join_multicast_v4(group, &Ipv4Addr::UNSPECIFIED)?;
+            SocketAddr::from((*group, *port))
+        }
+        Kind::Unicast { bind, peer } => {
+            socket.bind(&(*bind).into())?;
+            *peer
+        }
+    };
+    Ok((socket.into(), dest, granted))
 }
 
 /// Which channels a subscriber wants: LCM's exact names or regular

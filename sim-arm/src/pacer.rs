@@ -1,0 +1,94 @@
+//! A period pacer on `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`:
+//! each wake-up is scheduled on an absolute deadline, so lateness does not
+//! accumulate. A wake-up that finds the next deadline already past counts
+//! an overrun and skips the missed periods instead of bursting.
+
+use std::time::Duration;
+
+fn now() -> libc::timespec {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec into the pointer we own.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    ts
+}
+
+fn to_ns(ts: &libc::timespec) -> i128 {
+    ts.tv_sec as i128 * 1_000_000_000 + ts.tv_nsec as i128
+}
+
+fn from_ns(ns: i128) -> libc::timespec {
+    libc::timespec {
+        tv_sec: (ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (ns % 1_000_000_000) as libc::c_long,
+    }
+}
+
+/// Wakes every `period` on the monotonic clock.
+#[derive(Debug)]
+pub struct Pacer {
+    period_ns: i128,
+    next_ns: i128,
+    /// Wake-ups that found a deadline already missed.
+    pub overruns: u64,
+    /// Periods skipped because of them.
+    pub skipped: u64,
+}
+
+impl Pacer {
+    pub fn new(period: Duration) -> Self {
+        let p = period.as_nanos() as i128;
+        Pacer { period_ns: p.max(1), next_ns: to_ns(&now()) + p.max(1), overruns: 0, skipped: 0 }
+    }
+
+    /// Sleep until the next deadline; returns the monotonic time of the
+    /// deadline (ns) and how late the wake-up was (ns).
+    pub fn wait(&mut self) -> (i128, i128) {
+        let t = now();
+        if to_ns(&t) > self.next_ns {
+            // Already late for this deadline: count it and realign.
+            self.overruns += 1;
+            let behind = (to_ns(&t) - self.next_ns) / self.period_ns;
+            self.skipped += behind as u64;
+            self.next_ns += behind * self.period_ns;
+        }
+        let deadline = from_ns(self.next_ns);
+        loop {
+            // SAFETY: clock_nanosleep reads one timespec we own; no remainder is requested.
+            let r = unsafe {
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &deadline,
+                    std::ptr::null_mut(),
+                )
+            };
+            if r != libc::EINTR {
+                break;
+            }
+        }
+        let late = to_ns(&now()) - self.next_ns;
+        let d = self.next_ns;
+        self.next_ns += self.period_ns;
+        (d, late)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn it_keeps_the_average_period() {
+        let mut p = Pacer::new(Duration::from_micros(2500));
+        let (first, _) = p.wait();
+        let mut last = first;
+        for _ in 0..40 {
+            last = p.wait().0;
+        }
+        // Deadlines are exact multiples of the period apart, whatever the wake-up lateness.
+        assert_eq!((last - first) % 2_500_000, 0);
+        assert!(last - first >= 40 * 2_500_000);
+    }
+}

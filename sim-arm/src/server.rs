@@ -1,0 +1,166 @@
+//! The unit on the wire: a receiver thread reassembles and decodes
+//! commands (bad ones are counted and dropped), and the servo thread, paced
+//! by [`Pacer`], applies the latest command each period, steps the
+//! dynamics and publishes the status. The servo thread never waits on the
+//! network or an async scheduler.
+
+use crate::pacer::Pacer;
+use crate::unit::{ArmUnit, UnitParams};
+use bridge::lcm::codec::{DecodeError, LcmType};
+use bridge::lcm::datagram::{self, DropCounts, Reassembler};
+use bridge::lcm::transport::{LcmUrl, std_socket};
+use bridge::lcm::types::{ServoCommand, ServoStatus};
+use controller::JointVector;
+use controller::model::ArmModel;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// A scripted motion: joint `joint` (0-based) swings ±`amplitude` rad about
+/// its start with `period` seconds; commands are ignored (a moving obstacle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sweep {
+    pub joint: usize,
+    pub amplitude: f64,
+    pub period: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub url: LcmUrl,
+    pub model: ArmModel,
+    pub q0: JointVector,
+    pub rate_hz: f64,
+    pub params: UnitParams,
+    pub status_channel: String,
+    pub command_channel: String,
+    pub duration: Option<Duration>,
+    pub sweep: Option<Sweep>,
+}
+
+/// What a run counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Stats {
+    pub cycles: u64,
+    pub overruns: u64,
+    pub skipped_periods: u64,
+    pub max_late_us: f64,
+    pub commands_accepted: u64,
+    pub commands_refused: u64,
+    pub watchdog_trips: u64,
+    /// Command messages that did not decode (wrong fingerprint, truncated, …).
+    pub bad_messages: u64,
+    /// Datagrams dropped by the transport, all reasons.
+    pub bad_datagrams: u64,
+    /// Messages on channels we do not serve.
+    pub other_channels: u64,
+}
+
+#[derive(Debug, Default)]
+struct Inbox {
+    latest: Option<ServoCommand>,
+    bad_messages: u64,
+    other_channels: u64,
+    drops: DropCounts,
+}
+
+fn utime() -> i64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
+}
+
+/// Serve until `stop` is set or the duration elapses.
+pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
+    anyhow::ensure!(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0, "rate must be > 0 Hz");
+    let (socket, dest, _) = std_socket(&cfg.url)?;
+    let rx_socket = socket.try_clone()?;
+    rx_socket.set_read_timeout(Some(Duration::from_millis(50)))?;
+    let inbox = Arc::new(Mutex::new(Inbox::default()));
+    let rx = {
+        let inbox = Arc::clone(&inbox);
+        let stop = Arc::clone(&stop);
+        let channel = cfg.command_channel.clone();
+        std::thread::Builder::new().name("sim-arm-rx".into()).spawn(move || {
+            let mut buf = vec![0u8; 65_536];
+            let mut re = Reassembler::default();
+            let mut cmd = ServoCommand::default();
+            while !stop.load(Ordering::Relaxed) {
+                let Ok((n, from)) = rx_socket.recv_from(&mut buf) else { continue };
+                let msg = re.push(from, &buf[..n]);
+                let mut ib = match inbox.lock() {
+                    Ok(g) => g,
+                    Err(p) => p.into_inner(),
+                };
+                ib.drops = re.counts;
+                let Some(m) = msg else { continue };
+                if m.channel != channel {
+                    ib.other_channels += 1;
+                    continue;
+                }
+                match cmd.decode_into(&m.data) {
+                    Ok(()) => ib.latest = Some(cmd.clone()),
+                    Err(DecodeError::Fingerprint { .. }) | Err(_) => ib.bad_messages += 1,
+                }
+            }
+        })?
+    };
+    let dt = 1.0 / cfg.rate_hz;
+    let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);
+    let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
+    let mut status = ServoStatus::default();
+    let mut bytes = Vec::with_capacity(1024);
+    let mut datagrams = Vec::new();
+    let mut stats = Stats::default();
+    let mut seq: i64 = 0;
+    let end = cfg.duration.map(|d| (d.as_secs_f64() * cfg.rate_hz).ceil() as u64);
+    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| stats.cycles < e) {
+        let (_, late) = pacer.wait();
+        stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
+        let latest = {
+            let mut ib = match inbox.lock() {
+                Ok(g) => g,
+                Err(p) => p.into_inner(),
+            };
+            ib.latest.take()
+        };
+        if let Some(s) = cfg.sweep {
+            let t = stats.cycles as f64 * dt;
+            let mut sp = cfg.q0;
+            sp[s.joint] += s.amplitude * (std::f64::consts::TAU * t / s.period).sin();
+            let c = ServoCommand {
+                sequence: seq,
+                mode: ServoCommand::MODE_POSITION,
+                position: sp.iter().copied().collect(),
+                ..Default::default()
+            };
+            let _ = unit.command(&c, dt);
+        } else if let Some(c) = latest {
+            let _ = unit.command(&c, dt);
+        }
+        unit.step(dt);
+        unit.status(utime(), seq, &mut status);
+        seq += 1;
+        bytes.clear();
+        status.encode(&mut bytes);
+        if datagram::build(seq as u32, &cfg.status_channel, &bytes, &mut datagrams).is_ok() {
+            for d in &datagrams {
+                let _ = socket.send_to(d, dest);
+            }
+        }
+        stats.cycles += 1;
+    }
+    stop.store(true, Ordering::Relaxed);
+    let _ = rx.join();
+    let ib = match inbox.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
+    };
+    stats.overruns = pacer.overruns;
+    stats.skipped_periods = pacer.skipped;
+    stats.commands_accepted = unit.counts.accepted;
+    stats.commands_refused = unit.counts.refused;
+    stats.watchdog_trips = unit.counts.watchdog_trips;
+    stats.bad_messages = ib.bad_messages;
+    stats.bad_datagrams = ib.drops.dropped();
+    stats.other_channels = ib.other_channels;
+    Ok(stats)
+}

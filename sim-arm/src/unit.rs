@@ -1,0 +1,374 @@
+//! The simulated arm control unit, pure: no sockets, no clock (Δt is
+//! passed in), so it replays deterministically in tests.
+//!
+//! ## Dynamics
+//! Each joint is a second-order servo tracking its setpoint:
+//! `q̈ = ω²·(q_sp − q) − 2ζω·q̇` (ζ = 1, ω = 30 rad/s by default),
+//! integrated semi-implicitly per period, with the joint's speed limit and
+//! position limits enforced (a joint at a limit stops there).
+//!
+//! ## States (driven by the commands the user sends)
+//! | state | the arm | leaves on |
+//! |---|---|---|
+//! | IDLE | brakes on, holds | a HOLD command → READY |
+//! | READY | holds its position | a valid POSITION command → SERVOING |
+//! | SERVOING | tracks the setpoints | the watchdog → READY; a bad command → FAULT |
+//! | FAULT | holds, latched | a HOLD command → READY (acknowledge) |
+//!
+//! ## Refusals
+//! A POSITION command is refused, and in SERVOING latches a fault, when it
+//! has the wrong joint count, a non-finite value, a setpoint outside the
+//! joint limits, or a setpoint that jumps from the previous setpoint (the
+//! held position when not servoing) further than the speed limit allows in
+//! `jump_periods` periods. A refused
+//! command never moves the arm. The watchdog: no valid command for
+//! `watchdog_periods` periods while SERVOING → hold and report it.
+
+use bridge::lcm::types::{ServoCommand, ServoStatus};
+use controller::model::ArmModel;
+use controller::{JointVector, N_JOINTS};
+
+/// Tuning of the simulated unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnitParams {
+    /// ω (rad/s) and ζ of each joint's servo.
+    pub omega: f64,
+    pub zeta: f64,
+    /// Periods without a valid command before the watchdog holds.
+    pub watchdog_periods: u32,
+    /// A setpoint may lead the position by at most v_max·dt·jump_periods.
+    pub jump_periods: f64,
+    /// Start in IDLE (brakes on) instead of READY.
+    pub start_idle: bool,
+}
+
+impl Default for UnitParams {
+    fn default() -> Self {
+        UnitParams { omega: 30.0, zeta: 1.0, watchdog_periods: 40, jump_periods: 4.0, start_idle: false }
+    }
+}
+
+/// The unit's state (the values of `servo_status_t.state`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnitState {
+    Idle,
+    Ready,
+    Servoing,
+    Fault,
+}
+
+impl UnitState {
+    pub fn code(self) -> i8 {
+        match self {
+            UnitState::Idle => ServoStatus::STATE_IDLE,
+            UnitState::Ready => ServoStatus::STATE_READY,
+            UnitState::Servoing => ServoStatus::STATE_SERVOING,
+            UnitState::Fault => ServoStatus::STATE_FAULT,
+        }
+    }
+}
+
+/// Why a command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    #[error("expected {N_JOINTS} joints, got {0}")]
+    JointCount(usize),
+    #[error("joint {0}: setpoint is not finite")]
+    NotFinite(usize),
+    #[error("joint {joint}: setpoint {value:.4} rad is outside the limits")]
+    Limit { joint: usize, value: f64 },
+    #[error("joint {joint}: setpoint jumps {jump:.4} rad, more than {allowed:.4} rad allows")]
+    Jump { joint: usize, jump: f64, allowed: f64 },
+    #[error("unit is {0:?}: position commands are not accepted")]
+    NotAccepting(UnitState),
+}
+
+/// Counters a user can read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct UnitCounts {
+    pub accepted: u64,
+    pub refused: u64,
+    pub watchdog_trips: u64,
+}
+
+/// The simulated unit.
+#[derive(Debug, Clone)]
+pub struct ArmUnit {
+    model: ArmModel,
+    params: UnitParams,
+    pub state: UnitState,
+    pub q: JointVector,
+    pub qd: JointVector,
+    setpoint: JointVector,
+    /// Faults reported in the status (bits of `FAULT_*`).
+    pub faults: i32,
+    pub last_command: i64,
+    since_command: u32,
+    pub message: String,
+    pub counts: UnitCounts,
+}
+
+impl ArmUnit {
+    pub fn new(model: ArmModel, q0: JointVector, params: UnitParams) -> Self {
+        ArmUnit {
+            model,
+            params,
+            state: if params.start_idle { UnitState::Idle } else { UnitState::Ready },
+            q: q0,
+            qd: JointVector::zeros(),
+            setpoint: q0,
+            faults: 0,
+            last_command: -1,
+            since_command: 0,
+            message: "ready".into(),
+            counts: UnitCounts::default(),
+        }
+    }
+
+    pub fn model(&self) -> &ArmModel {
+        &self.model
+    }
+
+    fn validate(&self, c: &ServoCommand, dt: f64) -> Result<JointVector, Refusal> {
+        if c.position.len() != N_JOINTS {
+            return Err(Refusal::JointCount(c.position.len()));
+        }
+        let mut sp = JointVector::zeros();
+        for i in 0..N_JOINTS {
+            let v = c.position[i];
+            if !v.is_finite() {
+                return Err(Refusal::NotFinite(i + 1));
+            }
+            if v < self.model.q_min[i] || v > self.model.q_max[i] {
+                return Err(Refusal::Limit { joint: i + 1, value: v });
+            }
+            let allowed = self.model.v_max[i] * dt * self.params.jump_periods;
+            // Against the previous setpoint (the held position when not
+            // servoing): a servo's position lags a moving setpoint.
+            let jump = (v - self.setpoint[i]).abs();
+            if jump > allowed {
+                return Err(Refusal::Jump { joint: i + 1, jump, allowed });
+            }
+            sp[i] = v;
+        }
+        Ok(sp)
+    }
+
+    /// Take one command (the latest of a period).
+    pub fn command(&mut self, c: &ServoCommand, dt: f64) -> Result<(), Refusal> {
+        if c.mode == ServoCommand::MODE_HOLD {
+            self.setpoint = self.q;
+            self.last_command = c.sequence;
+            self.since_command = 0;
+            match self.state {
+                UnitState::Idle | UnitState::Fault => {
+                    self.state = UnitState::Ready;
+                    self.faults = 0;
+                    self.message = "ready (hold acknowledged)".into();
+                }
+                UnitState::Servoing => {
+                    self.state = UnitState::Ready;
+                    self.message = "ready (hold)".into();
+                }
+                UnitState::Ready => {}
+            }
+            return Ok(());
+        }
+        if matches!(self.state, UnitState::Idle | UnitState::Fault) {
+            self.counts.refused += 1;
+            return Err(Refusal::NotAccepting(self.state));
+        }
+        match self.validate(c, dt) {
+            Ok(sp) => {
+                self.setpoint = sp;
+                self.state = UnitState::Servoing;
+                self.faults &= !ServoStatus::FAULT_WATCHDOG;
+                self.last_command = c.sequence;
+                self.since_command = 0;
+                self.counts.accepted += 1;
+                self.message.clear();
+                self.message.push_str("servoing");
+                Ok(())
+            }
+            Err(r) => {
+                self.counts.refused += 1;
+                self.faults |= match r {
+                    Refusal::Jump { .. } => ServoStatus::FAULT_JUMP,
+                    Refusal::Limit { .. } => ServoStatus::FAULT_LIMIT,
+                    _ => ServoStatus::FAULT_BAD_COMMAND,
+                };
+                if self.state == UnitState::Servoing {
+                    self.state = UnitState::Fault;
+                    self.setpoint = self.q;
+                }
+                self.message = format!("refused: {r}");
+                Err(r)
+            }
+        }
+    }
+
+    /// Advance the joints by `dt`; run the watchdog.
+    pub fn step(&mut self, dt: f64) {
+        if self.state == UnitState::Servoing {
+            self.since_command += 1;
+            if self.since_command > self.params.watchdog_periods {
+                self.state = UnitState::Ready;
+                self.setpoint = self.q;
+                self.faults |= ServoStatus::FAULT_WATCHDOG;
+                self.counts.watchdog_trips += 1;
+                self.message = format!(
+                    "watchdog: no valid command for {} periods, holding",
+                    self.params.watchdog_periods
+                );
+            }
+        }
+        let target = self.setpoint;
+        let (w, z) = (self.params.omega, self.params.zeta);
+        for i in 0..N_JOINTS {
+            if self.state == UnitState::Idle {
+                self.qd[i] = 0.0;
+                continue;
+            }
+            let acc = w * w * (target[i] - self.q[i]) - 2.0 * z * w * self.qd[i];
+            let vmax = self.model.v_max[i];
+            self.qd[i] = (self.qd[i] + acc * dt).clamp(-vmax, vmax);
+            let q = self.q[i] + self.qd[i] * dt;
+            let (lo, hi) = (self.model.q_min[i], self.model.q_max[i]);
+            if q < lo || q > hi {
+                self.q[i] = q.clamp(lo, hi);
+                self.qd[i] = 0.0;
+            } else {
+                self.q[i] = q;
+            }
+        }
+    }
+
+    /// Fill a status message (buffers reused).
+    pub fn status(&self, utime: i64, sequence: i64, out: &mut ServoStatus) {
+        out.utime = utime;
+        out.sequence = sequence;
+        out.command_sequence = self.last_command;
+        out.state = self.state.code();
+        out.faults = self.faults;
+        out.position.clear();
+        out.position.extend(self.q.iter());
+        out.velocity.clear();
+        out.velocity.extend(self.qd.iter());
+        out.message.clear();
+        out.message.push_str(&self.message);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 0.0025;
+
+    fn unit() -> ArmUnit {
+        let m = ArmModel::load("iiwa14").unwrap_or_else(|e| panic!("{e}"));
+        let q0 = m.home_q;
+        ArmUnit::new(m, q0, UnitParams::default())
+    }
+
+    fn pos(q: &JointVector, seq: i64) -> ServoCommand {
+        ServoCommand {
+            sequence: seq,
+            mode: ServoCommand::MODE_POSITION,
+            position: q.iter().copied().collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn it_tracks_a_moving_setpoint_within_speed_limits() {
+        let mut u = unit();
+        let q0 = u.q;
+        let mut sp = q0;
+        for k in 0..800 {
+            if k < 400 {
+                sp[1] += 0.001; // 0.4 rad/s
+            }
+            u.command(&pos(&sp, k), DT).unwrap_or_else(|e| panic!("{e}"));
+            u.step(DT);
+            assert!(u.qd.iter().zip(u.model().v_max.iter()).all(|(v, m)| v.abs() <= *m + 1e-12));
+        }
+        assert_eq!(u.state, UnitState::Servoing);
+        assert!((u.q[1] - sp[1]).abs() < 1e-3, "{} vs {}", u.q[1], sp[1]);
+    }
+
+    #[test]
+    fn a_jump_is_refused_with_a_fault_and_the_arm_holds() {
+        let mut u = unit();
+        let q0 = u.q;
+        u.command(&pos(&q0, 1), DT).unwrap_or_else(|e| panic!("{e}"));
+        let mut far = q0;
+        far[0] += 0.5;
+        assert!(matches!(u.command(&pos(&far, 2), DT), Err(Refusal::Jump { joint: 1, .. })));
+        assert_eq!(u.state, UnitState::Fault);
+        assert!(u.faults & ServoStatus::FAULT_JUMP != 0);
+        for _ in 0..100 {
+            u.step(DT);
+        }
+        assert!((u.q - q0).norm() < 1e-9, "the arm moved after a refused command");
+        // Position commands are refused until a HOLD acknowledges the fault.
+        assert!(u.command(&pos(&q0, 3), DT).is_err());
+        u.command(&ServoCommand { mode: ServoCommand::MODE_HOLD, sequence: 4, ..Default::default() }, DT)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(u.state, UnitState::Ready);
+        assert!(u.command(&pos(&q0, 5), DT).is_ok());
+    }
+
+    #[test]
+    fn bad_commands_never_move_the_arm() {
+        let mut u = unit();
+        let q0 = u.q;
+        let mut nan = q0;
+        nan[3] = f64::NAN;
+        let mut out_of_range = q0;
+        out_of_range[1] = 3.0;
+        let six = ServoCommand { mode: 1, position: vec![0.0; 6], ..Default::default() };
+        assert!(matches!(u.command(&pos(&nan, 1), DT), Err(Refusal::NotFinite(4))));
+        assert!(matches!(u.command(&pos(&out_of_range, 2), DT), Err(Refusal::Limit { joint: 2, .. })));
+        assert!(matches!(u.command(&six, DT), Err(Refusal::JointCount(6))));
+        for _ in 0..50 {
+            u.step(DT);
+        }
+        assert!((u.q - q0).norm() < 1e-12);
+        assert_eq!(u.counts.refused, 3);
+    }
+
+    #[test]
+    fn the_watchdog_holds_when_commands_stop() {
+        let mut u = unit();
+        let q0 = u.q;
+        let mut sp = q0;
+        for k in 0..100 {
+            sp[0] += 0.002;
+            u.command(&pos(&sp, k), DT).unwrap_or_else(|e| panic!("{e}"));
+            u.step(DT);
+        }
+        for _ in 0..=UnitParams::default().watchdog_periods {
+            u.step(DT);
+        }
+        assert_eq!(u.state, UnitState::Ready);
+        assert!(u.faults & ServoStatus::FAULT_WATCHDOG != 0);
+        let held = u.q;
+        for _ in 0..400 {
+            u.step(DT);
+        }
+        // Holding: it settles where it was (the servo decelerates, no drift).
+        assert!((u.q - held).norm() < 0.01 && u.qd.norm() < 1e-6);
+    }
+
+    #[test]
+    fn idle_needs_a_hold_to_become_ready() {
+        let m = ArmModel::load("iiwa14").unwrap_or_else(|e| panic!("{e}"));
+        let q0 = m.home_q;
+        let mut u = ArmUnit::new(m, q0, UnitParams { start_idle: true, ..UnitParams::default() });
+        assert!(matches!(u.command(&pos(&q0, 1), DT), Err(Refusal::NotAccepting(UnitState::Idle))));
+        u.command(&ServoCommand { mode: ServoCommand::MODE_HOLD, ..Default::default() }, DT)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(u.state, UnitState::Ready);
+    }
+}
