@@ -4,5 +4,6 @@
 //! lives in its own module under [`cli`].
 
 pub mod cli;
+pub mod cycle;
 pub mod lcm;
 pub mod parse;

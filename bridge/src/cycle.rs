@@ -1,0 +1,276 @@
+//! One servo cycle of the bridge, pure: no sockets, no clock (times are
+//! passed in, in seconds on any monotonic base), so a recorded run replays
+//! exactly.
+//!
+//! On each arm status: validate the measured joints, move the active arm in
+//! the detection database (FK), detect, integrate the teleop reference,
+//! perturb it by the avoidance controller, and turn the commanded task
+//! coordinates into joint setpoints by configuration control (speed-limited
+//! to one period). Allocation-free after the first cycle.
+//!
+//! ## Watchdogs
+//! - **Teleop dead-man:** the reference moves only while the latest teleop
+//!   command is enabled and younger than `teleop_timeout` (100 ms); else it
+//!   holds.
+//! - **Stale status:** a status arriving more than `status_timeout` after
+//!   the previous one re-seeds the commanded joints and the reference from
+//!   the measured pose (no jump after a gap or a restart of the arm unit).
+//! - **Teleop into an obstacle is nullified** (the paper's Experiment 6):
+//!   while the tool-tip zone is intruded, the component of a teleop motion
+//!   toward the obstacle (along P → Q reversed) is removed before it enters
+//!   the reference. Otherwise a held stick winds the reference ever deeper
+//!   into the obstacle: the perturbation needed grows past what the spring
+//!   part can hold, and the operator must back out of the wound-up
+//!   reference before the arm moves away. With avoidance off, nothing is
+//!   nullified: the same commands then go where they point.
+//! - A status that is not SERVOING/READY (IDLE, FAULT) is answered with
+//!   HOLD, which also acknowledges a fault; motion resumes from the
+//!   measured pose.
+
+use crate::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
+use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
+use controller::config_control::{self, Params, TaskTarget};
+use controller::detection::{Database, DetectionReport, Detector};
+use controller::{JointVector, N_JOINTS, Vec3, so3};
+
+/// Settings of the cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleConfig {
+    /// The active arm (index into the database's arms).
+    pub arm: usize,
+    pub avoidance: AvoidanceParams,
+    /// Configuration-control iterations per cycle.
+    pub iterations: usize,
+    pub teleop_timeout: f64,
+    pub status_timeout: f64,
+    /// Largest teleop rates accepted (m/s, rad/s); larger ones are clamped.
+    pub max_linear_rate: f64,
+    pub max_angular_rate: f64,
+}
+
+impl Default for CycleConfig {
+    fn default() -> Self {
+        CycleConfig {
+            arm: 0,
+            avoidance: AvoidanceParams::default(),
+            iterations: 3,
+            teleop_timeout: 0.1,
+            status_timeout: 0.1,
+            max_linear_rate: 0.25,
+            max_angular_rate: 1.0,
+        }
+    }
+}
+
+/// Why a message was refused (counted by the caller).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refused {
+    #[error("status has {0} joints, the arm has 7")]
+    JointCount(usize),
+    #[error("status joint {0} is not finite or outside its limits")]
+    BadJoint(usize),
+    #[error("teleop command has non-finite values")]
+    BadTeleop,
+}
+
+/// What one cycle decided, for reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleOutcome {
+    /// The reference task coordinates (before avoidance).
+    pub reference: Option<TaskTarget>,
+    /// The commanded task coordinates (after avoidance).
+    pub commanded: Option<TaskTarget>,
+    /// Whether teleop moved the reference this cycle.
+    pub teleop_active: bool,
+    /// The cycle re-seeded from the measured pose (first status, gap, fault).
+    pub reseeded: bool,
+}
+
+/// The bridge's per-cycle state.
+#[derive(Debug)]
+pub struct Cycle {
+    pub config: CycleConfig,
+    pub db: Database,
+    detector: Detector,
+    avoidance: Avoidance,
+    reference: Option<TaskTarget>,
+    q_cmd: JointVector,
+    last_status_t: Option<f64>,
+    teleop: TeleopCommand,
+    teleop_t: Option<f64>,
+    command: ServoCommand,
+    seq: i64,
+    pub outcome: CycleOutcome,
+}
+
+impl Cycle {
+    pub fn new(db: Database, config: CycleConfig) -> Result<Self, controller::avoidance::AvoidanceError> {
+        let detector = Detector::new(&db);
+        let avoidance = Avoidance::new(config.avoidance)?;
+        let q = db.arms[config.arm].pose.q;
+        Ok(Cycle {
+            config,
+            db,
+            detector,
+            avoidance,
+            reference: None,
+            q_cmd: q,
+            last_status_t: None,
+            teleop: TeleopCommand::default(),
+            teleop_t: None,
+            command: ServoCommand {
+                position: Vec::with_capacity(N_JOINTS),
+                velocity: vec![0.0; N_JOINTS],
+                ..Default::default()
+            },
+            seq: 0,
+            outcome: CycleOutcome::default(),
+        })
+    }
+
+    pub fn detection(&self) -> &DetectionReport {
+        self.detector.report()
+    }
+
+    pub fn avoidance(&self) -> &Avoidance {
+        &self.avoidance
+    }
+
+    pub fn avoidance_mut(&mut self) -> &mut Avoidance {
+        &mut self.avoidance
+    }
+
+    /// Take a teleop command received at time `t`.
+    pub fn on_teleop(&mut self, c: &TeleopCommand, t: f64) -> Result<(), Refused> {
+        if !(c.tool.iter().all(|x| x.is_finite()) && c.arm_angle.is_finite()) {
+            return Err(Refused::BadTeleop);
+        }
+        self.teleop.clone_from(c);
+        self.teleop_t = Some(t);
+        Ok(())
+    }
+
+    /// Replace the reference (a trajectory generator's target).
+    pub fn set_reference(&mut self, r: TaskTarget) {
+        if r.is_finite() {
+            self.reference = Some(r);
+        }
+    }
+
+    fn reseed(&mut self, q: &JointVector) {
+        self.q_cmd = *q;
+        let a = &self.db.arms[self.config.arm];
+        self.reference = Some(TaskTarget::of(&a.pose, &(a.base.rotation * a.model.arm_angle_reference)));
+        self.avoidance.reset();
+        self.outcome.reseeded = true;
+    }
+
+    /// Answer a status received at time `t`; the command is returned by reference.
+    pub fn on_status(&mut self, s: &ServoStatus, t: f64) -> Result<&ServoCommand, Refused> {
+        self.outcome = CycleOutcome::default();
+        if s.position.len() != N_JOINTS {
+            return Err(Refused::JointCount(s.position.len()));
+        }
+        let q = JointVector::from_iterator(s.position.iter().copied());
+        let arm = self.config.arm;
+        if let Err(e) = self.db.set_joints(arm, &q) {
+            let j = match e {
+                controller::detection::DatabaseError::Joints { source, .. } => source.joint,
+                _ => 0,
+            };
+            return Err(Refused::BadJoint(j));
+        }
+        let dt = self.last_status_t.map_or(0.0, |p| t - p);
+        let gap = self.last_status_t.is_none_or(|p| t - p > self.config.status_timeout);
+        self.last_status_t = Some(t);
+        self.seq += 1;
+        self.command.utime = s.utime;
+        self.command.sequence = self.seq;
+        self.command.status_sequence = s.sequence;
+        let servoing = s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY;
+        if gap || !servoing {
+            self.reseed(&q);
+        }
+        self.detector.detect(&self.db, arm, &[]);
+        if !servoing {
+            self.command.mode = ServoCommand::MODE_HOLD;
+            self.command.position.clear();
+            self.command.position.extend(q.iter());
+            return Ok(&self.command);
+        }
+        let dt = if dt > 0.0 && dt.is_finite() { dt.min(0.05) } else { 0.0025 };
+        // Teleop into the reference.
+        let fresh = self.teleop_t.is_some_and(|tt| t - tt <= self.config.teleop_timeout);
+        if let (Some(r), true) = (self.reference.as_mut(), fresh && self.teleop.enable) {
+            let c = &self.teleop;
+            let (lin, ang, phi) = if c.mode == TeleopCommand::MODE_INCREMENT {
+                (
+                    Vec3::new(c.tool[0], c.tool[1], c.tool[2]),
+                    Vec3::new(c.tool[3], c.tool[4], c.tool[5]),
+                    c.arm_angle,
+                )
+            } else {
+                let mut v = Vec3::new(c.tool[0], c.tool[1], c.tool[2]);
+                let mut w = Vec3::new(c.tool[3], c.tool[4], c.tool[5]);
+                if v.norm() > self.config.max_linear_rate {
+                    v *= self.config.max_linear_rate / v.norm();
+                }
+                if w.norm() > self.config.max_angular_rate {
+                    w *= self.config.max_angular_rate / w.norm();
+                }
+                (
+                    v * dt,
+                    w * dt,
+                    c.arm_angle.clamp(-self.config.max_angular_rate, self.config.max_angular_rate) * dt,
+                )
+            };
+            let mut lin = lin;
+            let nullify = self.avoidance.params().enabled;
+            if let (true, Some(tip)) = (nullify, self.detector.report().zones.tool_tip) {
+                let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
+                let away = tip.q - tip.p;
+                let n = away.norm();
+                if d_r - tip.distance > 0.0 && n > 0.0 {
+                    let u = away / n;
+                    let into = lin.dot(&u);
+                    if into < 0.0 {
+                        lin -= u * into;
+                    }
+                }
+            }
+            r.position += lin;
+            r.rotation = so3::exp(&ang) * r.rotation;
+            r.phi += phi;
+            self.outcome.teleop_active = true;
+            if self.teleop.mode == TeleopCommand::MODE_INCREMENT {
+                // An increment is used once.
+                self.teleop.tool = [0.0; 6];
+                self.teleop.arm_angle = 0.0;
+            }
+        }
+        let a = &self.db.arms[arm];
+        let points = ArmPoints::from(&a.pose);
+        let Some(reference) = self.reference else {
+            self.command.mode = ServoCommand::MODE_HOLD;
+            return Ok(&self.command);
+        };
+        let zones = self.detector.report().zones;
+        let cmd = self.avoidance.step(dt, &zones, &points, &reference);
+        self.outcome.reference = Some(reference);
+        self.outcome.commanded = cmd;
+        let Some(cmd) = cmd else {
+            self.command.mode = ServoCommand::MODE_HOLD;
+            return Ok(&self.command);
+        };
+        let params = Params {
+            reference: a.base.rotation * a.model.arm_angle_reference,
+            ..Params::servo(&a.model, dt, self.config.iterations)
+        };
+        let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
+        self.q_cmd = out.q;
+        self.command.mode = ServoCommand::MODE_POSITION;
+        self.command.position.clear();
+        self.command.position.extend(self.q_cmd.iter());
+        Ok(&self.command)
+    }
+}
