@@ -118,6 +118,6 @@ fn releasing_the_dead_man_holds_the_reference() {
     // The reference moved 5 cm/s for 1.1 s at most (1 s + 100 ms timeout).
     let (db0, _) = scene();
     let moved = (r.position - db0.arms[0].pose.t).norm();
-    assert!(moved <= 0.05 * 1.1 + 1e-9 && moved >= 0.05 * 0.99, "reference moved {moved}");
+    assert!((0.05 * 0.99..=0.05 * 1.1 + 1e-9).contains(&moved), "reference moved {moved}");
     assert!((t_end - r.position).norm() < 0.002, "the arm settles on the held reference");
 }
