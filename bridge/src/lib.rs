@@ -7,3 +7,4 @@ pub mod cli;
 pub mod cycle;
 pub mod lcm;
 pub mod parse;
+pub mod servo;

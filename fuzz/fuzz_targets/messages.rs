@@ -1,5 +1,7 @@
 //! Any bytes as every message type: decoders must never panic, and what
-//! decodes must re-encode to the same bytes.
+//! decodes must re-encode to bytes that decode to the same value. (Not to
+//! the same bytes: a boolean is any non-zero byte on the way in, as LCM's
+//! own decoders read it, and 1 on the way out.)
 #![no_main]
 
 use bridge::lcm::codec::LcmType;
@@ -9,7 +11,16 @@ use libfuzzer_sys::fuzz_target;
 fn check<T: LcmType + Default>(data: &[u8]) {
     let mut t = T::default();
     if t.decode_into(data).is_ok() {
-        assert_eq!(t.to_bytes(), data, "{} did not round-trip", T::NAME);
+        let again = t.to_bytes();
+        let mut u = T::default();
+        assert!(u.decode_into(&again).is_ok(), "{}: its own encoding does not decode", T::NAME);
+        assert_eq!(u.to_bytes(), again, "{} did not round-trip", T::NAME);
+        if data.len() == again.len() {
+            // Same length: only boolean bytes may differ, and only from non-zero to 1.
+            for (a, b) in data.iter().zip(&again) {
+                assert!(a == b || (*b == 1 && *a != 0), "{}: byte {a} became {b}", T::NAME);
+            }
+        }
     }
 }
 

@@ -1,53 +1,129 @@
-//! `hand-controller`: the teleoperation emulator.
-//!
-//! This stage prints the scripted teleop profile it would send (the
-//! Experiment 1 diamond, as tool-position increments) so a user can check
-//! a profile; publishing over LCM arrives with the loop issue.
+//! `hand-controller`: publishes scripted teleoperation as LCM `teleop_command_t`.
 
-use clap::Parser;
+use anyhow::Context;
+use bridge::lcm::codec::LcmType;
+use bridge::lcm::datagram;
+use bridge::lcm::transport::{LcmUrl, std_socket};
+use bridge::lcm::types::TeleopCommand;
+use clap::{Parser, ValueEnum};
+use hand_controller::profile::Profile;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-/// Teleoperation emulator (publishing: not yet; today it prints the
-/// scripted increments of a profile).
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Kind {
+    /// Experiment 1's diamond in the y–z plane (--size, --speed).
+    Diamond,
+    /// Out and back along one task coordinate (--axis, --size, --speed).
+    Sweep,
+}
+
+/// The hand-controller emulator: publishes scripted teleoperation commands
+/// (rates, dead-man held) on LCM at a fixed rate, then releases the dead-man.
 #[derive(Debug, Parser)]
 #[command(name = "hand-controller", version)]
 struct Cli {
-    /// Command rate (Hz) of the printed profile.
-    #[arg(long, default_value_t = 50.0)]
-    rate: f64,
-    /// Half-diagonal of the diamond profile (m).
+    /// A built-in profile (ignored with --script).
+    #[arg(long, value_enum, default_value = "diamond")]
+    profile: Kind,
+    /// A TOML script of segments instead (see the README).
+    #[arg(long)]
+    script: Option<std::path::PathBuf>,
+    /// Diamond half-diagonal, or sweep amplitude (m or rad).
     #[arg(long, default_value_t = 0.2)]
     size: f64,
-    /// Tool speed along the diamond (m/s).
+    /// Speed along the profile (m/s or rad/s).
     #[arg(long, default_value_t = 0.05)]
     speed: f64,
+    /// Sweep coordinate: 0–6 for x, y, z, roll, pitch, yaw (world rotation vector), arm angle.
+    #[arg(long, default_value_t = 0)]
+    axis: usize,
+    /// Commands per second.
+    #[arg(long, default_value_t = 50.0)]
+    rate: f64,
+    /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long)]
+    lcm_url: Option<String>,
+    /// Channel the teleop commands go to.
+    #[arg(long, default_value = "STANDOFF_TELEOP")]
+    channel: String,
+    /// Print the profile and exit without publishing.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    anyhow::ensure!(cli.rate.is_finite() && cli.rate > 0.0, "--rate must be a positive number");
-    anyhow::ensure!(cli.size.is_finite() && cli.size > 0.0, "--size must be a positive number");
-    anyhow::ensure!(cli.speed.is_finite() && cli.speed > 0.0, "--speed must be a positive number");
-    // Diamond in the y-z plane: centre → +y → +z → −y → −z → +y ... back to centre.
-    let s = cli.size;
-    let corners: [(f64, f64); 7] =
-        [(0.0, 0.0), (s, 0.0), (0.0, s), (-s, 0.0), (0.0, -s), (s, 0.0), (0.0, 0.0)];
-    let step = cli.speed / cli.rate;
-    let mut n = 0usize;
-    for w in corners.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let len: f64 = (b.0 - a.0).hypot(b.1 - a.1);
-        let k = (len / step).ceil().max(1.0) as usize;
+    anyhow::ensure!(
+        cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 1000.0,
+        "--rate must be in (0, 1000] Hz"
+    );
+    let profile = match &cli.script {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Profile::from_toml(&text, &p.display().to_string())?
+        }
+        None => match cli.profile {
+            Kind::Diamond => Profile::diamond(cli.size, cli.speed)?,
+            Kind::Sweep => Profile::sweep(cli.axis, cli.size, cli.speed)?,
+        },
+    };
+    for (i, s) in profile.segments.iter().enumerate() {
         println!(
-            "leg ({:+.3}, {:+.3}) → ({:+.3}, {:+.3}) m: {k} increments of dy={:+.5} dz={:+.5} m",
-            a.0,
-            a.1,
-            b.0,
-            b.1,
-            (b.0 - a.0) / k as f64,
-            (b.1 - a.1) / k as f64
+            "segment {i}: rate {:?} for {:.2} s{}",
+            s.rate,
+            s.duration,
+            if s.enable { "" } else { " (released)" }
         );
-        n += k;
     }
-    println!("{n} commands at {} Hz = {:.1} s", cli.rate, n as f64 / cli.rate);
+    println!(
+        "{} segments, {:.1} s at {} Hz on {}",
+        profile.segments.len(),
+        profile.duration(),
+        cli.rate,
+        cli.channel
+    );
+    if cli.dry_run {
+        return Ok(());
+    }
+    let url = LcmUrl::resolve(cli.lcm_url.as_deref())?;
+    let (socket, dest, _) = std_socket(&url)?;
+    let period = Duration::from_secs_f64(1.0 / cli.rate);
+    let start = Instant::now();
+    let mut seq = 0i64;
+    let mut bytes = Vec::new();
+    let mut out = Vec::new();
+    let mut send = |c: &TeleopCommand, seq: i64| -> anyhow::Result<()> {
+        bytes.clear();
+        c.encode(&mut bytes);
+        datagram::build_short_into(seq as u32, &cli.channel, &bytes, &mut out).context("channel name")?;
+        socket.send_to(&out, dest)?;
+        Ok(())
+    };
+    loop {
+        let t = start.elapsed().as_secs_f64();
+        let Some(seg) = profile.at(t) else { break };
+        seq += 1;
+        let utime = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64);
+        let c = TeleopCommand {
+            utime,
+            sequence: seq,
+            enable: seg.enable,
+            mode: TeleopCommand::MODE_RATE,
+            tool: [seg.rate[0], seg.rate[1], seg.rate[2], seg.rate[3], seg.rate[4], seg.rate[5]],
+            arm_angle: seg.rate[6],
+            buttons: 0,
+        };
+        send(&c, seq)?;
+        let next = start + period * (seq as u32);
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    // Release the dead-man a few times so the bridge holds at once.
+    for _ in 0..3 {
+        seq += 1;
+        send(&TeleopCommand { sequence: seq, enable: false, ..Default::default() }, seq)?;
+    }
+    println!("done: {seq} commands");
     Ok(())
 }

@@ -1,28 +1,41 @@
 //! `hand-controller` as a user runs it.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 use std::process::Command;
 
 #[test]
 fn help_explains_every_option_and_bad_numbers_are_refused() {
     let out = Command::new(env!("CARGO_BIN_EXE_hand-controller")).arg("--help").output().unwrap();
     let help = String::from_utf8_lossy(&out.stdout);
-    for opt in ["--rate", "--size", "--speed"] {
+    for opt in [
+        "--profile",
+        "--script",
+        "--size",
+        "--speed",
+        "--axis",
+        "--rate",
+        "--lcm-url",
+        "--channel",
+        "--dry-run",
+    ] {
         assert!(help.contains(opt), "{opt}");
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_hand-controller")).args(["--rate", "-1"]).output().unwrap();
-    assert!(!out.status.success());
+    for bad in [
+        vec!["--rate", "-1"],
+        vec!["--size", "0", "--dry-run"],
+        vec!["--profile", "sweep", "--axis", "9", "--dry-run"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hand-controller")).args(&bad).output().unwrap();
+        assert!(!out.status.success(), "{bad:?}");
+    }
 }
 
 #[test]
-fn the_diamond_closes_and_its_increments_add_up() {
+fn the_dry_run_prints_the_diamond() {
     let out = Command::new(env!("CARGO_BIN_EXE_hand-controller"))
-        .args(["--size", "0.1", "--speed", "0.05", "--rate", "50"])
+        .args(["--size", "0.1", "--speed", "0.05", "--dry-run"])
         .output()
         .unwrap();
+    assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    // Six legs: out, four sides, back; each leg's increments sum to its length.
-    let legs: Vec<&str> = text.lines().filter(|l| l.starts_with("leg")).collect();
-    assert_eq!(legs.len(), 6, "{text}");
-    // First leg: 0.1 m at 1 mm per command → 100 increments.
-    assert!(legs[0].contains(": 100 increments"), "{}", legs[0]);
+    assert_eq!(text.lines().filter(|l| l.starts_with("segment")).count(), 6, "{text}");
 }

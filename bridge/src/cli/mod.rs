@@ -6,6 +6,7 @@ use std::process::ExitCode;
 pub mod demo;
 pub mod detect;
 pub mod kin;
+pub mod run;
 pub mod stability;
 
 /// standoff: real-time whole-arm collision avoidance for 7-DOF arms
@@ -23,6 +24,8 @@ pub enum Command {
     Kin(Box<kin::KinArgs>),
     /// One obstacle-detection query: nearest object per zone and everything within the threshold.
     Detect(Box<detect::DetectArgs>),
+    /// The bridge in the servo loop: answer each arm status with a command (FK, detection, avoidance, configuration control).
+    Run(Box<run::RunArgs>),
     /// Popov stability of the avoidance loop: k_max, and whether k in [0, 1] is safe.
     Stability(Box<stability::StabilityArgs>),
     /// The embedded demo (README's first command).
@@ -35,6 +38,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Kin(args) => kin::run(&args),
         Command::Detect(args) => detect::run(&args),
         Command::Stability(args) => stability::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Demo(args) => demo::run(&args),
     }
 }

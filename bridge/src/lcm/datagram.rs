@@ -151,6 +151,25 @@ pub enum SendError {
     TooLarge(usize),
 }
 
+/// Build a short (LC02) datagram into `out` (cleared; its capacity reused,
+/// so the servo loop allocates nothing). `None` if the message needs
+/// fragments or the channel is bad: use [`build`].
+pub fn build_short_into(seq: u32, channel: &str, payload: &[u8], out: &mut Vec<u8>) -> Option<()> {
+    if channel.len() > MAX_CHANNEL
+        || channel.as_bytes().contains(&0)
+        || channel.len() + 1 + payload.len() > SHORT_MAX
+    {
+        return None;
+    }
+    out.clear();
+    out.extend_from_slice(&MAGIC_SHORT.to_be_bytes());
+    out.extend_from_slice(&seq.to_be_bytes());
+    out.extend_from_slice(channel.as_bytes());
+    out.push(0);
+    out.extend_from_slice(payload);
+    Some(())
+}
+
 /// Build the datagrams of one message into `out` (cleared; reused).
 pub fn build(seq: u32, channel: &str, payload: &[u8], out: &mut Vec<Vec<u8>>) -> Result<(), SendError> {
     if channel.len() > MAX_CHANNEL || channel.as_bytes().contains(&0) {

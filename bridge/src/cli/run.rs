@@ -1,0 +1,195 @@
+//! `bridge run`: the bridge in the servo loop of a real or simulated arm unit.
+
+use crate::cycle::{Cycle, CycleConfig};
+use crate::lcm::transport::LcmUrl;
+use crate::servo::{ServoConfig, ServoStats, run as serve};
+use anyhow::Context;
+use clap::Args;
+use controller::avoidance::{AvoidanceParams, Gains};
+use controller::scene::Scene;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Debug, Args, Clone)]
+pub struct RunArgs {
+    /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long)]
+    pub lcm_url: Option<String>,
+    /// Channel of the arm unit's status (the loop's clock).
+    #[arg(long, default_value = "STANDOFF_STATUS")]
+    pub status_channel: String,
+    /// Channel the servo commands go to.
+    #[arg(long, default_value = "STANDOFF_COMMAND")]
+    pub command_channel: String,
+    /// Channel of teleoperation commands (hand controller).
+    #[arg(long, default_value = "STANDOFF_TELEOP")]
+    pub teleop_channel: String,
+    /// Reports go to PREFIX_DETECTION, PREFIX_AVOIDANCE, PREFIX_TIMING.
+    #[arg(long, default_value = "STANDOFF")]
+    pub report_prefix: String,
+    /// Publish the reports every N cycles (10: 40 Hz at 400 Hz).
+    #[arg(long, default_value_t = 10)]
+    pub report_every: u64,
+    /// Scene: `rrc-lab`, `ranger`, or a scene TOML file.
+    #[arg(long, default_value = "rrc-lab")]
+    pub scene: String,
+    /// The active arm: index or name in the scene.
+    #[arg(long, default_value = "0")]
+    pub arm: String,
+    /// Proportional gain k_p of every coordinate.
+    #[arg(long, default_value_t = 0.2)]
+    pub kp: f64,
+    /// Integral gain k_i (1/s) of every coordinate.
+    #[arg(long, default_value_t = 30.0)]
+    pub ki: f64,
+    /// A global stand-off distance d_r (m) instead of each object's.
+    #[arg(long)]
+    pub stand_off: Option<f64>,
+    /// D (m): the tool-tip zone's length from T (default: the scene's).
+    #[arg(long)]
+    pub tool_zone: Option<f64>,
+    /// d_k (m): the intrusion at which the nonlinear gain reaches 1.
+    #[arg(long, default_value_t = 0.005)]
+    pub d_k: f64,
+    /// Detection threshold (m) (default: the scene's).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// Turn avoidance off (the same commands run without it).
+    #[arg(long)]
+    pub no_avoidance: bool,
+    /// Configuration-control iterations per cycle.
+    #[arg(long, default_value_t = 3)]
+    pub iterations: usize,
+    /// Stop after this many seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Record every message in and out as an LCM event log.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write the timing summary as JSON (cycles, missed, compute_us, response_us, period_us).
+    #[arg(long)]
+    pub stats_json: Option<PathBuf>,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn positive(name: &str, x: f64) -> anyhow::Result<f64> {
+    anyhow::ensure!(x.is_finite() && x >= 0.0, "{name} must be a finite number ≥ 0, got {x}");
+    Ok(x)
+}
+
+/// Build the cycle from the arguments (shared with `bridge demo`).
+pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
+    let scene = Scene::load(&args.scene)?;
+    let mut db = scene.database;
+    let arm = match args.arm.parse::<usize>() {
+        Ok(i) if i < db.arms.len() => i,
+        Ok(i) => anyhow::bail!("--arm {i}: the scene has {} arms", db.arms.len()),
+        Err(_) => db.arm_index(&args.arm)?,
+    };
+    if let Some(d) = args.tool_zone {
+        db.tool_zone = positive("--tool-zone", d)?;
+    }
+    if let Some(t) = args.threshold {
+        db.threshold = positive("--threshold", t)?;
+        db.build_lists();
+    }
+    let mut avoidance = AvoidanceParams {
+        gains: Gains::uniform(positive("--kp", args.kp)?, positive("--ki", args.ki)?),
+        enabled: !args.no_avoidance,
+        stand_off: args.stand_off.map(|d| positive("--stand-off", d)).transpose()?,
+        ..AvoidanceParams::default()
+    };
+    avoidance.loops.d_k = positive("--d-k", args.d_k)?;
+    if let (Some(d), t) = (avoidance.stand_off, db.threshold) {
+        anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
+    }
+    anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
+    Ok(Cycle::new(db, CycleConfig { arm, avoidance, iterations: args.iterations, ..CycleConfig::default() })?)
+}
+
+pub fn servo_config(args: &RunArgs) -> anyhow::Result<ServoConfig> {
+    Ok(ServoConfig {
+        url: LcmUrl::resolve(args.lcm_url.as_deref())?,
+        status_channel: args.status_channel.clone(),
+        command_channel: args.command_channel.clone(),
+        teleop_channel: args.teleop_channel.clone(),
+        report_prefix: args.report_prefix.clone(),
+        report_every: args.report_every,
+        duration: match args.duration {
+            Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
+            Some(d) => anyhow::bail!("--duration must be > 0, got {d}"),
+            None => None,
+        },
+        record: args.record.clone(),
+    })
+}
+
+/// Print the summary a user sees at exit.
+pub fn print_summary(s: &ServoStats) {
+    println!(
+        "cycles {}  missed {}  overruns {}  bad status {}  bad teleop {}  bad datagrams {}",
+        s.cycles, s.missed, s.overruns, s.bad_status, s.bad_teleop, s.bad_datagrams
+    );
+    for (name, p) in [("compute", s.compute_us), ("response", s.response_us), ("period", s.period_us)] {
+        println!(
+            "{name:>9} µs: p50 {:8.1}  p99 {:8.1}  p99.9 {:8.1}  max {:8.1}",
+            p.p50, p.p99, p.p999, p.max
+        );
+    }
+    if let Some(c) = s.min_clearance_m {
+        println!("minimum clearance: {:.1} cm", c * 100.0);
+    }
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let mut cycle = cycle_from(args)?;
+    let cfg = servo_config(args)?;
+    // SAFETY: installing an async-signal-safe handler (one atomic store) at start-up.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let watcher = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                if STOP.load(Ordering::Relaxed) {
+                    stop.store(true, Ordering::Relaxed);
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        })
+    };
+    eprintln!(
+        "bridge: serving arm {} of {} on {} (avoidance {})",
+        cycle.db.arms[cycle.config.arm].name,
+        args.scene,
+        args.status_channel,
+        if args.no_avoidance { "off" } else { "on" }
+    );
+    let stats = std::thread::Builder::new()
+        .name("bridge-servo".into())
+        .spawn(move || {
+            let r = serve(&cfg, &mut cycle, &stop);
+            stop.store(true, Ordering::Relaxed);
+            r
+        })?
+        .join()
+        .map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
+    let _ = watcher.join();
+    print_summary(&stats);
+    if let Some(p) = &args.stats_json {
+        std::fs::write(p, serde_json::to_string_pretty(&stats)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,320 @@
+//! The bridge's servo loop on the wire: one dedicated thread, paced by the
+//! arm unit's status packets (the unit is the clock), answering each status
+//! with a command at once. No async scheduler and no timer in the loop;
+//! short datagrams are handled in place and every buffer is reused, so the
+//! per-cycle path allocates nothing (tested with a counting allocator).
+//!
+//! Timing goes into HDR histograms: compute (status received → command
+//! encoded), response (status received → command sent), status period; a
+//! status whose sequence skips numbers counts the skipped ones as missed,
+//! and a compute longer than the last status period counts an overrun.
+
+use crate::cycle::Cycle;
+use crate::lcm::codec::LcmType;
+use crate::lcm::datagram::{self, Datagram, Reassembler};
+use crate::lcm::log::LogWriter;
+use crate::lcm::transport::{LcmUrl, std_socket};
+use crate::lcm::types::{
+    AvoidanceReport, DetectionReport, LoopTiming, Proximity, ServoStatus, TeleopCommand,
+};
+use controller::detection::{Category, Zone};
+use hdrhistogram::Histogram;
+use std::io::BufWriter;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Channels and rates of a run.
+#[derive(Debug, Clone)]
+pub struct ServoConfig {
+    pub url: LcmUrl,
+    pub status_channel: String,
+    pub command_channel: String,
+    pub teleop_channel: String,
+    /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`.
+    pub report_prefix: String,
+    /// Publish reports every this many cycles.
+    pub report_every: u64,
+    pub duration: Option<Duration>,
+    pub record: Option<std::path::PathBuf>,
+}
+
+/// Percentiles of one histogram (µs).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+/// What a run measured and counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct ServoStats {
+    pub cycles: u64,
+    pub missed: u64,
+    pub overruns: u64,
+    pub compute_us: Percentiles,
+    pub response_us: Percentiles,
+    pub period_us: Percentiles,
+    pub bad_status: u64,
+    pub bad_teleop: u64,
+    pub bad_datagrams: u64,
+    pub teleop_messages: u64,
+    pub min_clearance_m: Option<f64>,
+}
+
+fn pct(h: &Histogram<u64>) -> Percentiles {
+    let us = |ns: u64| ns as f64 / 1e3;
+    if h.is_empty() {
+        return Percentiles::default();
+    }
+    Percentiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        p999: us(h.value_at_quantile(0.999)),
+        max: us(h.max()),
+    }
+}
+
+fn utime() -> i64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
+}
+
+fn new_hist() -> anyhow::Result<Histogram<u64>> {
+    Ok(Histogram::new_with_bounds(1, 60_000_000_000, 3)?)
+}
+
+/// Run until `stop` is set or the duration elapses.
+pub fn run(cfg: &ServoConfig, cycle: &mut Cycle, stop: &Arc<AtomicBool>) -> anyhow::Result<ServoStats> {
+    let (socket, dest, _) = std_socket(&cfg.url)?;
+    socket.set_read_timeout(Some(Duration::from_millis(50)))?;
+    let mut rec = match &cfg.record {
+        Some(p) => Some(LogWriter::new(BufWriter::new(std::fs::File::create(p)?))),
+        None => None,
+    };
+    let mut buf = vec![0u8; 65_536];
+    let mut reassembler = Reassembler::default();
+    let mut status = ServoStatus::default();
+    let mut teleop = TeleopCommand::default();
+    let mut payload = Vec::with_capacity(2048);
+    let mut out = Vec::with_capacity(2048);
+    let mut frags = Vec::new();
+    let (mut compute, mut response, mut period) = (new_hist()?, new_hist()?, new_hist()?);
+    let mut stats = ServoStats::default();
+    let epoch = Instant::now();
+    let mut last_status_at: Option<Instant> = None;
+    let mut last_period_ns: u64 = u64::MAX;
+    let mut last_seq: Option<i64> = None;
+    let mut send_seq: u32 = 0;
+    let mut min_clear = f64::INFINITY;
+    let end = cfg.duration.map(|d| epoch + d);
+    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
+        let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
+        let at = Instant::now();
+        // Short datagrams in place; fragments through the reassembler.
+        let owned;
+        let (channel, data): (&str, &[u8]) = match datagram::parse(&buf[..n]) {
+            Ok(Datagram::Short { channel, payload, .. }) => (channel, payload),
+            Ok(Datagram::Fragment { .. }) => match reassembler.push(from, &buf[..n]) {
+                Some(m) => {
+                    owned = m;
+                    (owned.channel.as_str(), owned.data.as_slice())
+                }
+                None => continue,
+            },
+            Err(r) => {
+                reassembler.counts.count(r);
+                continue;
+            }
+        };
+        if let Some(w) = rec.as_mut() {
+            let _ = w.write(utime(), channel, data);
+        }
+        let t = (at - epoch).as_secs_f64();
+        if channel == cfg.teleop_channel {
+            stats.teleop_messages += 1;
+            if teleop.decode_into(data).is_err() || cycle.on_teleop(&teleop, t).is_err() {
+                stats.bad_teleop += 1;
+            }
+            continue;
+        }
+        if channel != cfg.status_channel {
+            continue;
+        }
+        if status.decode_into(data).is_err() {
+            stats.bad_status += 1;
+            continue;
+        }
+        if let Some(p) = last_status_at {
+            last_period_ns = (at - p).as_nanos() as u64;
+            let _ = period.record(last_period_ns);
+        }
+        last_status_at = Some(at);
+        if let Some(s) = last_seq
+            && status.sequence > s + 1
+        {
+            stats.missed += (status.sequence - s - 1) as u64;
+        }
+        last_seq = Some(status.sequence);
+        let Ok(cmd) = cycle.on_status(&status, t) else {
+            stats.bad_status += 1;
+            continue;
+        };
+        payload.clear();
+        cmd.encode(&mut payload);
+        let computed = Instant::now();
+        send_seq = send_seq.wrapping_add(1);
+        if datagram::build_short_into(send_seq, &cfg.command_channel, &payload, &mut out).is_some() {
+            let _ = socket.send_to(&out, dest);
+        }
+        let sent = Instant::now();
+        let c_ns = (computed - at).as_nanos() as u64;
+        let _ = compute.record(c_ns);
+        let _ = response.record((sent - at).as_nanos() as u64);
+        // An overrun: the cycle took longer than the status period it is in.
+        if c_ns > last_period_ns {
+            stats.overruns += 1;
+        }
+        if let Some(w) = rec.as_mut() {
+            let _ = w.write(utime(), &cfg.command_channel, &payload);
+        }
+        stats.cycles += 1;
+        for p in &cycle.detection().within {
+            if p.category != Category::SelfCollision {
+                min_clear = min_clear.min(p.distance);
+            }
+        }
+        if stats.cycles.is_multiple_of(cfg.report_every.max(1)) {
+            publish_reports(
+                cfg,
+                cycle,
+                &stats,
+                [&compute, &response, &period],
+                &socket,
+                dest,
+                &mut frags,
+                &mut send_seq,
+                rec.as_mut(),
+            );
+        }
+    }
+    stats.compute_us = pct(&compute);
+    stats.response_us = pct(&response);
+    stats.period_us = pct(&period);
+    stats.bad_datagrams = reassembler.counts.dropped();
+    stats.min_clearance_m = min_clear.is_finite().then_some(min_clear);
+    if let Some(w) = rec.as_mut() {
+        w.flush()?;
+    }
+    Ok(stats)
+}
+
+fn proximity(db: &controller::detection::Database, p: &controller::detection::Proximity) -> Proximity {
+    Proximity {
+        object: db.objects.get(p.object).map_or_else(|| "sensor".to_owned(), |o| o.name.clone()),
+        category: match p.category {
+            Category::ArmArm => 0,
+            Category::ArmVehicle => 1,
+            Category::ArmBoundingBox => 2,
+            Category::SelfCollision => 3,
+            Category::Sensor => 4,
+        },
+        zone: match p.zone {
+            Zone::ToolTip => 0,
+            Zone::Wrist => 1,
+            Zone::Elbow => 2,
+        },
+        segment: match p.segment {
+            controller::kinematics::Segment::UpperArm => 0,
+            controller::kinematics::Segment::Forearm => 1,
+            controller::kinematics::Segment::Tool => 2,
+        },
+        s: p.s,
+        distance: p.distance,
+        p: [p.p.x, p.p.y, p.p.z],
+        q: [p.q.x, p.q.y, p.q.z],
+        stand_off: p.stand_off,
+    }
+}
+
+fn task7(t: &controller::config_control::TaskTarget) -> [f64; 7] {
+    let rpy = controller::so3::to_rpy(&t.rotation);
+    [t.position.x, t.position.y, t.position.z, rpy[0], rpy[1], rpy[2], t.phi]
+}
+
+/// The decimated reports (they allocate; they run every `report_every` cycles).
+#[allow(clippy::too_many_arguments)]
+fn publish_reports(
+    cfg: &ServoConfig,
+    cycle: &Cycle,
+    stats: &ServoStats,
+    h: [&Histogram<u64>; 3],
+    socket: &std::net::UdpSocket,
+    dest: std::net::SocketAddr,
+    frags: &mut Vec<Vec<u8>>,
+    seq: &mut u32,
+    mut rec: Option<&mut LogWriter<BufWriter<std::fs::File>>>,
+) {
+    let db = &cycle.db;
+    let d = cycle.detection();
+    let det = DetectionReport {
+        utime: utime(),
+        cycle: stats.cycles as i64,
+        tool_tip: d.zones.tool_tip.as_ref().map(|p| proximity(db, p)),
+        wrist: d.zones.wrist.as_ref().map(|p| proximity(db, p)),
+        elbow: d.zones.elbow.as_ref().map(|p| proximity(db, p)),
+        within: d.within.iter().map(|p| proximity(db, p)).collect(),
+        detection_threshold: db.threshold,
+    };
+    let st = cycle.avoidance().status();
+    let a = &db.arms[cycle.config.arm];
+    let achieved =
+        controller::config_control::TaskTarget::of(&a.pose, &(a.base.rotation * a.model.arm_angle_reference));
+    let av = AvoidanceReport {
+        utime: utime(),
+        cycle: stats.cycles as i64,
+        enabled: cycle.avoidance().params().enabled,
+        applying: st.applying,
+        reference: cycle.outcome.reference.as_ref().map_or([0.0; 7], task7),
+        commanded: cycle.outcome.commanded.as_ref().map_or([0.0; 7], task7),
+        achieved: task7(&achieved),
+        intrusion: st.zones.map(|z| if z.intrusion.is_finite() { z.intrusion } else { -1.0 }),
+        spring: st.zones.map(|z| z.spring),
+        damper: st.zones.map(|z| z.damper),
+    };
+    let timing = LoopTiming {
+        utime: utime(),
+        cycles: stats.cycles as i64,
+        missed: stats.missed as i64,
+        overruns: stats.overruns as i64,
+        compute_us: {
+            let p = pct(h[0]);
+            [p.p50, p.p99, p.p999, p.max]
+        },
+        response_us: {
+            let p = pct(h[1]);
+            [p.p50, p.p99, p.p999, p.max]
+        },
+        period_us: {
+            let p = pct(h[2]);
+            [p.p50, p.p99, p.p999, p.max]
+        },
+    };
+    let msgs: [(String, Vec<u8>); 3] = [
+        (format!("{}_DETECTION", cfg.report_prefix), det.to_bytes()),
+        (format!("{}_AVOIDANCE", cfg.report_prefix), av.to_bytes()),
+        (format!("{}_TIMING", cfg.report_prefix), timing.to_bytes()),
+    ];
+    for (ch, bytes) in &msgs {
+        *seq = seq.wrapping_add(1);
+        if datagram::build(*seq, ch, bytes, frags).is_ok() {
+            for f in frags.iter() {
+                let _ = socket.send_to(f, dest);
+            }
+        }
+        if let Some(w) = rec.as_deref_mut() {
+            let _ = w.write(utime(), ch, bytes);
+        }
+    }
+}

@@ -1,0 +1,175 @@
+//! End to end: the three real binaries as processes over real multicast
+//! on loopback, each test on its own port.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::transport::{Lcm, LcmUrl};
+use bridge::lcm::types::ServoStatus;
+use controller::model::ArmModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use standoff_tests::binary;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(name: &str, args: &[&str]) -> Proc {
+    let bin = binary(name);
+    assert!(
+        bin.exists(),
+        "{} is not built: run `cargo build --workspace --bins` (tools/test does)",
+        bin.display()
+    );
+    Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap())
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("standoff-e2e-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// An RRC arm upright at the origin (home pose) and a floor-like box 30 cm
+/// under its tool tip.
+fn scene(dir: &Path) -> PathBuf {
+    let model = ArmModel::load("rrc-k1207i").unwrap();
+    let base = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.0),
+        UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
+    );
+    let t = controller::kinematics::forward(&model, &base, &model.home_q).t;
+    let text = format!(
+        "name = \"floor\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n\
+         [[arm]]\nname = \"arm\"\nmodel = \"rrc-k1207i\"\nbase_rpy = [0.0, -90.0, 0.0]\n\
+         [[object]]\nname = \"floor_box\"\nkind = \"box\"\ncenter = [{}, {}, {}]\nhalf_extents = [0.4, 0.4, 0.1]\n",
+        t.x,
+        t.y,
+        t.z - 0.30 - 0.1
+    );
+    let p = dir.join("floor.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn script(dir: &Path, secs: f64) -> PathBuf {
+    let p = dir.join("down.toml");
+    std::fs::write(
+        &p,
+        format!("[[segment]]\nrate = [0.0, 0.0, -0.05, 0.0, 0.0, 0.0, 0.0]\nduration = {secs}\n"),
+    )
+    .unwrap();
+    p
+}
+
+/// One run: returns the bridge's stats JSON.
+fn run(port: u16, avoidance: bool) -> serde_json::Value {
+    let dir = tmp(&format!("wall{port}"));
+    let url = format!("udpm://239.255.76.67:{port}?ttl=0");
+    let scene = scene(&dir);
+    let stats = dir.join("stats.json");
+    let _arm = spawn("sim-arm", &["--lcm-url", &url, "--duration", "10"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut bridge_args = vec![
+        "run",
+        "--lcm-url",
+        &url,
+        "--scene",
+        scene.to_str().unwrap(),
+        "--duration",
+        "8.5",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ];
+    if !avoidance {
+        bridge_args.push("--no-avoidance");
+    }
+    let mut bridge = spawn("bridge", &bridge_args);
+    std::thread::sleep(Duration::from_millis(500));
+    let script = script(&dir, 7.0);
+    let hc = Command::new(binary("hand-controller"))
+        .args(["--lcm-url", &url, "--script", script.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(hc.status.success());
+    let ok = bridge.0.wait().unwrap();
+    assert!(ok.success());
+    serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap()
+}
+
+#[test]
+fn teleoperation_onto_a_surface_stops_at_the_stand_off_and_penetrates_without_avoidance() {
+    let on = run(17961, true);
+    let off = run(17962, false);
+    let c_on = on["min_clearance_m"].as_f64().unwrap();
+    let c_off = off["min_clearance_m"].as_f64().unwrap();
+    eprintln!(
+        "min clearance: {c_on:.4} m with avoidance, {c_off:.4} m without; cycles {} / {}",
+        on["cycles"], off["cycles"]
+    );
+    assert!(c_on > 0.09, "with avoidance: {c_on}");
+    assert!(c_off < 0.0, "without avoidance the same commands go in: {c_off}");
+    assert!(on["cycles"].as_u64().unwrap() > 2500, "{on}");
+    assert_eq!(on["bad_status"], 0);
+}
+
+#[test]
+fn killing_the_hand_controller_stops_the_motion() {
+    let dir = tmp("kill");
+    let url = "udpm://239.255.76.67:17963?ttl=0";
+    let _arm = spawn("sim-arm", &["--lcm-url", url, "--duration", "8"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let _bridge = spawn("bridge", &["run", "--lcm-url", url, "--duration", "7.5"]);
+    std::thread::sleep(Duration::from_millis(500));
+    let script = script(&dir, 10.0);
+    let mut hc = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
+    let rt = tokio_rt();
+    rt.block_on(async {
+        // A fresh socket per sample: one left open would queue old statuses.
+        let latest = || async { next_status(&mut Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap()).await };
+        let model = ArmModel::load("rrc-k1207i").unwrap();
+        let base = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.9),
+            UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
+        );
+        let tip = |s: &ServoStatus| {
+            let q = controller::JointVector::from_iterator(s.position.iter().copied());
+            controller::kinematics::forward(&model, &base, &q).t
+        };
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        let moving_a = tip(&latest().await);
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        let moving_b = tip(&latest().await);
+        assert!((moving_a - moving_b).norm() > 0.005, "the arm should be moving under teleop");
+        let _ = hc.0.kill();
+        let killed = Instant::now();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let a = tip(&latest().await);
+        tokio::time::sleep(Duration::from_millis(700)).await;
+        let b = tip(&latest().await);
+        assert!(
+            (a - b).norm() < 0.001,
+            "still moving {:.4} m after the hand controller died ({:?} ago)",
+            (a - b).norm(),
+            killed.elapsed()
+        );
+    });
+}
+
+async fn next_status(lcm: &mut Lcm) -> ServoStatus {
+    loop {
+        let m = tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.unwrap().unwrap();
+        if m.channel == "STANDOFF_STATUS" {
+            return bridge::lcm::decode::<ServoStatus>(&m.data).unwrap();
+        }
+    }
+}
+
+fn tokio_rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
+}
