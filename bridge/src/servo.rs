@@ -64,6 +64,10 @@ pub struct ServoStats {
     pub min_clearance_m: Option<f64>,
 }
 
+/// Per object: the least clearance seen (m), for the end-of-run report.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Clearances(pub Vec<(String, f64)>);
+
 fn pct(h: &Histogram<u64>) -> Percentiles {
     let us = |ns: u64| ns as f64 / 1e3;
     if h.is_empty() {
@@ -87,6 +91,16 @@ fn new_hist() -> anyhow::Result<Histogram<u64>> {
 
 /// Run until `stop` is set or the duration elapses.
 pub fn run(cfg: &ServoConfig, cycle: &mut Cycle, stop: &Arc<AtomicBool>) -> anyhow::Result<ServoStats> {
+    run_with_clearances(cfg, cycle, stop).map(|(s, _)| s)
+}
+
+/// [`run`], also returning each object's least clearance.
+pub fn run_with_clearances(
+    cfg: &ServoConfig,
+    cycle: &mut Cycle,
+    stop: &Arc<AtomicBool>,
+) -> anyhow::Result<(ServoStats, Clearances)> {
+    let mut per_object = vec![f64::INFINITY; cycle.db.objects.len()];
     let (socket, dest, _) = std_socket(&cfg.url)?;
     socket.set_read_timeout(Some(Duration::from_millis(50)))?;
     let mut rec = match &cfg.record {
@@ -184,6 +198,9 @@ pub fn run(cfg: &ServoConfig, cycle: &mut Cycle, stop: &Arc<AtomicBool>) -> anyh
             if p.category != Category::SelfCollision {
                 min_clear = min_clear.min(p.distance);
             }
+            if let Some(m) = per_object.get_mut(p.object) {
+                *m = m.min(p.distance);
+            }
         }
         if stats.cycles.is_multiple_of(cfg.report_every.max(1)) {
             publish_reports(
@@ -207,7 +224,17 @@ pub fn run(cfg: &ServoConfig, cycle: &mut Cycle, stop: &Arc<AtomicBool>) -> anyh
     if let Some(w) = rec.as_mut() {
         w.flush()?;
     }
-    Ok(stats)
+    let clear = Clearances(
+        cycle
+            .db
+            .objects
+            .iter()
+            .zip(&per_object)
+            .filter(|(_, d)| d.is_finite())
+            .map(|(o, d)| (o.name.clone(), *d))
+            .collect(),
+    );
+    Ok((stats, clear))
 }
 
 fn proximity(db: &controller::detection::Database, p: &controller::detection::Proximity) -> Proximity {
@@ -258,15 +285,16 @@ fn publish_reports(
 ) {
     let db = &cycle.db;
     let d = cycle.detection();
-    let det = DetectionReport {
+    let mut det = DetectionReport {
         utime: utime(),
         cycle: stats.cycles as i64,
-        tool_tip: d.zones.tool_tip.as_ref().map(|p| proximity(db, p)),
-        wrist: d.zones.wrist.as_ref().map(|p| proximity(db, p)),
-        elbow: d.zones.elbow.as_ref().map(|p| proximity(db, p)),
         within: d.within.iter().map(|p| proximity(db, p)).collect(),
         detection_threshold: db.threshold,
+        ..Default::default()
     };
+    for (i, z) in [d.zones.tool_tip, d.zones.wrist, d.zones.elbow].iter().enumerate() {
+        det.set_zone(i, z.as_ref().map(|p| proximity(db, p)));
+    }
     let st = cycle.avoidance().status();
     let a = &db.arms[cycle.config.arm];
     let achieved =

@@ -17,7 +17,8 @@ fn samples() -> Vec<(&'static str, Vec<u8>)> {
     };
     let cmd = ServoCommand { position: vec![0.2; 7], velocity: vec![0.0; 7], mode: 1, ..Default::default() };
     let mut det = DetectionReport {
-        tool_tip: Some(Proximity { object: "box".into(), ..Default::default() }),
+        tool_tip_present: true,
+        tool_tip: Proximity { object: "box".into(), ..Default::default() },
         ..Default::default()
     };
     det.within = vec![Proximity { object: "a".into(), ..Default::default() }; 3];

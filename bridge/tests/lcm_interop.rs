@@ -130,7 +130,7 @@ fn python_encodings_decode_identically_and_re_encode_byte_for_byte() {
     assert_eq!(ours.command_sequence, -1);
     let det = samples.iter().find(|s| s["type"] == "standoff.detection_report_t").unwrap();
     let ours: DetectionReport = bridge::lcm::decode(&hex(det["hex"].as_str().unwrap())).unwrap();
-    assert!(ours.wrist.is_none() && ours.tool_tip.is_some());
+    assert!(ours.zone(1).is_none() && ours.zone(0).is_some());
     assert_eq!(ours.within.len(), 4);
     assert_eq!(ours.within[2].object, det["value"]["within"][2]["object"].as_str().unwrap());
 }

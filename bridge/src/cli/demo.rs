@@ -1,116 +1,231 @@
-//! `bridge demo`: the README's first command.
-//!
-//! At this stage of the project it is the kinematic core alone: the RRC
-//! K-1207i follows a trapezoidal task trajectory (tool x and the arm angle
-//! together, then the arm angle alone) through configuration control at the
-//! servo rate, with joint speed limits, and reports how well the 7 task
-//! coordinates were tracked and that self-motion left the tool still. The
-//! simulated arm unit, hand controller and avoidance join it in later issues.
+//! `bridge demo`: the embedded demo. It starts the simulated arm unit and
+//! the hand-controller emulator as child processes (the binaries next to
+//! this one), runs the bridge's servo loop in this process, all over real
+//! UDP multicast on loopback, and teleoperates the RRC-lab arm around the
+//! Experiment 1 diamond inside the truss window with avoidance on: the
+//! diamond's peaks come within ~1 cm of the window's sides, the 10 cm
+//! stand-off cuts them. It shows progress from the bridge's own LCM
+//! reports and ends with the minimum clearance per object, intrusions and
+//! timing.
 
+use super::run::{RunArgs, cycle_from, print_summary, servo_config};
+use crate::lcm::codec::LcmType;
+use crate::lcm::transport::{Lcm, LcmUrl};
+use crate::lcm::types::AvoidanceReport;
+use crate::servo::run_with_clearances;
+use anyhow::Context;
 use clap::Args;
+use controller::Vec3;
 use controller::config_control::{self, Params, TaskTarget};
-use controller::kinematics::forward;
-use controller::model::ArmModel;
-use controller::trajectory::{TaskTrajectory, TaskVector};
-use controller::{Vec3, so3};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use std::process::ExitCode;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Arm model (name or file).
-    #[arg(long, default_value = "rrc-k1207i")]
-    pub arm: String,
-    /// Servo rate (Hz) the loop is stepped at (simulated time).
-    #[arg(long, default_value_t = 400.0)]
-    pub rate: f64,
-    /// Configuration-control iterations per servo cycle.
-    #[arg(long, default_value_t = 3)]
-    pub iterations: usize,
+    /// How long to run (s); default: the diamond's duration plus 3 s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Write the run's summary as JSON (the `bridge run` keys plus min_clearance_m per object).
+    #[arg(long)]
+    pub stats_json: Option<PathBuf>,
+    /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long)]
+    pub lcm_url: Option<String>,
+    /// Run the same commands with avoidance off (the diamond then nearly touches the sides).
+    #[arg(long)]
+    pub no_avoidance: bool,
+    /// Diamond half-diagonal (m); the window's half-width is 0.30 m.
+    #[arg(long, default_value_t = 0.2)]
+    pub size: f64,
+    /// Teleop speed along the diamond (m/s).
+    #[arg(long, default_value_t = 0.05)]
+    pub speed: f64,
+}
+
+struct Kid(Child);
+impl Drop for Kid {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sibling(name: &str) -> anyhow::Result<PathBuf> {
+    let me = std::env::current_exe().context("locating this executable")?;
+    let p = me.with_file_name(name);
+    anyhow::ensure!(
+        p.exists(),
+        "{} not found next to {}: build all three binaries (`cargo build --release --workspace --bins`; tools/demo does)",
+        name,
+        me.display()
+    );
+    Ok(p)
 }
 
 pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(args.rate.is_finite() && args.rate > 0.0, "--rate must be > 0");
-    let model = ArmModel::load(&args.arm)?;
-    // Mount joint 1 upright: base x → world z.
-    let base = Isometry3::from_parts(
-        Translation3::new(0.0, 0.0, 0.0),
-        UnitQuaternion::rotation_between(&Vec3::x(), &Vec3::z()).unwrap_or_else(UnitQuaternion::identity),
+    anyhow::ensure!(
+        args.size > 0.0 && args.size < 0.3 && args.speed > 0.0 && args.speed <= 0.2,
+        "--size must be in (0, 0.3) m and --speed in (0, 0.2] m/s"
     );
-    let v = base.rotation * model.arm_angle_reference;
-    let dt = 1.0 / args.rate;
-    let params = Params { reference: v, ..Params::servo(&model, dt, args.iterations) };
-    let mut q = model.home_q;
-    let start = forward(&model, &base, &q);
-    let phi0 = start.arm_angle(&v).phi;
-    let r0 = start.rotation();
+    let url_text = args
+        .lcm_url
+        .clone()
+        .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
+        .unwrap_or_else(|| crate::lcm::transport::DEFAULT_URL.to_owned());
+    let diamond_time = (2.0 * args.size + 4.0 * args.size * 2f64.sqrt()) / args.speed;
+    let duration = args.duration.unwrap_or(diamond_time + 3.0);
+    anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
+    let run_args = RunArgs {
+        lcm_url: Some(url_text.clone()),
+        status_channel: "STANDOFF_STATUS".into(),
+        command_channel: "STANDOFF_COMMAND".into(),
+        teleop_channel: "STANDOFF_TELEOP".into(),
+        report_prefix: "STANDOFF".into(),
+        report_every: 10,
+        scene: "rrc-lab".into(),
+        arm: "arm0".into(),
+        kp: 0.2,
+        ki: 30.0,
+        stand_off: None,
+        tool_zone: None,
+        d_k: 0.005,
+        threshold: None,
+        no_avoidance: args.no_avoidance,
+        iterations: 3,
+        duration: Some(duration),
+        record: None,
+        stats_json: None,
+    };
+    let mut cycle = cycle_from(&run_args)?;
+    // Start pose: the tool tip at the window's centre, in its plane, tool axis along +x.
+    let a = &cycle.db.arms[cycle.config.arm];
+    let v = a.base.rotation * a.model.arm_angle_reference;
+    let home = controller::kinematics::forward(&a.model, &a.base, &a.pose.q);
+    let target = TaskTarget {
+        position: Vec3::new(1.15, 0.0, 1.30),
+        rotation: nalgebra::Matrix3::identity(),
+        phi: home.arm_angle(&v).phi,
+    };
+    let solve = config_control::solve(
+        &a.model,
+        &a.base,
+        &a.pose.q,
+        &target,
+        &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
+    );
+    anyhow::ensure!(
+        solve.residual.max() < 1e-6,
+        "could not place the tool in the window (residual {:.3e})",
+        solve.residual.max()
+    );
+    let q0 = solve.q;
+    let arm = cycle.config.arm;
+    cycle.db.set_joints(arm, &q0)?;
+    let q0_arg = q0.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
     println!(
-        "standoff demo (kinematics stage): {} at {} Hz, start T = [{:.1}, {:.1}, {:.1}] cm, phi = {:.1}°",
-        model.name,
-        args.rate,
-        start.t.x * 100.0,
-        start.t.y * 100.0,
-        start.t.z * 100.0,
-        phi0.to_degrees()
+        "standoff demo: RRC-lab, arm0's tool in the truss window, Experiment 1's diamond by teleoperation (avoidance {})",
+        if args.no_avoidance { "OFF" } else { "on" }
     );
-    let mut s = TaskVector::zeros();
-    s.fixed_rows_mut::<3>(0).copy_from(&start.t);
-    s[6] = phi0;
-    let mut leg1 = s;
-    leg1[0] += 0.15;
-    leg1[6] += 40f64.to_radians();
-    let mut leg2 = leg1;
-    leg2[6] -= 80f64.to_radians();
-    let vmax = TaskVector::from_row_slice(&[0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5]);
-    let amax = TaskVector::from_row_slice(&[0.2, 0.2, 0.2, 1.0, 1.0, 1.0, 1.0]);
-    let legs = [
-        ("tool x +15 cm with phi +40°", TaskTrajectory::new(&s, &leg1, &vmax, &amax, r0)?),
-        ("phi -80° alone (self-motion)", TaskTrajectory::new(&leg1, &leg2, &vmax, &amax, r0)?),
-    ];
-    let mut worst_pos = 0.0f64;
-    let mut worst_phi = 0.0f64;
-    for (name, traj) in &legs {
-        println!("-- {name}: {:.2} s", traj.duration());
-        let steps = (traj.duration() / dt).ceil() as usize + (0.5 / dt) as usize;
-        let t_ref = forward(&model, &base, &q).t;
-        let mut leg_tool_drift = 0.0f64;
-        for k in 0..=steps {
-            let t = k as f64 * dt;
-            let x = traj.sample(t);
-            let target =
-                TaskTarget { position: Vec3::new(x[0], x[1], x[2]), rotation: traj.rotation(t), phi: x[6] };
-            let out = config_control::solve(&model, &base, &q, &target, &params);
-            q = out.q;
-            let pose = forward(&model, &base, &q);
-            let e_pos = (pose.t - target.position).norm();
-            let e_phi = controller::arm_angle::wrap(pose.arm_angle(&v).phi - target.phi).abs();
-            worst_pos = worst_pos.max(e_pos);
-            worst_phi = worst_phi.max(e_phi);
-            leg_tool_drift = leg_tool_drift.max((pose.t - t_ref).norm());
-            if k % (0.25 / dt).round().max(1.0) as usize == 0 {
+    println!("  LCM on {url_text} — any LCM tool on this host sees the traffic (lcm-spy, lcm-logger)");
+    let _arm = Kid(Command::new(sibling("sim-arm")?)
+        .args([
+            "--arm",
+            "rrc-k1207i",
+            "--q0",
+            &q0_arg,
+            "--lcm-url",
+            &url_text,
+            "--duration",
+            &format!("{}", duration + 1.5),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .context("starting sim-arm")?);
+    let cfg = servo_config(&run_args)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let servo = {
+        let stop = Arc::clone(&stop);
+        std::thread::Builder::new().name("bridge-servo".into()).spawn(move || {
+            let r = run_with_clearances(&cfg, &mut cycle, &stop);
+            stop.store(true, Ordering::Relaxed);
+            r
+        })?
+    };
+    std::thread::sleep(Duration::from_millis(700));
+    let hand = Kid(Command::new(sibling("hand-controller")?)
+        .args([
+            "--profile",
+            "diamond",
+            "--size",
+            &args.size.to_string(),
+            "--speed",
+            &args.speed.to_string(),
+            "--lcm-url",
+            &url_text,
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .context("starting hand-controller")?);
+    // Progress, from the bridge's own reports over LCM.
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let url = LcmUrl::parse(&url_text)?;
+    let started = Instant::now();
+    rt.block_on(async {
+        let Ok(mut lcm) = Lcm::connect(&url) else { return };
+        let mut report = AvoidanceReport::default();
+        let mut last_print = Instant::now() - Duration::from_secs(1);
+        while !stop.load(Ordering::Relaxed) {
+            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(200), lcm.recv()).await else {
+                continue;
+            };
+            if m.channel != "STANDOFF_AVOIDANCE" || report.decode_into(&m.data).is_err() {
+                continue;
+            }
+            if last_print.elapsed() >= Duration::from_millis(500) {
+                last_print = Instant::now();
+                let r = &report.reference;
+                let c = &report.achieved;
+                let worst = report.intrusion.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x));
                 println!(
-                    "  t={t:5.2}s  T=[{:6.1},{:6.1},{:6.1}] cm  phi={:7.2}°  err: {:.3} mm, {:.4}°{}",
-                    pose.t.x * 100.0,
-                    pose.t.y * 100.0,
-                    pose.t.z * 100.0,
-                    pose.arm_angle(&v).phi.to_degrees(),
-                    e_pos * 1e3,
-                    e_phi.to_degrees(),
-                    if out.velocity_limited { "  (speed-limited)" } else { "" }
+                    "  t {:5.1} s  reference y {:6.1} z {:6.1} cm  achieved y {:6.1} z {:6.1} cm  {}",
+                    started.elapsed().as_secs_f64(),
+                    r[1] * 100.0,
+                    r[2] * 100.0,
+                    c[1] * 100.0,
+                    c[2] * 100.0,
+                    if report.applying {
+                        format!("avoiding (intrusion {:.2} cm)", worst.max(0.0) * 100.0)
+                    } else {
+                        "clear".into()
+                    }
                 );
             }
         }
-        if name.contains("self-motion") {
-            println!("  tool tip moved {:.2e} m while the elbow swung (self-motion)", leg_tool_drift);
-        }
+    });
+    let (stats, clear) = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
+    drop(hand);
+    println!("done.");
+    print_summary(&stats);
+    println!("minimum clearance per object (stand-off 10 cm):");
+    for (name, d) in &clear.0 {
+        println!(
+            "  {name:<16} {:6.2} cm{}",
+            d * 100.0,
+            if *d < 0.10 - 0.005 { "  (inside the stand-off)" } else { "" }
+        );
     }
-    let end = forward(&model, &base, &q);
-    let rot_err = so3::log(&(end.rotation() * r0.transpose())).norm();
-    println!(
-        "done: worst tracking error {:.3} mm and {:.4}°; tool orientation drift {:.2e} rad",
-        worst_pos * 1e3,
-        worst_phi.to_degrees(),
-        rot_err
-    );
+    if let Some(p) = &args.stats_json {
+        let mut doc = serde_json::to_value(stats)?;
+        let per_object: serde_json::Map<String, serde_json::Value> =
+            clear.0.iter().map(|(n, d)| (n.clone(), serde_json::json!(d))).collect();
+        doc["min_clearance_m"] = serde_json::Value::Object(per_object);
+        std::fs::write(p, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
     Ok(ExitCode::SUCCESS)
 }

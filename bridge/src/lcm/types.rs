@@ -241,16 +241,45 @@ impl LcmType for Proximity {
     }
 }
 
-/// `standoff.detection_report_t`. A zone is present when its `Option` is set.
+/// `standoff.detection_report_t`, field for field: each zone is a present
+/// flag and a proximity (whose content LCM carries even when not present:
+/// it is kept, so re-encoding is byte-exact). [`DetectionReport::zone`]
+/// gives the `Option` view.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct DetectionReport {
     pub utime: i64,
     pub cycle: i64,
-    pub tool_tip: Option<Proximity>,
-    pub wrist: Option<Proximity>,
-    pub elbow: Option<Proximity>,
+    pub tool_tip_present: bool,
+    pub tool_tip: Proximity,
+    pub wrist_present: bool,
+    pub wrist: Proximity,
+    pub elbow_present: bool,
+    pub elbow: Proximity,
     pub within: Vec<Proximity>,
     pub detection_threshold: f64,
+}
+
+impl DetectionReport {
+    /// Zone 0 tool tip, 1 wrist, 2 elbow: the proximity if present.
+    pub fn zone(&self, z: usize) -> Option<&Proximity> {
+        match z {
+            0 => self.tool_tip_present.then_some(&self.tool_tip),
+            1 => self.wrist_present.then_some(&self.wrist),
+            2 => self.elbow_present.then_some(&self.elbow),
+            _ => None,
+        }
+    }
+
+    /// Set zone `z` from an `Option`.
+    pub fn set_zone(&mut self, z: usize, p: Option<Proximity>) {
+        let (flag, slot) = match z {
+            0 => (&mut self.tool_tip_present, &mut self.tool_tip),
+            1 => (&mut self.wrist_present, &mut self.wrist),
+            _ => (&mut self.elbow_present, &mut self.elbow),
+        };
+        *flag = p.is_some();
+        *slot = p.unwrap_or_default();
+    }
 }
 
 /// The smallest encoded proximity_t: an empty string (length + NUL),
@@ -265,10 +294,13 @@ impl LcmType for DetectionReport {
     fn encode_body(&self, e: &mut Encoder<'_>) {
         e.i64(self.utime);
         e.i64(self.cycle);
-        let empty = Proximity::default();
-        for z in [&self.tool_tip, &self.wrist, &self.elbow] {
-            e.bool(z.is_some());
-            z.as_ref().unwrap_or(&empty).encode_body(e);
+        for (present, z) in [
+            (self.tool_tip_present, &self.tool_tip),
+            (self.wrist_present, &self.wrist),
+            (self.elbow_present, &self.elbow),
+        ] {
+            e.bool(present);
+            z.encode_body(e);
         }
         e.i32(self.within.len() as i32);
         for p in &self.within {
@@ -279,11 +311,13 @@ impl LcmType for DetectionReport {
     fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         self.utime = d.i64()?;
         self.cycle = d.i64()?;
-        for z in [&mut self.tool_tip, &mut self.wrist, &mut self.elbow] {
-            let present = d.bool()?;
-            let mut p = z.take().unwrap_or_default();
-            p.decode_body_into(d)?;
-            *z = present.then_some(p);
+        for (present, z) in [
+            (&mut self.tool_tip_present, &mut self.tool_tip),
+            (&mut self.wrist_present, &mut self.wrist),
+            (&mut self.elbow_present, &mut self.elbow),
+        ] {
+            *present = d.bool()?;
+            z.decode_body_into(d)?;
         }
         let n = d.i32()? as i64;
         let n = d.length(n, PROXIMITY_MIN)?;
