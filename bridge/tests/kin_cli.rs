@@ -110,12 +110,3 @@ fn kin_help_explains_every_option() {
         assert!(out.contains(opt), "{opt} missing from help");
     }
 }
-
-#[test]
-fn the_stage_demo_runs_and_keeps_the_tool_still_during_self_motion() {
-    let (code, out, err) = bridge(&["demo"]);
-    assert_eq!(code, 0, "{err}");
-    let line = out.lines().find(|l| l.contains("tool tip moved")).expect("self-motion line");
-    let moved: f64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
-    assert!(moved < 1e-6, "{line}");
-}

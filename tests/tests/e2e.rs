@@ -173,3 +173,33 @@ async fn next_status(lcm: &mut Lcm) -> ServoStatus {
 fn tokio_rt() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
 }
+
+#[test]
+fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
+    let dir = tmp("demo");
+    let stats = dir.join("demo.json");
+    let out = Command::new(binary("bridge"))
+        .args([
+            "demo",
+            "--lcm-url",
+            "udpm://239.255.76.67:17964?ttl=0",
+            "--speed",
+            "0.1",
+            "--duration",
+            "13",
+            "--stats-json",
+        ])
+        .arg(&stats)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("avoiding"), "the diamond never reached the sides' stand-off:\n{text}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let window = v["min_clearance_m"]["window"].as_f64().unwrap();
+    assert!(window > 0.085, "window clearance {window} (stand-off 0.10)");
+    assert!(v["cycles"].as_u64().unwrap() > 3000, "{v}");
+    for k in ["compute_us", "response_us", "period_us"] {
+        assert!(v[k]["p50"].as_f64().unwrap() > 0.0, "{k}");
+    }
+}
