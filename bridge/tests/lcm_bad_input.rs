@@ -147,3 +147,30 @@ fn a_million_random_and_mutated_inputs_never_panic() {
         assert!(reasons.contains(&format!("{want:?}")), "never saw {want:?}: {reasons:?}");
     }
 }
+
+#[test]
+fn a_unicast_link_carries_messages_both_ways_including_fragments() {
+    use bridge::lcm::transport::{Lcm, LcmUrl};
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        // Bind both ends to fixed ports on loopback, each the other's peer.
+        let a_url = LcmUrl::parse("udp://127.0.0.1:17931?peer=127.0.0.1:17932").unwrap();
+        let b_url = LcmUrl::parse("udp://127.0.0.1:17932?peer=127.0.0.1:17931").unwrap();
+        let mut a = Lcm::connect(&a_url).unwrap();
+        let mut b = Lcm::connect(&b_url).unwrap();
+        let status = ServoStatus {
+            position: vec![0.25; 7],
+            velocity: vec![0.0; 7],
+            message: "unicast".into(),
+            ..Default::default()
+        };
+        a.publish("STATUS", &status.to_bytes()).await.unwrap();
+        let m = tokio::time::timeout(std::time::Duration::from_secs(2), b.recv()).await.unwrap().unwrap();
+        assert_eq!(m.channel, "STATUS");
+        assert_eq!(bridge::lcm::decode::<ServoStatus>(&m.data).unwrap(), status);
+        let big = vec![3u8; 150_000];
+        b.publish("BIG", &big).await.unwrap();
+        let m = tokio::time::timeout(std::time::Duration::from_secs(2), a.recv()).await.unwrap().unwrap();
+        assert_eq!((m.channel.as_str(), m.data.len()), ("BIG", 150_000));
+    });
+}
