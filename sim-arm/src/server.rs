@@ -111,8 +111,8 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut datagrams = Vec::new();
     let mut stats = Stats::default();
     let mut seq: i64 = 0;
-    let end = cfg.duration.map(|d| (d.as_secs_f64() * cfg.rate_hz).ceil() as u64);
-    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| stats.cycles < e) {
+    let end = cfg.duration.map(|d| std::time::Instant::now() + d);
+    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
         let (_, late) = pacer.wait();
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
         let latest = {
