@@ -63,7 +63,7 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
     std::fs::create_dir_all(&dir).unwrap();
     let stats_path = dir.join("stats.json");
     let mut child = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
-        .args(["--arm", "iiwa14", "--lcm-url", url, "--duration", "4", "--stats-json"])
+        .args(["--arm", "iiwa14", "--lcm-url", url, "--duration", "9", "--stats-json"])
         .arg(&stats_path)
         .stderr(Stdio::null())
         .spawn()
@@ -96,7 +96,9 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
         let start = Instant::now();
         let mut jumped = false;
         let mut garbage_sent = false;
-        while start.elapsed() < Duration::from_millis(2500) {
+        // Until the refused jump shows as FAULT (bounded: a loaded machine reads
+        // the queued statuses late, so wall-clock budgets here are generous).
+        while start.elapsed() < Duration::from_secs(7) {
             let m = tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.unwrap().unwrap();
             if m.channel != "STANDOFF_STATUS" {
                 continue;
@@ -153,8 +155,8 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
     assert!(stats["commands_accepted"].as_u64().unwrap() > 300, "{stats}");
     assert!(stats["commands_refused"].as_u64().unwrap() >= 1, "{stats}");
     assert!(stats["bad_messages"].as_u64().unwrap() >= 2, "{stats}");
-    // Every period of the 4 s run is either served or counted as skipped.
+    // Every period of the 9 s run is either served or counted as skipped.
     let periods = stats["cycles"].as_u64().unwrap() + stats["skipped_periods"].as_u64().unwrap();
-    assert!((1580..=1610).contains(&periods), "{stats}");
+    assert!((3580..=3610).contains(&periods), "{stats}");
     std::fs::remove_dir_all(&dir).ok();
 }
