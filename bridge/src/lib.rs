@@ -7,4 +7,5 @@ pub mod cli;
 pub mod cycle;
 pub mod lcm;
 pub mod parse;
+pub mod rt;
 pub mod servo;

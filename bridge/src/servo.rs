@@ -37,6 +37,9 @@ pub struct ServoConfig {
     pub report_every: u64,
     pub duration: Option<Duration>,
     pub record: Option<std::path::PathBuf>,
+    /// Other arms to follow: (status channel, arm index in the scene). Their
+    /// capsules move with their measured joints (moving obstacles).
+    pub other_arms: Vec<(String, usize)>,
 }
 
 /// Percentiles of one histogram (µs).
@@ -111,6 +114,7 @@ pub fn run_with_clearances(
     let mut reassembler = Reassembler::default();
     let mut status = ServoStatus::default();
     let mut teleop = TeleopCommand::default();
+    let mut other = ServoStatus::default();
     let mut payload = Vec::with_capacity(2048);
     let mut out = Vec::with_capacity(2048);
     let mut frags = Vec::new();
@@ -154,6 +158,20 @@ pub fn run_with_clearances(
             continue;
         }
         if channel != cfg.status_channel {
+            if let Some((_, arm)) = cfg.other_arms.iter().find(|(c, _)| c == channel) {
+                let ok = other.decode_into(data).is_ok()
+                    && other.position.len() == controller::N_JOINTS
+                    && cycle
+                        .db
+                        .set_joints(
+                            *arm,
+                            &controller::JointVector::from_iterator(other.position.iter().copied()),
+                        )
+                        .is_ok();
+                if !ok {
+                    stats.bad_status += 1;
+                }
+            }
             continue;
         }
         if status.decode_into(data).is_err() {

@@ -2,16 +2,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 
 use serde_json::Value;
-use std::process::Command;
+mod common;
 
-fn bridge(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bridge")).args(args).output().expect("run bridge");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::bridge;
 
 fn json(args: &[&str]) -> (i32, Value) {
     let (code, out, err) = bridge(args);

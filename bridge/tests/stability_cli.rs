@@ -2,16 +2,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use serde_json::Value;
-use std::process::Command;
+mod common;
 
-fn bridge(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bridge")).args(args).output().expect("run bridge");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+use common::bridge;
 
 #[test]
 fn the_worked_example_gives_k_max_5_and_never_crosses_for_kp_2() {

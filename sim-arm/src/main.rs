@@ -7,7 +7,7 @@ use controller::model::ArmModel;
 use sim_arm::server::{Config, Sweep, run};
 use sim_arm::unit::UnitParams;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// A simulated RRC arm control unit: streams servo status at a fixed rate
@@ -57,12 +57,9 @@ struct Cli {
     /// Write the run's counters as JSON here at exit.
     #[arg(long)]
     stats_json: Option<std::path::PathBuf>,
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
+    /// Opt in to SCHED_FIFO (priority 85) for the servo thread and locked memory; warns when not permitted.
+    #[arg(long)]
+    realtime: bool,
 }
 
 fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
@@ -106,23 +103,7 @@ fn main() -> anyhow::Result<()> {
     };
     let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
     let url = bridge::lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
-    // SAFETY: installing an async-signal-safe handler (one atomic store) at start-up.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    let watcher = {
-        let stop = Arc::clone(&stop);
-        std::thread::spawn(move || {
-            while !stop.load(Ordering::Relaxed) {
-                if STOP.load(Ordering::Relaxed) {
-                    stop.store(true, Ordering::Relaxed);
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        })
-    };
+    let (stop, watcher) = bridge::rt::stop_on_signals();
     eprintln!(
         "sim-arm: {} at {} Hz, status on {}, commands on {}{}",
         model.name,
@@ -147,6 +128,7 @@ fn main() -> anyhow::Result<()> {
         command_channel: cli.command_channel,
         duration,
         sweep,
+        realtime: cli.realtime,
     };
     let stats = run(cfg, Arc::clone(&stop))?;
     stop.store(true, Ordering::Relaxed);

@@ -36,6 +36,8 @@ pub struct Config {
     pub command_channel: String,
     pub duration: Option<Duration>,
     pub sweep: Option<Sweep>,
+    /// SCHED_FIFO and locked memory for the servo thread (opt-in).
+    pub realtime: bool,
 }
 
 /// What a run counted.
@@ -103,6 +105,9 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             }
         })?
     };
+    if cfg.realtime {
+        bridge::rt::apply(85, "sim-arm");
+    }
     let dt = 1.0 / cfg.rate_hz;
     let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));

@@ -203,3 +203,72 @@ fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
         assert!(v[k]["p50"].as_f64().unwrap() > 0.0, "{k}");
     }
 }
+
+#[test]
+fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
+    // arm1 of rrc-lab sweeps joint 2 (its shoulder pitch) ±0.6 rad every 6 s on
+    // its own channels; the bridge follows it, and arm0's distance to it changes.
+    let dir = tmp("follow");
+    let url = "udpm://239.255.76.67:17966?ttl=0";
+    let stats = dir.join("s.json");
+    let q1 = "0,0,0,0.349,0,0.349,0"; // rrc-lab's arm1 pose (deg 0,0,0,20,0,20,0)
+    let _arm0 = spawn("sim-arm", &["--lcm-url", url, "--duration", "7"]);
+    let _arm1 = spawn(
+        "sim-arm",
+        &[
+            "--lcm-url",
+            url,
+            "--duration",
+            "7",
+            "--q0",
+            q1,
+            "--sweep",
+            "2:0.6:6",
+            "--status-channel",
+            "ARM1_STATUS",
+            "--command-channel",
+            "ARM1_COMMAND",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let bridge = Command::new(binary("bridge"))
+        .args([
+            "run",
+            "--lcm-url",
+            url,
+            "--follow",
+            "arm1=ARM1_STATUS",
+            "--threshold",
+            "2.0",
+            "--duration",
+            "5",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _b = Proc(bridge);
+    // Watch the detection reports for arm1's links.
+    let rt = tokio_rt();
+    let seen = rt.block_on(async {
+        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
+        let mut distances = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(1), lcm.recv()).await else { continue };
+            if m.channel != "STANDOFF_DETECTION" {
+                continue;
+            }
+            let d: bridge::lcm::types::DetectionReport = bridge::lcm::decode(&m.data).unwrap();
+            if let Some(p) = d.within.iter().find(|p| p.object == "arm1/links") {
+                distances.push(p.distance);
+            }
+        }
+        distances
+    });
+    assert!(seen.len() > 20, "arm1 seen {} times", seen.len());
+    let (lo, hi) = seen.iter().fold((f64::MAX, f64::MIN), |(a, b), d| (a.min(*d), b.max(*d)));
+    assert!(hi - lo > 0.1, "arm1.s distance barely changed: {lo:.3}..{hi:.3} m");
+}

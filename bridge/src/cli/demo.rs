@@ -98,6 +98,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         duration: Some(duration),
         record: None,
         stats_json: None,
+        realtime: false,
+        follow: Vec::new(),
     };
     let mut cycle = cycle_from(&run_args)?;
     // Start pose: the tool tip at the window's centre, in its plane, tool axis along +x.
@@ -145,7 +147,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         .stderr(Stdio::null())
         .spawn()
         .context("starting sim-arm")?);
-    let cfg = servo_config(&run_args)?;
+    let cfg = servo_config(&run_args, &cycle)?;
     let stop = Arc::new(AtomicBool::new(false));
     let servo = {
         let stop = Arc::clone(&stop);

@@ -9,8 +9,7 @@ use controller::avoidance::{AvoidanceParams, Gains};
 use controller::scene::Scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 #[derive(Debug, Args, Clone)]
@@ -72,12 +71,12 @@ pub struct RunArgs {
     /// Write the timing summary as JSON (cycles, missed, compute_us, response_us, period_us).
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
+    /// Follow another arm of the scene as a moving obstacle: NAME=STATUS_CHANNEL (repeatable).
+    #[arg(long = "follow", value_name = "NAME=CHANNEL")]
+    pub follow: Vec<String>,
+    /// Opt in to SCHED_FIFO (priority 80) for the servo thread and locked memory; warns when not permitted.
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 fn positive(name: &str, x: f64) -> anyhow::Result<f64> {
@@ -115,8 +114,21 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     Ok(Cycle::new(db, CycleConfig { arm, avoidance, iterations: args.iterations, ..CycleConfig::default() })?)
 }
 
-pub fn servo_config(args: &RunArgs) -> anyhow::Result<ServoConfig> {
+pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
+    let mut other_arms = Vec::new();
+    for f in &args.follow {
+        let (name, channel) =
+            f.split_once('=').with_context(|| format!("--follow {f}: expected NAME=CHANNEL"))?;
+        let arm = cycle.db.arm_index(name).with_context(|| format!("--follow {f}"))?;
+        anyhow::ensure!(arm != cycle.config.arm, "--follow {f}: that is the active arm");
+        anyhow::ensure!(
+            channel != args.status_channel,
+            "--follow {f}: that is the active arm's status channel"
+        );
+        other_arms.push((channel.to_owned(), arm));
+    }
     Ok(ServoConfig {
+        other_arms,
         url: LcmUrl::resolve(args.lcm_url.as_deref())?,
         status_channel: args.status_channel.clone(),
         command_channel: args.command_channel.clone(),
@@ -151,24 +163,8 @@ pub fn print_summary(s: &ServoStats) {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(args)?;
-    let cfg = servo_config(args)?;
-    // SAFETY: installing an async-signal-safe handler (one atomic store) at start-up.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    let watcher = {
-        let stop = Arc::clone(&stop);
-        std::thread::spawn(move || {
-            while !stop.load(Ordering::Relaxed) {
-                if STOP.load(Ordering::Relaxed) {
-                    stop.store(true, Ordering::Relaxed);
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        })
-    };
+    let cfg = servo_config(args, &cycle)?;
+    let (stop, watcher) = crate::rt::stop_on_signals();
     eprintln!(
         "bridge: serving arm {} of {} on {} (avoidance {})",
         cycle.db.arms[cycle.config.arm].name,
@@ -176,9 +172,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         args.status_channel,
         if args.no_avoidance { "off" } else { "on" }
     );
+    let realtime = args.realtime;
     let stats = std::thread::Builder::new()
         .name("bridge-servo".into())
         .spawn(move || {
+            if realtime {
+                crate::rt::apply(80, "bridge");
+            }
             let r = serve(&cfg, &mut cycle, &stop);
             stop.store(true, Ordering::Relaxed);
             r

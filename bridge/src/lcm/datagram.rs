@@ -339,11 +339,11 @@ mod tests {
     #[test]
     fn a_short_message_round_trips() {
         let mut out = Vec::new();
-        build(7, "CHAN", b"hello", &mut out).unwrap();
+        build(7, "CHAN", b"hello", &mut out).unwrap(); // ok: unit test
         assert_eq!(out.len(), 1);
         assert_eq!(&out[0][..4], b"LC02");
         let mut r = Reassembler::default();
-        let m = r.push(addr(), &out[0]).unwrap();
+        let m = r.push(addr(), &out[0]).unwrap(); // ok: unit test
         assert_eq!((m.channel.as_str(), m.data.as_slice()), ("CHAN", &b"hello"[..]));
     }
 
@@ -351,14 +351,14 @@ mod tests {
     fn a_200_kb_message_fragments_and_reassembles_in_any_order() {
         let payload: Vec<u8> = (0..200_000u32).map(|i| (i * 7 % 251) as u8).collect();
         let mut out = Vec::new();
-        build(9, "BIG", &payload, &mut out).unwrap();
+        build(9, "BIG", &payload, &mut out).unwrap(); // ok: unit test
         assert_eq!(out.len(), 4);
         assert!(out.iter().all(|d| d.len() <= 20 + FRAGMENT_MAX_PAYLOAD && &d[..4] == b"LC03"));
         let mut r = Reassembler::default();
         for i in [2, 0, 3] {
             assert!(r.push(addr(), &out[i]).is_none());
         }
-        let m = r.push(addr(), &out[1]).unwrap();
+        let m = r.push(addr(), &out[1]).unwrap(); // ok: unit test
         assert_eq!(m.channel, "BIG");
         assert_eq!(m.data, payload);
     }
@@ -370,7 +370,7 @@ mod tests {
         r.push(addr(), b"XXXXXXXXXXXX");
         r.push(addr(), b"LC02\0\0\0\x01no-nul-here");
         let mut frag = Vec::new();
-        build(1, "F", &vec![1u8; 70_000], &mut frag).unwrap();
+        build(1, "F", &vec![1u8; 70_000], &mut frag).unwrap(); // ok: unit test
         let mut bad = frag[1].clone();
         bad[17] = 9; // index 9 of 2
         r.push(addr(), &bad);

@@ -143,23 +143,23 @@ mod tests {
     #[test]
     fn events_round_trip_and_garbage_is_skipped() {
         let mut w = LogWriter::new(Vec::new());
-        w.write(1_000, "A", b"xyz").unwrap();
-        w.write(2_000, "BB", b"").unwrap();
+        w.write(1_000, "A", b"xyz").unwrap(); // ok: unit test
+        w.write(2_000, "BB", b"").unwrap(); // ok: unit test
         let mut bytes = w.into_inner();
         bytes.splice(0..0, [1u8, 2, 3]);
         let mut r = LogReader::new(bytes.as_slice());
-        let a = r.next_event().unwrap().unwrap();
+        let a = r.next_event().unwrap().unwrap(); // ok: unit test
         assert_eq!((a.number, a.utime, a.channel.as_str(), a.data.as_slice()), (0, 1_000, "A", &b"xyz"[..]));
-        let b = r.next_event().unwrap().unwrap();
+        let b = r.next_event().unwrap().unwrap(); // ok: unit test
         assert_eq!((b.number, b.channel.as_str(), b.data.len()), (1, "BB", 0));
-        assert!(r.next_event().unwrap().is_none());
+        assert!(r.next_event().unwrap().is_none()); // ok: unit test
         assert_eq!(r.skipped, 3);
     }
 
     #[test]
     fn a_truncated_log_says_so() {
         let mut w = LogWriter::new(Vec::new());
-        w.write(1, "A", b"0123456789").unwrap();
+        w.write(1, "A", b"0123456789").unwrap(); // ok: unit test
         let bytes = w.into_inner();
         let mut r = LogReader::new(&bytes[..bytes.len() - 3]);
         assert!(matches!(r.next_event(), Err(LogError::Truncated)));

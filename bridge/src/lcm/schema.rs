@@ -261,7 +261,7 @@ mod tests {
             "package p; /* c */ struct t { int32_t n; // x\n double a[n], b[3][n]; const int8_t K = 1, L = 2; string s; }",
             "t.lcm",
         )
-        .unwrap();
+        .unwrap(); // ok: unit test
         assert_eq!(s.len(), 1);
         let m = &s[0].members;
         assert_eq!(m.len(), 4);

@@ -203,12 +203,12 @@ mod tests {
 
     #[test]
     fn urls_parse_and_bad_ones_say_why() {
-        let u = LcmUrl::parse("udpm://239.255.76.67:7667?ttl=0").unwrap();
+        let u = LcmUrl::parse("udpm://239.255.76.67:7667?ttl=0").unwrap(); // ok: unit test
         assert_eq!(u.kind, Kind::Multicast { group: Ipv4Addr::new(239, 255, 76, 67), port: 7667, ttl: 0 });
         assert_eq!(u.recv_buf_size, DEFAULT_RECV_BUF);
-        let u = LcmUrl::parse("udpm://239.1.2.3:7000?ttl=1&recv_buf_size=4194304").unwrap();
+        let u = LcmUrl::parse("udpm://239.1.2.3:7000?ttl=1&recv_buf_size=4194304").unwrap(); // ok: unit test
         assert_eq!(u.recv_buf_size, 4_194_304);
-        let u = LcmUrl::parse("udp://127.0.0.1:0?peer=127.0.0.1:7100").unwrap();
+        let u = LcmUrl::parse("udp://127.0.0.1:0?peer=127.0.0.1:7100").unwrap(); // ok: unit test
         assert!(matches!(u.kind, Kind::Unicast { .. }));
         for bad in [
             "tcp://x:1",
@@ -226,9 +226,9 @@ mod tests {
     #[test]
     fn subscriptions_match_whole_names() {
         assert!(Subscription::Exact("A".into()).matches("A"));
-        let r = Subscription::regex("STANDOFF_.*").unwrap();
+        let r = Subscription::regex("STANDOFF_.*").unwrap(); // ok: unit test
         assert!(r.matches("STANDOFF_STATUS") && !r.matches("X_STANDOFF_STATUS"));
-        let alt = Subscription::regex("A|B").unwrap();
+        let alt = Subscription::regex("A|B").unwrap(); // ok: unit test
         assert!(alt.matches("B") && !alt.matches("AB"));
     }
 }

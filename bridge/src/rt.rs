@@ -1,0 +1,60 @@
+//! Opt-in real-time settings for servo threads: SCHED_FIFO and locked
+//! memory. Both need privileges (root or CAP_SYS_NICE / CAP_IPC_LOCK, or an
+//! rtprio/memlock limit); when refused, the caller warns and runs on.
+
+/// Put the calling thread under SCHED_FIFO at `priority` (1–99).
+pub fn fifo(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: priority.clamp(1, 99) };
+    // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid param.
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r == 0 { Ok(()) } else { Err(format!("SCHED_FIFO refused: {}", std::io::Error::last_os_error())) }
+}
+
+/// Lock current and future memory (no page faults in the loop).
+pub fn lock_memory() -> Result<(), String> {
+    // SAFETY: mlockall has no memory-safety preconditions.
+    let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if r == 0 { Ok(()) } else { Err(format!("mlockall refused: {}", std::io::Error::last_os_error())) }
+}
+
+/// Both, warning on stderr for what was refused; returns what took effect.
+pub fn apply(priority: i32, who: &str) -> (bool, bool) {
+    let f = fifo(priority);
+    let m = lock_memory();
+    if let Err(e) = &f {
+        eprintln!("{who}: warning: {e}; running with normal scheduling");
+    }
+    if let Err(e) = &m {
+        eprintln!("{who}: warning: {e}; memory not locked");
+    }
+    (f.is_ok(), m.is_ok())
+}
+
+static SIGNALLED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    SIGNALLED.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// A stop flag that SIGINT and SIGTERM set (for Ctrl-C and `kill`), and the
+/// watcher thread that carries the signal over; join it after setting the
+/// flag yourself at the end of a run.
+pub fn stop_on_signals() -> (std::sync::Arc<std::sync::atomic::AtomicBool>, std::thread::JoinHandle<()>) {
+    use std::sync::atomic::Ordering;
+    // SAFETY: installing an async-signal-safe handler (one atomic store) at start-up.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s = std::sync::Arc::clone(&stop);
+    let watcher = std::thread::spawn(move || {
+        while !s.load(Ordering::Relaxed) {
+            if SIGNALLED.load(Ordering::Relaxed) {
+                s.store(true, Ordering::Relaxed);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    });
+    (stop, watcher)
+}
