@@ -135,14 +135,14 @@ mod tests {
 
     #[test]
     fn phi_is_the_signed_angle_about_s_to_w() {
-        // S at the origin, W up the x axis, v = z. An elbow out along +z
-        // gives φ = 0; along +y (right-handed about +x from z... ) −π/2.
+        // S at the origin, W along +x, v = z. An elbow out along +z gives
+        // φ = 0. Turning v̂ = z by +90° about +x (right-hand rule) gives −y,
+        // so an elbow along −y is at φ = +π/2 and one along +y at −π/2.
         let s = Vec3::zeros();
         let w = Vec3::new(1.0, 0.0, 0.0);
         let v = Vec3::z();
         let at = |e: Vec3| arm_angle(&s, &e, &w, &v).phi;
         assert!(at(Vec3::new(0.5, 0.0, 0.3)).abs() < 1e-15);
-        // Rotating z about +x by +90° gives −y... : Rx(90°)·z = (0, −1, 0).
         assert!((at(Vec3::new(0.5, -0.3, 0.0)) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((at(Vec3::new(0.5, 0.3, 0.0)) + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
     }
