@@ -2,11 +2,12 @@
 //! commands (bad ones are counted and dropped), and the servo thread, paced
 //! by [`Pacer`], applies the latest command each period, steps the
 //! dynamics and publishes the status. The servo thread never waits on the
-//! network or an async scheduler.
+//! network, an async scheduler or the receiver (it only `try_lock`s the
+//! inbox).
 
 use crate::pacer::Pacer;
 use crate::unit::{ArmUnit, UnitParams};
-use bridge::lcm::codec::{DecodeError, LcmType};
+use bridge::lcm::codec::LcmType;
 use bridge::lcm::datagram::{self, DropCounts, Reassembler};
 use bridge::lcm::transport::{LcmUrl, std_socket};
 use bridge::lcm::types::{ServoCommand, ServoStatus};
@@ -99,8 +100,12 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                     continue;
                 }
                 match cmd.decode_into(&m.data) {
-                    Ok(()) => ib.latest = Some(cmd.clone()),
-                    Err(DecodeError::Fingerprint { .. }) | Err(_) => ib.bad_messages += 1,
+                    // Swap buffers with the inbox: no allocation per command.
+                    Ok(()) => match ib.latest.as_mut() {
+                        Some(slot) => std::mem::swap(slot, &mut cmd),
+                        None => ib.latest = Some(std::mem::take(&mut cmd)),
+                    },
+                    Err(_) => ib.bad_messages += 1,
                 }
             }
         })?
@@ -120,12 +125,12 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
         let (_, late) = pacer.wait();
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
-        let latest = {
-            let mut ib = match inbox.lock() {
-                Ok(g) => g,
-                Err(p) => p.into_inner(),
-            };
-            ib.latest.take()
+        // Never wait on the receiver: if it holds the inbox right now, the
+        // command is picked up next period.
+        let latest = match inbox.try_lock() {
+            Ok(mut ib) => ib.latest.take(),
+            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner().latest.take(),
+            Err(std::sync::TryLockError::WouldBlock) => None,
         };
         if let Some(s) = cfg.sweep {
             let t = stats.cycles as f64 * dt;
