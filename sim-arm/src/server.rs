@@ -1,7 +1,9 @@
 //! The unit on the wire: a receiver thread reassembles and decodes
-//! commands (bad ones are counted and dropped), and the servo thread, paced
-//! by [`Pacer`], applies the latest command each period, steps the
-//! dynamics and publishes the status. The servo thread never waits on the
+//! commands (bad ones are counted and dropped) into a small fixed queue, and
+//! the servo thread, paced by [`Pacer`], applies every command that arrived
+//! since the last period in order (so a refused jump is never hidden by a
+//! later good command arriving in the same period), steps the dynamics and
+//! publishes the status. The servo thread never waits on the
 //! network, an async scheduler or the receiver (it only `try_lock`s the
 //! inbox).
 
@@ -57,13 +59,48 @@ pub struct Stats {
     pub bad_datagrams: u64,
     /// Messages on channels we do not serve.
     pub other_channels: u64,
+    /// Commands dropped unapplied because more than [`QUEUE`] arrived within
+    /// one period (the oldest go first).
+    pub commands_overflowed: u64,
 }
 
-#[derive(Debug, Default)]
+/// Commands held between two periods. A bridge answers each status with one
+/// command, so more than a couple per period means a misbehaving sender.
+pub const QUEUE: usize = 8;
+
+/// Commands received since the servo thread last looked, in arrival order.
+/// The buffers are allocated once; decoding swaps into them.
+#[derive(Debug)]
+struct Queue {
+    slots: Vec<ServoCommand>,
+    len: usize,
+}
+
+impl Queue {
+    fn new() -> Self {
+        Queue { slots: (0..QUEUE).map(|_| ServoCommand::default()).collect(), len: 0 }
+    }
+
+    /// Swap `cmd` in (the caller gets a spare buffer back); when full, the
+    /// oldest is dropped and `true` returned.
+    fn push_swap(&mut self, cmd: &mut ServoCommand) -> bool {
+        let overflow = self.len == QUEUE;
+        if overflow {
+            self.slots.rotate_left(1);
+            self.len -= 1;
+        }
+        std::mem::swap(&mut self.slots[self.len], cmd);
+        self.len += 1;
+        overflow
+    }
+}
+
+#[derive(Debug)]
 struct Inbox {
-    latest: Option<ServoCommand>,
+    queue: Queue,
     bad_messages: u64,
     other_channels: u64,
+    overflowed: u64,
     drops: DropCounts,
 }
 
@@ -77,7 +114,13 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let (socket, dest, _) = std_socket(&cfg.url)?;
     let rx_socket = socket.try_clone()?;
     rx_socket.set_read_timeout(Some(Duration::from_millis(50)))?;
-    let inbox = Arc::new(Mutex::new(Inbox::default()));
+    let inbox = Arc::new(Mutex::new(Inbox {
+        queue: Queue::new(),
+        bad_messages: 0,
+        other_channels: 0,
+        overflowed: 0,
+        drops: DropCounts::default(),
+    }));
     let rx = {
         let inbox = Arc::clone(&inbox);
         let stop = Arc::clone(&stop);
@@ -101,10 +144,11 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 }
                 match cmd.decode_into(&m.data) {
                     // Swap buffers with the inbox: no allocation per command.
-                    Ok(()) => match ib.latest.as_mut() {
-                        Some(slot) => std::mem::swap(slot, &mut cmd),
-                        None => ib.latest = Some(std::mem::take(&mut cmd)),
-                    },
+                    Ok(()) => {
+                        if ib.queue.push_swap(&mut cmd) {
+                            ib.overflowed += 1;
+                        }
+                    }
                     Err(_) => ib.bad_messages += 1,
                 }
             }
@@ -115,6 +159,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     }
     let dt = 1.0 / cfg.rate_hz;
     let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);
+    let mut pending = Queue::new();
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
     let mut status = ServoStatus::default();
     let mut bytes = Vec::with_capacity(1024);
@@ -126,12 +171,14 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         let (_, late) = pacer.wait();
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
         // Never wait on the receiver: if it holds the inbox right now, the
-        // command is picked up next period.
-        let latest = match inbox.try_lock() {
-            Ok(mut ib) => ib.latest.take(),
-            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner().latest.take(),
-            Err(std::sync::TryLockError::WouldBlock) => None,
-        };
+        // commands are picked up next period. Taking them is a buffer swap.
+        match inbox.try_lock() {
+            Ok(mut ib) => std::mem::swap(&mut ib.queue, &mut pending),
+            Err(std::sync::TryLockError::Poisoned(p)) => {
+                std::mem::swap(&mut p.into_inner().queue, &mut pending)
+            }
+            Err(std::sync::TryLockError::WouldBlock) => {}
+        }
         if let Some(s) = cfg.sweep {
             let t = stats.cycles as f64 * dt;
             let mut sp = cfg.q0;
@@ -143,9 +190,12 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 ..Default::default()
             };
             let _ = unit.command(&c, dt);
-        } else if let Some(c) = latest {
-            let _ = unit.command(&c, dt);
+        } else {
+            for c in &pending.slots[..pending.len] {
+                let _ = unit.command(c, dt);
+            }
         }
+        pending.len = 0;
         unit.step(dt);
         unit.status(utime(), seq, &mut status);
         seq += 1;
@@ -172,5 +222,31 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.bad_messages = ib.bad_messages;
     stats.bad_datagrams = ib.drops.dropped();
     stats.other_channels = ib.other_channels;
+    stats.commands_overflowed = ib.overflowed;
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(seq: i64) -> ServoCommand {
+        ServoCommand { sequence: seq, ..Default::default() }
+    }
+
+    #[test]
+    fn the_queue_keeps_arrival_order_and_drops_the_oldest_when_full() {
+        let mut q = Queue::new();
+        let mut overflowed = 0;
+        for seq in 1..=(QUEUE as i64 + 3) {
+            let mut c = cmd(seq);
+            if q.push_swap(&mut c) {
+                overflowed += 1;
+            }
+        }
+        assert_eq!(overflowed, 3);
+        assert_eq!(q.len, QUEUE);
+        let seqs: Vec<i64> = q.slots.iter().map(|c| c.sequence).collect();
+        assert_eq!(seqs, (4..=(QUEUE as i64 + 3)).collect::<Vec<_>>());
+    }
 }

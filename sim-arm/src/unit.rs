@@ -154,7 +154,7 @@ impl ArmUnit {
         Ok(sp)
     }
 
-    /// Take one command (the latest of a period).
+    /// Take one command (every command received is taken, in order).
     pub fn command(&mut self, c: &ServoCommand, dt: f64) -> Result<(), Refusal> {
         if c.mode == ServoCommand::MODE_HOLD {
             self.setpoint = self.q;

@@ -92,6 +92,7 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
         let mut status = ServoStatus::default();
         // 2. Commands answered per status: move joint 1 by 0.1 rad over 0.5 s.
         let mut q0: Vec<f64> = Vec::new();
+        let mut seq0 = 0;
         let mut seq = 0;
         let start = Instant::now();
         let mut jumped = false;
@@ -106,8 +107,12 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
             status.decode_into(&m.data).unwrap();
             if q0.is_empty() {
                 q0 = status.position.clone();
+                seq0 = status.sequence;
             }
-            let t = start.elapsed().as_secs_f64();
+            // Time on the unit's clock (its status sequence), not the wall:
+            // a test process stalled by a loaded machine must not itself
+            // command a jump.
+            let t = (status.sequence - seq0) as f64 / 400.0;
             let mut sp = q0.clone();
             sp[0] += 0.1 * (t / 0.5).min(1.0);
             if t > 1.5 && !jumped {
@@ -137,7 +142,7 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
             };
             lcm.publish("STANDOFF_COMMAND", &c.to_bytes()).await.unwrap();
         }
-        assert!(jumped);
+        assert!(jumped, "stopped before the jump: {}", status.message);
         assert_eq!(status.state, ServoStatus::STATE_FAULT, "{}", status.message);
         assert!(status.faults & ServoStatus::FAULT_JUMP != 0);
         assert!(status.message.contains("jump"), "{}", status.message);
