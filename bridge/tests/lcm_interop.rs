@@ -85,6 +85,9 @@ fn reencode(type_name: &str, data: &[u8]) -> Vec<u8> {
         "standoff.detection_report_t" => go::<DetectionReport>(data),
         "standoff.avoidance_report_t" => go::<AvoidanceReport>(data),
         "standoff.loop_timing_t" => go::<LoopTiming>(data),
+        "standoff.parameter_command_t" => go::<ParameterCommand>(data),
+        "standoff.parameter_state_t" => go::<ParameterState>(data),
+        "standoff.trajectory_command_t" => go::<TrajectoryCommand>(data),
         "drake.lcmt_iiwa_command" => go::<IiwaCommand>(data),
         "drake.lcmt_iiwa_status" => go::<IiwaStatus>(data),
         other => panic!("unknown type {other}"),
@@ -100,6 +103,9 @@ fn fingerprints() -> Vec<(&'static str, u64)> {
         (DetectionReport::NAME, DetectionReport::fingerprint()),
         (AvoidanceReport::NAME, AvoidanceReport::fingerprint()),
         (LoopTiming::NAME, LoopTiming::fingerprint()),
+        (ParameterCommand::NAME, ParameterCommand::fingerprint()),
+        (ParameterState::NAME, ParameterState::fingerprint()),
+        (TrajectoryCommand::NAME, TrajectoryCommand::fingerprint()),
         (IiwaCommand::NAME, IiwaCommand::fingerprint()),
         (IiwaStatus::NAME, IiwaStatus::fingerprint()),
     ]
@@ -117,7 +123,7 @@ fn every_fingerprint_equals_lcm_gens() {
 fn python_encodings_decode_identically_and_re_encode_byte_for_byte() {
     let samples: Value = serde_json::from_str(&py_out(&["samples"])).unwrap();
     let samples = samples.as_array().unwrap();
-    assert_eq!(samples.len(), 9);
+    assert_eq!(samples.len(), fingerprints().len());
     for s in samples {
         let t = s["type"].as_str().unwrap();
         let bytes = hex(s["hex"].as_str().unwrap());
@@ -185,7 +191,7 @@ fn python_publishes_and_rust_decodes_including_a_fragmented_message() {
         let _pub = Kill(py(&["publish", &u, "PY", "40"]).stdout(Stdio::null()).spawn().unwrap());
         let mut seen = std::collections::HashMap::new();
         let deadline = Instant::now() + Duration::from_secs(20);
-        while seen.len() < 10 && Instant::now() < deadline {
+        while seen.len() < fingerprints().len() + 1 && Instant::now() < deadline {
             let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(5), lcm.recv()).await else { break };
             let Some(rest) = m.channel.strip_prefix("PY-") else { continue };
             let (t, big) = match rest.strip_suffix("-big") {
@@ -200,7 +206,7 @@ fn python_publishes_and_rust_decodes_including_a_fragmented_message() {
             }
             seen.insert(m.channel.clone(), m.data.len());
         }
-        assert_eq!(seen.len(), 10, "received {seen:?}; drops {:?}", lcm.counts());
+        assert_eq!(seen.len(), fingerprints().len() + 1, "received {seen:?}; drops {:?}", lcm.counts());
     });
 }
 
@@ -208,7 +214,10 @@ fn python_publishes_and_rust_decodes_including_a_fragmented_message() {
 fn rust_publishes_and_python_decodes_including_a_fragmented_message() {
     let u = url(17812);
     let samples: Value = serde_json::from_str(&py_out(&["samples"])).unwrap();
-    let mut sub = py(&["subscribe", &u, "40"]).stdout(Stdio::piped()).spawn().unwrap();
+    let kinds_sent = samples.as_array().unwrap().len() + 1;
+    // Four rounds are sent; three of them arriving is enough.
+    let mut sub =
+        py(&["subscribe", &u, &(3 * kinds_sent).to_string()]).stdout(Stdio::piped()).spawn().unwrap();
     let mut lines = BufReader::new(sub.stdout.take().unwrap()).lines();
     assert_eq!(lines.next().unwrap().unwrap(), "ready");
     let _guard = Kill(sub);
@@ -248,7 +257,7 @@ fn rust_publishes_and_python_decodes_including_a_fragmented_message() {
         }
         kinds.insert(ch.to_owned());
     }
-    assert_eq!(kinds.len(), 10, "python saw {kinds:?}");
+    assert_eq!(kinds.len(), kinds_sent, "python saw {kinds:?}");
 }
 
 #[test]
@@ -332,7 +341,7 @@ fn our_logs_read_in_lcm_and_lcm_logs_read_in_ours() {
         assert_eq!(e.utime, 1000 + n);
         n += 1;
     }
-    assert_eq!(n, 9);
+    assert_eq!(n as usize, fingerprints().len());
 }
 
 #[test]

@@ -8,7 +8,7 @@ use super::schema::Registry;
 use std::sync::OnceLock;
 
 /// The `.lcm` sources, as shipped in `lcmtypes/`.
-pub const SOURCES: [(&str, &str); 9] = [
+pub const SOURCES: [(&str, &str); 12] = [
     ("standoff_servo_command_t.lcm", include_str!("../../../lcmtypes/standoff_servo_command_t.lcm")),
     ("standoff_servo_status_t.lcm", include_str!("../../../lcmtypes/standoff_servo_status_t.lcm")),
     ("standoff_teleop_command_t.lcm", include_str!("../../../lcmtypes/standoff_teleop_command_t.lcm")),
@@ -16,6 +16,12 @@ pub const SOURCES: [(&str, &str); 9] = [
     ("standoff_detection_report_t.lcm", include_str!("../../../lcmtypes/standoff_detection_report_t.lcm")),
     ("standoff_avoidance_report_t.lcm", include_str!("../../../lcmtypes/standoff_avoidance_report_t.lcm")),
     ("standoff_loop_timing_t.lcm", include_str!("../../../lcmtypes/standoff_loop_timing_t.lcm")),
+    ("standoff_parameter_command_t.lcm", include_str!("../../../lcmtypes/standoff_parameter_command_t.lcm")),
+    ("standoff_parameter_state_t.lcm", include_str!("../../../lcmtypes/standoff_parameter_state_t.lcm")),
+    (
+        "standoff_trajectory_command_t.lcm",
+        include_str!("../../../lcmtypes/standoff_trajectory_command_t.lcm"),
+    ),
     ("drake_lcmt_iiwa_command.lcm", include_str!("../../../lcmtypes/drake_lcmt_iiwa_command.lcm")),
     ("drake_lcmt_iiwa_status.lcm", include_str!("../../../lcmtypes/drake_lcmt_iiwa_status.lcm")),
 ];
@@ -495,6 +501,127 @@ impl LcmType for IiwaStatus {
         ] {
             d.f64s_into(n, v)?;
         }
+        Ok(())
+    }
+}
+
+/// `standoff.parameter_command_t`: the operator changes avoidance
+/// parameters while running (validated by the bridge, all or nothing).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ParameterCommand {
+    pub utime: i64,
+    pub sequence: i64,
+    pub set: i32,
+    pub avoidance_enabled: bool,
+    pub stand_off: f64,
+    pub detection_threshold: f64,
+}
+
+impl ParameterCommand {
+    pub const SET_AVOIDANCE: i32 = 1;
+    pub const SET_STAND_OFF: i32 = 2;
+    pub const SET_THRESHOLD: i32 = 4;
+}
+
+impl LcmType for ParameterCommand {
+    const NAME: &'static str = "standoff.parameter_command_t";
+    fn fingerprint() -> u64 {
+        fingerprint!("standoff.parameter_command_t")
+    }
+    fn encode_body(&self, e: &mut Encoder<'_>) {
+        e.i64(self.utime);
+        e.i64(self.sequence);
+        e.i32(self.set);
+        e.bool(self.avoidance_enabled);
+        e.f64(self.stand_off);
+        e.f64(self.detection_threshold);
+    }
+    fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        self.utime = d.i64()?;
+        self.sequence = d.i64()?;
+        self.set = d.i32()?;
+        self.avoidance_enabled = d.bool()?;
+        self.stand_off = d.f64()?;
+        self.detection_threshold = d.f64()?;
+        Ok(())
+    }
+}
+
+/// `standoff.parameter_state_t`: the parameters in force, and the verdict
+/// on the last parameter command.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ParameterState {
+    pub utime: i64,
+    pub command_sequence: i64,
+    pub accepted: bool,
+    pub reason: String,
+    pub avoidance_enabled: bool,
+    pub stand_off: f64,
+    pub detection_threshold: f64,
+    pub max_detection_threshold: f64,
+}
+
+impl LcmType for ParameterState {
+    const NAME: &'static str = "standoff.parameter_state_t";
+    fn fingerprint() -> u64 {
+        fingerprint!("standoff.parameter_state_t")
+    }
+    fn encode_body(&self, e: &mut Encoder<'_>) {
+        e.i64(self.utime);
+        e.i64(self.command_sequence);
+        e.bool(self.accepted);
+        e.string(&self.reason);
+        e.bool(self.avoidance_enabled);
+        e.f64(self.stand_off);
+        e.f64(self.detection_threshold);
+        e.f64(self.max_detection_threshold);
+    }
+    fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        self.utime = d.i64()?;
+        self.command_sequence = d.i64()?;
+        self.accepted = d.bool()?;
+        d.string_into(&mut self.reason)?;
+        self.avoidance_enabled = d.bool()?;
+        self.stand_off = d.f64()?;
+        self.detection_threshold = d.f64()?;
+        self.max_detection_threshold = d.f64()?;
+        Ok(())
+    }
+}
+
+/// `standoff.trajectory_command_t`: move the reference to a task-space goal.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TrajectoryCommand {
+    pub utime: i64,
+    pub sequence: i64,
+    pub mode: i8,
+    pub target: [f64; 7],
+    pub speed: f64,
+}
+
+impl TrajectoryCommand {
+    pub const MODE_GOTO: i8 = 0;
+    pub const MODE_STOP: i8 = 1;
+}
+
+impl LcmType for TrajectoryCommand {
+    const NAME: &'static str = "standoff.trajectory_command_t";
+    fn fingerprint() -> u64 {
+        fingerprint!("standoff.trajectory_command_t")
+    }
+    fn encode_body(&self, e: &mut Encoder<'_>) {
+        e.i64(self.utime);
+        e.i64(self.sequence);
+        e.i8(self.mode);
+        e.f64s(&self.target);
+        e.f64(self.speed);
+    }
+    fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        self.utime = d.i64()?;
+        self.sequence = d.i64()?;
+        self.mode = d.i8()?;
+        self.target = d.f64_array()?;
+        self.speed = d.f64()?;
         Ok(())
     }
 }

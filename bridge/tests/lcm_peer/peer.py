@@ -21,7 +21,8 @@ import standoff
 TYPES = [
     standoff.servo_command_t, standoff.servo_status_t, standoff.teleop_command_t,
     standoff.proximity_t, standoff.detection_report_t, standoff.avoidance_report_t,
-    standoff.loop_timing_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
+    standoff.loop_timing_t, standoff.parameter_command_t, standoff.parameter_state_t,
+    standoff.trajectory_command_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
 ]
 
 
@@ -80,6 +81,20 @@ def samples(big=False):
     l.utime, l.cycles, l.missed, l.overruns = 9, 240000, 0, 3
     l.compute_us, l.response_us, l.period_us = [12.0, 30.5, 44.0, 120.0], [40.0, 99.0, 140.0, 400.0], [2500.0, 2510.0, 2600.0, 3100.0]
     out.append(l)
+    pc = standoff.parameter_command_t()
+    pc.utime, pc.sequence, pc.set = 11, 12, 2 | 4
+    pc.avoidance_enabled, pc.stand_off, pc.detection_threshold = True, 0.085, 0.31
+    out.append(pc)
+    ps = standoff.parameter_state_t()
+    ps.utime, ps.command_sequence, ps.accepted = 13, 12, False
+    ps.reason = "stand-off 0.6 m is beyond the detection threshold 0.3 m"
+    ps.avoidance_enabled, ps.stand_off, ps.detection_threshold, ps.max_detection_threshold = True, 0.1, 0.3, 0.4
+    out.append(ps)
+    tc = standoff.trajectory_command_t()
+    tc.utime, tc.sequence, tc.mode = 14, 15, 0
+    tc.target = [0.5, -0.25, 0.75, 3.1, -0.2, 1.5, 0.493]
+    tc.speed = 0.5
+    out.append(tc)
     ic = drake.lcmt_iiwa_command()
     ic.utime, ic.num_joints, ic.joint_position = 3, 7, [0.5] * 7
     ic.num_torques, ic.joint_torque = 0, []
