@@ -26,11 +26,26 @@
 //! - A status that is not SERVOING/READY (IDLE, FAULT) is answered with
 //!   HOLD, which also acknowledges a fault; motion resumes from the
 //!   measured pose.
+//!
+//! ## Trajectory commands
+//! A trajectory command moves the reference to a task-space goal on
+//! synchronised trapezoids ([`TaskTrajectory`]) at a fraction of the task
+//! speed limits; avoidance perturbs it like any reference. An enabled
+//! teleop motion, a `STOP`, or a re-seed (stale status, fault) cancels it:
+//! the reference then stays where the trajectory had brought it.
+//!
+//! ## Parameters on line
+//! [`Cycle::on_parameters`] applies avoidance on/off, a global stand-off
+//! d_r and the detection threshold, all or nothing, after validation:
+//! 0 < d_r ≤ threshold, and the threshold no larger than the one the
+//! obstacle lists were built for (raising it further would need new lists,
+//! which would allocate in the loop).
 
-use crate::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
+use crate::lcm::types::{ParameterCommand, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector};
+use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
 
 /// Settings of the cycle.
@@ -73,6 +88,43 @@ pub enum Refused {
     BadTeleop,
 }
 
+/// Why a parameter command was refused (nothing of it was applied).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ParameterRefused {
+    #[error("nothing to set (set = {0:#x})")]
+    NothingToSet(i32),
+    #[error("stand-off {0} m must be finite and > 0")]
+    StandOff(f64),
+    #[error("detection threshold {0} m must be finite and > 0")]
+    Threshold(f64),
+    #[error("detection threshold {threshold} m is above {max} m, what the obstacle lists were built for")]
+    ThresholdAboveLists { threshold: f64, max: f64 },
+    #[error("stand-off {stand_off} m is beyond the detection threshold {threshold} m")]
+    StandOffBeyondThreshold { stand_off: f64, threshold: f64 },
+}
+
+/// Why a trajectory command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum TrajectoryRefused {
+    #[error("unknown trajectory mode {0}")]
+    Mode(i8),
+    #[error("target coordinate {0} is not finite")]
+    NotFinite(usize),
+    #[error("speed {0} must be in (0, 1]")]
+    Speed(f64),
+    #[error("target is {distance:.3} m from the shoulder, beyond the arm's reach {reach:.3} m")]
+    OutOfReach { distance: f64, reach: f64 },
+    #[error("no reference yet (no arm status received)")]
+    NoReference,
+}
+
+/// A running trajectory: the profile, when it started, and the goal's arm angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Running {
+    profile: TaskTrajectory,
+    start: f64,
+}
+
 /// What one cycle decided, for reports.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CycleOutcome {
@@ -100,6 +152,9 @@ pub struct Cycle {
     teleop_t: Option<f64>,
     command: ServoCommand,
     seq: i64,
+    trajectory: Option<Running>,
+    /// The threshold the obstacle lists were built for (m).
+    max_threshold: f64,
     pub outcome: CycleOutcome,
 }
 
@@ -108,6 +163,7 @@ impl Cycle {
         let detector = Detector::new(&db);
         let avoidance = Avoidance::new(config.avoidance)?;
         let q = db.arms[config.arm].pose.q;
+        let max_threshold = db.threshold;
         Ok(Cycle {
             config,
             db,
@@ -124,8 +180,117 @@ impl Cycle {
                 ..Default::default()
             },
             seq: 0,
+            trajectory: None,
+            max_threshold,
             outcome: CycleOutcome::default(),
         })
+    }
+
+    /// The stand-off distance in force: the global override, else the
+    /// database's default (objects may carry their own).
+    pub fn stand_off(&self) -> f64 {
+        self.config.avoidance.stand_off.unwrap_or(self.db.stand_off)
+    }
+
+    /// The largest detection threshold [`Cycle::on_parameters`] accepts.
+    pub fn max_threshold(&self) -> f64 {
+        self.max_threshold
+    }
+
+    /// Whether a trajectory command is being followed.
+    pub fn trajectory_active(&self) -> bool {
+        self.trajectory.is_some()
+    }
+
+    /// Apply an operator's parameter command: validated as a whole, then
+    /// applied as a whole (a refusal changes nothing).
+    pub fn on_parameters(&mut self, c: &ParameterCommand) -> Result<(), ParameterRefused> {
+        let known = ParameterCommand::SET_AVOIDANCE
+            | ParameterCommand::SET_STAND_OFF
+            | ParameterCommand::SET_THRESHOLD;
+        if c.set & known == 0 {
+            return Err(ParameterRefused::NothingToSet(c.set));
+        }
+        let mut threshold = self.db.threshold;
+        if c.set & ParameterCommand::SET_THRESHOLD != 0 {
+            let t = c.detection_threshold;
+            if !(t.is_finite() && t > 0.0) {
+                return Err(ParameterRefused::Threshold(t));
+            }
+            if t > self.max_threshold {
+                return Err(ParameterRefused::ThresholdAboveLists { threshold: t, max: self.max_threshold });
+            }
+            threshold = t;
+        }
+        let mut params = self.config.avoidance;
+        if c.set & ParameterCommand::SET_STAND_OFF != 0 {
+            let d = c.stand_off;
+            if !(d.is_finite() && d > 0.0) {
+                return Err(ParameterRefused::StandOff(d));
+            }
+            params.stand_off = Some(d);
+        }
+        // Every stand-off that will be in force must lie within the threshold.
+        let largest = match params.stand_off {
+            Some(d) => d,
+            None => self.db.objects.iter().map(|o| o.stand_off).fold(self.db.stand_off, f64::max),
+        };
+        if largest > threshold {
+            return Err(ParameterRefused::StandOffBeyondThreshold { stand_off: largest, threshold });
+        }
+        if c.set & ParameterCommand::SET_AVOIDANCE != 0 {
+            params.enabled = c.avoidance_enabled;
+        }
+        // Validated above; set_params checks the same ranges again.
+        if self.avoidance.set_params(params).is_err() {
+            return Err(ParameterRefused::StandOff(c.stand_off));
+        }
+        self.config.avoidance = params;
+        self.db.threshold = threshold;
+        Ok(())
+    }
+
+    /// Take a trajectory command received at time `t`.
+    pub fn on_trajectory(&mut self, c: &TrajectoryCommand, t: f64) -> Result<(), TrajectoryRefused> {
+        match c.mode {
+            TrajectoryCommand::MODE_STOP => {
+                self.trajectory = None;
+                return Ok(());
+            }
+            TrajectoryCommand::MODE_GOTO => {}
+            m => return Err(TrajectoryRefused::Mode(m)),
+        }
+        if let Some(i) = c.target.iter().position(|x| !x.is_finite()) {
+            return Err(TrajectoryRefused::NotFinite(i));
+        }
+        if !(c.speed > 0.0 && c.speed <= 1.0) {
+            return Err(TrajectoryRefused::Speed(c.speed));
+        }
+        let a = &self.db.arms[self.config.arm];
+        let goal_p = Vec3::new(c.target[0], c.target[1], c.target[2]);
+        let distance = (goal_p - a.shoulder).norm();
+        let reach = a.reach[2];
+        if distance > reach {
+            return Err(TrajectoryRefused::OutOfReach { distance, reach });
+        }
+        let Some(r) = self.reference else { return Err(TrajectoryRefused::NoReference) };
+        let goal_r = so3::from_rpy(c.target[3], c.target[4], c.target[5]);
+        let rot = so3::log(&(goal_r * r.rotation.transpose()));
+        let phi = r.phi + controller::arm_angle::wrap(c.target[6] - r.phi);
+        let start =
+            TaskVector::from_column_slice(&[r.position.x, r.position.y, r.position.z, 0.0, 0.0, 0.0, r.phi]);
+        let goal = TaskVector::from_column_slice(&[goal_p.x, goal_p.y, goal_p.z, rot.x, rot.y, rot.z, phi]);
+        let (v, w) = (self.config.max_linear_rate * c.speed, self.config.max_angular_rate * c.speed);
+        let v_max = TaskVector::from_column_slice(&[v, v, v, w, w, w, w]);
+        // Reach full speed in half a second.
+        let a_max = v_max * 2.0;
+        match TaskTrajectory::new(&start, &goal, &v_max, &a_max, r.rotation) {
+            Ok(profile) => {
+                self.trajectory = Some(Running { profile, start: t });
+                Ok(())
+            }
+            Err(_) => Err(TrajectoryRefused::NotFinite(0)),
+        }
     }
 
     pub fn detection(&self) -> &DetectionReport {
@@ -162,6 +327,7 @@ impl Cycle {
         let a = &self.db.arms[self.config.arm];
         self.reference = Some(TaskTarget::of(&a.pose, &(a.base.rotation * a.model.arm_angle_reference)));
         self.avoidance.reset();
+        self.trajectory = None;
         self.outcome.reseeded = true;
     }
 
@@ -199,6 +365,17 @@ impl Cycle {
             return Ok(&self.command);
         }
         let dt = if dt > 0.0 && dt.is_finite() { dt.min(0.05) } else { 0.0025 };
+        // A trajectory drives the reference, unless teleop takes over below.
+        if let (Some(run), Some(r)) = (self.trajectory, self.reference.as_mut()) {
+            let tau = t - run.start;
+            let x = run.profile.sample(tau);
+            r.position = Vec3::new(x[0], x[1], x[2]);
+            r.rotation = run.profile.rotation(tau);
+            r.phi = x[6];
+            if tau >= run.profile.duration() {
+                self.trajectory = None;
+            }
+        }
         // Teleop into the reference.
         let fresh = self.teleop_t.is_some_and(|tt| t - tt <= self.config.teleop_timeout);
         if let (Some(r), true) = (self.reference.as_mut(), fresh && self.teleop.enable) {
@@ -237,6 +414,11 @@ impl Cycle {
                         lin -= u * into;
                     }
                 }
+            }
+            let moves = lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0;
+            if moves {
+                // The operator takes over from a trajectory.
+                self.trajectory = None;
             }
             r.position += lin;
             r.rotation = so3::exp(&ang) * r.rotation;

@@ -15,7 +15,8 @@ use crate::lcm::datagram::{self, Datagram, Reassembler};
 use crate::lcm::log::LogWriter;
 use crate::lcm::transport::{LcmUrl, std_socket};
 use crate::lcm::types::{
-    AvoidanceReport, DetectionReport, LoopTiming, Proximity, ServoStatus, TeleopCommand,
+    AvoidanceReport, DetectionReport, LoopTiming, ParameterCommand, ParameterState, Proximity, ServoStatus,
+    TeleopCommand, TrajectoryCommand,
 };
 use controller::detection::{Category, Zone};
 use hdrhistogram::Histogram;
@@ -31,7 +32,12 @@ pub struct ServoConfig {
     pub status_channel: String,
     pub command_channel: String,
     pub teleop_channel: String,
-    /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`.
+    /// Operator parameter commands (answered on `PREFIX_PARAMETERS`).
+    pub parameter_channel: String,
+    /// Trajectory commands.
+    pub trajectory_channel: String,
+    /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`,
+    /// `PREFIX_PARAMETERS`.
     pub report_prefix: String,
     /// Publish reports every this many cycles.
     pub report_every: u64,
@@ -64,6 +70,16 @@ pub struct ServoStats {
     pub bad_teleop: u64,
     pub bad_datagrams: u64,
     pub teleop_messages: u64,
+    /// Parameter commands that did not decode.
+    pub bad_parameters: u64,
+    /// Parameter commands that decoded but were refused (out of range).
+    pub parameters_refused: u64,
+    pub parameters_applied: u64,
+    pub bad_trajectory: u64,
+    pub trajectories_refused: u64,
+    pub trajectories_accepted: u64,
+    /// Messages on channels the bridge does not read (its own reports too).
+    pub other_messages: u64,
     pub min_clearance_m: Option<f64>,
 }
 
@@ -115,6 +131,10 @@ pub fn run_with_clearances(
     let mut status = ServoStatus::default();
     let mut teleop = TeleopCommand::default();
     let mut other = ServoStatus::default();
+    let mut param_cmd = ParameterCommand::default();
+    let mut traj_cmd = TrajectoryCommand::default();
+    let mut param_state = ParameterState { command_sequence: -1, accepted: true, ..Default::default() };
+    let param_channel = format!("{}_PARAMETERS", cfg.report_prefix);
     let mut payload = Vec::with_capacity(2048);
     let mut out = Vec::with_capacity(2048);
     let mut frags = Vec::new();
@@ -157,6 +177,42 @@ pub fn run_with_clearances(
             }
             continue;
         }
+        if channel == cfg.parameter_channel {
+            match param_cmd.decode_into(data) {
+                Err(_) => stats.bad_parameters += 1,
+                Ok(()) => {
+                    let verdict = cycle.on_parameters(&param_cmd);
+                    match &verdict {
+                        Ok(()) => stats.parameters_applied += 1,
+                        Err(_) => stats.parameters_refused += 1,
+                    }
+                    // Rare (an operator's key press): the answer may allocate.
+                    param_state.command_sequence = param_cmd.sequence;
+                    param_state.accepted = verdict.is_ok();
+                    param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
+                    publish_parameters(
+                        cycle,
+                        &mut param_state,
+                        &param_channel,
+                        &socket,
+                        dest,
+                        &mut send_seq,
+                        rec.as_mut(),
+                    );
+                }
+            }
+            continue;
+        }
+        if channel == cfg.trajectory_channel {
+            match traj_cmd.decode_into(data) {
+                Err(_) => stats.bad_trajectory += 1,
+                Ok(()) => match cycle.on_trajectory(&traj_cmd, t) {
+                    Ok(()) => stats.trajectories_accepted += 1,
+                    Err(_) => stats.trajectories_refused += 1,
+                },
+            }
+            continue;
+        }
         if channel != cfg.status_channel {
             if let Some((_, arm)) = cfg.other_arms.iter().find(|(c, _)| c == channel) {
                 let ok = other.decode_into(data).is_ok()
@@ -171,6 +227,8 @@ pub fn run_with_clearances(
                 if !ok {
                     stats.bad_status += 1;
                 }
+            } else {
+                stats.other_messages += 1;
             }
             continue;
         }
@@ -232,6 +290,15 @@ pub fn run_with_clearances(
                 &mut send_seq,
                 rec.as_mut(),
             );
+            publish_parameters(
+                cycle,
+                &mut param_state,
+                &param_channel,
+                &socket,
+                dest,
+                &mut send_seq,
+                rec.as_mut(),
+            );
         }
     }
     stats.compute_us = pct(&compute);
@@ -253,6 +320,33 @@ pub fn run_with_clearances(
             .collect(),
     );
     Ok((stats, clear))
+}
+
+/// The parameters in force (and the verdict on the last command), to
+/// `PREFIX_PARAMETERS`.
+fn publish_parameters(
+    cycle: &Cycle,
+    state: &mut ParameterState,
+    channel: &str,
+    socket: &std::net::UdpSocket,
+    dest: std::net::SocketAddr,
+    seq: &mut u32,
+    rec: Option<&mut LogWriter<BufWriter<std::fs::File>>>,
+) {
+    state.utime = utime();
+    state.avoidance_enabled = cycle.avoidance().params().enabled;
+    state.stand_off = cycle.stand_off();
+    state.detection_threshold = cycle.db.threshold;
+    state.max_detection_threshold = cycle.max_threshold();
+    let bytes = state.to_bytes();
+    *seq = seq.wrapping_add(1);
+    let mut out = Vec::with_capacity(bytes.len() + 64);
+    if datagram::build_short_into(*seq, channel, &bytes, &mut out).is_some() {
+        let _ = socket.send_to(&out, dest);
+    }
+    if let Some(w) = rec {
+        let _ = w.write(utime(), channel, &bytes);
+    }
 }
 
 fn proximity(db: &controller::detection::Database, p: &controller::detection::Proximity) -> Proximity {

@@ -33,6 +33,9 @@ fuzz_target!(|data: &[u8]| {
         DetectionReport::fingerprint(),
         TeleopCommand::fingerprint(),
         IiwaStatus::fingerprint(),
+        ParameterCommand::fingerprint(),
+        ParameterState::fingerprint(),
+        TrajectoryCommand::fingerprint(),
     ] {
         with_fp.clear();
         with_fp.extend_from_slice(&fp.to_be_bytes());
@@ -47,6 +50,9 @@ fuzz_target!(|data: &[u8]| {
             check::<LoopTiming>(d);
             check::<IiwaCommand>(d);
             check::<IiwaStatus>(d);
+            check::<ParameterCommand>(d);
+            check::<ParameterState>(d);
+            check::<TrajectoryCommand>(d);
         }
     }
 });

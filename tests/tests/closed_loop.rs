@@ -121,3 +121,184 @@ fn releasing_the_dead_man_holds_the_reference() {
     assert!((0.05 * 0.99..=0.05 * 1.1 + 1e-9).contains(&moved), "reference moved {moved}");
     assert!((t_end - r.position).norm() < 0.002, "the arm settles on the held reference");
 }
+
+/// Step the loop from cycle `k0` for `n` cycles, calling `each(t, cycle)`
+/// before every status; returns the least tool–wall distance.
+fn run_for(
+    cycle: &mut Cycle,
+    unit: &mut ArmUnit,
+    k0: usize,
+    n: usize,
+    mut each: impl FnMut(f64, &mut Cycle),
+) -> f64 {
+    let mut status = ServoStatus::default();
+    let mut least = f64::INFINITY;
+    for k in k0..k0 + n {
+        let t = k as f64 * DT;
+        each(t, cycle);
+        unit.status(k as i64, k as i64, &mut status);
+        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
+        unit.step(DT);
+        if let Some(p) = cycle.detection().within.iter().find(|p| p.category == Category::ArmVehicle) {
+            least = least.min(p.distance);
+        }
+    }
+    least
+}
+
+fn fresh(avoid: bool) -> (Cycle, ArmUnit) {
+    let (db, _) = scene();
+    let model = db.arms[0].model.clone();
+    let q0 = db.arms[0].pose.q;
+    let params =
+        AvoidanceParams { gains: Gains::uniform(0.2, 30.0), enabled: avoid, ..AvoidanceParams::default() };
+    let cycle = Cycle::new(db, CycleConfig { avoidance: params, ..CycleConfig::default() }).unwrap();
+    (cycle, ArmUnit::new(model, q0, UnitParams::default()))
+}
+
+fn tool(cycle: &Cycle, unit: &ArmUnit) -> controller::kinematics::ArmPose {
+    let a = &cycle.db.arms[0];
+    controller::kinematics::forward(&a.model, &a.base, &unit.q)
+}
+
+#[test]
+fn a_trajectory_command_brings_tool_and_arm_angle_to_the_goal_and_teleop_cancels_it() {
+    use bridge::lcm::types::TrajectoryCommand;
+    let (mut cycle, mut unit) = fresh(true);
+    run_for(&mut cycle, &mut unit, 0, 10, |_, _| {});
+    let start = tool(&cycle, &unit);
+    let r0 = cycle.outcome.reference.unwrap();
+    let rpy = controller::so3::to_rpy(&r0.rotation);
+    // 15 cm sideways, 10 cm in and 8 cm up, yaw +0.3 rad, arm angle +0.4 rad, at half speed.
+    let goal =
+        [start.t.x + 0.15, start.t.y - 0.10, start.t.z + 0.08, rpy[0], rpy[1], rpy[2] + 0.3, r0.phi + 0.4];
+    let c = TrajectoryCommand {
+        mode: TrajectoryCommand::MODE_GOTO,
+        target: goal,
+        speed: 0.5,
+        ..Default::default()
+    };
+    cycle.on_trajectory(&c, 10.0 * DT).unwrap();
+    assert!(cycle.trajectory_active());
+    run_for(&mut cycle, &mut unit, 10, 1600, |_, _| {});
+    assert!(!cycle.trajectory_active(), "the profile ends");
+    let end = tool(&cycle, &unit);
+    let want = Vec3::new(goal[0], goal[1], goal[2]);
+    assert!((end.t - want).norm() < 1e-3, "tool {:?}, goal {want:?}", end.t);
+    let r_goal = controller::so3::from_rpy(goal[3], goal[4], goal[5]);
+    let r_err = controller::so3::log(&(end.rotation() * r_goal.transpose())).norm();
+    assert!(r_err < 2e-3, "orientation error {r_err} rad");
+    let a = &cycle.db.arms[0];
+    let phi = end.arm_angle(&(a.base.rotation * a.model.arm_angle_reference)).phi;
+    assert!(controller::arm_angle::wrap(phi - goal[6]).abs() < 2e-3, "arm angle {phi}, goal {}", goal[6]);
+
+    // A new goal, then teleop: the operator takes over where the reference is.
+    let back = [start.t.x, start.t.y, start.t.z, rpy[0], rpy[1], rpy[2], r0.phi];
+    let c = TrajectoryCommand {
+        mode: TrajectoryCommand::MODE_GOTO,
+        target: back,
+        speed: 0.5,
+        ..Default::default()
+    };
+    cycle.on_trajectory(&c, 1610.0 * DT).unwrap();
+    run_for(&mut cycle, &mut unit, 1610, 100, |_, _| {});
+    assert!(cycle.trajectory_active());
+    let tc = TeleopCommand { enable: true, tool: [0.0, 0.0, 0.01, 0.0, 0.0, 0.0], ..Default::default() };
+    run_for(&mut cycle, &mut unit, 1710, 400, |t, c| c.on_teleop(&tc, t).unwrap());
+    assert!(!cycle.trajectory_active(), "teleop cancels the trajectory");
+    let after = tool(&cycle, &unit);
+    assert!((after.t - start.t).norm() > 0.05, "it did not go back: {:?}", after.t);
+}
+
+#[test]
+fn bad_trajectory_commands_are_refused_and_change_nothing() {
+    use bridge::cycle::TrajectoryRefused;
+    use bridge::lcm::types::TrajectoryCommand;
+    let (mut cycle, mut unit) = fresh(true);
+    let early = TrajectoryCommand { speed: 1.0, ..Default::default() };
+    assert_eq!(cycle.on_trajectory(&early, 0.0), Err(TrajectoryRefused::NoReference));
+    run_for(&mut cycle, &mut unit, 0, 10, |_, _| {});
+    let p = tool(&cycle, &unit).t;
+    let ok = [p.x, p.y, p.z, 0.0, 0.0, 0.0, 0.0];
+    let cases = [
+        (TrajectoryCommand { mode: 7, target: ok, speed: 1.0, ..Default::default() }, "mode"),
+        (
+            TrajectoryCommand {
+                target: [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                speed: 1.0,
+                ..Default::default()
+            },
+            "nan",
+        ),
+        (TrajectoryCommand { target: ok, speed: 0.0, ..Default::default() }, "speed 0"),
+        (TrajectoryCommand { target: ok, speed: 1.5, ..Default::default() }, "speed 1.5"),
+        (
+            TrajectoryCommand {
+                target: [p.x + 5.0, p.y, p.z, 0.0, 0.0, 0.0, 0.0],
+                speed: 1.0,
+                ..Default::default()
+            },
+            "reach",
+        ),
+    ];
+    for (c, what) in cases {
+        assert!(cycle.on_trajectory(&c, 0.03).is_err(), "{what} accepted");
+        assert!(!cycle.trajectory_active(), "{what}");
+    }
+    run_for(&mut cycle, &mut unit, 10, 200, |_, _| {});
+    assert!((tool(&cycle, &unit).t - p).norm() < 1e-4, "the arm moved");
+}
+
+#[test]
+fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothing() {
+    use bridge::cycle::ParameterRefused;
+    use bridge::lcm::types::ParameterCommand;
+    let (mut cycle, mut unit) = fresh(true);
+    let down = TeleopCommand { enable: true, tool: [0.0, 0.0, -0.05, 0.0, 0.0, 0.0], ..Default::default() };
+    // 7 s down at 5 cm/s: against the 10 cm stand-off.
+    let at_10 = run_for(&mut cycle, &mut unit, 0, 2800, |t, c| c.on_teleop(&down, t).unwrap());
+    assert!((0.09..0.105).contains(&at_10), "{at_10}");
+    let set = |set, enabled, d, th| ParameterCommand {
+        set,
+        avoidance_enabled: enabled,
+        stand_off: d,
+        detection_threshold: th,
+        ..Default::default()
+    };
+    let (so, th) = (ParameterCommand::SET_STAND_OFF, ParameterCommand::SET_THRESHOLD);
+    // Refused, each leaving everything as it was.
+    let bad = [
+        (set(0, true, 0.2, 0.3), "nothing"),
+        (set(so, true, f64::NAN, 0.0), "NaN"),
+        (set(so, true, -0.1, 0.0), "negative"),
+        (set(so, true, 0.5, 0.0), "beyond threshold 0.4"),
+        (set(th, true, 0.0, 0.6), "threshold above the lists'"),
+        (set(th, true, 0.0, 0.05), "threshold below the stand-off"),
+        (set(so | th, true, 0.2, f64::INFINITY), "infinite threshold"),
+    ];
+    for (c, what) in bad {
+        let e = cycle.on_parameters(&c);
+        assert!(e.is_err(), "{what} accepted");
+        assert_eq!((cycle.stand_off(), cycle.db.threshold), (0.10, 0.4), "{what}: {e:?}");
+    }
+    assert!(matches!(
+        cycle.on_parameters(&set(th, true, 0.0, 0.6)),
+        Err(ParameterRefused::ThresholdAboveLists { .. })
+    ));
+    // 15 cm: the arm backs off to it while the operator keeps pushing down.
+    cycle.on_parameters(&set(so, true, 0.15, 0.0)).unwrap();
+    assert_eq!(cycle.stand_off(), 0.15);
+    let mut last = 0.0;
+    run_for(&mut cycle, &mut unit, 2800, 1600, |t, c| {
+        c.on_teleop(&down, t).unwrap();
+        if let Some(p) = c.detection().zones.tool_tip {
+            last = p.distance;
+        }
+    });
+    assert!((0.14..0.155).contains(&last), "clearance {last} after raising d_r to 15 cm");
+    // Avoidance off on line: the same push now goes in.
+    cycle.on_parameters(&set(ParameterCommand::SET_AVOIDANCE, false, 0.0, 0.0)).unwrap();
+    let least = run_for(&mut cycle, &mut unit, 4400, 2800, |t, c| c.on_teleop(&down, t).unwrap());
+    assert!(least < 0.0, "with avoidance switched off the tool reaches the box: {least}");
+}

@@ -26,7 +26,13 @@ pub struct RunArgs {
     /// Channel of teleoperation commands (hand controller).
     #[arg(long, default_value = "STANDOFF_TELEOP")]
     pub teleop_channel: String,
-    /// Reports go to PREFIX_DETECTION, PREFIX_AVOIDANCE, PREFIX_TIMING.
+    /// Channel of operator parameter commands (avoidance on/off, d_r, threshold).
+    #[arg(long, default_value = "STANDOFF_PARAMETER_COMMAND")]
+    pub parameter_channel: String,
+    /// Channel of trajectory commands (task-space goals).
+    #[arg(long, default_value = "STANDOFF_TRAJECTORY")]
+    pub trajectory_channel: String,
+    /// Reports go to PREFIX_DETECTION, PREFIX_AVOIDANCE, PREFIX_TIMING, PREFIX_PARAMETERS.
     #[arg(long, default_value = "STANDOFF")]
     pub report_prefix: String,
     /// Publish the reports every N cycles (10: 40 Hz at 400 Hz).
@@ -56,6 +62,10 @@ pub struct RunArgs {
     /// Detection threshold (m) (default: the scene's).
     #[arg(long)]
     pub threshold: Option<f64>,
+    /// Build the obstacle lists for this threshold (m), so an operator can
+    /// raise the detection threshold up to it while running (default: the threshold).
+    #[arg(long)]
+    pub list_threshold: Option<f64>,
     /// Turn avoidance off (the same commands run without it).
     #[arg(long)]
     pub no_avoidance: bool,
@@ -98,6 +108,17 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     }
     if let Some(t) = args.threshold {
         db.threshold = positive("--threshold", t)?;
+    }
+    let threshold = db.threshold;
+    if let Some(l) = args.list_threshold {
+        let l = positive("--list-threshold", l)?;
+        anyhow::ensure!(
+            l >= threshold,
+            "--list-threshold {l} m is below the detection threshold {threshold} m"
+        );
+        db.threshold = l;
+    }
+    if args.threshold.is_some() || args.list_threshold.is_some() {
         db.build_lists();
     }
     let mut avoidance = AvoidanceParams {
@@ -111,7 +132,13 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
         anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
     }
     anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
-    Ok(Cycle::new(db, CycleConfig { arm, avoidance, iterations: args.iterations, ..CycleConfig::default() })?)
+    let mut cycle = Cycle::new(
+        db,
+        CycleConfig { arm, avoidance, iterations: args.iterations, ..CycleConfig::default() },
+    )?;
+    // The lists cover `--list-threshold`; detection uses the threshold.
+    cycle.db.threshold = threshold;
+    Ok(cycle)
 }
 
 pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
@@ -133,6 +160,8 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         status_channel: args.status_channel.clone(),
         command_channel: args.command_channel.clone(),
         teleop_channel: args.teleop_channel.clone(),
+        parameter_channel: args.parameter_channel.clone(),
+        trajectory_channel: args.trajectory_channel.clone(),
         report_prefix: args.report_prefix.clone(),
         report_every: args.report_every,
         duration: match args.duration {
@@ -149,6 +178,15 @@ pub fn print_summary(s: &ServoStats) {
     println!(
         "cycles {}  missed {}  overruns {}  bad status {}  bad teleop {}  bad datagrams {}",
         s.cycles, s.missed, s.overruns, s.bad_status, s.bad_teleop, s.bad_datagrams
+    );
+    println!(
+        "parameters: {} applied, {} refused, {} bad  trajectories: {} accepted, {} refused, {} bad",
+        s.parameters_applied,
+        s.parameters_refused,
+        s.bad_parameters,
+        s.trajectories_accepted,
+        s.trajectories_refused,
+        s.bad_trajectory
     );
     for (name, p) in [("compute", s.compute_us), ("response", s.response_us), ("period", s.period_us)] {
         println!(
