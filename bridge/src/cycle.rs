@@ -15,6 +15,9 @@
 //! - **Stale status:** a status arriving more than `status_timeout` after
 //!   the previous one re-seeds the commanded joints and the reference from
 //!   the measured pose (no jump after a gap or a restart of the arm unit).
+//!   So does a READY status: the unit is holding its measured position (a
+//!   fresh start, or its command watchdog tripped), and the next command
+//!   must start from there.
 //! - **Teleop into an obstacle is nullified** (the paper's Experiment 6):
 //!   while the tool-tip zone is intruded, the component of a teleop motion
 //!   toward the obstacle (along P → Q reversed) is removed before it enters
@@ -31,8 +34,11 @@
 //! A trajectory command moves the reference to a task-space goal on
 //! synchronised trapezoids ([`TaskTrajectory`]) at a fraction of the task
 //! speed limits; avoidance perturbs it like any reference. An enabled
-//! teleop motion, a `STOP`, or a re-seed (stale status, fault) cancels it:
-//! the reference then stays where the trajectory had brought it.
+//! teleop motion, a `STOP`, a unit fault or restart (a status sequence that
+//! does not follow on) cancels it: the reference then stays where the
+//! trajectory had brought it. Statuses that are merely late (a stall longer
+//! than the status timeout, no status lost) re-seed from the measured pose
+//! and re-plan the trajectory from there to the same goal.
 //!
 //! ## Parameters on line
 //! [`Cycle::on_parameters`] applies avoidance on/off, a global stand-off
@@ -118,11 +124,22 @@ pub enum TrajectoryRefused {
     NoReference,
 }
 
-/// A running trajectory: the profile, when it started, and the goal's arm angle.
+/// A trajectory's goal, kept so the profile can be re-planned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Goal {
+    position: Vec3,
+    rotation: nalgebra::Matrix3<f64>,
+    /// Arm angle as commanded (wrapped to the reference's turn at planning).
+    phi: f64,
+    speed: f64,
+}
+
+/// A running trajectory: the profile, when it started, and its goal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Running {
     profile: TaskTrajectory,
     start: f64,
+    goal: Goal,
 }
 
 /// What one cycle decided, for reports.
@@ -153,6 +170,9 @@ pub struct Cycle {
     command: ServoCommand,
     seq: i64,
     trajectory: Option<Running>,
+    last_sequence: Option<i64>,
+    /// The last servo period seen (s); 2.5 ms until one is.
+    period: f64,
     /// The threshold the obstacle lists were built for (m).
     max_threshold: f64,
     pub outcome: CycleOutcome,
@@ -181,6 +201,8 @@ impl Cycle {
             },
             seq: 0,
             trajectory: None,
+            period: 0.0025,
+            last_sequence: None,
             max_threshold,
             outcome: CycleOutcome::default(),
         })
@@ -273,20 +295,31 @@ impl Cycle {
         if distance > reach {
             return Err(TrajectoryRefused::OutOfReach { distance, reach });
         }
+        let goal = Goal {
+            position: goal_p,
+            rotation: so3::from_rpy(c.target[3], c.target[4], c.target[5]),
+            phi: c.target[6],
+            speed: c.speed,
+        };
+        self.plan(goal, t)
+    }
+
+    /// Start a profile from the reference to `goal` at time `t`.
+    fn plan(&mut self, goal: Goal, t: f64) -> Result<(), TrajectoryRefused> {
         let Some(r) = self.reference else { return Err(TrajectoryRefused::NoReference) };
-        let goal_r = so3::from_rpy(c.target[3], c.target[4], c.target[5]);
-        let rot = so3::log(&(goal_r * r.rotation.transpose()));
-        let phi = r.phi + controller::arm_angle::wrap(c.target[6] - r.phi);
+        let rot = so3::log(&(goal.rotation * r.rotation.transpose()));
+        let phi = r.phi + controller::arm_angle::wrap(goal.phi - r.phi);
+        let p = goal.position;
         let start =
             TaskVector::from_column_slice(&[r.position.x, r.position.y, r.position.z, 0.0, 0.0, 0.0, r.phi]);
-        let goal = TaskVector::from_column_slice(&[goal_p.x, goal_p.y, goal_p.z, rot.x, rot.y, rot.z, phi]);
-        let (v, w) = (self.config.max_linear_rate * c.speed, self.config.max_angular_rate * c.speed);
+        let end = TaskVector::from_column_slice(&[p.x, p.y, p.z, rot.x, rot.y, rot.z, phi]);
+        let (v, w) = (self.config.max_linear_rate * goal.speed, self.config.max_angular_rate * goal.speed);
         let v_max = TaskVector::from_column_slice(&[v, v, v, w, w, w, w]);
         // Reach full speed in half a second.
         let a_max = v_max * 2.0;
-        match TaskTrajectory::new(&start, &goal, &v_max, &a_max, r.rotation) {
+        match TaskTrajectory::new(&start, &end, &v_max, &a_max, r.rotation) {
             Ok(profile) => {
-                self.trajectory = Some(Running { profile, start: t });
+                self.trajectory = Some(Running { profile, start: t, goal });
                 Ok(())
             }
             Err(_) => Err(TrajectoryRefused::NotFinite(0)),
@@ -348,14 +381,28 @@ impl Cycle {
         }
         let dt = self.last_status_t.map_or(0.0, |p| t - p);
         let gap = self.last_status_t.is_none_or(|p| t - p > self.config.status_timeout);
+        // The same unit, late (no status lost, no restart): a trajectory
+        // resumes from the re-seeded pose. A restart, lost statuses or a
+        // first status cancel it.
+        let follows_on = self.last_sequence.is_some_and(|n| s.sequence == n + 1);
         self.last_status_t = Some(t);
+        self.last_sequence = Some(s.sequence);
         self.seq += 1;
         self.command.utime = s.utime;
         self.command.sequence = self.seq;
         self.command.status_sequence = s.sequence;
         let servoing = s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY;
-        if gap || !servoing {
+        // READY: the unit holds its measured position (it has not taken a
+        // command yet, or its watchdog tripped): commanding on from where
+        // we were would jump, so start again from the measured pose.
+        let holding = s.state == ServoStatus::STATE_READY;
+        if gap || !servoing || holding {
+            let resume = self.trajectory.filter(|_| follows_on && servoing).map(|r| r.goal);
             self.reseed(&q);
+            if let Some(goal) = resume {
+                // Re-planned from the measured pose: it was valid when accepted.
+                let _ = self.plan(goal, t);
+            }
         }
         self.detector.detect(&self.db, arm, &[]);
         if !servoing {
@@ -364,7 +411,15 @@ impl Cycle {
             self.command.position.extend(q.iter());
             return Ok(&self.command);
         }
-        let dt = if dt > 0.0 && dt.is_finite() { dt.min(0.05) } else { 0.0025 };
+        // After a gap the elapsed time is not a servo period: integrating
+        // teleop or widening the speed limit over it would make the first
+        // command after a restart leap. Use the last real period instead.
+        let dt = if !gap && dt > 0.0 && dt.is_finite() {
+            self.period = dt.min(0.05);
+            self.period
+        } else {
+            self.period
+        };
         // A trajectory drives the reference, unless teleop takes over below.
         if let (Some(run), Some(r)) = (self.trajectory, self.reference.as_mut()) {
             let tau = t - run.start;

@@ -80,6 +80,9 @@ pub struct ServoStats {
     pub trajectories_accepted: u64,
     /// Messages on channels the bridge does not read (its own reports too).
     pub other_messages: u64,
+    /// Cycles that re-seeded from the measured pose (first status, a gap
+    /// longer than the status timeout, a unit fault or idle).
+    pub reseeds: u64,
     pub min_clearance_m: Option<f64>,
 }
 
@@ -270,6 +273,9 @@ pub fn run_with_clearances(
             let _ = w.write(utime(), &cfg.command_channel, &payload);
         }
         stats.cycles += 1;
+        if cycle.outcome.reseeded {
+            stats.reseeds += 1;
+        }
         for p in &cycle.detection().within {
             if p.category != Category::SelfCollision {
                 min_clear = min_clear.min(p.distance);

@@ -17,8 +17,10 @@ enum Kind {
     Sweep,
 }
 
-/// The hand-controller emulator: publishes scripted teleoperation commands
-/// (rates, dead-man held) on LCM at a fixed rate, then releases the dead-man.
+/// The hand controller: publishes teleoperation commands on LCM at a fixed
+/// rate — scripted (the emulator: a profile or a TOML script, dead-man held,
+/// released at the end), or live from the keyboard with the operator's
+/// panel (--keyboard).
 #[derive(Debug, Parser)]
 #[command(name = "hand-controller", version)]
 struct Cli {
@@ -49,6 +51,21 @@ struct Cli {
     /// Print the profile and exit without publishing.
     #[arg(long)]
     dry_run: bool,
+    /// Live keyboard teleoperation with the operator's panel (needs a terminal; keys are listed on screen and in the README).
+    #[arg(long, conflicts_with_all = ["script", "dry_run"])]
+    keyboard: bool,
+    /// Gamepad teleoperation (built with `--features gamepad`; right bumper is the dead-man).
+    #[arg(long, conflicts_with_all = ["script", "dry_run", "keyboard"])]
+    gamepad: bool,
+    /// Keyboard mode: seconds a motion key keeps moving after its last press or auto-repeat.
+    #[arg(long, default_value_t = 0.6)]
+    key_hold: f64,
+    /// Keyboard mode: channel of parameter commands to the bridge.
+    #[arg(long, default_value = "STANDOFF_PARAMETER_COMMAND")]
+    parameter_channel: String,
+    /// Keyboard mode: the bridge's report prefix (PREFIX_DETECTION, …).
+    #[arg(long, default_value = "STANDOFF")]
+    report_prefix: String,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -57,6 +74,30 @@ fn main() -> anyhow::Result<()> {
         cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 1000.0,
         "--rate must be in (0, 1000] Hz"
     );
+    if cli.gamepad {
+        return gamepad(&cli);
+    }
+    if cli.keyboard {
+        anyhow::ensure!(
+            cli.key_hold.is_finite() && (0.05..=2.0).contains(&cli.key_hold),
+            "--key-hold must be in [0.05, 2] s"
+        );
+        anyhow::ensure!(
+            cli.speed.is_finite() && cli.speed > 0.0 && cli.speed <= 0.2,
+            "--speed must be in (0, 0.2] m/s"
+        );
+        let cfg = hand_controller::live::LiveConfig {
+            url: LcmUrl::resolve(cli.lcm_url.as_deref())?,
+            teleop_channel: cli.channel.clone(),
+            parameter_channel: cli.parameter_channel.clone(),
+            report_prefix: cli.report_prefix.clone(),
+            rate: cli.rate,
+            speed: cli.speed,
+            hold: cli.key_hold,
+        };
+        hand_controller::live::run(&cfg)?;
+        return Ok(());
+    }
     let profile = match &cli.script {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -126,4 +167,23 @@ fn main() -> anyhow::Result<()> {
     }
     println!("done: {seq} commands");
     Ok(())
+}
+
+#[cfg(feature = "gamepad")]
+fn gamepad(cli: &Cli) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        cli.speed.is_finite() && cli.speed > 0.0 && cli.speed <= 0.2,
+        "--speed must be in (0, 0.2] m/s"
+    );
+    let url = LcmUrl::resolve(cli.lcm_url.as_deref())?;
+    hand_controller::gamepad::run(&url, &cli.channel, cli.rate, cli.speed)?;
+    Ok(())
+}
+
+#[cfg(not(feature = "gamepad"))]
+fn gamepad(_: &Cli) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this hand-controller was built without gamepad support: rebuild with \
+         `cargo build --release -p hand-controller --features gamepad` (needs libudev-dev)"
+    )
 }

@@ -1,7 +1,139 @@
 //! End-to-end tests of standoff: they run the real binaries as processes
-//! (see `tests/tests/*.rs`). This library holds shared helpers.
+//! (see `tests/tests/*.rs`). This library holds shared helpers: binaries
+//! as killable processes, scratch folders, the floor scene, the real
+//! Python LCM, and a wire monitor that records every message on a URL.
+//! Test support: a failing set-up panics with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::PathBuf;
+use bridge::lcm::datagram::Reassembler;
+use bridge::lcm::transport::{LcmUrl, std_socket};
+use controller::model::ArmModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A child process killed (SIGKILL) and reaped when dropped.
+#[derive(Debug)]
+pub struct Proc(pub Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Start a workspace binary with its output discarded.
+pub fn spawn(name: &str, args: &[&str]) -> Proc {
+    let bin = binary(name);
+    assert!(
+        bin.exists(),
+        "{} is not built: run `cargo build --workspace --bins` (tools/test does)",
+        bin.display()
+    );
+    Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap())
+}
+
+/// A scratch folder for one test.
+pub fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("standoff-e2e-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The floor scene's arm: the RRC model, base at the origin rotated −90°
+/// about y (upright).
+pub fn floor_arm() -> (ArmModel, Isometry3<f64>) {
+    let model = ArmModel::load("rrc-k1207i").unwrap();
+    let base = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.0),
+        UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
+    );
+    (model, base)
+}
+
+/// An RRC arm upright at the origin (home pose) and a floor-like box 30 cm
+/// under its tool tip; written into `dir`, its path returned.
+pub fn floor_scene(dir: &Path) -> PathBuf {
+    let (model, base) = floor_arm();
+    let t = controller::kinematics::forward(&model, &base, &model.home_q).t;
+    let text = format!(
+        "name = \"floor\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n\
+         [[arm]]\nname = \"arm\"\nmodel = \"rrc-k1207i\"\nbase_rpy = [0.0, -90.0, 0.0]\n\
+         [[object]]\nname = \"floor_box\"\nkind = \"box\"\ncenter = [{}, {}, {}]\nhalf_extents = [0.4, 0.4, 0.1]\n",
+        t.x,
+        t.y,
+        t.z - 0.30 - 0.1
+    );
+    let p = dir.join("floor.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// One message seen on the wire: when (since the monitor started), channel, payload.
+#[derive(Debug, Clone)]
+pub struct Seen {
+    pub t: f64,
+    pub channel: String,
+    pub data: Vec<u8>,
+}
+
+/// Records every message on an LCM URL from a thread of its own (a test
+/// reading late never sees a stale queue: it reads the record by time).
+#[derive(Debug)]
+pub struct Monitor {
+    pub start: Instant,
+    seen: Arc<Mutex<Vec<Seen>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Monitor {
+    pub fn new(url: &str) -> Self {
+        let (socket, _, _) = std_socket(&LcmUrl::parse(url).unwrap()).unwrap();
+        socket.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let start = Instant::now();
+        let thread = {
+            let (seen, stop) = (Arc::clone(&seen), Arc::clone(&stop));
+            std::thread::spawn(move || {
+                let mut buf = vec![0u8; 65_536];
+                let mut re = Reassembler::default();
+                while !stop.load(Ordering::Relaxed) {
+                    let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
+                    if let Some(m) = re.push(from, &buf[..n]) {
+                        let t = start.elapsed().as_secs_f64();
+                        seen.lock().unwrap().push(Seen { t, channel: m.channel, data: m.data });
+                    }
+                }
+            })
+        };
+        Monitor { start, seen, stop, thread: Some(thread) }
+    }
+
+    /// Seconds since the monitor started.
+    pub fn now(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Everything seen so far on `channel`, in order.
+    pub fn on(&self, channel: &str) -> Vec<Seen> {
+        self.seen.lock().unwrap().iter().filter(|s| s.channel == channel).cloned().collect()
+    }
+}
+
+impl Drop for Monitor {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
 
 /// Path of a workspace binary built by cargo for these tests.
 pub fn binary(name: &str) -> PathBuf {
@@ -11,4 +143,37 @@ pub fn binary(name: &str) -> PathBuf {
         dir.pop();
     }
     dir.join(name)
+}
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The real LCM for Python: the venv `tools/test` installs (PyPI `lcm`)
+/// and lcm-gen's Python for `lcmtypes/` in `out` (under `target/`).
+/// Returns the venv's python and the PYTHONPATH to run a node with.
+///
+/// # Panics
+/// When the venv is missing or lcm-gen fails (a test set-up defect).
+pub fn python_lcm(out: &str) -> (PathBuf, PathBuf) {
+    let venv = workspace().join("target/lcm-venv");
+    let python = venv.join("bin/python");
+    assert!(
+        python.exists(),
+        "{} is missing: tools/test installs PyPI lcm there (python3 -m venv target/lcm-venv && target/lcm-venv/bin/pip install lcm==1.5.3)",
+        python.display()
+    );
+    let gen_dir = workspace().join("target").join(out);
+    let _ = std::fs::create_dir_all(&gen_dir);
+    let mut lcm_gen = std::process::Command::new(venv.join("bin/lcm-gen"));
+    lcm_gen.arg("-p").arg("--ppath").arg(&gen_dir);
+    if let Ok(dir) = std::fs::read_dir(workspace().join("lcmtypes")) {
+        for e in dir.flatten() {
+            lcm_gen.arg(e.path());
+        }
+    }
+    let ok = lcm_gen.status().is_ok_and(|s| s.success());
+    assert!(ok, "lcm-gen failed on lcmtypes/");
+    (python, gen_dir)
 }

@@ -302,3 +302,44 @@ fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothin
     let least = run_for(&mut cycle, &mut unit, 4400, 2800, |t, c| c.on_teleop(&down, t).unwrap());
     assert!(least < 0.0, "with avoidance switched off the tool reaches the box: {least}");
 }
+
+#[test]
+fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
+    use bridge::lcm::types::TrajectoryCommand;
+    for restart in [false, true] {
+        let (mut cycle, mut unit) = fresh(true);
+        run_for(&mut cycle, &mut unit, 0, 10, |_, _| {});
+        let p = tool(&cycle, &unit);
+        let r0 = cycle.outcome.reference.unwrap();
+        let rpy = controller::so3::to_rpy(&r0.rotation);
+        let goal = [p.t.x + 0.10, p.t.y, p.t.z, rpy[0], rpy[1], rpy[2], r0.phi];
+        let c = TrajectoryCommand { target: goal, speed: 0.5, ..Default::default() };
+        cycle.on_trajectory(&c, 10.0 * DT).unwrap();
+        run_for(&mut cycle, &mut unit, 10, 200, |_, _| {});
+        // A 300 ms stall: the next status comes late, numbered on (late) or
+        // from a restarted unit's count (restart).
+        let mut status = ServoStatus::default();
+        let (k, seq) = (210 + 120, if restart { 0 } else { 210 });
+        unit.status(seq, seq, &mut status);
+        let cmd = cycle.on_status(&status, k as f64 * DT).unwrap().clone();
+        assert!(cycle.outcome.reseeded);
+        unit.command(&cmd, DT).unwrap();
+        unit.step(DT);
+        assert_eq!(cycle.trajectory_active(), !restart, "restart = {restart}");
+        let mut s2 = ServoStatus::default();
+        for j in 1..1200 {
+            let k = k + j;
+            unit.status(seq + j as i64, seq + j as i64, &mut s2);
+            let cmd = cycle.on_status(&s2, k as f64 * DT).unwrap().clone();
+            unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused: {e}"));
+            unit.step(DT);
+        }
+        let end = tool(&cycle, &unit).t;
+        let to_goal = (end - Vec3::new(goal[0], goal[1], goal[2])).norm();
+        if restart {
+            assert!(to_goal > 0.03, "a restarted unit's arm went on to the goal");
+        } else {
+            assert!(to_goal < 1e-3, "the late trajectory ended {to_goal} m from its goal");
+        }
+    }
+}

@@ -6,56 +6,10 @@ use bridge::lcm::transport::{Lcm, LcmUrl};
 use bridge::lcm::types::ServoStatus;
 use controller::model::ArmModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use standoff_tests::binary;
+use standoff_tests::{Proc, binary, floor_scene as scene, spawn, tmp};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-struct Proc(Child);
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn(name: &str, args: &[&str]) -> Proc {
-    let bin = binary(name);
-    assert!(
-        bin.exists(),
-        "{} is not built: run `cargo build --workspace --bins` (tools/test does)",
-        bin.display()
-    );
-    Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap())
-}
-
-fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("standoff-e2e-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// An RRC arm upright at the origin (home pose) and a floor-like box 30 cm
-/// under its tool tip.
-fn scene(dir: &Path) -> PathBuf {
-    let model = ArmModel::load("rrc-k1207i").unwrap();
-    let base = Isometry3::from_parts(
-        Translation3::new(0.0, 0.0, 0.0),
-        UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
-    );
-    let t = controller::kinematics::forward(&model, &base, &model.home_q).t;
-    let text = format!(
-        "name = \"floor\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n\
-         [[arm]]\nname = \"arm\"\nmodel = \"rrc-k1207i\"\nbase_rpy = [0.0, -90.0, 0.0]\n\
-         [[object]]\nname = \"floor_box\"\nkind = \"box\"\ncenter = [{}, {}, {}]\nhalf_extents = [0.4, 0.4, 0.1]\n",
-        t.x,
-        t.y,
-        t.z - 0.30 - 0.1
-    );
-    let p = dir.join("floor.toml");
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 fn script(dir: &Path, secs: f64) -> PathBuf {
     let p = dir.join("down.toml");

@@ -1,0 +1,371 @@
+//! The operator's panel (the paper's GUI): what the bridge reports, shown
+//! live. [`PanelState`] is fed the decoded reports; [`render`] draws it with
+//! ratatui on any backend (a terminal, or a test buffer).
+//!
+//! The light: **green** — nothing within the detection threshold; **yellow**
+//! — something is within it (the nearest distance is shown); **red** —
+//! collided (a distance ≤ 0). Distances in cm and angles in degrees here,
+//! at the edge; everything on the wire is SI.
+
+use crate::keys::{AXES, KeyTeleop};
+use bridge::lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, Proximity};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph};
+
+/// The panel's light.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Light {
+    /// Nothing within the detection threshold.
+    Clear,
+    /// Something within the threshold, not touching.
+    Within,
+    /// A distance ≤ 0: the arm touches or penetrates an obstacle.
+    Collided,
+}
+
+impl Light {
+    pub fn of(d: &DetectionReport) -> Light {
+        match nearest(d) {
+            None => Light::Clear,
+            Some(p) if p.distance <= 0.0 => Light::Collided,
+            Some(_) => Light::Within,
+        }
+    }
+
+    fn style(self) -> (Color, &'static str) {
+        match self {
+            Light::Clear => (Color::Green, "CLEAR"),
+            Light::Within => (Color::Yellow, "WITHIN THRESHOLD"),
+            Light::Collided => (Color::Red, "COLLIDED"),
+        }
+    }
+}
+
+/// The nearest of the reported proximities.
+pub fn nearest(d: &DetectionReport) -> Option<&Proximity> {
+    d.within.iter().filter(|p| p.distance.is_finite()).min_by(|a, b| a.distance.total_cmp(&b.distance))
+}
+
+/// Everything the panel shows, with the time (s) each part last arrived.
+#[derive(Debug, Clone, Default)]
+pub struct PanelState {
+    pub detection: Option<(DetectionReport, f64)>,
+    pub avoidance: Option<(AvoidanceReport, f64)>,
+    pub timing: Option<(LoopTiming, f64)>,
+    pub parameters: Option<(ParameterState, f64)>,
+    /// The bridge's verdict on our last parameter command, when refused.
+    pub refusal: Option<String>,
+    /// A line for the operator (e.g. "waiting for the bridge").
+    pub notice: Option<String>,
+    pub messages: u64,
+    /// Reports that did not decode.
+    pub bad_messages: u64,
+}
+
+/// Reports older than this are shown as stale.
+pub const STALE_S: f64 = 1.0;
+
+fn cm(x: f64) -> String {
+    format!("{:7.1}", x * 100.0)
+}
+
+fn deg(x: f64) -> String {
+    format!("{:7.1}", x.to_degrees())
+}
+
+fn segment_name(s: i8) -> &'static str {
+    match s {
+        0 => "upper arm",
+        1 => "forearm",
+        2 => "tool",
+        _ => "?",
+    }
+}
+
+fn pose_line(name: &str, x: &[f64; 7]) -> Line<'static> {
+    let mut s = format!("{name:<10}");
+    for (i, v) in x.iter().enumerate() {
+        s.push_str(&if i < 3 { cm(*v) } else { deg(*v) });
+    }
+    Line::raw(s)
+}
+
+fn stale(at: f64, now: f64) -> bool {
+    now - at > STALE_S
+}
+
+/// Draw the panel. `now` is on the same clock as the arrival times.
+pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
+    let rows = Layout::vertical([
+        Constraint::Length(7),
+        Constraint::Length(6),
+        Constraint::Length(4),
+        Constraint::Length(3),
+        Constraint::Min(5),
+    ])
+    .split(f.area());
+
+    // Proximity and the light.
+    let mut lines = Vec::new();
+    match &s.detection {
+        None => lines.push(Line::styled("waiting for detection reports…", Style::new().fg(Color::DarkGray))),
+        Some((d, at)) => {
+            let light = Light::of(d);
+            let (color, word) = light.style();
+            let dist = nearest(d).map_or("–".to_owned(), |p| format!("{:.1} cm", p.distance * 100.0));
+            let mut head = vec![
+                Span::styled(
+                    format!(" ● {word} "),
+                    Style::new().fg(Color::Black).bg(color).add_modifier(Modifier::BOLD),
+                ),
+                Span::raw(format!(
+                    "  minimum distance {dist}   ({} within {:.1} cm)",
+                    d.within.len(),
+                    d.detection_threshold * 100.0
+                )),
+            ];
+            if stale(*at, now) {
+                head.push(Span::styled("  STALE", Style::new().fg(Color::Red)));
+            }
+            lines.push(Line::from(head));
+            if let Some(p) = nearest(d) {
+                lines.push(Line::raw(format!(
+                    "nearest: {} ↔ {}   stand-off {:.1} cm",
+                    segment_name(p.segment),
+                    p.object,
+                    p.stand_off * 100.0
+                )));
+                lines.push(Line::raw(format!(
+                    "  P on obstacle ({}, {}, {}) cm    Q on arm ({}, {}, {}) cm",
+                    cm(p.p[0]).trim(),
+                    cm(p.p[1]).trim(),
+                    cm(p.p[2]).trim(),
+                    cm(p.q[0]).trim(),
+                    cm(p.q[1]).trim(),
+                    cm(p.q[2]).trim()
+                )));
+            }
+            let zones = ["tool tip", "wrist", "elbow"];
+            let mut z = String::from("zones:");
+            for (i, name) in zones.iter().enumerate() {
+                match d.zone(i) {
+                    Some(p) => z.push_str(&format!("  {name} {:.1} cm ({})", p.distance * 100.0, p.object)),
+                    None => z.push_str(&format!("  {name} –")),
+                }
+            }
+            lines.push(Line::raw(z));
+        }
+    }
+    f.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" proximity ")),
+        rows[0],
+    );
+
+    // Pose.
+    let mut lines = vec![Line::styled(
+        format!(
+            "{:<10}{:>7}{:>7}{:>7}{:>7}{:>7}{:>7}{:>7}",
+            "", "x cm", "y cm", "z cm", "roll°", "pitch°", "yaw°", "φ°"
+        ),
+        Style::new().add_modifier(Modifier::BOLD),
+    )];
+    if let Some((a, _)) = &s.avoidance {
+        lines.push(pose_line("reference", &a.reference));
+        lines.push(pose_line("commanded", &a.commanded));
+        lines.push(pose_line("achieved", &a.achieved));
+    }
+    f.render_widget(
+        Paragraph::new(lines)
+            .block(Block::default().borders(Borders::ALL).title(" tool pose and arm angle ")),
+        rows[1],
+    );
+
+    // Avoidance and parameters.
+    let mut lines = Vec::new();
+    let mut l = Vec::new();
+    match &s.avoidance {
+        Some((a, _)) => {
+            let (c, w) = match (a.enabled, a.applying) {
+                (false, _) => (Color::Red, "avoidance OFF"),
+                (true, true) => (Color::Yellow, "avoidance ON — applying perturbations"),
+                (true, false) => (Color::Green, "avoidance ON — idle"),
+            };
+            l.push(Span::styled(w, Style::new().fg(c).add_modifier(Modifier::BOLD)));
+            let mut z = String::new();
+            for (i, name) in ["tip", "wrist", "elbow"].iter().enumerate() {
+                if a.intrusion[i] > 0.0 {
+                    z.push_str(&format!(
+                        "   {name}: e {:.1} cm, spring {:.1} cm, damper {:.1} cm",
+                        a.intrusion[i] * 100.0,
+                        a.spring[i] * 100.0,
+                        a.damper[i] * 100.0
+                    ));
+                }
+            }
+            l.push(Span::raw(z));
+        }
+        None => l.push(Span::raw("avoidance: no report yet")),
+    }
+    lines.push(Line::from(l));
+    match &s.parameters {
+        Some((p, _)) => lines.push(Line::raw(format!(
+            "stand-off d_r {:.1} cm   detection threshold {:.1} cm (max {:.1})",
+            p.stand_off * 100.0,
+            p.detection_threshold * 100.0,
+            p.max_detection_threshold * 100.0
+        ))),
+        None => lines.push(Line::raw("parameters: waiting for the bridge")),
+    }
+    f.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" avoidance ")),
+        rows[2],
+    );
+
+    // Teleop.
+    let motion = match keys.motion(now) {
+        Some((axis, sign)) if keys.enabled => format!("{}{}", if sign > 0.0 { "+" } else { "−" }, AXES[axis]),
+        _ => "none".to_owned(),
+    };
+    let dm = if keys.enabled {
+        Span::styled("ENABLED", Style::new().fg(Color::Green).add_modifier(Modifier::BOLD))
+    } else {
+        Span::styled("released", Style::new().fg(Color::DarkGray))
+    };
+    let mut l = vec![
+        Span::raw("dead-man "),
+        dm,
+        Span::raw(format!(
+            "   motion {motion}   speed {:.1} cm/s, {:.0}°/s",
+            keys.linear * 100.0,
+            keys.angular.to_degrees()
+        )),
+    ];
+    if let Some(r) = s.refusal.as_ref().or(s.notice.as_ref()) {
+        l.push(Span::styled(format!("   {r}"), Style::new().fg(Color::Red)));
+    }
+    f.render_widget(
+        Paragraph::new(Line::from(l)).block(Block::default().borders(Borders::ALL).title(" teleop ")),
+        rows[3],
+    );
+
+    // Loop and keys.
+    let mut lines = Vec::new();
+    if let Some((t, _)) = &s.timing {
+        lines.push(Line::raw(format!(
+            "loop: {} cycles, {} missed, {} overruns; response p99 {:.0} µs, max {:.0} µs; {} reports, {} bad",
+            t.cycles, t.missed, t.overruns, t.response_us[1], t.response_us[3], s.messages, s.bad_messages
+        )));
+    }
+    for h in [
+        "w/s a/d r/f: ±x ±y ±z   i/k j/l u/o: ±roll ±pitch ±yaw   q/e: ±arm angle   x: stop",
+        "space: dead-man   +/-: speed   [ ]: stand-off ∓1 cm   { }: threshold ∓1 cm   v: avoidance   Ctrl-L: redraw   Esc: quit",
+    ] {
+        lines.push(Line::styled(h, Style::new().fg(Color::DarkGray)));
+    }
+    f.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" loop · keys ")),
+        rows[4],
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // ok: unit test
+    use super::*;
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    fn prox(object: &str, distance: f64) -> Proximity {
+        Proximity {
+            object: object.into(),
+            distance,
+            segment: 1,
+            p: [1.0, 0.2, 1.3],
+            q: [1.0, 0.3, 1.3],
+            stand_off: 0.1,
+            ..Default::default()
+        }
+    }
+
+    fn screen(s: &PanelState, keys: &KeyTeleop) -> (String, ratatui::buffer::Buffer) {
+        let mut term = Terminal::new(TestBackend::new(120, 30)).unwrap();
+        term.draw(|f| render(f, s, keys, 0.5)).unwrap();
+        let buf = term.backend().buffer().clone();
+        let text: String = (0..buf.area.height)
+            .map(|y| (0..buf.area.width).map(|x| buf[(x, y)].symbol().to_owned()).collect::<String>() + "\n")
+            .collect();
+        (text, buf)
+    }
+
+    fn colour_of(buf: &ratatui::buffer::Buffer, text: &str, word: &str) -> Color {
+        let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap();
+        let col = line.find(word).map(|b| line[..b].chars().count()).unwrap();
+        buf[(col as u16, y as u16)].bg
+    }
+
+    #[test]
+    fn the_light_is_green_clear_yellow_within_red_collided() {
+        let mut d = DetectionReport { detection_threshold: 0.3, ..Default::default() };
+        assert_eq!(Light::of(&d), Light::Clear);
+        d.within = vec![prox("far", 0.2), prox("window_top", 0.07)];
+        assert_eq!(Light::of(&d), Light::Within);
+        assert_eq!(nearest(&d).unwrap().object, "window_top");
+        d.within.push(prox("pedestal", -0.004));
+        assert_eq!(Light::of(&d), Light::Collided);
+    }
+
+    #[test]
+    fn the_panel_shows_the_light_the_nearest_pair_and_the_parameters() {
+        let keys = KeyTeleop::new(0.05, 0.5);
+        let mut s = PanelState::default();
+        let (text, _) = screen(&s, &keys);
+        assert!(text.contains("waiting for detection reports"));
+        let d = DetectionReport {
+            detection_threshold: 0.3,
+            within: vec![prox("window_top", 0.07)],
+            ..Default::default()
+        };
+        s.detection = Some((d.clone(), 0.4));
+        s.parameters = Some((
+            ParameterState {
+                stand_off: 0.1,
+                detection_threshold: 0.3,
+                max_detection_threshold: 0.4,
+                avoidance_enabled: true,
+                ..Default::default()
+            },
+            0.4,
+        ));
+        s.avoidance = Some((
+            AvoidanceReport {
+                enabled: true,
+                applying: true,
+                achieved: [1.15, 0.0, 1.3, 0.0, 0.0, 0.0, 0.5],
+                intrusion: [0.03, -1.0, -1.0],
+                ..Default::default()
+            },
+            0.4,
+        ));
+        let (text, buf) = screen(&s, &keys);
+        assert!(text.contains("WITHIN THRESHOLD"), "{text}");
+        assert_eq!(colour_of(&buf, &text, "WITHIN"), Color::Yellow);
+        assert!(text.contains("minimum distance 7.0 cm"), "{text}");
+        assert!(text.contains("forearm ↔ window_top"), "{text}");
+        assert!(text.contains("stand-off d_r 10.0 cm   detection threshold 30.0 cm (max 40.0)"), "{text}");
+        assert!(text.contains("applying perturbations"), "{text}");
+        assert!(text.contains("  115.0"), "achieved x in cm: {text}");
+        assert!(text.contains("   28.6"), "arm angle 0.5 rad in degrees: {text}");
+        let mut d = d;
+        d.within.push(prox("pedestal", -0.01));
+        s.detection = Some((d, 0.4));
+        let (text, buf) = screen(&s, &keys);
+        assert_eq!(colour_of(&buf, &text, "COLLIDED"), Color::Red);
+        s.detection = Some((DetectionReport::default(), -2.0));
+        let (text, buf) = screen(&s, &keys);
+        assert_eq!(colour_of(&buf, &text, "CLEAR"), Color::Green);
+        assert!(text.contains("STALE"), "a report 2.5 s old is flagged");
+    }
+}

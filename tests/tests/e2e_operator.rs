@@ -1,0 +1,457 @@
+//! End to end, as operators and labs use it: restarts of the arm unit and
+//! of the bridge, a third-party Python LCM node driving the arm, bad
+//! packets on every channel, and the keyboard panel in a real pseudo-
+//! terminal. Real binaries, real multicast on loopback, each test on its
+//! own port; a [`Monitor`] records the wire.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::codec::LcmType;
+use bridge::lcm::datagram;
+use bridge::lcm::transport::{LcmUrl, std_socket};
+use bridge::lcm::types::{
+    ParameterCommand, ParameterState, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand,
+};
+use controller::config_control::TaskTarget;
+use controller::{JointVector, Vec3};
+use standoff_tests::{Monitor, Proc, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn url(port: u16) -> String {
+    format!("udpm://239.255.76.67:{port}?ttl=0")
+}
+
+fn statuses(m: &Monitor) -> Vec<(f64, ServoStatus)> {
+    m.on("STANDOFF_STATUS").iter().filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?))).collect()
+}
+
+fn tip(s: &ServoStatus) -> Vec3 {
+    let (model, base) = floor_arm();
+    controller::kinematics::forward(&model, &base, &JointVector::from_iterator(s.position.iter().copied())).t
+}
+
+fn sleep(s: f64) {
+    std::thread::sleep(Duration::from_secs_f64(s));
+}
+
+/// A slow back-and-forth along y for `secs` (keeps the arm moving, far from the floor).
+fn sway(dir: &std::path::Path, secs: f64) -> std::path::PathBuf {
+    let p = dir.join("sway.toml");
+    let mut text = String::new();
+    for k in 0..(secs / 2.0) as usize {
+        let v = if k % 2 == 0 { 0.02 } else { -0.02 };
+        text.push_str(&format!("[[segment]]\nrate = [0.0, {v}, 0.0, 0.0, 0.0, 0.0, 0.0]\nduration = 2.0\n"));
+    }
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_reset() {
+    let dir = tmp("restart");
+    let u = url(17971);
+    let scene = floor_scene(&dir);
+    let scene = scene.to_str().unwrap();
+    let monitor = Monitor::new(&u);
+    let mut arm = spawn("sim-arm", &["--lcm-url", &u]);
+    sleep(0.3);
+    let mut bridge = spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene]);
+    sleep(0.5);
+    let script = sway(&dir, 14.0);
+    let _hc = spawn("hand-controller", &["--lcm-url", &u, "--script", script.to_str().unwrap()]);
+    sleep(2.5);
+    // The arm unit dies and comes back (from its home pose, as a restarted
+    // simulator does); nobody touches the bridge.
+    let _ = arm.0.kill();
+    let _ = arm.0.wait();
+    let arm_killed = monitor.now();
+    sleep(0.5);
+    arm = spawn("sim-arm", &["--lcm-url", &u]);
+    sleep(3.0);
+    // The bridge dies and comes back; nobody touches the arm unit.
+    let _ = bridge.0.kill();
+    let _ = bridge.0.wait();
+    let bridge_killed = monitor.now();
+    sleep(0.5);
+    let _bridge = spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene]);
+    sleep(4.0);
+    let end = monitor.now();
+    drop(arm);
+
+    let st = statuses(&monitor);
+    let commands: Vec<(f64, ServoCommand)> = monitor
+        .on("STANDOFF_COMMAND")
+        .iter()
+        .filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?)))
+        .collect();
+    assert!(st.len() > 2000 && commands.len() > 2000, "{} statuses, {} commands", st.len(), commands.len());
+    let faults: Vec<_> = st.iter().filter(|(_, s)| s.state == ServoStatus::STATE_FAULT).collect();
+    assert!(faults.is_empty(), "the unit faulted: {:?}", faults.first().map(|(t, s)| (t, &s.message)));
+    // No jump: the unit refuses a setpoint that jumps from the previous one
+    // with a FAULT (none above). Across the restarts, the first command
+    // after each lies on the pose the unit reports (the bridge re-seeds from
+    // it after the gap); in between, commands lead the measured joints only
+    // by the servo lag.
+    let lead = |c: &ServoCommand, s: &ServoStatus| {
+        c.position.iter().zip(&s.position).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+    };
+    for (what, after) in [("arm unit", arm_killed + 0.2), ("bridge", bridge_killed + 0.2)] {
+        let (t, c) =
+            commands.iter().find(|(t, c)| *t > after && c.mode == ServoCommand::MODE_POSITION).unwrap();
+        let s = &st.iter().rev().find(|(ts, s)| ts <= t && s.sequence == c.status_sequence).unwrap().1;
+        assert!(
+            lead(c, s) < 0.003,
+            "the first command after the {what}'s restart is {} rad off the pose",
+            lead(c, s)
+        );
+    }
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for (t, c) in &commands {
+        if c.mode != ServoCommand::MODE_POSITION {
+            continue;
+        }
+        // The status this command answers: the latest with its sequence number.
+        let Some((_, answered)) = st.iter().rev().find(|(ts, s)| ts <= t && s.sequence == c.status_sequence)
+        else {
+            continue;
+        };
+        let d = lead(c, answered);
+        if d > worst.0 {
+            worst = (d, *t);
+        }
+    }
+    eprintln!(
+        "largest lead of a command over the status it answers: {:.5} rad at t = {:.2} s (unit killed at {arm_killed:.2} s, bridge at {bridge_killed:.2} s)",
+        worst.0, worst.1
+    );
+    let worst = worst.0;
+    assert!(worst < 0.03, "a command led the measured joints by {worst} rad (see above when)");
+    // Servoing again, and moving, after each restart, with no one resetting anything.
+    let servoing_moving = |from: f64, to: f64| {
+        let w: Vec<_> = st.iter().filter(|(t, _)| (from..to).contains(t)).collect();
+        let servo = w.iter().filter(|(_, s)| s.state == ServoStatus::STATE_SERVOING).count();
+        let span =
+            w.iter().map(|(_, s)| tip(s).y).fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(y), b.max(y)));
+        (servo as f64 / w.len().max(1) as f64, span.1 - span.0)
+    };
+    let (s1, m1) = servoing_moving(arm_killed + 1.5, bridge_killed);
+    let (s2, m2) = servoing_moving(bridge_killed + 1.5, end);
+    eprintln!(
+        "after the unit's restart: {:.0}% servoing, swayed {:.3} m; after the bridge's: {:.0}%, {:.3} m",
+        s1 * 100.0,
+        m1,
+        s2 * 100.0,
+        m2
+    );
+    assert!(s1 > 0.9 && m1 > 0.01, "after the arm unit's restart: servoing {s1}, moved {m1} m");
+    assert!(s2 > 0.9 && m2 > 0.01, "after the bridge's restart: servoing {s2}, moved {m2} m");
+}
+
+#[test]
+fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
+    let dir = tmp("pynode");
+    let u = url(17972);
+    let scene = floor_scene(&dir);
+    let (python, gen_dir) = python_lcm("lcm-gen-python-e2e");
+    let (model, base) = floor_arm();
+    let home = controller::kinematics::forward(&model, &base, &model.home_q);
+    let v = base.rotation * model.arm_angle_reference;
+    let home_task = TaskTarget::of(&home, &v);
+    let rpy = controller::so3::to_rpy(&home_task.rotation);
+    let goal = home.t + Vec3::new(0.05, 0.06, 0.0);
+    let monitor = Monitor::new(&u);
+    let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "13"]);
+    sleep(0.3);
+    let stats = dir.join("bridge.json");
+    let mut bridge = Proc(
+        Command::new(binary("bridge"))
+            .args([
+                "run",
+                "--lcm-url",
+                &u,
+                "--scene",
+                scene.to_str().unwrap(),
+                "--duration",
+                "10",
+                "--stats-json",
+            ])
+            .arg(&stats)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    sleep(0.7);
+    let args: Vec<String> = [0.02, 2.0, goal.x, goal.y, goal.z, rpy[0], rpy[1], rpy[2], home_task.phi]
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+    let t_node = monitor.now();
+    let out = Command::new(&python)
+        .arg(workspace().join("tests/py/lcm_node.py"))
+        .arg(&u)
+        .args(&args)
+        .env("PYTHONPATH", &gen_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t_traj = monitor.now();
+    sleep(5.0);
+    let st = statuses(&monitor);
+    let z_max = st
+        .iter()
+        .filter(|(t, _)| (t_node..t_traj).contains(t))
+        .map(|(_, s)| tip(s).z)
+        .fold(f64::MIN, f64::max);
+    let rise = z_max - home.t.z;
+    assert!((0.03..0.05).contains(&rise), "python's 2 s at 2 cm/s up raised the tool {rise:.4} m");
+    let last = tip(&st.last().unwrap().1);
+    assert!(bridge.0.wait().unwrap().success());
+    let stats = std::fs::read_to_string(&stats).unwrap();
+    assert!(
+        (last - goal).norm() < 0.003,
+        "python's trajectory goal {goal:?}, the tool is at {last:?}; bridge: {stats}"
+    );
+}
+
+/// Send `payload` on `channel` as an LCM datagram, or raw bytes when `channel` is empty.
+fn send(
+    socket: &std::net::UdpSocket,
+    dest: std::net::SocketAddr,
+    seq: &mut u32,
+    channel: &str,
+    payload: &[u8],
+) {
+    *seq += 1;
+    if channel.is_empty() {
+        socket.send_to(payload, dest).unwrap();
+        return;
+    }
+    let mut out = Vec::new();
+    datagram::build_short_into(*seq, channel, payload, &mut out).unwrap();
+    socket.send_to(&out, dest).unwrap();
+}
+
+#[test]
+fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
+    let dir = tmp("bad");
+    let u = url(17973);
+    let scene = floor_scene(&dir);
+    let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
+    let monitor = Monitor::new(&u);
+    let mut arm = Proc(
+        Command::new(binary("sim-arm"))
+            .args(["--lcm-url", &u, "--duration", "6", "--stats-json"])
+            .arg(&arm_stats)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    sleep(0.3);
+    let mut br = Proc(
+        Command::new(binary("bridge"))
+            .args([
+                "run",
+                "--lcm-url",
+                &u,
+                "--scene",
+                scene.to_str().unwrap(),
+                "--duration",
+                "5",
+                "--stats-json",
+            ])
+            .arg(&bridge_stats)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    sleep(1.2);
+    let before = monitor.now();
+    let (socket, dest, _) = std_socket(&LcmUrl::parse(&u).unwrap()).unwrap();
+    let mut seq = 0;
+    let junk: &[u8] = b"\x00\x01not an lcm message at all";
+    let teleop = TeleopCommand { enable: true, tool: [0.0, 0.0, -0.05, 0.0, 0.0, 0.0], ..Default::default() };
+    let mut truncated = teleop.to_bytes();
+    truncated.truncate(15);
+    let mut nan_teleop = teleop.clone();
+    nan_teleop.tool[2] = f64::NAN;
+    let mut inf_teleop = teleop.clone();
+    inf_teleop.arm_angle = f64::INFINITY;
+    let wrong_type = ParameterState::default().to_bytes();
+    let bad_status = |p: Vec<f64>| {
+        ServoStatus { state: ServoStatus::STATE_SERVOING, position: p, ..Default::default() }.to_bytes()
+    };
+    let param = |set, d: f64, th: f64| {
+        ParameterCommand {
+            set,
+            stand_off: d,
+            detection_threshold: th,
+            avoidance_enabled: false,
+            ..Default::default()
+        }
+        .to_bytes()
+    };
+    let traj = |target: [f64; 7], speed| TrajectoryCommand { target, speed, ..Default::default() }.to_bytes();
+    for _ in 0..2 {
+        // Raw datagrams that are not LCM at all, and a fragment header lying about its size.
+        send(&socket, dest, &mut seq, "", junk);
+        send(
+            &socket,
+            dest,
+            &mut seq,
+            "",
+            b"LC03\x00\x00\x00\x01\xff\xff\xff\xff\x00\x00\x00\x00\x00\x05\x00\x02",
+        );
+        for ch in [
+            "STANDOFF_STATUS",
+            "STANDOFF_COMMAND",
+            "STANDOFF_TELEOP",
+            "STANDOFF_PARAMETER_COMMAND",
+            "STANDOFF_TRAJECTORY",
+        ] {
+            send(&socket, dest, &mut seq, ch, junk);
+            send(&socket, dest, &mut seq, ch, &wrong_type);
+            send(&socket, dest, &mut seq, ch, &truncated);
+        }
+        // Well-formed, with bad values.
+        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![f64::NAN; 7]));
+        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![9.0; 7]));
+        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![0.0; 3]));
+        send(&socket, dest, &mut seq, "STANDOFF_TELEOP", &nan_teleop.to_bytes());
+        send(&socket, dest, &mut seq, "STANDOFF_TELEOP", &inf_teleop.to_bytes());
+        send(
+            &socket,
+            dest,
+            &mut seq,
+            "STANDOFF_PARAMETER_COMMAND",
+            &param(ParameterCommand::SET_STAND_OFF, f64::NAN, 0.0),
+        );
+        send(
+            &socket,
+            dest,
+            &mut seq,
+            "STANDOFF_PARAMETER_COMMAND",
+            &param(ParameterCommand::SET_STAND_OFF, 2.0, 0.0),
+        );
+        send(
+            &socket,
+            dest,
+            &mut seq,
+            "STANDOFF_PARAMETER_COMMAND",
+            &param(ParameterCommand::SET_THRESHOLD | ParameterCommand::SET_AVOIDANCE, 0.0, -1.0),
+        );
+        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([f64::NAN; 7], 0.5));
+        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 0.0], 0.5));
+        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([0.0; 7], 7.0));
+        // The reports' channels are the bridge's own outputs: junk there is someone else's noise.
+        send(&socket, dest, &mut seq, "STANDOFF_DETECTION", junk);
+        sleep(0.3);
+    }
+    sleep(1.5);
+    let after = monitor.now();
+    assert!(br.0.wait().unwrap().success());
+    assert!(arm.0.wait().unwrap().success());
+    let st = statuses(&monitor);
+    let at = |t: f64| &st.iter().rev().find(|(ts, _)| *ts <= t).unwrap().1;
+    let (a, b) = (at(before), at(after));
+    let moved = a.position.iter().zip(&b.position).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(moved < 1e-4, "the arm moved {moved} rad under bad input");
+    assert!(st.iter().all(|(_, s)| s.state != ServoStatus::STATE_FAULT), "the unit faulted");
+    // The bridge refused the bad parameters: still avoiding, at d_r = 10 cm.
+    let ps: Vec<ParameterState> =
+        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+    let last = ps.last().unwrap();
+    assert!(last.avoidance_enabled && last.stand_off == 0.1 && last.detection_threshold == 0.4, "{last:?}");
+    assert!(ps.iter().any(|p| !p.accepted && p.reason.contains("stand-off")), "no refusal was explained");
+    let j = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    eprintln!("sim-arm: {arm}\nbridge: {br}");
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
+    // Per round: 3 undecodable on each of the 5 channels, plus the bad values.
+    assert!(n(&arm, "bad_messages") >= 6, "{arm}");
+    assert!(n(&arm, "bad_datagrams") >= 4, "{arm}");
+    assert_eq!(n(&arm, "commands_refused"), 0, "{arm}");
+    assert!(n(&br, "bad_status") >= 2 * (3 + 3), "{br}");
+    assert!(n(&br, "bad_teleop") >= 2 * (3 + 2), "{br}");
+    assert!(n(&br, "bad_parameters") >= 2 * 3, "{br}");
+    assert!(n(&br, "parameters_refused") >= 2 * 3, "{br}");
+    assert_eq!(n(&br, "parameters_applied"), 0, "{br}");
+    assert!(n(&br, "bad_trajectory") >= 2 * 3, "{br}");
+    assert!(n(&br, "trajectories_refused") >= 2 * 3, "{br}");
+    assert_eq!(n(&br, "trajectories_accepted"), 0, "{br}");
+    assert!(n(&br, "bad_datagrams") >= 4, "{br}");
+}
+
+#[test]
+fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
+    let dir = tmp("keys");
+    let u = url(17974);
+    let scene = floor_scene(&dir);
+    let screen = dir.join("screen.txt");
+    let monitor = Monitor::new(&u);
+    let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "12"]);
+    sleep(0.3);
+    let _bridge =
+        spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene.to_str().unwrap(), "--duration", "11"]);
+    sleep(0.5);
+    // Enable at 1.5 s, +y ('a', auto-repeating every 0.1 s) from 2.0 to 3.5 s, stop,
+    // raise the stand-off by 1 cm, quit.
+    let mut keys = vec!["1.5: ".to_owned()];
+    keys.extend((0..15).map(|k| format!("{:.1}:a", 2.0 + 0.1 * k as f64)));
+    keys.extend(["3.6:x".to_owned(), "4.0:]".to_owned(), "5.0:esc".to_owned()]);
+    let t_start = monitor.now();
+    let (python, _) = python_lcm("lcm-gen-python-e2e");
+    let out = Command::new(python)
+        .arg(workspace().join("tests/py/keyboard_pty.py"))
+        .arg(&screen)
+        .arg(binary("hand-controller"))
+        .args(["--", "--keyboard", "--lcm-url", &u, "--speed", "0.05", "--"])
+        .args(&keys)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("exit 0"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let st = statuses(&monitor);
+    let at = |t: f64| tip(&st.iter().rev().find(|(ts, _)| *ts <= t).unwrap().1);
+    let (a, b) = (at(t_start + 1.8), at(t_start + 4.8));
+    let d = b - a;
+    eprintln!("keyboard moved the tool by {d:?}");
+    // 1.5 s of key repeats at 5 cm/s (+ up to the hold): 7.5–10 cm along +y only.
+    assert!((0.06..0.11).contains(&d.y), "moved {:.4} m along y", d.y);
+    assert!(d.x.abs() < 0.005 && d.z.abs() < 0.005, "moved off-axis: {d:?}");
+    let ps: Vec<ParameterState> =
+        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+    assert!(
+        ps.iter().any(|p| p.command_sequence == 1 && p.accepted && (p.stand_off - 0.11).abs() < 1e-12),
+        "{:?}",
+        ps.last()
+    );
+    // What the operator saw (pyte's screens, in order).
+    let text = std::fs::read_to_string(&screen).unwrap();
+    let screens: Vec<&str> = text.split('\u{c}').collect();
+    let first = |needle: &str| screens.iter().position(|s| s.contains(needle));
+    let old = first("stand-off d_r 10.0 cm").expect("the panel never showed the scene's stand-off");
+    let new = first("stand-off d_r 11.0 cm").expect("the panel never showed the new stand-off");
+    assert!(old < new);
+    assert!(first("WITHIN THRESHOLD").is_some(), "no yellow light: the floor is within 40 cm");
+    assert!(
+        first("nearest: tool ↔ floor_box").is_some() || first("nearest: forearm ↔ floor_box").is_some(),
+        "nearest pair not shown"
+    );
+    assert!(
+        first("dead-man ENABLED").is_some() && first("motion +y").is_some(),
+        "the teleop state was not shown"
+    );
+    // Quitting released the dead-man.
+    let last_teleop: TeleopCommand =
+        bridge::lcm::decode(&monitor.on("STANDOFF_TELEOP").last().unwrap().data).unwrap();
+    assert!(!last_teleop.enable);
+}
