@@ -67,6 +67,10 @@ pub struct CycleConfig {
     /// Largest teleop rates accepted (m/s, rad/s); larger ones are clamped.
     pub max_linear_rate: f64,
     pub max_angular_rate: f64,
+    /// Remove the part of a teleop motion that points into an intruded
+    /// tool-tip zone (Experiment 6). Off, teleop is a planned reference that
+    /// avoidance alone keeps off the obstacle (Experiments 1–5).
+    pub nullify_teleop: bool,
 }
 
 impl Default for CycleConfig {
@@ -79,6 +83,7 @@ impl Default for CycleConfig {
             status_timeout: 0.1,
             max_linear_rate: 0.25,
             max_angular_rate: 1.0,
+            nullify_teleop: true,
         }
     }
 }
@@ -457,7 +462,7 @@ impl Cycle {
                 )
             };
             let mut lin = lin;
-            let nullify = self.avoidance.params().enabled;
+            let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
             if let (true, Some(tip)) = (nullify, self.detector.report().zones.tool_tip) {
                 let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
                 let away = tip.q - tip.p;

@@ -1,11 +1,16 @@
 //! # bridge — standoff's servo-loop host and command-line tools
 //!
 //! The binary `bridge` is a thin wrapper over [`cli::run`]; each subcommand
-//! lives in its own module under [`cli`].
+//! lives in its own module under [`cli`]. [`cycle`] is one servo cycle
+//! (pure), [`servo`] the loop on the wire, [`unit`] the reference model of
+//! an arm unit behind the servo-level protocol (pure; `sim-arm` serves it on
+//! the wire, [`scenario`] runs it in process).
 
 pub mod cli;
 pub mod cycle;
 pub mod lcm;
 pub mod parse;
 pub mod rt;
+pub mod scenario;
 pub mod servo;
+pub mod unit;

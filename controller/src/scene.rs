@@ -55,10 +55,11 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The scenes shipped in `scenes/`, by name.
-pub const BUILTIN_NAMES: [&str; 2] = ["rrc-lab", "ranger"];
+pub const BUILTIN_NAMES: [&str; 3] = ["rrc-lab", "rrc-cell", "ranger"];
 
-const BUILTIN: [(&str, &str); 2] = [
+const BUILTIN: [(&str, &str); 3] = [
     ("rrc-lab", include_str!("../../scenes/rrc-lab.toml")),
+    ("rrc-cell", include_str!("../../scenes/rrc-cell.toml")),
     ("ranger", include_str!("../../scenes/ranger.toml")),
 ];
 
@@ -163,15 +164,25 @@ pub struct Scene {
 impl Scene {
     /// A shipped scene by name (`rrc-lab`, `ranger`) or a scene file by path.
     pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
+        Self::load_with(name_or_path, "")
+    }
+
+    /// [`Scene::load`], with more scene TOML appended (e.g. a scenario's
+    /// own `[[object]]` tables on top of a shipped scene).
+    pub fn load_with(name_or_path: &str, extra: &str) -> Result<Self, SceneError> {
         if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Self::from_toml_str(text, &format!("scenes/{name}.toml"), None);
+            return Self::from_toml_str(&format!("{text}\n{extra}"), &format!("scenes/{name}.toml"), None);
         }
         let path = Path::new(name_or_path);
         if path.extension().is_some_and(|e| e == "toml") || path.exists() {
             let file = path.display().to_string();
             let text = std::fs::read_to_string(path)
                 .map_err(|source| SceneError::Io { file: file.clone(), source })?;
-            return Self::from_toml_str(&text, &file, path.parent().map(Path::to_path_buf));
+            return Self::from_toml_str(
+                &format!("{text}\n{extra}"),
+                &file,
+                path.parent().map(Path::to_path_buf),
+            );
         }
         Err(SceneError::Unknown(name_or_path.to_owned()))
     }

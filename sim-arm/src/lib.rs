@@ -2,14 +2,14 @@
 //!
 //! It speaks standoff's servo-level protocol (`docs/servo-protocol.md`):
 //! it is the clock, streaming `servo_status_t` every period (400 Hz by
-//! default) and taking the latest `servo_command_t` each period.
+//! default) and taking every `servo_command_t` that arrived each period.
 //!
 //! | module | what |
 //! |---|---|
-//! | [`unit`] | the unit itself, pure: dynamics, states, watchdog, refusals |
+//! | [`unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (it lives in `bridge::unit`, so `bridge scenario` can run it in process) |
 //! | [`pacer`] | absolute-deadline pacing on `clock_nanosleep` |
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
 
 pub mod pacer;
 pub mod server;
-pub mod unit;
+pub use bridge::unit;

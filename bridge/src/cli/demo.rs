@@ -96,6 +96,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         d_k: 0.005,
         threshold: None,
         list_threshold: None,
+        no_nullify: false,
         no_avoidance: args.no_avoidance,
         iterations: 3,
         duration: Some(duration),

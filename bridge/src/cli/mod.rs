@@ -7,6 +7,7 @@ pub mod demo;
 pub mod detect;
 pub mod kin;
 pub mod run;
+pub mod scenario;
 pub mod stability;
 
 /// standoff: real-time whole-arm collision avoidance for 7-DOF arms
@@ -30,6 +31,8 @@ pub enum Command {
     Stability(Box<stability::StabilityArgs>),
     /// The embedded demo (README's first command).
     Demo(demo::DemoArgs),
+    /// The paper's simulations and experiments (or your scenario file), avoidance off and on, with plots and a JSON verdict.
+    Scenario(Box<scenario::ScenarioArgs>),
 }
 
 /// Run a parsed command line; the exit code says how it went.
@@ -40,6 +43,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Stability(args) => stability::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Scenario(args) => scenario::run(&args),
     }
 }
 

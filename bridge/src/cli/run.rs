@@ -69,6 +69,10 @@ pub struct RunArgs {
     /// Turn avoidance off (the same commands run without it).
     #[arg(long)]
     pub no_avoidance: bool,
+    /// Follow teleop as a planned reference: do not nullify motion into an
+    /// intruded tool-tip zone (avoidance alone keeps the arm off).
+    #[arg(long)]
+    pub no_nullify: bool,
     /// Configuration-control iterations per cycle.
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,

@@ -24,7 +24,7 @@
 //! command never moves the arm. The watchdog: no valid command for
 //! `watchdog_periods` periods while SERVOING → hold and report it.
 
-use bridge::lcm::types::{ServoCommand, ServoStatus};
+use crate::lcm::types::{ServoCommand, ServoStatus};
 use controller::model::ArmModel;
 use controller::{JointVector, N_JOINTS};
 

@@ -1,0 +1,96 @@
+//! `bridge scenario`: the paper's simulations and experiments, one command
+//! each, with avoidance off and on; a JSON summary held to the paper's
+//! figures and plots in the manner of Figures 15–22.
+
+use crate::scenario::{self, Loaded};
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, Args, Clone)]
+pub struct ScenarioArgs {
+    /// A shipped scenario (sim1, sim2, exp1 … exp6) or `all`.
+    pub name: Option<String>,
+    /// List the shipped scenarios and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Run your own scenario file instead (format in the README).
+    #[arg(long, conflicts_with = "name")]
+    pub file: Option<PathBuf>,
+    /// Folder for NAME.json and the plots (SVG and PNG).
+    #[arg(long, default_value = "scenario-output")]
+    pub out: PathBuf,
+    /// Print each JSON summary on stdout (instead of the one-line verdicts).
+    #[arg(long)]
+    pub json: bool,
+    /// Skip the plots (JSON only).
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+fn verdict(s: &scenario::metrics::Summary) {
+    println!("{:<6} {}  {}", s.name, if s.pass { "PASS" } else { "FAIL" }, s.title);
+    for c in &s.checks {
+        let bound = match (c.min, c.max) {
+            (Some(a), Some(b)) => format!("in [{a}, {b}]"),
+            (Some(a), None) => format!("≥ {a}"),
+            (None, Some(b)) => format!("≤ {b}"),
+            (None, None) => String::new(),
+        };
+        println!(
+            "         {} {:?}{}{} = {:.5} {bound}  (avoidance {}; {})",
+            if c.pass { "ok  " } else { "FAIL" },
+            c.metric,
+            c.object.as_ref().map(|o| format!(" {o}")).unwrap_or_default(),
+            c.coordinate.map(|i| format!(" [{i}]")).unwrap_or_default(),
+            c.value,
+            if c.avoidance { "on" } else { "off" },
+            c.figure
+        );
+    }
+    if s.unit_refusals != [0, 0] {
+        println!("         FAIL the arm unit refused {:?} commands (on, off)", s.unit_refusals);
+    }
+}
+
+pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
+    if args.list {
+        for (name, _) in scenario::BUILTIN {
+            let s = scenario::builtin(name)?;
+            println!("{name:<6} {}\n       paper: {}", s.spec.title, s.spec.figure);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let todo: Vec<Loaded> = match (&args.file, args.name.as_deref()) {
+        (Some(f), _) => vec![scenario::from_file(f)?],
+        (None, Some("all")) => {
+            scenario::BUILTIN.iter().map(|(n, _)| scenario::builtin(n)).collect::<Result<_, _>>()?
+        }
+        (None, Some(n)) => vec![scenario::builtin(n)?],
+        (None, None) => anyhow::bail!("name a scenario (see --list), `all`, or --file FILE"),
+    };
+    let mut all_pass = true;
+    for s in &todo {
+        let (summary, off, on) = scenario::evaluate(s)?;
+        if args.no_plots {
+            let dir = &args.out;
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            let p = dir.join(format!("{}.json", s.spec.name));
+            std::fs::write(&p, serde_json::to_string_pretty(&summary)? + "\n")
+                .with_context(|| format!("writing {}", p.display()))?;
+        } else {
+            scenario::write_outputs(s, &summary, &off, &on, &args.out)?;
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+        } else {
+            verdict(&summary);
+        }
+        all_pass &= summary.pass;
+    }
+    if !args.json {
+        println!("outputs in {}", args.out.display());
+    }
+    Ok(if all_pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

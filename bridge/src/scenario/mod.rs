@@ -1,0 +1,103 @@
+//! The paper's simulations and experiments as canned scenarios (and the
+//! user's own, from a TOML file): run deterministically with avoidance off
+//! and on, summarised as JSON against the paper's figures (SPEC §9), and
+//! plotted in the manner of Figures 15–22.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`spec`] | the scenario file format, validated field by field |
+//! | [`run`] | the deterministic runs: injected clock, in-process arm unit |
+//! | [`metrics`] | clearances, intrusions, tracking errors, perturbation peaks, verdicts |
+//! | [`plot`] | the figures (plotters) |
+//! | [`render`] | SVG text to outlines and PNG with an embedded font (usvg, resvg) |
+
+pub mod metrics;
+pub mod plot;
+pub mod render;
+pub mod run;
+pub mod spec;
+
+use spec::ScenarioFile;
+use std::path::{Path, PathBuf};
+
+/// The shipped scenarios (`scenarios/*.toml`), in the paper's order.
+pub const BUILTIN: [(&str, &str); 8] = [
+    ("sim1", include_str!("../../../scenarios/sim1.toml")),
+    ("sim2", include_str!("../../../scenarios/sim2.toml")),
+    ("exp1", include_str!("../../../scenarios/exp1.toml")),
+    ("exp2", include_str!("../../../scenarios/exp2.toml")),
+    ("exp3", include_str!("../../../scenarios/exp3.toml")),
+    ("exp4", include_str!("../../../scenarios/exp4.toml")),
+    ("exp5", include_str!("../../../scenarios/exp5.toml")),
+    ("exp6", include_str!("../../../scenarios/exp6.toml")),
+];
+
+/// A scenario and the folder its relative paths are resolved against.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub spec: ScenarioFile,
+    pub base: Option<PathBuf>,
+}
+
+/// Why a scenario could not be loaded or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("unknown scenario `{0}` (try --list, or --file FILE)")]
+    Unknown(String),
+    #[error("{0}")]
+    Spec(#[from] spec::SpecError),
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{name}: {message}")]
+    Run { name: String, message: String },
+}
+
+/// A shipped scenario by name.
+pub fn builtin(name: &str) -> Result<Loaded, ScenarioError> {
+    let (n, text) =
+        BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| ScenarioError::Unknown(name.into()))?;
+    Ok(Loaded { spec: ScenarioFile::parse(text, &format!("scenarios/{n}.toml"))?, base: None })
+}
+
+/// A user's scenario file.
+pub fn from_file(path: &Path) -> Result<Loaded, ScenarioError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
+    let spec = ScenarioFile::parse(&text, &path.display().to_string())?;
+    Ok(Loaded { spec, base: path.parent().map(Path::to_path_buf) })
+}
+
+/// Run a scenario both ways and summarise it.
+pub fn evaluate(s: &Loaded) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
+    let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
+    let (off, on) = run::run(&s.spec, s.base.as_deref()).map_err(|e| err(e.to_string()))?;
+    let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
+    Ok((summary, off, on))
+}
+
+/// Write `NAME.json` and every plot (SVG and PNG) into `dir`; returns the files written.
+pub fn write_outputs(
+    s: &Loaded,
+    summary: &metrics::Summary,
+    off: &run::Run,
+    on: &run::Run,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, ScenarioError> {
+    let io = |p: &Path, source| ScenarioError::Io { path: p.display().to_string(), source };
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let mut files = Vec::new();
+    let json = dir.join(format!("{}.json", s.spec.name));
+    let text = serde_json::to_string_pretty(summary)
+        .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;
+    std::fs::write(&json, text + "\n").map_err(|e| io(&json, e))?;
+    files.push(json);
+    for p in &s.spec.plots {
+        let (stem, svg) = plot::draw(p, &s.spec.name, &s.spec.title, off, on)
+            .map_err(|message| ScenarioError::Run { name: s.spec.name.clone(), message })?;
+        render::write(dir, &stem, &svg)
+            .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;
+        files.push(dir.join(format!("{stem}.svg")));
+        files.push(dir.join(format!("{stem}.png")));
+    }
+    Ok(files)
+}

@@ -1,0 +1,246 @@
+//! Plots in the manner of the paper's Figures 15–22: reference against
+//! achieved coordinates, spring and damper parts, paths in a plane, arm
+//! angle — each with avoidance off (red) and on (blue), the reference in
+//! grey. Drawn with plotters as SVG, then outlined and rasterised
+//! ([`super::render`]).
+
+use super::run::{Run, Sample};
+use super::spec::{PlotKind, PlotSpec};
+use plotters::prelude::*;
+
+const NAMES: [&str; 7] = ["x", "y", "z", "roll", "pitch", "yaw", "arm angle φ"];
+const ZONES: [&str; 3] = ["tool tip", "wrist", "elbow"];
+const GREY: RGBColor = RGBColor(140, 140, 140);
+const OFF: RGBColor = RGBColor(200, 40, 40);
+const ON: RGBColor = RGBColor(30, 80, 200);
+const LIGHT_ON: RGBColor = RGBColor(140, 170, 235);
+const DAMPER: RGBColor = RGBColor(20, 150, 60);
+
+/// Display units: cm for positions, degrees for angles.
+fn scale(i: usize) -> (f64, &'static str) {
+    if i < 3 { (100.0, "cm") } else { (180.0 / std::f64::consts::PI, "°") }
+}
+
+fn every(run: &Run) -> usize {
+    (run.samples.len() / 1500).max(1)
+}
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = vals
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+type Err = String;
+
+fn e<E: std::fmt::Debug>(x: E) -> Err {
+    format!("{x:?}")
+}
+
+fn series(run: &Run, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
+    run.samples.iter().step_by(every(run)).map(|s| (s.t, f(s))).filter(|(_, v)| v.is_finite()).collect()
+}
+
+/// Reference/achieved of the given coordinates against time.
+fn coordinates(svg: &mut String, title: &str, off: &Run, on: &Run, coords: &[usize]) -> Result<(), Err> {
+    let h = 40 + 230 * coords.len() as u32;
+    let root = SVGBackend::with_string(svg, (900, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let (top, rest) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    let t_end = on.samples.last().map_or(1.0, |s| s.t);
+    for (area, &c) in rest.split_evenly((coords.len(), 1)).iter().zip(coords) {
+        let (k, unit) = scale(c);
+        let data = [
+            ("reference", series(on, |s| s.reference[c] * k), GREY),
+            ("achieved, avoidance off", series(off, |s| s.achieved[c] * k), OFF),
+            ("commanded, avoidance on", series(on, |s| s.commanded[c] * k), LIGHT_ON),
+            ("achieved, avoidance on", series(on, |s| s.achieved[c] * k), ON),
+        ];
+        let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)));
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(34)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..t_end, y0..y1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(format!("{} ({unit})", NAMES[c]))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(e)?;
+        for (label, d, color) in data {
+            chart
+                .draw_series(LineSeries::new(d, color.stroke_width(2)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
+}
+
+/// Spring and damper parts (avoidance on) and the intrusion (on and off) of each zone that saw an obstacle.
+fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> {
+    let zones: Vec<usize> =
+        (0..3).filter(|&z| on.samples.iter().any(|s| s.spring[z] != 0.0 || s.damper[z] != 0.0)).collect();
+    let zones = if zones.is_empty() { vec![0] } else { zones };
+    let h = 40 + 460 * zones.len() as u32;
+    let root = SVGBackend::with_string(svg, (900, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let (top, rest) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    let t_end = on.samples.last().map_or(1.0, |s| s.t);
+    let panels = rest.split_evenly((2 * zones.len(), 1));
+    for (i, &z) in zones.iter().enumerate() {
+        let parts = [
+            ("spring part", series(on, |s| s.spring[z] * 100.0), ON),
+            ("damper part", series(on, |s| s.damper[z] * 100.0), DAMPER),
+        ];
+        let intr = [
+            ("intrusion, avoidance off", series(off, |s| s.intrusion[z] * 100.0), OFF),
+            ("intrusion, avoidance on", series(on, |s| s.intrusion[z] * 100.0), ON),
+        ];
+        for (area, data, ylabel) in [
+            (&panels[2 * i], &parts[..], format!("{} perturbation parts (cm)", ZONES[z])),
+            (&panels[2 * i + 1], &intr[..], format!("{} intrusion d_r − d (cm)", ZONES[z])),
+        ] {
+            let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)).chain([0.0]));
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(34)
+                .y_label_area_size(64)
+                .build_cartesian_2d(0.0..t_end, y0..y1)
+                .map_err(e)?;
+            chart
+                .configure_mesh()
+                .x_desc("t (s)")
+                .y_desc(ylabel)
+                .light_line_style(WHITE.mix(0.0))
+                .draw()
+                .map_err(e)?;
+            chart
+                .draw_series(LineSeries::new([(0.0, 0.0), (t_end, 0.0)], GREY.stroke_width(1)))
+                .map_err(e)?;
+            for (label, d, color) in data.iter().cloned() {
+                chart
+                    .draw_series(LineSeries::new(d, color.stroke_width(2)))
+                    .map_err(e)?
+                    .label(label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// The tool path in a plane (axes `a`, `b` ∈ 0..3), equal scales.
+fn path(svg: &mut String, title: &str, off: &Run, on: &Run, a: usize, b: usize) -> Result<(), Err> {
+    let root = SVGBackend::with_string(svg, (760, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let (top, area) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    let pts = |run: &Run, f: fn(&Sample) -> [f64; 7]| -> Vec<(f64, f64)> {
+        run.samples
+            .iter()
+            .step_by(every(run))
+            .map(|s| (f(s)[a] * 100.0, f(s)[b] * 100.0))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect()
+    };
+    let data = [
+        ("reference", pts(on, |s| s.reference), GREY),
+        ("avoidance off", pts(off, |s| s.achieved), OFF),
+        ("avoidance on", pts(on, |s| s.achieved), ON),
+    ];
+    let (x0, x1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.0)));
+    let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)));
+    // Equal scales: widen the narrower range.
+    let span = (x1 - x0).max(y1 - y0);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let mut chart = ChartBuilder::on(&area)
+        .margin(14)
+        .x_label_area_size(38)
+        .y_label_area_size(64)
+        .build_cartesian_2d(cx - span / 2.0..cx + span / 2.0, cy - span / 2.0..cy + span / 2.0)
+        .map_err(e)?;
+    let axis = ["x", "y", "z"];
+    chart
+        .configure_mesh()
+        .x_desc(format!("{} (cm)", axis[a]))
+        .y_desc(format!("{} (cm)", axis[b]))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(e)?;
+    for (label, d, color) in data {
+        chart
+            .draw_series(LineSeries::new(d, color.stroke_width(2)))
+            .map_err(e)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)
+}
+
+/// Draw one plot as SVG (with text), and its file stem.
+pub fn draw(
+    spec: &PlotSpec,
+    scenario: &str,
+    title: &str,
+    off: &Run,
+    on: &Run,
+) -> Result<(String, String), Err> {
+    let mut svg = String::new();
+    let stem = match spec.kind {
+        PlotKind::Coordinates => {
+            let cs = spec.coordinates.clone().unwrap_or_else(|| vec![0, 1, 2]);
+            coordinates(&mut svg, &format!("{title}: reference and achieved"), off, on, &cs)?;
+            let names: Vec<String> = cs.iter().map(|c| c.to_string()).collect();
+            format!("{scenario}-coordinates-{}", names.join(""))
+        }
+        PlotKind::Parts => {
+            parts(&mut svg, &format!("{title}: spring and damper parts"), off, on)?;
+            format!("{scenario}-parts")
+        }
+        PlotKind::ArmAngle => {
+            coordinates(&mut svg, &format!("{title}: arm angle"), off, on, &[6])?;
+            format!("{scenario}-arm-angle")
+        }
+        PlotKind::Path => {
+            let plane = spec.plane.as_deref().unwrap_or("xy");
+            let idx = |c: u8| usize::from(c - b'x');
+            let p = plane.as_bytes();
+            path(&mut svg, &format!("{title}: tool path in {plane}"), off, on, idx(p[0]), idx(p[1]))?;
+            format!("{scenario}-path-{plane}")
+        }
+    };
+    Ok((stem, svg))
+}

@@ -1,0 +1,282 @@
+//! Running a scenario deterministically: simulated time (an injected clock:
+//! cycle k is at t = k/rate), the bridge's own [`Cycle`] against the
+//! reference arm unit model ([`crate::unit::ArmUnit`]), teleop rates from
+//! the scenario's segments — no sockets, no wall clock, so a run is the
+//! same on every machine. `sim1` and `sim2` run the paper's single-
+//! coordinate simulations (`controller::avoidance::sim`).
+
+use super::spec::{Kind, ScenarioFile};
+use crate::cycle::{Cycle, CycleConfig};
+use crate::lcm::types::{ServoStatus, TeleopCommand};
+use crate::unit::{ArmUnit, UnitParams};
+use controller::avoidance::sim::{Sim1, Sim2, Trace};
+use controller::avoidance::{AvoidanceParams, Gains};
+use controller::config_control::{self, Params, TaskTarget};
+use controller::scene::Scene;
+use controller::{JointVector, Vec3, so3};
+
+/// One cycle's record.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    pub t: f64,
+    /// Task coordinates x, y, z (m), roll, pitch, yaw (rad), φ (rad).
+    pub reference: [f64; 7],
+    pub commanded: [f64; 7],
+    pub achieved: [f64; 7],
+    /// Per zone (tool tip, wrist, elbow): intrusion d_r − d (m, NaN when no
+    /// obstacle is near), spring and damper parts (m).
+    pub intrusion: [f64; 3],
+    pub spring: [f64; 3],
+    pub damper: [f64; 3],
+    pub applying: bool,
+}
+
+/// One run (avoidance on or off).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Run {
+    pub avoidance: bool,
+    pub samples: Vec<Sample>,
+    /// Object names (the scene's, or the simulation's one obstacle).
+    pub objects: Vec<String>,
+    /// Stand-off d_r of each object (m).
+    pub stand_off: Vec<f64>,
+    /// Per sample, per object: the least distance to the arm (m; +∞ when
+    /// beyond the detection threshold).
+    pub distance: Vec<Vec<f64>>,
+    /// Commands the arm unit refused (a jump or a limit): should be 0.
+    pub refusals: u64,
+}
+
+/// Why a scenario could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("scene: {0}")]
+    Scene(String),
+    #[error("arm `{0}` is not in the scene")]
+    Arm(String),
+    #[error("start pose: {0}")]
+    Start(String),
+    #[error("avoidance parameters: {0}")]
+    Avoidance(String),
+    #[error("the bridge refused a status: {0}")]
+    Cycle(String),
+}
+
+/// Seven task coordinates of a target (roll/pitch/yaw about world x, y, z).
+pub fn task7(t: &TaskTarget) -> [f64; 7] {
+    let rpy = so3::to_rpy(&t.rotation);
+    [t.position.x, t.position.y, t.position.z, rpy[0], rpy[1], rpy[2], t.phi]
+}
+
+/// Resolve the scene path of a scenario: shipped names as they are,
+/// relative paths against the scenario file's folder.
+pub fn scene_path(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Option<String> {
+    let s = spec.scene.as_ref()?;
+    if s.ends_with(".toml")
+        && let Some(dir) = base
+        && std::path::Path::new(s).is_relative()
+    {
+        return Some(dir.join(s).display().to_string());
+    }
+    Some(s.clone())
+}
+
+/// The cycle, the arm unit and the start joints for a scenario.
+pub fn setup(
+    spec: &ScenarioFile,
+    base: Option<&std::path::Path>,
+    avoidance: bool,
+) -> Result<(Cycle, ArmUnit, JointVector), RunError> {
+    let scene_name = scene_path(spec, base).ok_or_else(|| RunError::Scene("no scene".into()))?;
+    let scene =
+        Scene::load_with(&scene_name, &spec.objects_toml()).map_err(|e| RunError::Scene(e.to_string()))?;
+    let mut db = scene.database;
+    let arm = match &spec.arm {
+        Some(name) => db.arm_index(name).map_err(|_| RunError::Arm(name.clone()))?,
+        None => 0,
+    };
+    if arm >= db.arms.len() {
+        return Err(RunError::Arm("0".into()));
+    }
+    let a = &spec.avoidance;
+    if let Some(d) = a.tool_zone {
+        db.tool_zone = d;
+    }
+    if let Some(t) = a.threshold {
+        db.threshold = t;
+        db.build_lists();
+    }
+    let mut params = AvoidanceParams {
+        gains: Gains::uniform(spec.gains.kp, spec.gains.ki),
+        enabled: avoidance,
+        stand_off: a.stand_off,
+        ..AvoidanceParams::default()
+    };
+    if let Some(d) = a.d_k {
+        params.loops.d_k = d;
+    }
+    if let Some(g) = a.max_local_gain {
+        params.loops.max_local_gain = g;
+    }
+    // Start pose: solved from the home pose.
+    let st = spec.start.as_ref().ok_or_else(|| RunError::Start("missing".into()))?;
+    let inst = &db.arms[arm];
+    let v = inst.base.rotation * inst.model.arm_angle_reference;
+    let home = controller::kinematics::forward(&inst.model, &inst.base, &inst.model.home_q);
+    let q0 = match (st.q_deg, st.position, st.rpy_deg) {
+        (Some(q), _, _) => JointVector::from_iterator(q.iter().map(|d| d.to_radians())),
+        (None, Some(position), Some(rpy)) => {
+            let r = rpy.map(f64::to_radians);
+            let target = TaskTarget {
+                position: Vec3::from(position),
+                rotation: so3::from_rpy(r[0], r[1], r[2]),
+                phi: st.phi_deg.map_or(home.arm_angle(&v).phi, f64::to_radians),
+            };
+            let solved = config_control::solve(
+                &inst.model,
+                &inst.base,
+                &inst.model.home_q,
+                &target,
+                &Params { max_iterations: 5000, reference: v, ..Params::for_model(&inst.model) },
+            );
+            if solved.residual.max() > 1e-6 {
+                return Err(RunError::Start(format!(
+                    "the arm cannot reach it (residual {:.2e}: position, rpy_deg or phi_deg out of reach)",
+                    solved.residual.max()
+                )));
+            }
+            solved.q
+        }
+        _ => return Err(RunError::Start("give position and rpy_deg, or q_deg".into())),
+    };
+    let model = inst.model.clone();
+    db.set_joints(arm, &q0).map_err(|e| RunError::Start(e.to_string()))?;
+    let config =
+        CycleConfig { arm, avoidance: params, nullify_teleop: spec.nullify_teleop, ..CycleConfig::default() };
+    let cycle = Cycle::new(db, config).map_err(|e| RunError::Avoidance(e.to_string()))?;
+    let unit = ArmUnit::new(model, q0, UnitParams::default());
+    Ok((cycle, unit, q0))
+}
+
+/// Run an arm scenario with avoidance on or off.
+fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool) -> Result<Run, RunError> {
+    let (mut cycle, mut unit, _) = setup(spec, base, avoidance)?;
+    let dt = 1.0 / spec.rate_hz;
+    let objects: Vec<String> = cycle.db.objects.iter().map(|o| o.name.clone()).collect();
+    let stand_off: Vec<f64> =
+        cycle.db.objects.iter().map(|o| spec.avoidance.stand_off.unwrap_or(o.stand_off)).collect();
+    let steps = ((spec.motion_time() + spec.settle) / dt).round() as usize;
+    let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
+    run.samples.reserve(steps);
+    let mut status = ServoStatus::default();
+    let mut seg = 0;
+    let mut seg_end = spec.segments[0].duration;
+    let arm = cycle.config.arm;
+    let v = {
+        let a = &cycle.db.arms[arm];
+        a.base.rotation * a.model.arm_angle_reference
+    };
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        while seg < spec.segments.len() && t >= seg_end - 1e-12 {
+            seg += 1;
+            seg_end += spec.segments.get(seg).map_or(0.0, |s| s.duration);
+        }
+        let tc = match spec.segments.get(seg) {
+            Some(s) => TeleopCommand {
+                enable: true,
+                mode: TeleopCommand::MODE_RATE,
+                tool: [s.rate[0], s.rate[1], s.rate[2], s.rate[3], s.rate[4], s.rate[5]],
+                arm_angle: s.rate[6],
+                ..Default::default()
+            },
+            None => TeleopCommand::default(),
+        };
+        cycle.on_teleop(&tc, t).map_err(|e| RunError::Cycle(e.to_string()))?;
+        unit.status((t * 1e6) as i64, k as i64, &mut status);
+        let cmd = cycle.on_status(&status, t).map_err(|e| RunError::Cycle(e.to_string()))?.clone();
+        if unit.command(&cmd, dt).is_err() {
+            run.refusals += 1;
+        }
+        unit.step(dt);
+        let a = &cycle.db.arms[arm];
+        let achieved = TaskTarget::of(&a.pose, &v);
+        let st = cycle.avoidance().status();
+        let mut d = vec![f64::INFINITY; run.objects.len()];
+        for p in &cycle.detection().within {
+            if let Some(x) = d.get_mut(p.object) {
+                *x = x.min(p.distance);
+            }
+        }
+        // Intrusion per zone from detection (so the run without avoidance has it too).
+        let z = &cycle.detection().zones;
+        let intrusion = [z.tool_tip, z.wrist, z.elbow]
+            .map(|p| p.map_or(f64::NAN, |p| spec.avoidance.stand_off.unwrap_or(p.stand_off) - p.distance));
+        run.distance.push(d);
+        run.samples.push(Sample {
+            t,
+            reference: cycle.outcome.reference.as_ref().map_or([f64::NAN; 7], task7),
+            commanded: cycle.outcome.commanded.as_ref().map_or([f64::NAN; 7], task7),
+            achieved: task7(&achieved),
+            intrusion,
+            spring: st.zones.map(|z| z.spring),
+            damper: st.zones.map(|z| z.damper),
+            applying: st.applying,
+        });
+    }
+    Ok(run)
+}
+
+/// A single-coordinate trace as a run: coordinate `coord`, zone `zone`.
+fn from_trace(
+    trace: &Trace,
+    avoidance: bool,
+    coord: usize,
+    zone: usize,
+    object: &str,
+    stand_off: f64,
+) -> Run {
+    let mut run =
+        Run { avoidance, objects: vec![object.to_owned()], stand_off: vec![stand_off], ..Run::default() };
+    for i in 0..trace.t.len() {
+        let mut s = Sample { t: trace.t[i], ..Sample::default() };
+        s.reference[coord] = trace.reference[i];
+        s.commanded[coord] = trace.commanded[i];
+        s.achieved[coord] = trace.achieved[i];
+        s.intrusion = [f64::NAN; 3];
+        s.intrusion[zone] = trace.intrusion[i];
+        s.spring[zone] = trace.spring[i];
+        s.damper[zone] = trace.damper[i];
+        s.applying = trace.commanded[i] != trace.reference[i];
+        run.distance.push(vec![stand_off - trace.intrusion[i]]);
+        run.samples.push(s);
+    }
+    run
+}
+
+/// Both runs of a scenario: (without avoidance, with avoidance).
+pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, Run), RunError> {
+    match spec.kind {
+        Kind::Arm => Ok((run_arm(spec, base, false)?, run_arm(spec, base, true)?)),
+        Kind::Sim1 => {
+            let mut sim = Sim1::default();
+            sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
+            let d_r = sim.stand_off();
+            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
+            Ok((
+                from_trace(&go(false)?, false, 0, 0, "wall", d_r),
+                from_trace(&go(true)?, true, 0, 0, "wall", d_r),
+            ))
+        }
+        Kind::Sim2 => {
+            let mut sim = Sim2::default();
+            sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
+            let d_r = sim.stand_off;
+            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
+            Ok((
+                from_trace(&go(false)?, false, 6, 2, "bar", d_r),
+                from_trace(&go(true)?, true, 6, 2, "bar", d_r),
+            ))
+        }
+    }
+}

@@ -1,0 +1,449 @@
+//! The scenario file format (TOML). A scenario is a scene, a start pose, a
+//! reference motion (constant-rate segments in the 7 task coordinates, as a
+//! hand controller would send), gains, and the expectations it is held to.
+//! The built-in ones are in `scenarios/`; the README has a worked example.
+//!
+//! ```toml
+//! name = "my-case"
+//! title = "Tool along +y past a box"
+//! figure = "the tool detours, 10 cm kept"     # what the paper (or you) expect
+//! scene = "rrc-lab"                            # shipped name, or a path relative to this file
+//! arm = "arm0"
+//! nullify_teleop = false                       # planned reference (true: teleoperation, Exp. 6)
+//! settle = 2.0                                 # seconds after the last segment
+//!
+//! [start]                                      # tool pose the run starts from
+//! position = [1.15, 0.0, 1.30]                 # m, world
+//! rpy_deg = [0.0, 0.0, 0.0]
+//! # phi_deg = 30.0                             # default: the home pose's arm angle
+//!
+//! [gains]
+//! kp = 0.2
+//! ki = 0.2
+//!
+//! [avoidance]                                  # all optional
+//! stand_off = 0.10                             # m, every object (default: the scene's)
+//!
+//! [[segment]]                                  # rates: vx vy vz (m/s), wx wy wz (rad/s), φ̇ (rad/s)
+//! rate = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0]
+//! duration = 4.0
+//!
+//! [[expect]]
+//! metric = "min_clearance"                     # see Metric
+//! object = "box"
+//! avoidance = true
+//! min = 0.095
+//!
+//! [[plot]]
+//! kind = "path"                                # path | coordinates | parts | arm_angle
+//! plane = "xy"
+//! ```
+
+use serde::Deserialize;
+
+/// Which simulation runs the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// The full loop: detection, avoidance, configuration control and the
+    /// simulated arm unit, in process.
+    #[default]
+    Arm,
+    /// The paper's Simulation 1 (one coordinate at a bounding-box wall).
+    Sim1,
+    /// The paper's Simulation 2 (the arm angle against a bar).
+    Sim2,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Start {
+    /// Tool-tip position (m, world).
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    /// Tool orientation, roll/pitch/yaw about world x, y, z (degrees).
+    #[serde(default)]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// Arm angle (degrees); default: the home pose's.
+    pub phi_deg: Option<f64>,
+    /// Or the joints (degrees) instead of a pose.
+    pub q_deg: Option<[f64; 7]>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsSpec {
+    #[serde(default = "paper_gain")]
+    pub kp: f64,
+    #[serde(default = "paper_gain")]
+    pub ki: f64,
+    /// Why the gains differ from the paper's, when they do.
+    pub why: Option<String>,
+}
+
+fn paper_gain() -> f64 {
+    0.2
+}
+
+impl Default for GainsSpec {
+    fn default() -> Self {
+        GainsSpec { kp: 0.2, ki: 0.2, why: None }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AvoidanceSpec {
+    /// d_r (m) for every object (default: each object's, from the scene).
+    pub stand_off: Option<f64>,
+    /// d_k (m): the intrusion at which the nonlinear gain reaches 1.
+    pub d_k: Option<f64>,
+    /// Detection threshold (m) (default: the scene's).
+    pub threshold: Option<f64>,
+    /// D (m): the tool-tip zone's length (default: the scene's).
+    pub tool_zone: Option<f64>,
+    /// G_max: cap on the local gain k_i·|∫e|/d_k.
+    pub max_local_gain: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// vx, vy, vz (m/s), wx, wy, wz (rad/s, world), φ̇ (rad/s).
+    pub rate: [f64; 7],
+    pub duration: f64,
+}
+
+/// What an expectation measures (on the run with or without avoidance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    /// Least distance between the arm and `object` (m).
+    MinClearance,
+    /// Largest intrusion d_r − d into the safety zone (m): of `object`, or of any.
+    MaxIntrusion,
+    /// Largest intrusion between `after` and `until` seconds (m): a settled value.
+    SettledIntrusion,
+    /// Largest |achieved − reference| of `coordinate` (m or rad).
+    TrackingError,
+    /// Largest tool-position error across the perturbation: |achieved −
+    /// reference| with its component along the current perturbation
+    /// (commanded − reference) removed (m). The directions avoidance leaves
+    /// alone must still be tracked.
+    FreeTrackingError,
+    /// Largest |commanded − reference| of `coordinate` (m or rad).
+    MaxPerturbation,
+    /// Largest achieved value of `coordinate` (m or rad).
+    MaxAchieved,
+    /// |achieved − reference| of `coordinate` at the end (m or rad).
+    FinalError,
+    /// Largest step of the perturbation in one cycle (m), any coordinate of position.
+    MaxPerturbationStep,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expect {
+    pub metric: Metric,
+    pub object: Option<String>,
+    /// 0–6: x, y, z, roll, pitch, yaw, arm angle.
+    pub coordinate: Option<usize>,
+    /// Which run: with avoidance (default) or without.
+    #[serde(default = "yes")]
+    pub avoidance: bool,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    /// For `settled_intrusion`: from this time (s) …
+    pub after: Option<f64>,
+    /// … until this one (s; default: the end).
+    pub until: Option<f64>,
+    /// The paper's figure this holds the metric to.
+    pub figure: String,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A plot to draw.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    pub kind: PlotKind,
+    /// For `path`: two of x, y, z, e.g. "yz" (horizontal, vertical).
+    pub plane: Option<String>,
+    /// For `coordinates`: which (0–6).
+    pub coordinates: Option<Vec<usize>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlotKind {
+    /// The tool path in a plane, with and without avoidance.
+    Path,
+    /// Reference, commanded and achieved coordinates against time.
+    Coordinates,
+    /// Spring and damper parts of the perturbation, and the intrusion.
+    Parts,
+    /// The arm angle: reference and achieved, with and without avoidance.
+    ArmAngle,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    pub name: String,
+    pub title: String,
+    /// The paper's figure for the whole scenario (SPEC §9).
+    pub figure: String,
+    #[serde(default)]
+    pub kind: Kind,
+    pub scene: Option<String>,
+    pub arm: Option<String>,
+    #[serde(default = "rate")]
+    pub rate_hz: f64,
+    #[serde(default)]
+    pub settle: f64,
+    #[serde(default)]
+    pub nullify_teleop: bool,
+    pub start: Option<Start>,
+    #[serde(default)]
+    pub gains: GainsSpec,
+    #[serde(default)]
+    pub avoidance: AvoidanceSpec,
+    #[serde(default, rename = "segment")]
+    pub segments: Vec<Segment>,
+    #[serde(default, rename = "expect")]
+    pub expects: Vec<Expect>,
+    #[serde(default, rename = "plot")]
+    pub plots: Vec<PlotSpec>,
+    /// More obstacles on top of the scene, in the scene format's
+    /// `[[object]]` tables (checked when the scene loads).
+    #[serde(default, rename = "object")]
+    pub objects: Vec<toml::Table>,
+    /// More arms on top of the scene, as obstacles (the scene format's
+    /// `[[arm]]` tables: name, model, base_xyz, base_rpy, q).
+    #[serde(default, rename = "obstacle_arm")]
+    pub obstacle_arms: Vec<toml::Table>,
+}
+
+fn rate() -> f64 {
+    400.0
+}
+
+/// A scenario file that cannot be run, naming the file and the field.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct SpecError {
+    pub file: String,
+    pub message: String,
+}
+
+fn finite(x: f64) -> bool {
+    x.is_finite()
+}
+
+impl ScenarioFile {
+    /// Parse and check a scenario; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, SpecError> {
+        let err = |message: String| SpecError { file: file.to_owned(), message };
+        let s: ScenarioFile = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_owned()))?;
+        if s.name.trim().is_empty() || s.name.contains(['/', '\\']) {
+            return Err(err(format!("name: `{}` must be a non-empty file-name-safe word", s.name)));
+        }
+        if !(s.rate_hz.is_finite() && (10.0..=10_000.0).contains(&s.rate_hz)) {
+            return Err(err(format!("rate_hz: {} must be in [10, 10000]", s.rate_hz)));
+        }
+        if !(s.settle.is_finite() && s.settle >= 0.0) {
+            return Err(err(format!("settle: {} must be ≥ 0", s.settle)));
+        }
+        if s.kind == Kind::Arm {
+            if s.scene.is_none() {
+                return Err(err("scene: required for an arm scenario".into()));
+            }
+            if s.start.is_none() {
+                return Err(err("start: required for an arm scenario ([start] position, rpy_deg)".into()));
+            }
+            if s.segments.is_empty() {
+                return Err(err("segment: an arm scenario needs at least one [[segment]]".into()));
+            }
+        }
+        if let Some(st) = &s.start {
+            let pose = st.position.is_some() && st.rpy_deg.is_some();
+            if pose == st.q_deg.is_some() || (!pose && (st.position.is_some() || st.rpy_deg.is_some())) {
+                return Err(err(
+                    "start: give either position and rpy_deg (and optionally phi_deg), or q_deg".into(),
+                ));
+            }
+            let all = st
+                .position
+                .iter()
+                .flatten()
+                .chain(st.rpy_deg.iter().flatten())
+                .chain(st.q_deg.iter().flatten());
+            if !(all.copied().all(finite) && st.phi_deg.is_none_or(finite)) {
+                return Err(err("start: position, rpy_deg, phi_deg and q_deg must be finite".into()));
+            }
+        }
+        for (name, g) in [("gains.kp", s.gains.kp), ("gains.ki", s.gains.ki)] {
+            if !(g.is_finite() && g >= 0.0) {
+                return Err(err(format!("{name}: {g} must be finite and ≥ 0")));
+            }
+        }
+        let a = &s.avoidance;
+        for (name, v) in [
+            ("avoidance.stand_off", a.stand_off),
+            ("avoidance.d_k", a.d_k),
+            ("avoidance.threshold", a.threshold),
+            ("avoidance.tool_zone", a.tool_zone),
+            ("avoidance.max_local_gain", a.max_local_gain),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(err(format!("{name}: {v} must be finite and > 0")));
+            }
+        }
+        for (i, seg) in s.segments.iter().enumerate() {
+            if !(seg.duration.is_finite() && seg.duration > 0.0 && seg.duration <= 600.0) {
+                return Err(err(format!(
+                    "segment {}: duration {} must be in (0, 600] s",
+                    i + 1,
+                    seg.duration
+                )));
+            }
+            if !seg.rate.iter().all(|x| finite(*x)) {
+                return Err(err(format!("segment {}: rate must be finite", i + 1)));
+            }
+            let (v, w) = (
+                (seg.rate[0].powi(2) + seg.rate[1].powi(2) + seg.rate[2].powi(2)).sqrt(),
+                (seg.rate[3].powi(2) + seg.rate[4].powi(2) + seg.rate[5].powi(2)).sqrt(),
+            );
+            if v > 0.25 || w > 1.0 || seg.rate[6].abs() > 1.0 {
+                return Err(err(format!(
+                    "segment {}: rate beyond the bridge's limits (0.25 m/s, 1 rad/s)",
+                    i + 1
+                )));
+            }
+        }
+        for (i, e) in s.expects.iter().enumerate() {
+            let at = |m: &str| err(format!("expect {}: {m}", i + 1));
+            if e.min.is_none() && e.max.is_none() {
+                return Err(at("give min, max or both"));
+            }
+            if e.min.into_iter().chain(e.max).any(|x| !x.is_finite()) {
+                return Err(at("min and max must be finite"));
+            }
+            let needs_coord = matches!(
+                e.metric,
+                Metric::TrackingError | Metric::MaxPerturbation | Metric::MaxAchieved | Metric::FinalError
+            );
+            match e.coordinate {
+                Some(c) if c > 6 => return Err(at(&format!("coordinate {c} must be 0–6"))),
+                None if needs_coord => return Err(at("this metric needs `coordinate` (0–6)")),
+                _ => {}
+            }
+            if e.metric == Metric::MinClearance && e.object.is_none() && s.kind == Kind::Arm {
+                return Err(at("min_clearance needs `object`"));
+            }
+            if e.metric == Metric::SettledIntrusion && e.after.is_none() {
+                return Err(at("settled_intrusion needs `after` (s)"));
+            }
+        }
+        for (i, p) in s.plots.iter().enumerate() {
+            if p.kind == PlotKind::Path {
+                let ok = p.plane.as_deref().is_some_and(|pl| {
+                    pl.len() == 2
+                        && pl.chars().all(|c| "xyz".contains(c))
+                        && pl.as_bytes()[0] != pl.as_bytes()[1]
+                });
+                if !ok {
+                    return Err(err(format!("plot {}: plane must be two of x, y, z, e.g. \"yz\"", i + 1)));
+                }
+            }
+            if let Some(cs) = &p.coordinates
+                && cs.iter().any(|c| *c > 6)
+            {
+                return Err(err(format!("plot {}: coordinates must be 0–6", i + 1)));
+            }
+        }
+        Ok(s)
+    }
+
+    /// The extra objects and arms as scene TOML.
+    pub fn objects_toml(&self) -> String {
+        let mut t = toml::Table::new();
+        for (key, list) in [("object", &self.objects), ("arm", &self.obstacle_arms)] {
+            if !list.is_empty() {
+                t.insert(
+                    key.into(),
+                    toml::Value::Array(list.iter().cloned().map(toml::Value::Table).collect()),
+                );
+            }
+        }
+        toml::to_string(&t).unwrap_or_default()
+    }
+
+    /// Total reference time (s).
+    pub fn motion_time(&self) -> f64 {
+        self.segments.iter().map(|s| s.duration).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // ok: unit test
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "t"
+title = "t"
+figure = "f"
+scene = "rrc-lab"
+[start]
+position = [1.0, 0.0, 1.0]
+rpy_deg = [0.0, 0.0, 0.0]
+[[segment]]
+rate = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0]
+duration = 2.0
+[[expect]]
+metric = "min_clearance"
+object = "window"
+min = 0.09
+figure = "10 cm kept"
+"#;
+
+    #[test]
+    fn a_good_file_parses_with_the_papers_gains_by_default() {
+        let s = ScenarioFile::parse(GOOD, "t.toml").unwrap();
+        assert_eq!((s.gains.kp, s.gains.ki), (0.2, 0.2));
+        assert_eq!(s.motion_time(), 2.0);
+        assert!(!s.nullify_teleop);
+    }
+
+    #[test]
+    fn bad_files_name_the_file_and_the_field() {
+        let cases = [
+            (GOOD.replace("title = \"t\"\n", ""), "title"),
+            (GOOD.replace("duration = 2.0", "duration = -1.0"), "segment 1: duration"),
+            (GOOD.replace("min = 0.09", ""), "expect 1: give min"),
+            (GOOD.replace("metric = \"min_clearance\"", "metric = \"closeness\""), "closeness"),
+            (GOOD.replace("rate = [0.0, 0.05,", "rate = [0.0, 5.0,"), "segment 1: rate beyond"),
+            (GOOD.replace("[start]", "[start]\nspeed = 3"), "speed"),
+            (GOOD.replace("position = [1.0, 0.0, 1.0]", "position = [1.0, 0.0]"), "position"),
+            (
+                GOOD.replace("position = [1.0, 0.0, 1.0]", "q_deg = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"),
+                "start: give either",
+            ),
+            (GOOD.replace("scene = \"rrc-lab\"\n", ""), "scene: required"),
+            (GOOD.replace("name = \"t\"", "name = \"../x\""), "name:"),
+            (format!("{GOOD}\n[gains]\nkp = -1.0\n"), "gains.kp"),
+            (format!("{GOOD}\n[[plot]]\nkind = \"path\"\nplane = \"xx\"\n"), "plot 1: plane"),
+        ];
+        for (text, needle) in cases {
+            let e = ScenarioFile::parse(&text, "mine.toml").unwrap_err().to_string();
+            assert!(e.starts_with("mine.toml: "), "{e}");
+            assert!(e.contains(needle), "wanted `{needle}` in: {e}");
+        }
+    }
+}
