@@ -1,0 +1,255 @@
+//! The paper's figures (shared/SPEC.md §9), as numbers, from the shipped
+//! scenarios. Each test measures the runs itself (from the recorded
+//! samples), independent of the expectations written in the scenario
+//! files; the last tests hold the files' own verdicts and the command line.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::scenario::run::{Run, Sample};
+use bridge::scenario::{self, metrics::Summary};
+use std::process::Command;
+
+fn eval(name: &str) -> (Summary, Run, Run) {
+    scenario::evaluate(&scenario::builtin(name).unwrap()).unwrap()
+}
+
+/// The largest intrusion d_r − d over all objects (m), from `t0` to `t1`.
+fn intrusion(run: &Run, t0: f64, t1: f64) -> f64 {
+    let mut m = f64::NEG_INFINITY;
+    for (s, d) in run.samples.iter().zip(&run.distance) {
+        if (t0..=t1).contains(&s.t) {
+            for (j, x) in d.iter().enumerate() {
+                if x.is_finite() {
+                    m = m.max(run.stand_off[j] - x);
+                }
+            }
+        }
+    }
+    m
+}
+
+fn clearance(run: &Run, object: &str) -> f64 {
+    let j = run.objects.iter().position(|o| o == object).unwrap();
+    run.distance.iter().map(|d| d[j]).fold(f64::INFINITY, f64::min)
+}
+
+fn max_by(run: &Run, f: impl Fn(&Sample) -> f64) -> f64 {
+    run.samples.iter().map(f).filter(|x| x.is_finite()).fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn at(run: &Run, t: f64) -> &Sample {
+    run.samples.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap()
+}
+
+#[test]
+fn sim1_intrusion_peaks_below_2_mm_settles_below_1_mm_and_is_3_15_cm_without_avoidance() {
+    let (_, off, on) = eval("sim1");
+    let end = on.samples.last().unwrap().t;
+    let off_peak = intrusion(&off, 0.0, end);
+    assert!((off_peak - 0.0315).abs() < 5e-4, "avoidance off: {off_peak} m (paper 3.15 cm)");
+    let peak = intrusion(&on, 0.0, end);
+    assert!(peak < 0.002, "peak {peak} m (paper < 0.2 cm)");
+    // The reference holds at the wall from 13.5 s to 17.5 s (docs/avoidance.md).
+    let settled = intrusion(&on, 17.0, 17.5);
+    assert!(settled < 0.001, "settled {settled} m (paper < 0.1 cm)");
+    // Spring part grows, damper part decays, from the peak to the end of the hold.
+    let t_peak = on
+        .samples
+        .iter()
+        .zip(&on.distance)
+        .max_by(|a, b| (on.stand_off[0] - a.1[0]).total_cmp(&(on.stand_off[0] - b.1[0])))
+        .unwrap()
+        .0
+        .t;
+    let (a, b) = (at(&on, t_peak), at(&on, 17.4));
+    assert!(b.spring[0] > a.spring[0], "spring part {} → {}", a.spring[0], b.spring[0]);
+    assert!(b.damper[0].abs() < a.damper[0].abs(), "damper part {} → {}", a.damper[0], b.damper[0]);
+    // The move limit: the perturbation changes by at most 0.04 cm per iteration.
+    let step = on
+        .samples
+        .windows(2)
+        .map(|w| ((w[1].commanded[0] - w[1].reference[0]) - (w[0].commanded[0] - w[0].reference[0])).abs())
+        .fold(0.0, f64::max);
+    assert!(step <= 0.0004 + 1e-12, "perturbation step {step} m");
+}
+
+#[test]
+fn sim2_arm_angle_stops_at_101_6_degrees_and_returns_to_the_reference() {
+    let (_, off, on) = eval("sim2");
+    let end = on.samples.last().unwrap().t;
+    let e = intrusion(&on, 0.0, end);
+    assert!(e < 0.0028, "max intrusion {e} m (paper ≈ 0.28 cm)");
+    assert!(intrusion(&off, 0.0, end) > 0.02, "without avoidance the bar is entered deeply");
+    let phi_max = max_by(&on, |s| s.achieved[6]).to_degrees();
+    assert!((101.6..102.1).contains(&phi_max), "φ max {phi_max}° (paper: limited to 101.6°)");
+    let (a, b) = (on.samples.last().unwrap(), off.samples.last().unwrap());
+    assert!((a.achieved[6] - b.achieved[6]).abs() < 1e-4, "φ does not rejoin the reference");
+}
+
+#[test]
+fn exp1_the_diamond_becomes_an_octagon_and_the_window_keeps_its_10_cm() {
+    let (_, off, on) = eval("exp1");
+    let (c_off, c_on) = (clearance(&off, "window"), clearance(&on, "window"));
+    assert!((0.005..0.025).contains(&c_off), "without avoidance {c_off} m (paper: 1–2 cm)");
+    assert!(c_on > 0.085, "with avoidance {c_on} m (d_r 10 cm)");
+    // Octagon: all four peaks are cut, while the flanks between them are flown.
+    let reach = |run: &Run, f: fn(&Sample) -> f64| max_by(run, f);
+    let peaks_on = [
+        reach(&on, |s| s.achieved[1]),
+        reach(&on, |s| -s.achieved[1]),
+        reach(&on, |s| s.achieved[2] - 1.30),
+        reach(&on, |s| -(s.achieved[2] - 1.30)),
+    ];
+    for (i, p) in peaks_on.iter().enumerate() {
+        assert!(*p < 0.16, "peak {i} reached {p} m from the centre (diamond 0.19)");
+        assert!(*p > 0.08, "peak {i} barely left the centre: {p} m");
+    }
+    assert!(reach(&off, |s| s.achieved[1]) > 0.185, "the free run flies the full diamond");
+    // Mid-flank (t = 6.5 s, between the right and top peaks, clear of both
+    // cuts) the path is the reference's again.
+    let s = at(&on, 6.5);
+    let d = ((s.achieved[1] - s.reference[1]).powi(2) + (s.achieved[2] - s.reference[2]).powi(2)).sqrt();
+    assert!(d < 0.01, "on the flank the tool is {d} m off the reference");
+}
+
+#[test]
+fn exp2_the_wrist_rotates_away_from_the_edge() {
+    let (_, off, on) = eval("exp2");
+    // The wrist zone (1) met the edge, and its perturbation turned the tool.
+    assert!(max_by(&on, |s| s.intrusion[1]) > 0.0, "the wrist zone never saw the edge");
+    let turn = max_by(&on, |s| (s.commanded[5] - s.reference[5]).abs()).to_degrees();
+    assert!(turn > 10.0, "the tool turned {turn}° about its tip");
+    // Only rotation: the wrist's perturbation leaves the tip where it is.
+    let (c_off, c_on) = (clearance(&off, "box_edge"), clearance(&on, "box_edge"));
+    assert!(c_off < 0.02 && c_on > c_off + 0.02, "clearance {c_off} → {c_on} m");
+}
+
+#[test]
+fn exp3_the_elbow_rotates_away_and_keeps_20_cm() {
+    let (_, off, on) = eval("exp3");
+    let (c_off, c_on) = (clearance(&off, "arm2/links"), clearance(&on, "arm2/links"));
+    assert!(c_off < 0.15, "without avoidance {c_off} m");
+    assert!(c_on > 0.19, "with avoidance {c_on} m (paper: 20 cm kept)");
+    assert!(max_by(&on, |s| s.intrusion[2]) > 0.0, "the elbow zone never saw the other arm");
+    let dphi = max_by(&on, |s| (s.commanded[6] - s.reference[6]).abs());
+    assert!(dphi > 0.3, "φ perturbed by {dphi} rad only");
+    // φ was commanded constant at 0.493 rad.
+    assert!(on.samples.iter().all(|s| (s.reference[6] - 0.493).abs() < 1e-3), "φ reference moved");
+}
+
+#[test]
+fn exp4_the_tool_detours_smoothly_over_the_pedestal_keeping_10_cm() {
+    let (_, off, on) = eval("exp4");
+    let (c_off, c_on) = (clearance(&off, "pedestal1"), clearance(&on, "pedestal1"));
+    assert!((0.01..0.03).contains(&c_off), "without avoidance {c_off} m (paper ≈ 2 cm)");
+    assert!(c_on > 0.095, "with avoidance {c_on} m (d_r 10 cm)");
+    let lift = max_by(&on, |s| s.achieved[2] - s.reference[2]);
+    assert!(lift > 0.05, "the detour lifted the tool {lift} m");
+    // Smooth: the achieved path's height changes by < 1 mm per cycle.
+    let jerk = on.samples.windows(2).map(|w| (w[1].achieved[2] - w[0].achieved[2]).abs()).fold(0.0, f64::max);
+    assert!(jerk < 0.001, "height step {jerk} m per cycle");
+}
+
+#[test]
+fn exp5_the_tool_detours_around_its_own_upper_arm() {
+    let (_, off, on) = eval("exp5");
+    let (c_off, c_on) = (clearance(&off, "arm0/links"), clearance(&on, "arm0/links"));
+    assert!(c_off < 0.16, "without avoidance {c_off} m");
+    assert!(c_on > 0.19, "with avoidance {c_on} m (d_r 20 cm here)");
+}
+
+#[test]
+fn exp6_teleoperation_into_a_side_is_nullified_online() {
+    let (_, off6, on6) = eval("exp6");
+    let (_, _, on1) = eval("exp1");
+    assert!(clearance(&on6, "window") > 0.085);
+    assert!(clearance(&off6, "window") < 0.025);
+    // The same diamond: planned (exp1) the reference runs into the sides and
+    // the perturbation holds the arm off; teleoperated (exp6) the command
+    // itself stops, so hardly any perturbation is needed.
+    let p1 = max_by(&on1, |s| (s.commanded[1] - s.reference[1]).abs());
+    let p6 = max_by(&on6, |s| (s.commanded[1] - s.reference[1]).abs());
+    assert!(p1 > 0.05 && p6 < 0.02, "perturbation peaks: planned {p1} m, teleoperated {p6} m");
+    let p6_all = max_by(&on6, |s| {
+        (0..3).map(|i| (s.commanded[i] - s.reference[i]).powi(2)).sum::<f64>().sqrt()
+    });
+    assert!(p6_all < 0.02, "teleoperated, the perturbation still reached {p6_all} m");
+}
+
+#[test]
+fn every_shipped_scenario_passes_its_own_expectations_and_repeats_exactly() {
+    for (name, _) in scenario::BUILTIN {
+        let (a, _, _) = eval(name);
+        let failed: Vec<_> = a.checks.iter().filter(|c| !c.pass).collect();
+        assert!(a.pass, "{name}: {failed:?}");
+        assert_eq!(a.unit_refusals, [0, 0], "{name}: the arm unit refused commands");
+        let (b, _, _) = eval(name);
+        assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap(), "{name} is not deterministic");
+    }
+}
+
+fn bridge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bridge"))
+}
+
+fn tmp(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("standoff-scenario-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn the_command_lists_runs_writes_json_and_font_free_plots() {
+    let out = bridge().args(["scenario", "--list"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for (name, _) in scenario::BUILTIN {
+        assert!(text.lines().any(|l| l.starts_with(name)), "{name} not listed:\n{text}");
+    }
+    let dir = tmp("cli");
+    let out = bridge().args(["scenario", "exp4", "--json", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["pass"], true);
+    let o = v["objects"].as_array().unwrap().iter().find(|o| o["object"] == "pedestal1").unwrap();
+    assert!(o["min_clearance_on_m"].as_f64().unwrap() > 0.095);
+    assert!(o["min_clearance_off_m"].as_f64().unwrap() < 0.03);
+    assert!(dir.join("exp4.json").exists());
+    for stem in ["exp4-path-yz", "exp4-parts"] {
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        assert!(svg.contains("<path") && !svg.contains("<text"), "{stem}.svg keeps text that needs a font");
+        let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
+        assert!(png.len() > 10_000, "{stem}.png is nearly empty");
+    }
+}
+
+#[test]
+fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
+    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/examples/over-a-crate.toml");
+    let readme = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).unwrap();
+    let text = std::fs::read_to_string(&example).unwrap();
+    assert!(readme.contains(text.trim()), "the README's worked example differs from {}", example.display());
+    let dir = tmp("file");
+    let out = bridge().args(["scenario", "--file"]).arg(&example).arg("--out").arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("over-a-crate-path-yz.png").exists());
+    // Broken files: the error names the file and the field; exit code 2.
+    let cases = [
+        (text.replace("duration = 12.0", "duration = -3.0"), "segment 1: duration"),
+        (text.replace("kind = \"box\"", "kind = \"blob\""), "blob"),
+        (text.replace("stand_off = 0.08 ", "stand_off = -1.0 "), "avoidance.stand_off"),
+        (text.replace("object = \"crate\"\nmin", "object = \"crates\"\nmin"), "crates"),
+        (text.replace("position = [1.0, -0.35, 0.9]", "position = [9.0, -0.35, 0.9]"), "start"),
+        (text.replace("[[segment]]", "[[segmnet]]"), "segmnet"),
+    ];
+    for (i, (bad, needle)) in cases.iter().enumerate() {
+        let p = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&p, bad).unwrap();
+        let out = bridge().args(["scenario", "--file"]).arg(&p).arg("--out").arg(&dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+        assert!(err.contains(needle), "case {i}: wanted `{needle}` in: {err}");
+    }
+    let out = bridge().args(["scenario", "exp9"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `exp9`"));
+}
