@@ -13,11 +13,17 @@
 //!   command is enabled and younger than `teleop_timeout` (100 ms); else it
 //!   holds.
 //! - **Stale status:** a status arriving more than `status_timeout` after
-//!   the previous one re-seeds the commanded joints and the reference from
-//!   the measured pose (no jump after a gap or a restart of the arm unit).
-//!   So does a READY status: the unit is holding its measured position (a
-//!   fresh start, or its command watchdog tripped), and the next command
-//!   must start from there.
+//!   the previous one, or a READY status (the unit holds its measured
+//!   position: a fresh start, or its command watchdog tripped), is a re-sync.
+//!   Holding, the unit's setpoint is its measured pose, so the joint command
+//!   restarts from there; still SERVOING, its setpoint is our last command,
+//!   so the joint command goes on from that (either way the next command
+//!   cannot jump).
+//!   If the status numbering follows on (the same unit, merely late), the
+//!   reference, the avoidance state and a running trajectory are kept; after
+//!   a restart of the unit (numbering starts over), a first status, IDLE or
+//!   FAULT, the reference is re-seeded from the measured pose as well and
+//!   the avoidance state cleared.
 //! - **Teleop into an obstacle is nullified** (the paper's Experiment 6):
 //!   while the tool-tip zone is intruded, the component of a teleop motion
 //!   toward the obstacle (along P → Q reversed) is removed before it enters
@@ -36,9 +42,9 @@
 //! speed limits; avoidance perturbs it like any reference. An enabled
 //! teleop motion, a `STOP`, a unit fault or restart (a status sequence that
 //! does not follow on) cancels it: the reference then stays where the
-//! trajectory had brought it. Statuses that are merely late (a stall longer
-//! than the status timeout, no status lost) re-seed from the measured pose
-//! and re-plan the trajectory from there to the same goal.
+//! trajectory had brought it. After statuses that are merely late (a stall
+//! longer than the status timeout, no status lost) the trajectory is
+//! re-planned from the reference to the same goal.
 //!
 //! ## Parameters on line
 //! [`Cycle::on_parameters`] applies avoidance on/off, a global stand-off
@@ -399,14 +405,28 @@ impl Cycle {
         let servoing = s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY;
         // READY: the unit holds its measured position (it has not taken a
         // command yet, or its watchdog tripped): commanding on from where
-        // we were would jump, so start again from the measured pose.
+        // we were would jump, so the joint command restarts from the
+        // measured pose.
         let holding = s.state == ServoStatus::STATE_READY;
         if gap || !servoing || holding {
-            let resume = self.trajectory.filter(|_| follows_on && servoing).map(|r| r.goal);
-            self.reseed(&q);
-            if let Some(goal) = resume {
-                // Re-planned from the measured pose: it was valid when accepted.
-                let _ = self.plan(goal, t);
+            if follows_on && servoing && self.reference.is_some() {
+                // The same unit, merely late or holding: keep the reference,
+                // the avoidance state and a running trajectory (re-planned
+                // from the reference, so it does not leap ahead by the gap).
+                // Still SERVOING, the unit's setpoint is our last command, so
+                // the joint command goes on from there; holding (READY), its
+                // setpoint is the measured pose, so it restarts from that.
+                if holding {
+                    self.q_cmd = q;
+                }
+                self.outcome.reseeded = true;
+                if gap && let Some(run) = self.trajectory {
+                    let _ = self.plan(run.goal, t);
+                }
+            } else {
+                // A first status, a restart (numbering does not follow on),
+                // IDLE or FAULT: start again from the measured pose.
+                self.reseed(&q);
             }
         }
         self.detector.detect(&self.db, arm, &[]);

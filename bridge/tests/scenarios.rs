@@ -169,9 +169,8 @@ fn exp6_teleoperation_into_a_side_is_nullified_online() {
     let p1 = max_by(&on1, |s| (s.commanded[1] - s.reference[1]).abs());
     let p6 = max_by(&on6, |s| (s.commanded[1] - s.reference[1]).abs());
     assert!(p1 > 0.05 && p6 < 0.02, "perturbation peaks: planned {p1} m, teleoperated {p6} m");
-    let p6_all = max_by(&on6, |s| {
-        (0..3).map(|i| (s.commanded[i] - s.reference[i]).powi(2)).sum::<f64>().sqrt()
-    });
+    let p6_all =
+        max_by(&on6, |s| (0..3).map(|i| (s.commanded[i] - s.reference[i]).powi(2)).sum::<f64>().sqrt());
     assert!(p6_all < 0.02, "teleoperated, the perturbation still reached {p6_all} m");
 }
 
@@ -183,7 +182,11 @@ fn every_shipped_scenario_passes_its_own_expectations_and_repeats_exactly() {
         assert!(a.pass, "{name}: {failed:?}");
         assert_eq!(a.unit_refusals, [0, 0], "{name}: the arm unit refused commands");
         let (b, _, _) = eval(name);
-        assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap(), "{name} is not deterministic");
+        assert_eq!(
+            serde_json::to_string(&a).unwrap(),
+            serde_json::to_string(&b).unwrap(),
+            "{name} is not deterministic"
+        );
     }
 }
 
@@ -224,13 +227,21 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
 
 #[test]
 fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
-    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/examples/over-a-crate.toml");
-    let readme = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).unwrap();
+    let example =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/examples/over-a-crate.toml");
+    let readme =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
+            .unwrap();
     let text = std::fs::read_to_string(&example).unwrap();
     assert!(readme.contains(text.trim()), "the README's worked example differs from {}", example.display());
     let dir = tmp("file");
     let out = bridge().args(["scenario", "--file"]).arg(&example).arg("--out").arg(&dir).output().unwrap();
-    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(dir.join("over-a-crate-path-yz.png").exists());
     // Broken files: the error names the file and the field; exit code 2.
     let cases = [

@@ -63,6 +63,11 @@ const BUILTIN: [(&str, &str); 3] = [
     ("ranger", include_str!("../../scenes/ranger.toml")),
 ];
 
+/// The text of a shipped scene, by name.
+pub fn builtin_text(name: &str) -> Option<&'static str> {
+    BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+}
+
 /// Why a scene could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {

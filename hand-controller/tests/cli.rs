@@ -16,6 +16,11 @@ fn help_explains_every_option_and_bad_numbers_are_refused() {
         "--lcm-url",
         "--channel",
         "--dry-run",
+        "--keyboard",
+        "--key-hold",
+        "--gamepad",
+        "--parameter-channel",
+        "--report-prefix",
     ] {
         assert!(help.contains(opt), "{opt}");
     }
@@ -38,4 +43,21 @@ fn the_dry_run_prints_the_diamond() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(text.lines().filter(|l| l.starts_with("segment")).count(), 6, "{text}");
+}
+
+#[test]
+fn the_keyboard_mode_needs_a_terminal_and_the_gamepad_a_build_with_it() {
+    let out = Command::new(env!("CARGO_BIN_EXE_hand-controller"))
+        .arg("--keyboard")
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("needs an interactive terminal"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_hand-controller")).arg("--gamepad").output().unwrap();
+    if cfg!(not(feature = "gamepad")) {
+        assert!(!out.status.success());
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--features gamepad"));
+    }
 }

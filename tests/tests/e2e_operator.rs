@@ -455,3 +455,33 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
         bridge::lcm::decode(&monitor.on("STANDOFF_TELEOP").last().unwrap().data).unwrap();
     assert!(!last_teleop.enable);
 }
+
+#[test]
+fn a_scenario_run_through_the_real_loop_gives_the_in_process_verdict() {
+    // Exp. 5 over UDP: sim-arm, bridge run and hand-controller as processes.
+    // (Its verdict needs the planned reference: a bridge that nullified the
+    // teleop would keep the clearance without the detour the file asks for.)
+    let dir = tmp("scenario-rt");
+    let run = |realtime: bool| -> serde_json::Value {
+        let mut c = Command::new(binary("bridge"));
+        c.args(["scenario", "exp5", "--json", "--no-plots", "--out"]).arg(&dir);
+        if realtime {
+            c.args(["--realtime", "--lcm-url", &url(17975)]);
+        }
+        let out = c.output().unwrap();
+        assert!(out.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (sim, real) = (run(false), run(true));
+    assert_eq!(sim["pass"], true);
+    assert_eq!(real["pass"], sim["pass"], "verdicts differ: {real}");
+    let clear = |v: &serde_json::Value, k: &str| {
+        v["objects"].as_array().unwrap().iter().find(|o| o["object"] == "arm0/links").unwrap()[k]
+            .as_f64()
+            .unwrap()
+    };
+    for k in ["min_clearance_on_m", "min_clearance_off_m"] {
+        let (a, b) = (clear(&sim, k), clear(&real, k));
+        assert!((a - b).abs() < 0.01, "{k}: in process {a}, real loop {b}");
+    }
+}

@@ -138,7 +138,13 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
     let mut cycle = Cycle::new(
         db,
-        CycleConfig { arm, avoidance, iterations: args.iterations, ..CycleConfig::default() },
+        CycleConfig {
+            arm,
+            avoidance,
+            iterations: args.iterations,
+            nullify_teleop: !args.no_nullify,
+            ..CycleConfig::default()
+        },
     )?;
     // The lists cover `--list-threshold`; detection uses the threshold.
     cycle.db.threshold = threshold;

@@ -27,6 +27,12 @@ pub struct ScenarioArgs {
     /// Skip the plots (JSON only).
     #[arg(long)]
     pub no_plots: bool,
+    /// Run through the real loop instead: sim-arm, bridge run and hand-controller as processes over UDP, on the wall clock (arm scenarios; takes the scenario's duration twice).
+    #[arg(long)]
+    pub realtime: bool,
+    /// LCM URL for --realtime (default: LCM_DEFAULT_URL, else the LCM default).
+    #[arg(long)]
+    pub lcm_url: Option<String>,
 }
 
 fn verdict(s: &scenario::metrics::Summary) {
@@ -72,7 +78,30 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
     };
     let mut all_pass = true;
     for s in &todo {
-        let (summary, off, on) = scenario::evaluate(s)?;
+        let (summary, off, on) = if args.realtime {
+            let url = args
+                .lcm_url
+                .clone()
+                .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
+                .unwrap_or_else(|| crate::lcm::transport::DEFAULT_URL.to_owned());
+            let me = std::env::current_exe()?;
+            let bins = me.parent().context("the bridge binary's folder")?;
+            for b in ["sim-arm", "hand-controller"] {
+                anyhow::ensure!(
+                    bins.join(b).exists(),
+                    "--realtime needs {b} next to {} (cargo build --release --workspace --bins)",
+                    me.display()
+                );
+            }
+            eprintln!(
+                "{}: real-time run over {url}, about {:.0} s",
+                s.spec.name,
+                2.0 * (s.spec.motion_time() + s.spec.settle + 4.0)
+            );
+            scenario::evaluate_realtime(s, &url, bins)?
+        } else {
+            scenario::evaluate(s)?
+        };
         if args.no_plots {
             let dir = &args.out;
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -90,7 +119,7 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         all_pass &= summary.pass;
     }
     if !args.json {
-        println!("outputs in {}", args.out.display());
+        println!("outputs in {}{}", args.out.display(), if args.realtime { " (real-time runs)" } else { "" });
     }
     Ok(if all_pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -9,10 +9,12 @@
 //! | [`run`] | the deterministic runs: injected clock, in-process arm unit |
 //! | [`metrics`] | clearances, intrusions, tracking errors, perturbation peaks, verdicts |
 //! | [`plot`] | the figures (plotters) |
+//! | [`realtime`] | the same through sim-arm, bridge run and hand-controller over UDP |
 //! | [`render`] | SVG text to outlines and PNG with an embedded font (usvg, resvg) |
 
 pub mod metrics;
 pub mod plot;
+pub mod realtime;
 pub mod render;
 pub mod run;
 pub mod spec;
@@ -71,6 +73,18 @@ pub fn from_file(path: &Path) -> Result<Loaded, ScenarioError> {
 pub fn evaluate(s: &Loaded) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
     let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
     let (off, on) = run::run(&s.spec, s.base.as_deref()).map_err(|e| err(e.to_string()))?;
+    let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
+    Ok((summary, off, on))
+}
+
+/// [`evaluate`] through the real loop over `url` (processes from `bins`).
+pub fn evaluate_realtime(
+    s: &Loaded,
+    url: &str,
+    bins: &Path,
+) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
+    let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
+    let (off, on) = realtime::run(s, url, bins).map_err(|e| err(e.to_string()))?;
     let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
     Ok((summary, off, on))
 }
