@@ -182,8 +182,10 @@ pub struct Cycle {
     seq: i64,
     trajectory: Option<Running>,
     last_sequence: Option<i64>,
-    /// The last servo period seen (s); 2.5 ms until one is.
+    /// The unit's servo period (s), estimated from the status intervals;
+    /// 2.5 ms until measured.
     period: f64,
+    period_samples: u32,
     /// The threshold the obstacle lists were built for (m).
     max_threshold: f64,
     pub outcome: CycleOutcome,
@@ -213,6 +215,7 @@ impl Cycle {
             seq: 0,
             trajectory: None,
             period: 0.0025,
+            period_samples: 0,
             last_sequence: None,
             max_threshold,
             outcome: CycleOutcome::default(),
@@ -436,12 +439,21 @@ impl Cycle {
             self.command.position.extend(q.iter());
             return Ok(&self.command);
         }
-        // After a gap the elapsed time is not a servo period: integrating
-        // teleop or widening the speed limit over it would make the first
-        // command after a restart leap. Use the last real period instead.
+        // The step is bounded by the unit's period, not by when statuses
+        // happened to arrive: statuses delayed on their way come in bunches,
+        // and a joint step sized by the delay would be one the unit refuses
+        // as a jump (it allows a few of its own periods). So the period is
+        // estimated (a running average of the intervals, ignoring outliers
+        // once settled) and each cycle integrates over at most two of them;
+        // after a gap, over one.
         let dt = if !gap && dt > 0.0 && dt.is_finite() {
-            self.period = dt.min(0.05);
-            self.period
+            let settled = self.period_samples >= 20;
+            if !settled || dt < 2.0 * self.period {
+                let alpha = if settled { 0.01 } else { 0.2 };
+                self.period += alpha * (dt.min(0.05) - self.period);
+                self.period_samples += 1;
+            }
+            dt.min(2.0 * self.period)
         } else {
             self.period
         };

@@ -18,9 +18,12 @@
 //! ## Refusals
 //! A POSITION command is refused, and in SERVOING latches a fault, when it
 //! has the wrong joint count, a non-finite value, a setpoint outside the
-//! joint limits, or a setpoint that jumps from the previous setpoint (the
-//! held position when not servoing) further than the speed limit allows in
-//! `jump_periods` periods. A refused
+//! joint limits, or a setpoint that jumps further than the speed limit
+//! allows in `jump_periods` periods from the last setpoint it accepted —
+//! or, while READY (holding after its watchdog, a HOLD or a start), from
+//! its measured position, whichever is nearer: a command stream that
+//! resumes where it left off, and one that restarts from where the arm
+//! stands, are both continuous. A refused
 //! command never moves the arm. The watchdog: no valid command for
 //! `watchdog_periods` periods while SERVOING → hold and report it.
 
@@ -100,6 +103,8 @@ pub struct ArmUnit {
     pub q: JointVector,
     pub qd: JointVector,
     setpoint: JointVector,
+    /// The last setpoint accepted from a command (the jump check's base).
+    accepted: JointVector,
     /// Faults reported in the status (bits of `FAULT_*`).
     pub faults: i32,
     pub last_command: i64,
@@ -117,6 +122,7 @@ impl ArmUnit {
             q: q0,
             qd: JointVector::zeros(),
             setpoint: q0,
+            accepted: q0,
             faults: 0,
             last_command: -1,
             since_command: 0,
@@ -143,9 +149,12 @@ impl ArmUnit {
                 return Err(Refusal::Limit { joint: i + 1, value: v });
             }
             let allowed = self.model.v_max[i] * dt * self.params.jump_periods;
-            // Against the previous setpoint (the held position when not
-            // servoing): a servo's position lags a moving setpoint.
-            let jump = (v - self.setpoint[i]).abs();
+            // Against the last accepted setpoint (a servo's position lags a
+            // moving setpoint); holding, also against where the arm stands.
+            let mut jump = (v - self.accepted[i]).abs();
+            if self.state != UnitState::Servoing {
+                jump = jump.min((v - self.q[i]).abs());
+            }
             if jump > allowed {
                 return Err(Refusal::Jump { joint: i + 1, jump, allowed });
             }
@@ -158,6 +167,7 @@ impl ArmUnit {
     pub fn command(&mut self, c: &ServoCommand, dt: f64) -> Result<(), Refusal> {
         if c.mode == ServoCommand::MODE_HOLD {
             self.setpoint = self.q;
+            self.accepted = self.q;
             self.last_command = c.sequence;
             self.since_command = 0;
             match self.state {
@@ -181,6 +191,7 @@ impl ArmUnit {
         match self.validate(c, dt) {
             Ok(sp) => {
                 self.setpoint = sp;
+                self.accepted = sp;
                 self.state = UnitState::Servoing;
                 self.faults &= !ServoStatus::FAULT_WATCHDOG;
                 self.last_command = c.sequence;
@@ -317,6 +328,42 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(u.state, UnitState::Ready);
         assert!(u.command(&pos(&q0, 5), DT).is_ok());
+    }
+
+    #[test]
+    fn after_a_watchdog_hold_a_stream_may_resume_where_it_was_or_restart_where_the_arm_is() {
+        // Ramp joint 1 at half its speed limit, then go silent until the watchdog holds.
+        let ramp = |u: &mut ArmUnit, from: f64, n: usize, seq0: i64| {
+            let mut sp = u.q;
+            for k in 0..n {
+                sp[0] = from + 0.5 * u.model.v_max[0] * DT * k as f64;
+                u.command(&pos(&sp, seq0 + k as i64), DT).unwrap_or_else(|e| panic!("{e}"));
+                u.step(DT);
+            }
+            sp[0]
+        };
+        for resume_at_last_setpoint in [true, false] {
+            let mut u = unit();
+            let start = u.q[0];
+            let last = ramp(&mut u, start, 200, 1);
+            for _ in 0..60 {
+                u.step(DT);
+            }
+            assert_eq!(u.state, UnitState::Ready, "the watchdog holds");
+            let from = if resume_at_last_setpoint { last } else { u.q[0] };
+            ramp(&mut u, from, 20, 300);
+            assert_eq!(u.state, UnitState::Servoing, "resume at last setpoint: {resume_at_last_setpoint}");
+        }
+        // Anything else that leaps is still refused.
+        let mut u = unit();
+        let q0 = u.q[0];
+        ramp(&mut u, q0, 200, 1);
+        for _ in 0..60 {
+            u.step(DT);
+        }
+        let mut far = u.q;
+        far[0] += 0.3;
+        assert!(matches!(u.command(&pos(&far, 400), DT), Err(Refusal::Jump { .. })));
     }
 
     #[test]

@@ -204,9 +204,17 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
         .map(|(_, s)| tip(s).z)
         .fold(f64::MIN, f64::max);
     let rise = z_max - home.t.z;
-    assert!((0.03..0.05).contains(&rise), "python's 2 s at 2 cm/s up raised the tool {rise:.4} m");
+    // 4 cm asked; a loaded machine serves fewer cycles (the bridge
+    // integrates teleop over at most two unit periods per status).
+    assert!((0.02..0.05).contains(&rise), "python's 2 s at 2 cm/s up raised the tool {rise:.4} m");
     let last = tip(&st.last().unwrap().1);
     assert!(bridge.0.wait().unwrap().success());
+    let faults: Vec<_> = st
+        .iter()
+        .filter(|(_, s)| s.state == ServoStatus::STATE_FAULT)
+        .map(|(t, s)| (*t, s.message.clone()))
+        .collect();
+    assert!(faults.is_empty(), "the unit faulted: {:?}", faults.first());
     let stats = std::fs::read_to_string(&stats).unwrap();
     assert!(
         (last - goal).norm() < 0.003,
@@ -484,4 +492,55 @@ fn a_scenario_run_through_the_real_loop_gives_the_in_process_verdict() {
         let (a, b) = (clear(&sim, k), clear(&real, k));
         assert!((a - b).abs() < 0.01, "{k}: in process {a}, real loop {b}");
     }
+}
+
+#[test]
+fn teleoperation_diagonally_into_a_surface_slides_along_it_at_the_stand_off() {
+    // Down and along +x at 45° onto the floor box (30 cm under the tool):
+    // the downward part stops at d_r = 10 cm, the +x part goes on.
+    let dir = tmp("slide");
+    let u = url(17976);
+    let scene = floor_scene(&dir);
+    let script = dir.join("diagonal.toml");
+    let v = 0.05 / std::f64::consts::SQRT_2;
+    std::fs::write(
+        &script,
+        format!("[[segment]]\nrate = [{v}, 0.0, {}, 0.0, 0.0, 0.0, 0.0]\nduration = 8.0\n", -v),
+    )
+    .unwrap();
+    let monitor = Monitor::new(&u);
+    let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "11"]);
+    sleep(0.3);
+    let _bridge =
+        spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene.to_str().unwrap(), "--duration", "10"]);
+    sleep(0.5);
+    let t0 = monitor.now();
+    let out = Command::new(binary("hand-controller"))
+        .args(["--lcm-url", &u, "--script", script.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    sleep(0.5);
+    let st = statuses(&monitor);
+    let start = tip(&st.iter().find(|(t, _)| *t >= t0).unwrap().1);
+    let end = tip(&st.last().unwrap().1);
+    let dets: Vec<bridge::lcm::types::DetectionReport> =
+        monitor.on("STANDOFF_DETECTION").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+    let least = dets
+        .iter()
+        .flat_map(|d| d.within.iter().filter(|p| p.object == "floor_box").map(|p| p.distance))
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "slid {:.3} m along x, went down {:.3} m; least clearance {least:.4} m",
+        end.x - start.x,
+        start.z - end.z
+    );
+    assert!(least > 0.09, "clearance {least} m (d_r 0.10)");
+    // 8 s at 3.5 cm/s: 28 cm asked along x and down; x mostly done, down stopped at ~20 cm.
+    assert!(end.x - start.x > 0.22, "slid only {:.3} m along x", end.x - start.x);
+    assert!(
+        start.z - end.z < 0.215,
+        "went {:.3} m down (30 cm to the box, 10 cm stand-off)",
+        start.z - end.z
+    );
 }
