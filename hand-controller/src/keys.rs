@@ -233,7 +233,7 @@ mod tests {
             let mut k = KeyTeleop::new(0.05, 0.5);
             k.apply(Action::ToggleEnable, 0.0, None);
             let rate = |k: &mut KeyTeleop, key| {
-                k.apply(action(key).unwrap(), 1.0, None);
+                k.apply(action(key).unwrap(), 1.0, None); // ok: unit test
                 let c = k.command(1.0, 0);
                 let mut v = [0.0; 7];
                 v[..6].copy_from_slice(&c.tool);
@@ -254,17 +254,17 @@ mod tests {
     #[test]
     fn motion_needs_the_dead_man_and_stops_after_the_hold_or_on_x() {
         let mut k = KeyTeleop::new(0.05, 0.5);
-        k.apply(action('w').unwrap(), 0.0, None);
+        k.apply(action('w').unwrap(), 0.0, None); // ok: unit test
         assert!(!k.command(0.1, 0).enable);
         assert_eq!(k.command(0.1, 0).tool[0], 0.0, "disabled: no motion");
         k.apply(Action::ToggleEnable, 0.2, None);
-        k.apply(action('w').unwrap(), 1.0, None);
+        k.apply(action('w').unwrap(), 1.0, None); // ok: unit test
         assert_eq!(k.command(1.4, 0).tool[0], 0.05);
         assert_eq!(k.command(1.6, 0).tool[0], 0.0, "the hold ran out");
-        k.apply(action('w').unwrap(), 2.0, None);
-        k.apply(action('x').unwrap(), 2.1, None);
+        k.apply(action('w').unwrap(), 2.0, None); // ok: unit test
+        k.apply(action('x').unwrap(), 2.1, None); // ok: unit test
         assert_eq!(k.command(2.2, 0).tool[0], 0.0);
-        k.apply(action('w').unwrap(), 3.0, None);
+        k.apply(action('w').unwrap(), 3.0, None); // ok: unit test
         k.release('s');
         assert_eq!(k.command(3.1, 0).tool[0], 0.05, "another key's release changes nothing");
         k.release('w');
@@ -290,13 +290,13 @@ mod tests {
     #[test]
     fn parameter_keys_ask_the_bridge_for_whole_centimetre_steps() {
         let mut k = KeyTeleop::new(0.05, 0.5);
-        assert_eq!(k.apply(action(']').unwrap(), 0.0, None), Effect::NoParameterState);
+        assert_eq!(k.apply(action(']').unwrap(), 0.0, None), Effect::NoParameterState); // ok: unit test
         let s = state();
-        let Effect::Parameters(c) = k.apply(action(']').unwrap(), 0.0, Some(&s)) else { panic!() };
+        let Effect::Parameters(c) = k.apply(action(']').unwrap(), 0.0, Some(&s)) else { panic!() }; // ok: unit test
         assert_eq!((c.set, c.stand_off), (ParameterCommand::SET_STAND_OFF, 0.11));
-        let Effect::Parameters(c) = k.apply(action('{').unwrap(), 0.0, Some(&s)) else { panic!() };
+        let Effect::Parameters(c) = k.apply(action('{').unwrap(), 0.0, Some(&s)) else { panic!() }; // ok: unit test
         assert_eq!((c.set, c.detection_threshold), (ParameterCommand::SET_THRESHOLD, 0.29));
-        let Effect::Parameters(c) = k.apply(action('v').unwrap(), 0.0, Some(&s)) else { panic!() };
+        let Effect::Parameters(c) = k.apply(action('v').unwrap(), 0.0, Some(&s)) else { panic!() }; // ok: unit test
         assert_eq!((c.set, c.avoidance_enabled), (ParameterCommand::SET_AVOIDANCE, false));
         assert_eq!(c.sequence, 3, "parameter commands are numbered");
     }

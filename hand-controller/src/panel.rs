@@ -291,8 +291,8 @@ mod tests {
     }
 
     fn screen(s: &PanelState, keys: &KeyTeleop) -> (String, ratatui::buffer::Buffer) {
-        let mut term = Terminal::new(TestBackend::new(120, 30)).unwrap();
-        term.draw(|f| render(f, s, keys, 0.5)).unwrap();
+        let mut term = Terminal::new(TestBackend::new(120, 30)).unwrap(); // ok: unit test
+        term.draw(|f| render(f, s, keys, 0.5)).unwrap(); // ok: unit test
         let buf = term.backend().buffer().clone();
         let text: String = (0..buf.area.height)
             .map(|y| (0..buf.area.width).map(|x| buf[(x, y)].symbol().to_owned()).collect::<String>() + "\n")
@@ -301,8 +301,8 @@ mod tests {
     }
 
     fn colour_of(buf: &ratatui::buffer::Buffer, text: &str, word: &str) -> Color {
-        let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap();
-        let col = line.find(word).map(|b| line[..b].chars().count()).unwrap();
+        let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap(); // ok: unit test
+        let col = line.find(word).map(|b| line[..b].chars().count()).unwrap(); // ok: unit test
         buf[(col as u16, y as u16)].bg
     }
 
@@ -312,7 +312,7 @@ mod tests {
         assert_eq!(Light::of(&d), Light::Clear);
         d.within = vec![prox("far", 0.2), prox("window_top", 0.07)];
         assert_eq!(Light::of(&d), Light::Within);
-        assert_eq!(nearest(&d).unwrap().object, "window_top");
+        assert_eq!(nearest(&d).unwrap().object, "window_top"); // ok: unit test
         d.within.push(prox("pedestal", -0.004));
         assert_eq!(Light::of(&d), Light::Collided);
     }

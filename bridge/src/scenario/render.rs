@@ -68,11 +68,11 @@ mod tests {
     #[test]
     fn text_becomes_outlines_and_pixels_with_the_embedded_font() {
         let svg = r#"<svg xmlns="http://www.w3.org/2000/svg" width="200" height="60"><text x="10" y="40" font-family="sans-serif" font-size="30">Exp 1</text></svg>"#;
-        let (outlined, png) = outline_and_raster(svg).unwrap();
+        let (outlined, png) = outline_and_raster(svg).unwrap(); // ok: unit test
         assert!(!outlined.contains("<text"), "text left as text: {outlined}");
         assert!(outlined.contains("<path"), "no glyph outlines");
         // Some pixels are ink: the glyphs were drawn.
-        let img = resvg::tiny_skia::Pixmap::decode_png(&png).unwrap();
+        let img = resvg::tiny_skia::Pixmap::decode_png(&png).unwrap(); // ok: unit test
         let dark = img.pixels().iter().filter(|p| p.red() < 128).count();
         assert!(dark > 100, "only {dark} dark pixels");
     }

@@ -415,7 +415,7 @@ figure = "10 cm kept"
 
     #[test]
     fn a_good_file_parses_with_the_papers_gains_by_default() {
-        let s = ScenarioFile::parse(GOOD, "t.toml").unwrap();
+        let s = ScenarioFile::parse(GOOD, "t.toml").unwrap(); // ok: unit test
         assert_eq!((s.gains.kp, s.gains.ki), (0.2, 0.2));
         assert_eq!(s.motion_time(), 2.0);
         assert!(!s.nullify_teleop);
