@@ -13,8 +13,8 @@ use bridge::lcm::types::{
 };
 use controller::config_control::TaskTarget;
 use controller::{JointVector, Vec3};
-use standoff_tests::{Monitor, Proc, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
-use std::process::{Command, Stdio};
+use standoff_tests::{Monitor, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
+use std::process::Command;
 use std::time::Duration;
 
 fn url(port: u16) -> String {
@@ -163,23 +163,19 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
     let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "13"]);
     sleep(0.3);
     let stats = dir.join("bridge.json");
-    let mut bridge = Proc(
-        Command::new(binary("bridge"))
-            .args([
-                "run",
-                "--lcm-url",
-                &u,
-                "--scene",
-                scene.to_str().unwrap(),
-                "--duration",
-                "10",
-                "--stats-json",
-            ])
-            .arg(&stats)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
+    let mut bridge = spawn(
+        "bridge",
+        &[
+            "run",
+            "--lcm-url",
+            &u,
+            "--scene",
+            scene.to_str().unwrap(),
+            "--duration",
+            "10",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
     );
     sleep(0.7);
     let args: Vec<String> = [0.02, 2.0, goal.x, goal.y, goal.z, rpy[0], rpy[1], rpy[2], home_task.phi]
@@ -247,33 +243,22 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let scene = floor_scene(&dir);
     let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
     let monitor = Monitor::new(&u);
-    let mut arm = Proc(
-        Command::new(binary("sim-arm"))
-            .args(["--lcm-url", &u, "--duration", "6", "--stats-json"])
-            .arg(&arm_stats)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut arm =
+        spawn("sim-arm", &["--lcm-url", &u, "--duration", "6", "--stats-json", arm_stats.to_str().unwrap()]);
     sleep(0.3);
-    let mut br = Proc(
-        Command::new(binary("bridge"))
-            .args([
-                "run",
-                "--lcm-url",
-                &u,
-                "--scene",
-                scene.to_str().unwrap(),
-                "--duration",
-                "5",
-                "--stats-json",
-            ])
-            .arg(&bridge_stats)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
+    let mut br = spawn(
+        "bridge",
+        &[
+            "run",
+            "--lcm-url",
+            &u,
+            "--scene",
+            scene.to_str().unwrap(),
+            "--duration",
+            "5",
+            "--stats-json",
+            bridge_stats.to_str().unwrap(),
+        ],
     );
     sleep(1.2);
     let before = monitor.now();

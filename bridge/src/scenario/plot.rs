@@ -47,49 +47,76 @@ fn series(run: &Run, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
 }
 
 /// Reference/achieved of the given coordinates against time.
-fn coordinates(svg: &mut String, title: &str, off: &Run, on: &Run, coords: &[usize]) -> Result<(), Err> {
-    let h = 40 + 230 * coords.len() as u32;
-    let root = SVGBackend::with_string(svg, (900, h)).into_drawing_area();
+/// A labelled line: legend text, points, colour.
+type Line = (&'static str, Vec<(f64, f64)>, RGBColor);
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// A white canvas with the title on top; returns the area below it.
+fn titled<'a>(svg: &'a mut String, size: (u32, u32), title: &str) -> Result<(Area<'a>, Area<'a>), Err> {
+    let root = SVGBackend::with_string(svg, size).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let (top, rest) = root.split_vertically(40);
     top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    Ok((root, rest))
+}
+
+/// Axes with their labels, the lines with a legend, and a grey zero line when asked.
+fn chart(
+    area: &Area<'_>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    labels: (&str, &str),
+    lines: &[Line],
+    zero: bool,
+) -> Result<(), Err> {
+    let mut c = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.clone(), y)
+        .map_err(e)?;
+    c.configure_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(e)?;
+    if zero {
+        c.draw_series(LineSeries::new([(x.start, 0.0), (x.end, 0.0)], GREY.stroke_width(1))).map_err(e)?;
+    }
+    for (label, d, color) in lines.iter().cloned() {
+        c.draw_series(LineSeries::new(d, color.stroke_width(2)))
+            .map_err(e)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)
+}
+
+fn ys(lines: &[Line]) -> impl Iterator<Item = f64> + '_ {
+    lines.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1))
+}
+
+/// Reference/achieved of the given coordinates against time.
+fn coordinates(svg: &mut String, title: &str, off: &Run, on: &Run, coords: &[usize]) -> Result<(), Err> {
+    let (root, rest) = titled(svg, (900, 40 + 230 * coords.len() as u32), title)?;
     let t_end = on.samples.last().map_or(1.0, |s| s.t);
     for (area, &c) in rest.split_evenly((coords.len(), 1)).iter().zip(coords) {
         let (k, unit) = scale(c);
-        let data = [
+        let lines = [
             ("reference", series(on, |s| s.reference[c] * k), GREY),
             ("achieved, avoidance off", series(off, |s| s.achieved[c] * k), OFF),
             ("commanded, avoidance on", series(on, |s| s.commanded[c] * k), LIGHT_ON),
             ("achieved, avoidance on", series(on, |s| s.achieved[c] * k), ON),
         ];
-        let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)));
-        let mut chart = ChartBuilder::on(area)
-            .margin(12)
-            .x_label_area_size(34)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..t_end, y0..y1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(format!("{} ({unit})", NAMES[c]))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(e)?;
-        for (label, d, color) in data {
-            chart
-                .draw_series(LineSeries::new(d, color.stroke_width(2)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+        let (y0, y1) = range(ys(&lines));
+        chart(area, 0.0..t_end, y0..y1, ("t (s)", &format!("{} ({unit})", NAMES[c])), &lines, false)?;
     }
     root.present().map_err(e)
 }
@@ -99,11 +126,7 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
     let zones: Vec<usize> =
         (0..3).filter(|&z| on.samples.iter().any(|s| s.spring[z] != 0.0 || s.damper[z] != 0.0)).collect();
     let zones = if zones.is_empty() { vec![0] } else { zones };
-    let h = 40 + 460 * zones.len() as u32;
-    let root = SVGBackend::with_string(svg, (900, h)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
-    let (top, rest) = root.split_vertically(40);
-    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    let (root, rest) = titled(svg, (900, 40 + 460 * zones.len() as u32), title)?;
     let t_end = on.samples.last().map_or(1.0, |s| s.t);
     let panels = rest.split_evenly((2 * zones.len(), 1));
     for (i, &z) in zones.iter().enumerate() {
@@ -111,45 +134,16 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
             ("spring part", series(on, |s| s.spring[z] * 100.0), ON),
             ("damper part", series(on, |s| s.damper[z] * 100.0), DAMPER),
         ];
-        let intr = [
+        let intrusion = [
             ("intrusion, avoidance off", series(off, |s| s.intrusion[z] * 100.0), OFF),
             ("intrusion, avoidance on", series(on, |s| s.intrusion[z] * 100.0), ON),
         ];
-        for (area, data, ylabel) in [
-            (&panels[2 * i], &parts[..], format!("{} perturbation parts (cm)", ZONES[z])),
-            (&panels[2 * i + 1], &intr[..], format!("{} intrusion d_r − d (cm)", ZONES[z])),
+        for (area, lines, ylabel) in [
+            (&panels[2 * i], &parts, format!("{} perturbation parts (cm)", ZONES[z])),
+            (&panels[2 * i + 1], &intrusion, format!("{} intrusion d_r − d (cm)", ZONES[z])),
         ] {
-            let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)).chain([0.0]));
-            let mut chart = ChartBuilder::on(area)
-                .margin(12)
-                .x_label_area_size(34)
-                .y_label_area_size(64)
-                .build_cartesian_2d(0.0..t_end, y0..y1)
-                .map_err(e)?;
-            chart
-                .configure_mesh()
-                .x_desc("t (s)")
-                .y_desc(ylabel)
-                .light_line_style(WHITE.mix(0.0))
-                .draw()
-                .map_err(e)?;
-            chart
-                .draw_series(LineSeries::new([(0.0, 0.0), (t_end, 0.0)], GREY.stroke_width(1)))
-                .map_err(e)?;
-            for (label, d, color) in data.iter().cloned() {
-                chart
-                    .draw_series(LineSeries::new(d, color.stroke_width(2)))
-                    .map_err(e)?
-                    .label(label)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(e)?;
+            let (y0, y1) = range(ys(lines).chain([0.0]));
+            chart(area, 0.0..t_end, y0..y1, ("t (s)", &ylabel), lines, true)?;
         }
     }
     root.present().map_err(e)
@@ -157,10 +151,7 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
 
 /// The tool path in a plane (axes `a`, `b` ∈ 0..3), equal scales.
 fn path(svg: &mut String, title: &str, off: &Run, on: &Run, a: usize, b: usize) -> Result<(), Err> {
-    let root = SVGBackend::with_string(svg, (760, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
-    let (top, area) = root.split_vertically(40);
-    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 10)).map_err(e)?;
+    let (root, area) = titled(svg, (760, 800), title)?;
     let pts = |run: &Run, f: fn(&Sample) -> [f64; 7]| -> Vec<(f64, f64)> {
         run.samples
             .iter()
@@ -169,44 +160,19 @@ fn path(svg: &mut String, title: &str, off: &Run, on: &Run, a: usize, b: usize) 
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .collect()
     };
-    let data = [
+    let lines = [
         ("reference", pts(on, |s| s.reference), GREY),
         ("avoidance off", pts(off, |s| s.achieved), OFF),
         ("avoidance on", pts(on, |s| s.achieved), ON),
     ];
-    let (x0, x1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.0)));
-    let (y0, y1) = range(data.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1)));
+    let (x0, x1) = range(lines.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.0)));
+    let (y0, y1) = range(ys(&lines));
     // Equal scales: widen the narrower range.
-    let span = (x1 - x0).max(y1 - y0);
+    let half = (x1 - x0).max(y1 - y0) / 2.0;
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let mut chart = ChartBuilder::on(&area)
-        .margin(14)
-        .x_label_area_size(38)
-        .y_label_area_size(64)
-        .build_cartesian_2d(cx - span / 2.0..cx + span / 2.0, cy - span / 2.0..cy + span / 2.0)
-        .map_err(e)?;
     let axis = ["x", "y", "z"];
-    chart
-        .configure_mesh()
-        .x_desc(format!("{} (cm)", axis[a]))
-        .y_desc(format!("{} (cm)", axis[b]))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(e)?;
-    for (label, d, color) in data {
-        chart
-            .draw_series(LineSeries::new(d, color.stroke_width(2)))
-            .map_err(e)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
+    let labels = (format!("{} (cm)", axis[a]), format!("{} (cm)", axis[b]));
+    chart(&area, cx - half..cx + half, cy - half..cy + half, (&labels.0, &labels.1), &lines, false)?;
     root.present().map_err(e)
 }
 
