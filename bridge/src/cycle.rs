@@ -395,9 +395,8 @@ impl Cycle {
         }
         let dt = self.last_status_t.map_or(0.0, |p| t - p);
         let gap = self.last_status_t.is_none_or(|p| t - p > self.config.status_timeout);
-        // The same unit, late (no status lost, no restart): a trajectory
-        // resumes from the re-seeded pose. A restart, lost statuses or a
-        // first status cancel it.
+        // The same unit, numbering on (no status lost, no restart): after a
+        // gap or a hold it is re-synced, not re-seeded (below).
         let follows_on = self.last_sequence.is_some_and(|n| s.sequence == n + 1);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
