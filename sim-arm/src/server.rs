@@ -65,8 +65,12 @@ pub struct Stats {
 }
 
 /// Commands held between two periods. A bridge answers each status with one
-/// command, so more than a couple per period means a misbehaving sender.
-pub const QUEUE: usize = 8;
+/// command; after the host stalls this process, the bridge's answers to the
+/// statuses sent before the stall arrive together, and each is checked and
+/// applied in order. 64 covers a 160 ms stall at 400 Hz; beyond that the
+/// oldest are dropped (counted), and the next kept one may be refused as a
+/// jump.
+pub const QUEUE: usize = 64;
 
 /// Commands received since the servo thread last looked, in arrival order.
 /// The buffers are allocated once; decoding swaps into them.
