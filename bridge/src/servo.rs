@@ -193,12 +193,13 @@ pub fn run_with_clearances(
                     param_state.command_sequence = param_cmd.sequence;
                     param_state.accepted = verdict.is_ok();
                     param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
-                    publish_parameters(
-                        cycle,
-                        &mut param_state,
+                    let bytes = parameter_state(cycle, &mut param_state);
+                    send_report(
                         &param_channel,
+                        &bytes,
                         &socket,
                         dest,
+                        &mut frags,
                         &mut send_seq,
                         rec.as_mut(),
                     );
@@ -296,15 +297,8 @@ pub fn run_with_clearances(
                 &mut send_seq,
                 rec.as_mut(),
             );
-            publish_parameters(
-                cycle,
-                &mut param_state,
-                &param_channel,
-                &socket,
-                dest,
-                &mut send_seq,
-                rec.as_mut(),
-            );
+            let bytes = parameter_state(cycle, &mut param_state);
+            send_report(&param_channel, &bytes, &socket, dest, &mut frags, &mut send_seq, rec.as_mut());
         }
     }
     stats.compute_us = pct(&compute);
@@ -328,31 +322,37 @@ pub fn run_with_clearances(
     Ok((stats, clear))
 }
 
-/// The parameters in force (and the verdict on the last command), to
-/// `PREFIX_PARAMETERS`.
-fn publish_parameters(
-    cycle: &Cycle,
-    state: &mut ParameterState,
+type Recorder = LogWriter<BufWriter<std::fs::File>>;
+
+/// Send one report (fragmented if large) and record it.
+fn send_report(
     channel: &str,
+    bytes: &[u8],
     socket: &std::net::UdpSocket,
     dest: std::net::SocketAddr,
+    frags: &mut Vec<Vec<u8>>,
     seq: &mut u32,
-    rec: Option<&mut LogWriter<BufWriter<std::fs::File>>>,
+    rec: Option<&mut Recorder>,
 ) {
+    *seq = seq.wrapping_add(1);
+    if datagram::build(*seq, channel, bytes, frags).is_ok() {
+        for f in frags.iter() {
+            let _ = socket.send_to(f, dest);
+        }
+    }
+    if let Some(w) = rec {
+        let _ = w.write(utime(), channel, bytes);
+    }
+}
+
+/// The parameters in force (and the verdict on the last command).
+fn parameter_state(cycle: &Cycle, state: &mut ParameterState) -> Vec<u8> {
     state.utime = utime();
     state.avoidance_enabled = cycle.avoidance().params().enabled;
     state.stand_off = cycle.stand_off();
     state.detection_threshold = cycle.db.threshold;
     state.max_detection_threshold = cycle.max_threshold();
-    let bytes = state.to_bytes();
-    *seq = seq.wrapping_add(1);
-    let mut out = Vec::with_capacity(bytes.len() + 64);
-    if datagram::build_short_into(*seq, channel, &bytes, &mut out).is_some() {
-        let _ = socket.send_to(&out, dest);
-    }
-    if let Some(w) = rec {
-        let _ = w.write(utime(), channel, &bytes);
-    }
+    state.to_bytes()
 }
 
 fn proximity(db: &controller::detection::Database, p: &controller::detection::Proximity) -> Proximity {
@@ -399,7 +399,7 @@ fn publish_reports(
     dest: std::net::SocketAddr,
     frags: &mut Vec<Vec<u8>>,
     seq: &mut u32,
-    mut rec: Option<&mut LogWriter<BufWriter<std::fs::File>>>,
+    mut rec: Option<&mut Recorder>,
 ) {
     let db = &cycle.db;
     let d = cycle.detection();
@@ -453,14 +453,6 @@ fn publish_reports(
         (format!("{}_TIMING", cfg.report_prefix), timing.to_bytes()),
     ];
     for (ch, bytes) in &msgs {
-        *seq = seq.wrapping_add(1);
-        if datagram::build(*seq, ch, bytes, frags).is_ok() {
-            for f in frags.iter() {
-                let _ = socket.send_to(f, dest);
-            }
-        }
-        if let Some(w) = rec.as_deref_mut() {
-            let _ = w.write(utime(), ch, bytes);
-        }
+        send_report(ch, bytes, socket, dest, frags, seq, rec.as_deref_mut());
     }
 }
