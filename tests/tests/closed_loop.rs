@@ -162,9 +162,14 @@ fn tool(cycle: &Cycle, unit: &ArmUnit) -> controller::kinematics::ArmPose {
     controller::kinematics::forward(&a.model, &a.base, &unit.q)
 }
 
+/// A trajectory command to `target` at half speed.
+fn goto(target: [f64; 7]) -> bridge::lcm::types::TrajectoryCommand {
+    use bridge::lcm::types::TrajectoryCommand;
+    TrajectoryCommand { mode: TrajectoryCommand::MODE_GOTO, target, speed: 0.5, ..Default::default() }
+}
+
 #[test]
 fn a_trajectory_command_brings_tool_and_arm_angle_to_the_goal_and_teleop_cancels_it() {
-    use bridge::lcm::types::TrajectoryCommand;
     let (mut cycle, mut unit) = fresh(true);
     run_for(&mut cycle, &mut unit, 0, 10, |_, _| {});
     let start = tool(&cycle, &unit);
@@ -173,12 +178,7 @@ fn a_trajectory_command_brings_tool_and_arm_angle_to_the_goal_and_teleop_cancels
     // 15 cm sideways, 10 cm in and 8 cm up, yaw +0.3 rad, arm angle +0.4 rad, at half speed.
     let goal =
         [start.t.x + 0.15, start.t.y - 0.10, start.t.z + 0.08, rpy[0], rpy[1], rpy[2] + 0.3, r0.phi + 0.4];
-    let c = TrajectoryCommand {
-        mode: TrajectoryCommand::MODE_GOTO,
-        target: goal,
-        speed: 0.5,
-        ..Default::default()
-    };
+    let c = goto(goal);
     cycle.on_trajectory(&c, 10.0 * DT).unwrap();
     assert!(cycle.trajectory_active());
     run_for(&mut cycle, &mut unit, 10, 1600, |_, _| {});
@@ -195,12 +195,7 @@ fn a_trajectory_command_brings_tool_and_arm_angle_to_the_goal_and_teleop_cancels
 
     // A new goal, then teleop: the operator takes over where the reference is.
     let back = [start.t.x, start.t.y, start.t.z, rpy[0], rpy[1], rpy[2], r0.phi];
-    let c = TrajectoryCommand {
-        mode: TrajectoryCommand::MODE_GOTO,
-        target: back,
-        speed: 0.5,
-        ..Default::default()
-    };
+    let c = goto(back);
     cycle.on_trajectory(&c, 1610.0 * DT).unwrap();
     run_for(&mut cycle, &mut unit, 1610, 100, |_, _| {});
     assert!(cycle.trajectory_active());
