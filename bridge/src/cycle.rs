@@ -378,6 +378,16 @@ impl Cycle {
         self.outcome.reseeded = true;
     }
 
+    /// Whether a status is fit to answer (7 finite joints within limits),
+    /// without acting on it; [`Cycle::on_status`] checks the same.
+    pub fn check_status(&self, s: &ServoStatus) -> Result<(), Refused> {
+        if s.position.len() != N_JOINTS {
+            return Err(Refused::JointCount(s.position.len()));
+        }
+        let q = JointVector::from_iterator(s.position.iter().copied());
+        self.db.arms[self.config.arm].model.check_joints(&q).map_err(|e| Refused::BadJoint(e.joint))
+    }
+
     /// Answer a status received at time `t`; the command is returned by reference.
     pub fn on_status(&mut self, s: &ServoStatus, t: f64) -> Result<&ServoCommand, Refused> {
         self.outcome = CycleOutcome::default();

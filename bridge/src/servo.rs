@@ -8,6 +8,11 @@
 //! encoded), response (status received → command sent), status period; a
 //! status whose sequence skips numbers counts the skipped ones as missed,
 //! and a compute longer than the last status period counts an overrun.
+//!
+//! A status is answered only if no newer one is already waiting on the
+//! socket (a non-blocking peek): after the bridge was held up, it answers
+//! the newest status, not each stale one in turn (which would send the unit
+//! a burst of old commands); the skipped ones count as `stale`.
 
 use crate::cycle::Cycle;
 use crate::lcm::codec::LcmType;
@@ -80,6 +85,9 @@ pub struct ServoStats {
     pub trajectories_accepted: u64,
     /// Messages on channels the bridge does not read (its own reports too).
     pub other_messages: u64,
+    /// Statuses left unanswered because a newer one was already waiting
+    /// (after the bridge was held up).
+    pub stale: u64,
     /// Cycles that re-seeded from the measured pose (first status, a gap
     /// longer than the status timeout, a unit fault or idle).
     pub reseeds: u64,
@@ -130,6 +138,7 @@ pub fn run_with_clearances(
         None => None,
     };
     let mut buf = vec![0u8; 65_536];
+    let mut peek = vec![0u8; 2048];
     let mut reassembler = Reassembler::default();
     let mut status = ServoStatus::default();
     let mut teleop = TeleopCommand::default();
@@ -236,8 +245,15 @@ pub fn run_with_clearances(
             }
             continue;
         }
-        if status.decode_into(data).is_err() {
+        if status.decode_into(data).is_err() || cycle.check_status(&status).is_err() {
             stats.bad_status += 1;
+            continue;
+        }
+        // A newer status already waiting (the bridge was held up): answering
+        // this one would send the unit a burst of stale commands. Skip it;
+        // the next iteration answers the newest.
+        if status_waiting(&socket, &mut peek, &cfg.status_channel) {
+            stats.stale += 1;
             continue;
         }
         if let Some(p) = last_status_at {
@@ -323,6 +339,26 @@ pub fn run_with_clearances(
 }
 
 type Recorder = LogWriter<BufWriter<std::fs::File>>;
+
+/// Whether the next datagram waiting on `socket` is a (short) message on
+/// `channel`, without taking it or waiting for one.
+fn status_waiting(socket: &std::net::UdpSocket, peek: &mut [u8], channel: &str) -> bool {
+    use std::os::fd::AsRawFd;
+    // SAFETY: `peek` is a valid, writable buffer of `peek.len()` bytes for
+    // the duration of the call; MSG_PEEK leaves the datagram queued and
+    // MSG_DONTWAIT makes the call return at once when nothing is.
+    let n = unsafe {
+        libc::recv(
+            socket.as_raw_fd(),
+            peek.as_mut_ptr().cast(),
+            peek.len(),
+            libc::MSG_PEEK | libc::MSG_DONTWAIT,
+        )
+    };
+    let Ok(n) = usize::try_from(n) else { return false };
+    // A truncated peek still holds the header and channel of a short datagram.
+    matches!(datagram::parse(&peek[..n.min(peek.len())]), Ok(Datagram::Short { channel: c, .. }) if c == channel)
+}
 
 /// Send one report (fragmented if large) and record it.
 fn send_report(
