@@ -25,6 +25,20 @@ fn statuses(m: &Monitor) -> Vec<(f64, ServoStatus)> {
     m.on("STANDOFF_STATUS").iter().filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?))).collect()
 }
 
+/// The status command `c` answers: the one with its sequence number and
+/// time stamp (the bridge copies both). Sequence numbers start over when the
+/// unit restarts, so the number alone may name another run's status when
+/// the monitor missed this one (a datagram it dropped while the test
+/// process was descheduled); then there is no answer to compare with.
+fn answered<'a>(st: &'a [(f64, ServoStatus)], c: &ServoCommand) -> Option<&'a ServoStatus> {
+    st.iter().rev().map(|(_, s)| s).find(|s| s.sequence == c.status_sequence && s.utime == c.utime)
+}
+
+/// Status sequence numbers the monitor did not see (within one unit's run).
+fn missed(st: &[(f64, ServoStatus)]) -> i64 {
+    st.windows(2).map(|w| w[1].1.sequence - w[0].1.sequence - 1).filter(|&g| g > 0).sum()
+}
+
 fn tip(s: &ServoStatus) -> Vec3 {
     let (model, base) = floor_arm();
     controller::kinematics::forward(&model, &base, &JointVector::from_iterator(s.position.iter().copied())).t
@@ -96,9 +110,9 @@ fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_
         c.position.iter().zip(&s.position).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
     };
     for (what, after) in [("arm unit", arm_killed + 0.2), ("bridge", bridge_killed + 0.2)] {
-        let (t, c) =
+        let (_, c) =
             commands.iter().find(|(t, c)| *t > after && c.mode == ServoCommand::MODE_POSITION).unwrap();
-        let s = &st.iter().rev().find(|(ts, s)| ts <= t && s.sequence == c.status_sequence).unwrap().1;
+        let s = answered(&st, c).expect("the monitor saw the status the first command answers");
         assert!(
             lead(c, s) < 0.003,
             "the first command after the {what}'s restart is {} rad off the pose",
@@ -110,19 +124,17 @@ fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_
         if c.mode != ServoCommand::MODE_POSITION {
             continue;
         }
-        // The status this command answers: the latest with its sequence number.
-        let Some((_, answered)) = st.iter().rev().find(|(ts, s)| ts <= t && s.sequence == c.status_sequence)
-        else {
-            continue;
-        };
-        let d = lead(c, answered);
+        let Some(s) = answered(&st, c) else { continue };
+        let d = lead(c, s);
         if d > worst.0 {
             worst = (d, *t);
         }
     }
     eprintln!(
-        "largest lead of a command over the status it answers: {:.5} rad at t = {:.2} s (unit killed at {arm_killed:.2} s, bridge at {bridge_killed:.2} s)",
-        worst.0, worst.1
+        "largest lead of a command over the status it answers: {:.5} rad at t = {:.2} s (unit killed at {arm_killed:.2} s, bridge at {bridge_killed:.2} s); the monitor missed {} statuses",
+        worst.0,
+        worst.1,
+        missed(&st)
     );
     let worst = worst.0;
     assert!(worst < 0.03, "a command led the measured joints by {worst} rad (see above when)");
