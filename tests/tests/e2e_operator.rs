@@ -30,8 +30,8 @@ fn statuses(m: &Monitor) -> Vec<(f64, ServoStatus)> {
 /// unit restarts, so the number alone may name another run's status when
 /// the monitor missed this one (a datagram it dropped while the test
 /// process was descheduled); then there is no answer to compare with.
-fn answered<'a>(st: &'a [(f64, ServoStatus)], c: &ServoCommand) -> Option<&'a ServoStatus> {
-    st.iter().rev().map(|(_, s)| s).find(|s| s.sequence == c.status_sequence && s.utime == c.utime)
+fn answered<'a>(st: &'a [(f64, ServoStatus)], c: &ServoCommand) -> Option<&'a (f64, ServoStatus)> {
+    st.iter().rev().find(|(_, s)| s.sequence == c.status_sequence && s.utime == c.utime)
 }
 
 /// Status sequence numbers the monitor did not see (within one unit's run).
@@ -112,28 +112,32 @@ fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_
     for (what, after) in [("arm unit", arm_killed + 0.2), ("bridge", bridge_killed + 0.2)] {
         let (_, c) =
             commands.iter().find(|(t, c)| *t > after && c.mode == ServoCommand::MODE_POSITION).unwrap();
-        let s = answered(&st, c).expect("the monitor saw the status the first command answers");
+        let (_, s) = answered(&st, c).expect("the monitor saw the status the first command answers");
         assert!(
             lead(c, s) < 0.003,
             "the first command after the {what}'s restart is {} rad off the pose",
             lead(c, s)
         );
     }
-    let mut worst: (f64, f64) = (0.0, 0.0);
+    // (lead, when, how long after its status, the status's state and number)
+    let mut worst: (f64, f64, f64, i8, i64) = (0.0, 0.0, 0.0, 0, 0);
     for (t, c) in &commands {
         if c.mode != ServoCommand::MODE_POSITION {
             continue;
         }
-        let Some(s) = answered(&st, c) else { continue };
+        let Some((ts, s)) = answered(&st, c) else { continue };
         let d = lead(c, s);
         if d > worst.0 {
-            worst = (d, *t);
+            worst = (d, *t, t - ts, s.state, s.sequence);
         }
     }
     eprintln!(
-        "largest lead of a command over the status it answers: {:.5} rad at t = {:.2} s (unit killed at {arm_killed:.2} s, bridge at {bridge_killed:.2} s); the monitor missed {} statuses",
+        "largest lead of a command over the status it answers: {:.5} rad at t = {:.3} s, {:.1} ms after status {} (state {}) (unit killed at {arm_killed:.2} s, bridge at {bridge_killed:.2} s); the monitor missed {} statuses",
         worst.0,
         worst.1,
+        worst.2 * 1e3,
+        worst.4,
+        worst.3,
         missed(&st)
     );
     let worst = worst.0;
