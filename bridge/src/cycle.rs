@@ -455,6 +455,13 @@ impl Cycle {
         // estimated (a running average of the intervals, ignoring outliers
         // once settled) and each cycle integrates over at most two of them;
         // after a gap, over one.
+        // The operator's rates, though, are per second of real time: the
+        // reference moves by rate × the time since the last answered status
+        // (at most the dead-man timeout), so statuses the host was too busy
+        // to answer cost no motion; the joint step then catches up within
+        // the speed limit.
+        let teleop_dt =
+            if !gap && dt > 0.0 && dt.is_finite() { dt.min(self.config.teleop_timeout) } else { self.period };
         let dt = if !gap && dt > 0.0 && dt.is_finite() {
             let settled = self.period_samples >= 20;
             if !settled || dt < 2.0 * self.period {
@@ -497,9 +504,10 @@ impl Cycle {
                     w *= self.config.max_angular_rate / w.norm();
                 }
                 (
-                    v * dt,
-                    w * dt,
-                    c.arm_angle.clamp(-self.config.max_angular_rate, self.config.max_angular_rate) * dt,
+                    v * teleop_dt,
+                    w * teleop_dt,
+                    c.arm_angle.clamp(-self.config.max_angular_rate, self.config.max_angular_rate)
+                        * teleop_dt,
                 )
             };
             let mut lin = lin;

@@ -338,3 +338,48 @@ fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
         }
     }
 }
+
+#[test]
+fn statuses_the_bridge_was_too_busy_to_answer_cost_no_teleop_motion() {
+    // The unit runs every period; the bridge answers only some statuses (a
+    // busy host: it answers the newest and skips the ones that queued up),
+    // 0–5 skipped at a time after the period estimate has settled. A +y rate
+    // of 5 cm/s for 1 s (away from the wall) must move the tool 5 cm, and
+    // no joint step may be one the unit refuses.
+    let (mut cycle, mut unit) = fresh(true);
+    let start = tool(&cycle, &unit).t;
+    let skips = [0usize, 3, 0, 1, 5, 0, 2, 4];
+    let mut status = ServoStatus::default();
+    let (mut answered, mut skipped, mut next) = (0usize, 0usize, 0usize);
+    let (on, off) = (0.5, 1.5);
+    for k in 0..(3.0 / DT) as usize {
+        let t = k as f64 * DT;
+        if k % 8 == 0 {
+            let held = (on..off).contains(&t);
+            let tc = TeleopCommand {
+                enable: held,
+                mode: TeleopCommand::MODE_RATE,
+                tool: [0.0, if held { 0.05 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            };
+            cycle.on_teleop(&tc, t).unwrap();
+        }
+        unit.status(k as i64, k as i64, &mut status);
+        if t < 0.3 || k >= next {
+            let cmd = cycle.on_status(&status, t).unwrap().clone();
+            unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
+            let s = skips[answered % skips.len()];
+            next = k + 1 + s;
+            if t >= 0.3 {
+                skipped += s;
+            }
+            answered += 1;
+        }
+        unit.step(DT);
+    }
+    let moved = tool(&cycle, &unit).t - start;
+    eprintln!("answered {answered} statuses, skipped {skipped}; the tool moved {moved:?}");
+    assert!(skipped > 400, "the pattern skipped only {skipped}");
+    assert!((moved.y - 0.05).abs() < 0.0005, "moved {:.5} m along y, asked 0.05", moved.y);
+    assert!(moved.x.abs() < 0.0005 && moved.z.abs() < 0.0005, "off-axis: {moved:?}");
+}
