@@ -2,8 +2,9 @@
 //! commands (bad ones are counted and dropped) into a small fixed queue, and
 //! the servo thread, paced by [`Pacer`], applies every command that arrived
 //! since the last period in order (so a refused jump is never hidden by a
-//! later good command arriving in the same period), steps the dynamics and
-//! publishes the status. The servo thread never waits on the
+//! later good command arriving in the same period), steps the dynamics
+//! (through every period since the last status: after a stall the arm has
+//! moved on) and publishes the status. The servo thread never waits on the
 //! network, an async scheduler or the receiver (it only `try_lock`s the
 //! inbox).
 
@@ -71,6 +72,9 @@ pub struct Stats {
 /// oldest are dropped (counted), and the next kept one may be refused as a
 /// jump.
 pub const QUEUE: usize = 64;
+
+/// The most periods one wake-up makes up for after a stall (1 s at 400 Hz).
+const MAX_CATCH_UP: u64 = 400;
 
 /// Commands received since the servo thread last looked, in arrival order.
 /// The buffers are allocated once; decoding swaps into them.
@@ -170,9 +174,16 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut datagrams = Vec::new();
     let mut stats = Stats::default();
     let mut seq: i64 = 0;
+    // Physical time in periods: the arm moves on through skipped periods.
+    let mut sim_periods: u64 = 0;
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
+        let skipped_before = pacer.skipped;
         let (_, late) = pacer.wait();
+        // Periods that passed since the last status (more than one after
+        // this process was stalled); at most a second is made up.
+        let periods = (1 + pacer.skipped - skipped_before).min(MAX_CATCH_UP) as u32;
+        sim_periods += u64::from(periods);
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
         // Never wait on the receiver: if it holds the inbox right now, the
         // commands are picked up next period. Taking them is a buffer swap.
@@ -184,7 +195,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             Err(std::sync::TryLockError::WouldBlock) => {}
         }
         if let Some(s) = cfg.sweep {
-            let t = stats.cycles as f64 * dt;
+            let t = sim_periods as f64 * dt;
             let mut sp = cfg.q0;
             sp[s.joint] += s.amplitude * (std::f64::consts::TAU * t / s.period).sin();
             let c = ServoCommand {
@@ -193,14 +204,15 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 position: sp.iter().copied().collect(),
                 ..Default::default()
             };
-            let _ = unit.command(&c, dt);
+            // After a stall the sweep has moved on by all the periods missed.
+            let _ = unit.command(&c, dt * f64::from(periods));
         } else {
             for c in &pending.slots[..pending.len] {
                 let _ = unit.command(c, dt);
             }
         }
         pending.len = 0;
-        unit.step(dt);
+        unit.advance(dt, periods);
         unit.status(utime(), seq, &mut status);
         seq += 1;
         bytes.clear();
