@@ -408,11 +408,11 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
         spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene.to_str().unwrap(), "--duration", "11"]);
     sleep(0.5);
     // Enable at 1.5 s, +y ('a', auto-repeating every 0.1 s) from 2.0 to 3.5 s, stop,
-    // raise the stand-off by 1 cm, quit.
+    // raise the stand-off by 1 cm, quit once the panel shows the bridge's answer
+    // (on a loaded machine the answer may take longer than a fixed delay).
     let mut keys = vec!["1.5: ".to_owned()];
     keys.extend((0..15).map(|k| format!("{:.1}:a", 2.0 + 0.1 * k as f64)));
-    keys.extend(["3.6:x".to_owned(), "4.0:]".to_owned(), "5.0:esc".to_owned()]);
-    let t_start = monitor.now();
+    keys.extend(["3.6:x", "4.0:]", "?:stand-off d_r 11.0 cm", "5.0:esc"].map(String::from));
     let (python, _) = python_lcm("lcm-gen-python-e2e");
     let out = Command::new(python)
         .arg(workspace().join("tests/py/keyboard_pty.py"))
@@ -423,18 +423,33 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(
-        String::from_utf8_lossy(&out.stdout).contains("exit 0"),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.contains("exit 0") && !said.contains("timed out"), "{said}");
     let st = statuses(&monitor);
     let at = |t: f64| tip(&st.iter().rev().find(|(ts, _)| *ts <= t).unwrap().1);
-    let (a, b) = (at(t_start + 1.8), at(t_start + 4.8));
+    // What the panel sent: +y at 5 cm/s while the key repeats (1.5 s, plus
+    // up to the hold). On a loaded machine the keys, and the panel's sends,
+    // come late or bunched, so the oracle is the motion the teleop messages
+    // asked for: each rate held until the next message, at most the bridge's
+    // 100 ms dead-man.
+    let teleop: Vec<(f64, TeleopCommand)> = monitor
+        .on("STANDOFF_TELEOP")
+        .iter()
+        .filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?)))
+        .collect();
+    let moving = |c: &TeleopCommand| c.enable && c.tool[1] != 0.0;
+    let first_move = teleop.iter().find(|(_, c)| moving(c)).expect("the panel never sent a motion").0;
+    let last_move = teleop.iter().rev().find(|(_, c)| moving(c)).unwrap().0;
+    let asked: f64 = teleop
+        .windows(2)
+        .filter(|w| moving(&w[0].1))
+        .map(|w| w[0].1.tool[1] * (w[1].0 - w[0].0).min(0.1))
+        .sum();
+    let (a, b) = (at(first_move - 0.02), at(last_move + 0.5));
     let d = b - a;
-    eprintln!("keyboard moved the tool by {d:?}");
-    // 1.5 s of key repeats at 5 cm/s (+ up to the hold): 7.5–10 cm along +y only.
-    assert!((0.06..0.11).contains(&d.y), "moved {:.4} m along y", d.y);
+    eprintln!("keyboard moved the tool by {d:?}; the teleop asked for {asked:.4} m along y");
+    assert!((0.03..0.11).contains(&asked), "the keys asked for {asked:.4} m along y (7.5–10 cm planned)");
+    assert!((d.y - asked).abs() < 0.05 * asked + 0.002, "moved {:.4} m along y, asked {asked:.4}", d.y);
     assert!(d.x.abs() < 0.005 && d.z.abs() < 0.005, "moved off-axis: {d:?}");
     let ps: Vec<ParameterState> =
         monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
