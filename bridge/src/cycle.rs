@@ -60,6 +60,10 @@ use controller::detection::{Database, DetectionReport, Detector};
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
 
+/// The most unit periods one cycle's teleop motion covers: skipped
+/// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).
+pub const TELEOP_CATCH_UP: f64 = 8.0;
+
 /// Settings of the cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleConfig {
@@ -456,12 +460,16 @@ impl Cycle {
         // once settled) and each cycle integrates over at most two of them;
         // after a gap, over one.
         // The operator's rates, though, are per second of real time: the
-        // reference moves by rate × the time since the last answered status
-        // (at most the dead-man timeout), so statuses the host was too busy
-        // to answer cost no motion; the joint step then catches up within
-        // the speed limit.
-        let teleop_dt =
-            if !gap && dt > 0.0 && dt.is_finite() { dt.min(self.config.teleop_timeout) } else { self.period };
+        // reference moves by rate × the time since the last answered status,
+        // so the few statuses a busy bridge skips (it answers the newest)
+        // cost no motion. A longer stall is not made up — catching up would
+        // be a lurch at the joint speed limits the operator did not ask
+        // for — so this is bounded by `TELEOP_CATCH_UP` periods.
+        let teleop_dt = if !gap && dt > 0.0 && dt.is_finite() {
+            dt.min(TELEOP_CATCH_UP * self.period)
+        } else {
+            self.period
+        };
         let dt = if !gap && dt > 0.0 && dt.is_finite() {
             let settled = self.period_samples >= 20;
             if !settled || dt < 2.0 * self.period {

@@ -383,3 +383,44 @@ fn statuses_the_bridge_was_too_busy_to_answer_cost_no_teleop_motion() {
     assert!((moved.y - 0.05).abs() < 0.0005, "moved {:.5} m along y, asked 0.05", moved.y);
     assert!(moved.x.abs() < 0.0005 && moved.z.abs() < 0.0005, "off-axis: {moved:?}");
 }
+
+#[test]
+fn a_longer_stall_of_the_bridge_is_not_made_up_in_one_lurch() {
+    // Teleop at the largest rate (25 cm/s); the bridge then misses 24
+    // statuses (60 ms) while the teleop stream goes on. The next cycle's
+    // reference moves by at most TELEOP_CATCH_UP periods of the rate, not by
+    // the 60 ms (15 mm) of the stall.
+    let (mut cycle, mut unit) = fresh(false);
+    let mut status = ServoStatus::default();
+    let v = cycle.config.max_linear_rate;
+    let mut last: Option<Vec3> = None;
+    let mut jump_after_stall = None;
+    for k in 0..400usize {
+        let t = k as f64 * DT;
+        if k % 4 == 0 {
+            let tc = TeleopCommand {
+                enable: true,
+                mode: TeleopCommand::MODE_RATE,
+                tool: [0.0, v, 0.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            };
+            cycle.on_teleop(&tc, t).unwrap();
+        }
+        unit.status(k as i64, k as i64, &mut status);
+        let stalled = (200..224).contains(&k);
+        if !stalled {
+            let cmd = cycle.on_status(&status, t).unwrap().clone();
+            unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
+            let r = cycle.outcome.reference.unwrap().position;
+            if k == 224 {
+                jump_after_stall = Some((r - last.unwrap()).norm());
+            }
+            last = Some(r);
+        }
+        unit.step(DT);
+    }
+    let step = jump_after_stall.unwrap();
+    let bound = bridge::cycle::TELEOP_CATCH_UP * DT * v;
+    eprintln!("after a 60 ms stall the reference moved {:.2} mm (bound {:.2} mm)", step * 1e3, bound * 1e3);
+    assert!(step <= bound * 1.01 && step >= bound * 0.9, "{step} vs {bound}");
+}

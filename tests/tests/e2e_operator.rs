@@ -449,7 +449,14 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     let d = b - a;
     eprintln!("keyboard moved the tool by {d:?}; the teleop asked for {asked:.4} m along y");
     assert!((0.03..0.11).contains(&asked), "the keys asked for {asked:.4} m along y (7.5–10 cm planned)");
-    assert!((d.y - asked).abs() < 0.05 * asked + 0.002, "moved {:.4} m along y, asked {asked:.4}", d.y);
+    // Statuses the bridge skips are made up; a host stall beyond 20 ms is
+    // not (no catch-up lurch), so on a loaded machine the arm may fall a
+    // little short of what was asked, and never go beyond it.
+    assert!(
+        (0.85 * asked - 0.002..0.05 * asked + asked + 0.002).contains(&d.y),
+        "moved {:.4} m along y, asked {asked:.4}",
+        d.y
+    );
     assert!(d.x.abs() < 0.005 && d.z.abs() < 0.005, "moved off-axis: {d:?}");
     let ps: Vec<ParameterState> =
         monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
