@@ -41,6 +41,16 @@ fn scene() -> (Database, Vec3) {
     (db, Vec3::new(0.0, 0.0, -1.0))
 }
 
+/// A teleop rate command (m/s along the tool's base-frame axes).
+fn rate(enable: bool, v: Vec3) -> TeleopCommand {
+    TeleopCommand {
+        enable,
+        mode: TeleopCommand::MODE_RATE,
+        tool: [v.x, v.y, v.z, 0.0, 0.0, 0.0],
+        ..Default::default()
+    }
+}
+
 /// Teleop at 5 cm/s toward the wall for `secs`; returns the least tool–wall
 /// distance seen and the cycle.
 fn drive(avoid: bool, secs: f64, release_after: Option<f64>) -> (f64, Cycle, ArmUnit) {
@@ -63,13 +73,7 @@ fn drive_dir(avoid: bool, secs: f64, release_after: Option<f64>, dir: Option<Vec
         let t = k as f64 * DT;
         let held = release_after.is_none_or(|r| t < r);
         if k % 8 == 0 && held {
-            let tc = TeleopCommand {
-                enable: true,
-                mode: TeleopCommand::MODE_RATE,
-                tool: [dir.x * 0.05, dir.y * 0.05, dir.z * 0.05, 0.0, 0.0, 0.0],
-                ..Default::default()
-            };
-            cycle.on_teleop(&tc, t).unwrap();
+            cycle.on_teleop(&rate(true, dir * 0.05), t).unwrap();
         }
         unit.status(k as i64, k as i64, &mut status);
         let cmd = cycle.on_status(&status, t).unwrap().clone();
@@ -356,13 +360,8 @@ fn statuses_the_bridge_was_too_busy_to_answer_cost_no_teleop_motion() {
         let t = k as f64 * DT;
         if k % 8 == 0 {
             let held = (on..off).contains(&t);
-            let tc = TeleopCommand {
-                enable: held,
-                mode: TeleopCommand::MODE_RATE,
-                tool: [0.0, if held { 0.05 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0],
-                ..Default::default()
-            };
-            cycle.on_teleop(&tc, t).unwrap();
+            let v = if held { 0.05 } else { 0.0 };
+            cycle.on_teleop(&rate(held, Vec3::new(0.0, v, 0.0)), t).unwrap();
         }
         unit.status(k as i64, k as i64, &mut status);
         if t < 0.3 || k >= next {
@@ -398,13 +397,7 @@ fn a_longer_stall_of_the_bridge_is_not_made_up_in_one_lurch() {
     for k in 0..400usize {
         let t = k as f64 * DT;
         if k % 4 == 0 {
-            let tc = TeleopCommand {
-                enable: true,
-                mode: TeleopCommand::MODE_RATE,
-                tool: [0.0, v, 0.0, 0.0, 0.0, 0.0],
-                ..Default::default()
-            };
-            cycle.on_teleop(&tc, t).unwrap();
+            cycle.on_teleop(&rate(true, Vec3::new(0.0, v, 0.0)), t).unwrap();
         }
         unit.status(k as i64, k as i64, &mut status);
         let stalled = (200..224).contains(&k);

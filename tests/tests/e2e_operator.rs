@@ -44,6 +44,21 @@ fn tip(s: &ServoStatus) -> Vec3 {
     controller::kinematics::forward(&model, &base, &JointVector::from_iterator(s.position.iter().copied())).t
 }
 
+/// `bridge run` on `url` with `scene` for `secs`, writing its counters to `stats`.
+fn bridge_run(
+    url: &str,
+    scene: &std::path::Path,
+    secs: u32,
+    stats: &std::path::Path,
+) -> standoff_tests::Proc {
+    let secs = secs.to_string();
+    let args =
+        ["run", "--lcm-url", url, "--scene", scene.to_str().unwrap(), "--duration", &secs, "--stats-json"];
+    let mut all: Vec<&str> = args.to_vec();
+    all.push(stats.to_str().unwrap());
+    spawn("bridge", &all)
+}
+
 fn sleep(s: f64) {
     std::thread::sleep(Duration::from_secs_f64(s));
 }
@@ -179,20 +194,7 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
     let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "13"]);
     sleep(0.3);
     let stats = dir.join("bridge.json");
-    let mut bridge = spawn(
-        "bridge",
-        &[
-            "run",
-            "--lcm-url",
-            &u,
-            "--scene",
-            scene.to_str().unwrap(),
-            "--duration",
-            "10",
-            "--stats-json",
-            stats.to_str().unwrap(),
-        ],
-    );
+    let mut bridge = bridge_run(&u, &scene, 10, &stats);
     sleep(0.7);
     let args: Vec<String> = [0.02, 2.0, goal.x, goal.y, goal.z, rpy[0], rpy[1], rpy[2], home_task.phi]
         .iter()
@@ -262,20 +264,7 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let mut arm =
         spawn("sim-arm", &["--lcm-url", &u, "--duration", "6", "--stats-json", arm_stats.to_str().unwrap()]);
     sleep(0.3);
-    let mut br = spawn(
-        "bridge",
-        &[
-            "run",
-            "--lcm-url",
-            &u,
-            "--scene",
-            scene.to_str().unwrap(),
-            "--duration",
-            "5",
-            "--stats-json",
-            bridge_stats.to_str().unwrap(),
-        ],
-    );
+    let mut br = bridge_run(&u, &scene, 5, &bridge_stats);
     sleep(1.2);
     let before = monitor.now();
     let (socket, dest, _) = std_socket(&LcmUrl::parse(&u).unwrap()).unwrap();
