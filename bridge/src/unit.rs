@@ -442,11 +442,10 @@ mod tests {
         assert!(a.q[2] - (sp[2] - 0.01) > 0.005, "the arm did not move through the stall");
         // The watchdog (40 periods) counted one for the stall, so 39 more
         // silent periods still servo, and the 40th after that trips it.
-        for _ in 0..38 {
+        for _ in 0..39 {
             a.step(DT);
         }
         assert_eq!(a.state, UnitState::Servoing);
-        a.step(DT);
         a.step(DT);
         assert_eq!(a.state, UnitState::Ready);
     }

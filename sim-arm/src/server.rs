@@ -73,9 +73,6 @@ pub struct Stats {
 /// jump.
 pub const QUEUE: usize = 64;
 
-/// The most periods one wake-up makes up for after a stall (1 s at 400 Hz).
-const MAX_CATCH_UP: u64 = 400;
-
 /// Commands received since the servo thread last looked, in arrival order.
 /// The buffers are allocated once; decoding swaps into them.
 #[derive(Debug)]
@@ -176,13 +173,14 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut seq: i64 = 0;
     // Physical time in periods: the arm moves on through skipped periods.
     let mut sim_periods: u64 = 0;
+    let one_second = (cfg.rate_hz.ceil() as u64).max(1);
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
         let skipped_before = pacer.skipped;
         let (_, late) = pacer.wait();
         // Periods that passed since the last status (more than one after
         // this process was stalled); at most a second is made up.
-        let periods = (1 + pacer.skipped - skipped_before).min(MAX_CATCH_UP) as u32;
+        let periods = u32::try_from((1 + pacer.skipped - skipped_before).min(one_second)).unwrap_or(u32::MAX);
         sim_periods += u64::from(periods);
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
         // Never wait on the receiver: if it holds the inbox right now, the
