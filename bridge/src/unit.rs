@@ -220,15 +220,6 @@ impl ArmUnit {
 
     /// Advance the joints by `dt`; run the watchdog.
     pub fn step(&mut self, dt: f64) {
-        self.advance(dt, 1);
-    }
-
-    /// Run `periods` servo periods of physical time at once (a real arm
-    /// moves on while the computer simulating it is stalled): the dynamics
-    /// integrate over all of them, the command watchdog counts one — no
-    /// status went out in the missed periods, so there was nothing for the
-    /// bridge to answer.
-    pub fn advance(&mut self, dt: f64, periods: u32) {
         if self.state == UnitState::Servoing {
             self.since_command += 1;
             if self.since_command > self.params.watchdog_periods {
@@ -242,14 +233,6 @@ impl ArmUnit {
                 );
             }
         }
-        for _ in 0..periods.max(1) {
-            self.integrate(dt);
-        }
-    }
-
-    /// One period of the joint servos: critically damped second order
-    /// toward the setpoint, speed- and position-limited.
-    fn integrate(&mut self, dt: f64) {
         let target = self.setpoint;
         let (w, z) = (self.params.omega, self.params.zeta);
         for i in 0..N_JOINTS {
@@ -423,31 +406,6 @@ mod tests {
         }
         // Holding: it settles where it was (the servo decelerates, no drift).
         assert!((u.q - held).norm() < 0.01 && u.qd.norm() < 1e-6);
-    }
-
-    #[test]
-    fn a_stalled_period_moves_the_arm_as_far_as_the_periods_it_missed_and_counts_once_for_the_watchdog() {
-        let mut a = unit();
-        let mut sp = a.q;
-        sp[2] += 0.01;
-        a.command(&pos(&sp, 1), DT).unwrap_or_else(|e| panic!("{e}"));
-        let mut b = ArmUnit::new(a.model().clone(), a.q, UnitParams::default());
-        b.command(&pos(&sp, 1), DT).unwrap_or_else(|e| panic!("{e}"));
-        // 30 periods in one wake-up against 30 single periods: the same motion.
-        a.advance(DT, 30);
-        for _ in 0..30 {
-            b.step(DT);
-        }
-        assert!((a.q - b.q).norm() < 1e-15 && (a.qd - b.qd).norm() < 1e-15);
-        assert!(a.q[2] - (sp[2] - 0.01) > 0.005, "the arm did not move through the stall");
-        // The watchdog (40 periods) counted one for the stall, so 39 more
-        // silent periods still servo, and the 40th after that trips it.
-        for _ in 0..39 {
-            a.step(DT);
-        }
-        assert_eq!(a.state, UnitState::Servoing);
-        a.step(DT);
-        assert_eq!(a.state, UnitState::Ready);
     }
 
     #[test]

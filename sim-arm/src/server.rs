@@ -2,9 +2,8 @@
 //! commands (bad ones are counted and dropped) into a small fixed queue, and
 //! the servo thread, paced by [`Pacer`], applies every command that arrived
 //! since the last period in order (so a refused jump is never hidden by a
-//! later good command arriving in the same period), steps the dynamics
-//! (through every period since the last status: after a stall the arm has
-//! moved on) and publishes the status. The servo thread never waits on the
+//! later good command arriving in the same period), steps the dynamics and
+//! publishes the status. The servo thread never waits on the
 //! network, an async scheduler or the receiver (it only `try_lock`s the
 //! inbox).
 
@@ -171,17 +170,11 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut datagrams = Vec::new();
     let mut stats = Stats::default();
     let mut seq: i64 = 0;
-    // Physical time in periods: the arm moves on through skipped periods.
-    let mut sim_periods: u64 = 0;
-    let one_second = (cfg.rate_hz.ceil() as u64).max(1);
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
-        let skipped_before = pacer.skipped;
+        // Simulated time is periods served: a stall of this thread pauses
+        // arm and unit together (docs/servo-protocol.md says why).
         let (_, late) = pacer.wait();
-        // Periods that passed since the last status (more than one after
-        // this process was stalled); at most a second is made up.
-        let periods = u32::try_from((1 + pacer.skipped - skipped_before).min(one_second)).unwrap_or(u32::MAX);
-        sim_periods += u64::from(periods);
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
         // Never wait on the receiver: if it holds the inbox right now, the
         // commands are picked up next period. Taking them is a buffer swap.
@@ -193,7 +186,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             Err(std::sync::TryLockError::WouldBlock) => {}
         }
         if let Some(s) = cfg.sweep {
-            let t = sim_periods as f64 * dt;
+            let t = stats.cycles as f64 * dt;
             let mut sp = cfg.q0;
             sp[s.joint] += s.amplitude * (std::f64::consts::TAU * t / s.period).sin();
             let c = ServoCommand {
@@ -202,15 +195,14 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 position: sp.iter().copied().collect(),
                 ..Default::default()
             };
-            // After a stall the sweep has moved on by all the periods missed.
-            let _ = unit.command(&c, dt * f64::from(periods));
+            let _ = unit.command(&c, dt);
         } else {
             for c in &pending.slots[..pending.len] {
                 let _ = unit.command(c, dt);
             }
         }
         pending.len = 0;
-        unit.advance(dt, periods);
+        unit.step(dt);
         unit.status(utime(), seq, &mut status);
         seq += 1;
         bytes.clear();
