@@ -64,6 +64,11 @@ use controller::{JointVector, N_JOINTS, Vec3, so3};
 /// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).
 pub const TELEOP_CATCH_UP: f64 = 8.0;
 
+/// A holding unit's pose must lie this close to the last joint command
+/// (rad, every joint) for a late status stream to be re-synced rather than
+/// re-seeded.
+pub const RESYNC_POSE_TOLERANCE: f64 = 0.05;
+
 /// Settings of the cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleConfig {
@@ -409,9 +414,22 @@ impl Cycle {
         }
         let dt = self.last_status_t.map_or(0.0, |p| t - p);
         let gap = self.last_status_t.is_none_or(|p| t - p > self.config.status_timeout);
-        // The same unit, numbering on (no status lost, no restart): after a
-        // gap or a hold it is re-synced, not re-seeded (below).
-        let follows_on = self.last_sequence.is_some_and(|n| s.sequence == n + 1);
+        // The same unit, numbering on: after a gap or a hold it is
+        // re-synced, not re-seeded (below). Numbering on means one more than
+        // the last status answered, or as many more as the unit can have
+        // sent since (statuses a stalled bridge left unanswered — it answers
+        // the newest); a restarted unit counts from 0 again. Holding, the
+        // unit must also hold near our last command: a pose far from it is
+        // not one to go on from, whoever the unit is.
+        let follows_on = match (self.last_sequence, self.last_status_t) {
+            (Some(n), Some(p)) => s.sequence.checked_sub(n).is_some_and(|d| {
+                let sent = ((t - p) / self.period).max(0.0);
+                d >= 1 && (d as f64) <= 2.0 * sent + 2.0
+            }),
+            _ => false,
+        };
+        let near_command = (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE;
+        let follows_on = follows_on && (s.state != ServoStatus::STATE_READY || near_command);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
         self.seq += 1;

@@ -305,7 +305,8 @@ fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothin
 #[test]
 fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
     use bridge::lcm::types::TrajectoryCommand;
-    for restart in [false, true] {
+    // (how the stream resumes, whether it is a restart)
+    for (case, restart) in [("late", false), ("unanswered", false), ("restart", true)] {
         let (mut cycle, mut unit) = fresh(true);
         run_for(&mut cycle, &mut unit, 0, 10, |_, _| {});
         let p = tool(&cycle, &unit);
@@ -315,16 +316,22 @@ fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
         let c = TrajectoryCommand { target: goal, speed: 0.5, ..Default::default() };
         cycle.on_trajectory(&c, 10.0 * DT).unwrap();
         run_for(&mut cycle, &mut unit, 10, 200, |_, _| {});
-        // A 300 ms stall: the next status comes late, numbered on (late) or
-        // from a restarted unit's count (restart).
+        // A 300 ms stall: the next status comes late, numbered on (late: the
+        // unit stalled), numbered on by the 120 statuses the stalled bridge
+        // left unanswered (unanswered), or from a restarted unit's count.
         let mut status = ServoStatus::default();
-        let (k, seq) = (210 + 120, if restart { 0 } else { 210 });
+        let k = 210 + 120;
+        let seq = match case {
+            "late" => 210,
+            "unanswered" => 210 + 119,
+            _ => 0,
+        };
         unit.status(seq, seq, &mut status);
         let cmd = cycle.on_status(&status, k as f64 * DT).unwrap().clone();
         assert!(cycle.outcome.reseeded);
         unit.command(&cmd, DT).unwrap();
         unit.step(DT);
-        assert_eq!(cycle.trajectory_active(), !restart, "restart = {restart}");
+        assert_eq!(cycle.trajectory_active(), !restart, "{case}");
         let mut s2 = ServoStatus::default();
         for j in 1..1200 {
             let k = k + j;
@@ -338,7 +345,7 @@ fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
         if restart {
             assert!(to_goal > 0.03, "a restarted unit's arm went on to the goal");
         } else {
-            assert!(to_goal < 1e-3, "the late trajectory ended {to_goal} m from its goal");
+            assert!(to_goal < 1e-3, "{case}: the trajectory ended {to_goal} m from its goal");
         }
     }
 }
@@ -416,4 +423,30 @@ fn a_longer_stall_of_the_bridge_is_not_made_up_in_one_lurch() {
     let bound = bridge::cycle::TELEOP_CATCH_UP * DT * v;
     eprintln!("after a 60 ms stall the reference moved {:.2} mm (bound {:.2} mm)", step * 1e3, bound * 1e3);
     assert!(step <= bound * 1.01 && step >= bound * 0.9, "{step} vs {bound}");
+}
+
+#[test]
+fn a_holding_unit_far_from_the_last_command_is_started_again_from_its_pose() {
+    // Numbering on, READY, but the arm holds 0.2 rad away from our last
+    // command (say a unit restarted with a count that happens to fit):
+    // going on from the old reference would drive the arm back there at the
+    // speed limits, so the reference is re-seeded from the measured pose.
+    for (offset, reseeded) in [(0.01, false), (0.2, true)] {
+        let (mut cycle, mut unit) = fresh(true);
+        run_for(&mut cycle, &mut unit, 0, 100, |_, _| {});
+        let mut status = ServoStatus::default();
+        unit.status(100, 100, &mut status);
+        status.state = ServoStatus::STATE_READY;
+        status.position[0] += offset;
+        let before = cycle.outcome.reference.unwrap().position;
+        cycle.on_status(&status, 100.0 * DT).unwrap();
+        let after = cycle.outcome.reference.unwrap().position;
+        let a = &cycle.db.arms[0];
+        let measured = a.pose.t;
+        if reseeded {
+            assert!((after - measured).norm() < 1e-9, "not re-seeded from the pose");
+        } else {
+            assert!((after - before).norm() < 1e-9, "the reference moved on a re-sync");
+        }
+    }
 }
