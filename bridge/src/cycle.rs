@@ -19,8 +19,10 @@
 //!   restarts from there; still SERVOING, its setpoint is our last command,
 //!   so the joint command goes on from that (either way the next command
 //!   cannot jump).
-//!   If the status numbering follows on (the same unit, merely late), the
-//!   reference, the avoidance state and a running trajectory are kept; after
+//!   If the status numbering follows on (the same unit, merely late, or
+//!   statuses a stalled bridge left unanswered) and a holding unit's pose is
+//!   near our last command, the reference, the avoidance state and a
+//!   running trajectory are kept; after
 //!   a restart of the unit (numbering starts over), a first status, IDLE or
 //!   FAULT, the reference is re-seeded from the measured pose as well and
 //!   the avoidance state cleared.
