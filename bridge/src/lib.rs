@@ -2,7 +2,7 @@
 //!
 //! The binary `bridge` is a thin wrapper over [`cli::run`]; each subcommand
 //! lives in its own module under [`cli`]. [`cycle`] is one servo cycle
-//! (pure), [`servo`] the loop on the wire, [`unit`] the reference model of
+//! (pure), [`servo`] the loop on the wire, [`mod@unit`] the reference model of
 //! an arm unit behind the servo-level protocol (pure; `sim-arm` serves it on
 //! the wire, [`scenario`] runs it in process).
 
