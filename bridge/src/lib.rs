@@ -1,6 +1,6 @@
 //! # bridge — standoff's servo-loop host and command-line tools
 //!
-//! The binary `bridge` is a thin wrapper over [`cli::run`]; each subcommand
+//! The binary `bridge` is a thin wrapper over [`fn@cli::run`]; each subcommand
 //! lives in its own module under [`cli`]. [`cycle`] is one servo cycle
 //! (pure), [`servo`] the loop on the wire, [`mod@unit`] the reference model of
 //! an arm unit behind the servo-level protocol (pure; `sim-arm` serves it on

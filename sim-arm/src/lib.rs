@@ -6,7 +6,7 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (it lives in `bridge::unit`, so `bridge scenario` can run it in process) |
+//! | [`mod@unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (it lives in `bridge::unit`, so `bridge scenario` can run it in process) |
 //! | [`pacer`] | absolute-deadline pacing on `clock_nanosleep` |
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
 
