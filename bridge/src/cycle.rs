@@ -430,8 +430,8 @@ impl Cycle {
             }),
             _ => false,
         };
-        let near_command = (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE;
-        let follows_on = follows_on && (s.state != ServoStatus::STATE_READY || near_command);
+        let follows_on = follows_on
+            && (s.state != ServoStatus::STATE_READY || (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
         self.seq += 1;
