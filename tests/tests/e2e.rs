@@ -6,7 +6,7 @@ use bridge::lcm::transport::{Lcm, LcmUrl};
 use bridge::lcm::types::ServoStatus;
 use controller::model::ArmModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use standoff_tests::{Proc, binary, floor_scene as scene, spawn, tmp};
+use standoff_tests::{Monitor, Proc, binary, floor_scene as scene, spawn, tmp};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -161,19 +161,23 @@ fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
 #[test]
 fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
     // arm1 of rrc-lab sweeps joint 2 (its shoulder pitch) ±0.6 rad every 6 s on
-    // its own channels; the bridge follows it, and arm0's distance to it changes.
+    // its own channels; the bridge follows it, and arm0's distance to it
+    // changes with arm1's joint, not merely over time. The test watches until
+    // arm1's own statuses show the sweep's both ends (a loaded host can start
+    // the processes late or stall the unit, whose time is the periods served).
     let dir = tmp("follow");
     let url = "udpm://239.255.76.67:17966?ttl=0";
     let stats = dir.join("s.json");
     let q1 = "0,0,0,0.349,0,0.349,0"; // rrc-lab's arm1 pose (deg 0,0,0,20,0,20,0)
-    let _arm0 = spawn("sim-arm", &["--lcm-url", url, "--duration", "7"]);
+    let monitor = Monitor::new(url);
+    let _arm0 = spawn("sim-arm", &["--lcm-url", url, "--duration", "30"]);
     let _arm1 = spawn(
         "sim-arm",
         &[
             "--lcm-url",
             url,
             "--duration",
-            "7",
+            "30",
             "--q0",
             q1,
             "--sweep",
@@ -195,7 +199,7 @@ fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
             "--threshold",
             "2.0",
             "--duration",
-            "5",
+            "28",
             "--stats-json",
             stats.to_str().unwrap(),
         ])
@@ -204,25 +208,63 @@ fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
         .spawn()
         .unwrap();
     let _b = Proc(bridge);
-    // Watch the detection reports for arm1's links.
-    let rt = tokio_rt();
-    let seen = rt.block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
-        let mut distances = Vec::new();
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < deadline {
-            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(1), lcm.recv()).await else { continue };
-            if m.channel != "STANDOFF_DETECTION" {
-                continue;
-            }
-            let d: bridge::lcm::types::DetectionReport = bridge::lcm::decode(&m.data).unwrap();
-            if let Some(p) = d.within.iter().find(|p| p.object == "arm1/links") {
-                distances.push(p.distance);
+    // arm1's joint 2 as its unit reports it, and the bridge's distance to
+    // arm1 with the joint 2 of the latest arm1 status seen before the report.
+    let joint2 = |m: &Monitor| -> Vec<(f64, f64)> {
+        m.on("ARM1_STATUS")
+            .iter()
+            .filter_map(|s| {
+                let st: ServoStatus = bridge::lcm::decode(&s.data).ok()?;
+                Some((s.t, *st.position.get(1)?))
+            })
+            .collect()
+    };
+    let deadline = Instant::now() + Duration::from_secs(25);
+    let (mut first_report, mut swept) = (None, false);
+    while Instant::now() < deadline && !swept {
+        std::thread::sleep(Duration::from_millis(200));
+        first_report = first_report.or_else(|| monitor.on("STANDOFF_DETECTION").first().map(|s| s.t));
+        if let Some(t0) = first_report {
+            let q: Vec<f64> = joint2(&monitor).into_iter().filter(|(t, _)| *t > t0).map(|(_, q)| q).collect();
+            swept = q.iter().any(|&q| q > 0.5) && q.iter().any(|&q| q < -0.5);
+        }
+    }
+    let q2 = joint2(&monitor);
+    let pairs: Vec<(f64, f64)> = monitor
+        .on("STANDOFF_DETECTION")
+        .iter()
+        .filter_map(|s| {
+            let d: bridge::lcm::types::DetectionReport = bridge::lcm::decode(&s.data).ok()?;
+            let p = d.within.iter().find(|p| p.object == "arm1/links")?;
+            let q = q2.iter().rev().find(|(t, _)| *t <= s.t)?.1;
+            Some((q, p.distance))
+        })
+        .collect();
+    assert!(
+        swept,
+        "arm1's sweep not seen end to end while the bridge reported: {} reports, {} arm1 statuses",
+        pairs.len(),
+        q2.len()
+    );
+    assert!(pairs.len() > 20, "arm1 seen {} times", pairs.len());
+    let (lo, hi) = pairs.iter().fold((f64::MAX, f64::MIN), |(a, b), (_, d)| (a.min(*d), b.max(*d)));
+    assert!(hi - lo > 0.1, "arm1's distance barely changed over its sweep: {lo:.3}..{hi:.3} m");
+    // The distance is a function of arm1's joint: reports at the same joint
+    // angle (within 0.05 rad) agree, whenever in the sweep they came.
+    let mut worst: f64 = 0.0;
+    for (i, a) in pairs.iter().enumerate() {
+        for b in &pairs[i + 1..] {
+            if (a.0 - b.0).abs() < 0.05 {
+                worst = worst.max((a.1 - b.1).abs());
             }
         }
-        distances
-    });
-    assert!(seen.len() > 20, "arm1 seen {} times", seen.len());
-    let (lo, hi) = seen.iter().fold((f64::MAX, f64::MIN), |(a, b), d| (a.min(*d), b.max(*d)));
-    assert!(hi - lo > 0.1, "arm1.s distance barely changed: {lo:.3}..{hi:.3} m");
+    }
+    println!(
+        "arm1 distance {lo:.3}..{hi:.3} m over {} reports; same joint, worst spread {worst:.4} m",
+        pairs.len()
+    );
+    assert!(
+        worst < 0.04,
+        "reports at the same arm1 joint 2 differ by {worst:.3} m (the bridge does not follow arm1)"
+    );
 }
