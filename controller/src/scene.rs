@@ -9,6 +9,7 @@
 //! detection_threshold = 0.40
 //! stand_off = 0.10           # default d_r
 //! face_distance = "exact"    # exact | paper
+//! zone_rule = "portions"     # portions | paper (which obstacles each zone sees)
 //!
 //! [bounding_box]
 //! min = [-1, -1, 0]
@@ -39,7 +40,7 @@
 //! outside; a polyhedron's faces must all wind that way. Errors name the
 //! file, the object and the reason.
 
-use crate::detection::{Category, Database, DatabaseError, FaceMethod, FeatureShape};
+use crate::detection::{Category, Database, DatabaseError, FaceMethod, FeatureShape, ZoneRule};
 use crate::geometry::LineSegment;
 use crate::geometry::bounding_box::HollowBox;
 use crate::geometry::mesh::TriangleMesh;
@@ -98,6 +99,8 @@ struct RawScene {
     stand_off: f64,
     #[serde(default)]
     face_distance: Option<String>,
+    #[serde(default)]
+    zone_rule: Option<String>,
     #[serde(default)]
     bounding_box: Option<RawBox>,
     #[serde(default)]
@@ -247,6 +250,13 @@ impl Loader<'_> {
             Some("paper") => FaceMethod::PaperEndpoint,
             Some(other) => {
                 return Err(self.err("face_distance", format!("`{other}` is not one of exact, paper")));
+            }
+        };
+        db.zone_rule = match raw.zone_rule.as_deref() {
+            None | Some("portions") => ZoneRule::Portions,
+            Some("paper") => ZoneRule::NearestPoint,
+            Some(other) => {
+                return Err(self.err("zone_rule", format!("`{other}` is not one of portions, paper")));
             }
         };
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);

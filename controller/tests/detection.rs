@@ -5,7 +5,7 @@
 
 mod common;
 
-use controller::detection::{Category, Database, Detector, FeatureShape, SensorReading, Zone};
+use controller::detection::{Category, Database, Detector, FeatureShape, SensorReading, Zone, ZoneRule};
 use controller::geometry::LineSegment;
 use controller::geometry::sphere::Sphere;
 use controller::kinematics::Segment;
@@ -33,8 +33,9 @@ fn sphere(c: Vec3, r: f64) -> Vec<FeatureShape> {
 }
 
 #[test]
-fn zones_follow_where_the_nearest_arm_point_lies() {
+fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
     let mut db = iiwa_db(-0.3, 0.03);
+    db.zone_rule = ZoneRule::NearestPoint;
     let a = db.arms[0].pose;
     let (s, e, w, t) = (a.s, a.e, a.w, a.t);
     assert!(a.axes.iter().all(|ax| ax.y.abs() < 1e-12 || ax.y.abs() > 1.0 - 1e-12), "arm not planar");
@@ -79,6 +80,148 @@ fn zones_follow_where_the_nearest_arm_point_lies() {
 }
 
 #[test]
+fn under_the_portion_rule_each_zone_sees_the_obstacle_nearest_its_own_part() {
+    // The same three spheres as above. The "wrist" sphere, 5 cm from T, is
+    // also the nearest to the tool-tip part (the last 3 cm of W–T): by hand,
+    // from that part's end 2 cm away along the axis, √(15² + 2²) cm less the
+    // tool's radius, against the "tip" sphere's 20 cm less the radius.
+    let mut db = iiwa_db(-0.3, 0.03);
+    assert_eq!(db.zone_rule, ZoneRule::Portions, "the default");
+    let a = db.arms[0].pose;
+    let (s, e, w, t) = (a.s, a.e, a.w, a.t);
+    let y = Vec3::y();
+    let tool_dir = (t - w).normalize();
+    let q_tip = t - tool_dir * 0.015;
+    let q_wrist = t - tool_dir * 0.05;
+    let q_elbow = s + (e - s) * 0.5;
+    db.add_object("tip", Category::ArmVehicle, None, sphere(q_tip + y * 0.25, 0.05)).unwrap();
+    db.add_object("wrist", Category::ArmVehicle, None, sphere(q_wrist - y * 0.15, 0.0)).unwrap();
+    db.add_object("elbow", Category::ArmVehicle, None, sphere(q_elbow + y * 0.30, 0.05)).unwrap();
+    db.build_lists();
+    let r = Detector::new(&db).detect(&db, 0, &[]).clone();
+    let m = ArmModel::load("iiwa14").unwrap();
+    let tip = r.zones.tool_tip.expect("tool-tip zone");
+    assert_eq!(db.objects[tip.object].name, "wrist");
+    let by_hand = (0.15f64.powi(2) + 0.02f64.powi(2)).sqrt() - m.radii.tool;
+    assert!((tip.distance - by_hand).abs() < 1e-9, "{} vs {by_hand}", tip.distance);
+    // Q is the tool-tip part's end, D from T, and s is along the whole W–T.
+    assert!((tip.q - (t - tool_dir * 0.03)).norm() < 1e-9);
+    assert!((tip.s - (1.0 - 0.03 / (t - w).norm())).abs() < 1e-9, "s = {}", tip.s);
+    let wr = r.zones.wrist.expect("wrist zone");
+    assert_eq!(db.objects[wr.object].name, "wrist");
+    assert!((wr.distance - (0.15 - m.radii.tool)).abs() < 1e-9);
+    // The forearm's end W is 7.6 cm from the "wrist" sphere's foot: nearer
+    // than the "elbow" sphere is to the upper arm, so the elbow zone sees it
+    // too (exact values: the random test below).
+    let el = r.zones.elbow.expect("elbow zone");
+    assert_eq!(db.objects[el.object].name, "wrist");
+    assert_eq!(el.segment, Segment::Forearm);
+    assert!(el.distance < 0.30 - 0.05 - m.radii.upper_arm);
+    // Each object is listed once, at its nearest approach.
+    let wrist_listed: Vec<_> = r.within.iter().filter(|p| db.objects[p.object].name == "wrist").collect();
+    assert_eq!(wrist_listed.len(), 1);
+    assert!((wrist_listed[0].distance - wr.distance).abs() < 1e-12);
+}
+
+#[test]
+fn an_obstacle_sliding_along_the_tool_changes_each_zones_distance_continuously() {
+    // A sphere 12 cm to the side of the tool slides from W to T in 1 mm
+    // steps. Under the portion rule the wrist zone keeps seeing it, and each
+    // zone's distance moves by at most the step (a distance to a fixed part
+    // of the arm is 1-Lipschitz in the obstacle's position). Under the
+    // paper's rule the wrist zone loses it as its nearest point crosses D.
+    let base = iiwa_db(-0.3, 0.05);
+    let a = base.arms[0].pose;
+    let (w, t) = (a.w, a.t);
+    let len = (t - w).norm();
+    let steps = (len / 0.001) as usize;
+    for rule in [ZoneRule::Portions, ZoneRule::NearestPoint] {
+        let mut prev: Option<[Option<f64>; 2]> = None;
+        let (mut wrist_lost, mut worst_jump) = (0, 0.0f64);
+        for i in 0..=steps {
+            let mut db = base.clone();
+            db.zone_rule = rule;
+            let c = w + (t - w) * (i as f64 / steps as f64) + Vec3::y() * 0.12;
+            db.add_object("ball", Category::ArmVehicle, None, sphere(c, 0.02)).unwrap();
+            db.build_lists();
+            let r = Detector::new(&db).detect(&db, 0, &[]).clone();
+            let ball = |z: Option<controller::detection::Proximity>| {
+                z.filter(|p| db.objects[p.object].name == "ball").map(|p| p.distance)
+            };
+            let now = [ball(r.zones.tool_tip), ball(r.zones.wrist)];
+            if let Some(p) = prev {
+                for z in 0..2 {
+                    match (p[z], now[z]) {
+                        (Some(a), Some(b)) => worst_jump = worst_jump.max((a - b).abs()),
+                        (Some(_), None) if z == 1 => wrist_lost += 1,
+                        _ => {}
+                    }
+                }
+            }
+            prev = Some(now);
+        }
+        match rule {
+            ZoneRule::Portions => {
+                assert_eq!(wrist_lost, 0, "the wrist zone lost the ball");
+                assert!(worst_jump <= 0.001 + 1e-9, "a zone's distance jumped by {worst_jump}");
+            }
+            ZoneRule::NearestPoint => assert_eq!(wrist_lost, 1, "the paper's rule hands the ball over once"),
+        }
+    }
+}
+
+#[test]
+fn each_zones_distance_is_the_nearest_to_its_part_of_the_arm() {
+    // Random poses of every arm in the shipped scenes: each zone's reported
+    // distance equals an all-pairs search over that zone's part of the arm,
+    // split at D by the test itself.
+    let mut rng = common::rng(21);
+    let mut checked = [0usize; 3];
+    for name in controller::scene::BUILTIN_NAMES {
+        let mut db = Scene::load(name).unwrap().database;
+        let mut det = Detector::new(&db);
+        for _ in 0..200 {
+            for arm in 0..db.arms.len() {
+                let q = common::random_q(&db.arms[arm].model, &mut rng, 0.0);
+                db.set_joints(arm, &q).unwrap();
+            }
+            let arm = 0;
+            let a = &db.arms[arm];
+            let caps = a.pose.capsules(&a.model);
+            let (wp, tp) = (caps[2].a, caps[2].b);
+            let split = tp + (wp - tp).normalize() * db.tool_zone.min((tp - wp).norm());
+            let parts: [Vec<(usize, LineSegment)>; 3] = [
+                vec![(2, LineSegment::new(split, tp))],
+                vec![(2, LineSegment::new(wp, split))],
+                vec![
+                    (0, LineSegment::new(caps[0].a, caps[0].b)),
+                    (1, LineSegment::new(caps[1].a, caps[1].b)),
+                ],
+            ];
+            let report = det.detect(&db, arm, &[]).clone();
+            for (zi, zone) in Zone::ALL.into_iter().enumerate() {
+                let oracle = all_pairs_over(&db, arm, &parts[zi])
+                    .into_iter()
+                    .map(|(_, d)| d)
+                    .fold(f64::INFINITY, f64::min);
+                match report.zones.get(zone) {
+                    Some(p) => {
+                        checked[zi] += 1;
+                        assert!(
+                            (p.distance - oracle).abs() < 1e-9,
+                            "{name} {zone:?}: {} vs {oracle}",
+                            p.distance
+                        );
+                    }
+                    None => assert!(oracle > db.threshold - 1e-9, "{name} {zone:?}: missed {oracle}"),
+                }
+            }
+        }
+    }
+    assert!(checked.iter().all(|&n| n > 20), "too few zones occupied to mean anything: {checked:?}");
+}
+
+#[test]
 fn beyond_the_threshold_nothing_is_reported() {
     let mut db = iiwa_db(-0.5, 0.1);
     let t = db.arms[0].pose.t;
@@ -93,14 +236,24 @@ fn beyond_the_threshold_nothing_is_reported() {
 /// All-pairs oracle: every feature against every capsule of the arm with
 /// the plain geometry queries, no lists, no culling.
 fn all_pairs_min(db: &Database, arm: usize) -> Vec<(usize, f64)> {
+    let a = &db.arms[arm];
+    let caps = a.pose.capsules(&a.model);
+    let pieces: Vec<(usize, LineSegment)> =
+        (0..3).map(|k| (k, LineSegment::new(caps[k].a, caps[k].b))).collect();
+    all_pairs_over(db, arm, &pieces)
+}
+
+/// The same oracle over given pieces of the arm's centre lines (segment
+/// index k, piece): the per-feature minimum surface distance.
+fn all_pairs_over(db: &Database, arm: usize, pieces: &[(usize, LineSegment)]) -> Vec<(usize, f64)> {
     use controller::geometry::segment::segment_segment;
     let a = &db.arms[arm];
     let caps = a.pose.capsules(&a.model);
     let mut out = Vec::new();
     for (fi, f) in db.features.iter().enumerate() {
         let mut best = f64::INFINITY;
-        for (k, cap) in caps.iter().enumerate() {
-            let seg = LineSegment::new(cap.a, cap.b);
+        for (k, seg) in pieces.iter().copied() {
+            let cap = &caps[k];
             let d = match &f.shape {
                 FeatureShape::ArmLink { arm: o, segment } => {
                     if *o == arm && !(k == 2 && *segment == Segment::UpperArm) {
@@ -300,6 +453,7 @@ fn broken_scenes_name_the_file_the_object_and_the_reason() {
         (with_object("kind = \"edges\"\nvertices = [[0,0,0],[1,0,0]]\nedges = [[0,5]]"), "out of range"),
         (with_object("kind = \"sphere\"\ncenter = [0,nan,0]\nradius = 0.1"), "not finite"),
         (with_object("kind = \"blob\""), "not one of"),
+        (format!("{HEAD}zone_rule = \"nearest\"\n"), "zone_rule"),
         (
             format!("{HEAD}\n[[obstacle_list]]\narm = \"nobody\"\nsegment = \"tool\"\nobjects = []\n"),
             "unknown arm",

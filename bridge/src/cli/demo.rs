@@ -93,6 +93,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         ki: 30.0,
         stand_off: None,
         tool_zone: None,
+        zone_rule: None,
         d_k: 0.005,
         threshold: None,
         list_threshold: None,

@@ -24,6 +24,10 @@ pub struct DetectArgs {
     /// Use the paper's link–face test (distal end point only) instead of the exact distance.
     #[arg(long)]
     pub paper_faces: bool,
+    /// Which obstacles each zone sees: `portions` or `paper` (see `bridge run --help`;
+    /// default: the scene's).
+    #[arg(long, value_parser = super::run::zone_rule_arg)]
+    pub zone_rule: Option<controller::detection::ZoneRule>,
     /// Print JSON: `zones` (tool_tip, wrist, elbow: {object, category, distance, p, q} or null)
     /// and `within_threshold` (list).
     #[arg(long)]
@@ -44,6 +48,9 @@ pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
     }
     if args.paper_faces {
         db.face_method = controller::detection::FaceMethod::PaperEndpoint;
+    }
+    if let Some(r) = args.zone_rule {
+        db.zone_rule = r;
     }
     let mut detector = Detector::new(&db);
     let report = detector.detect(&db, arm, &[]);

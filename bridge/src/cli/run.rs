@@ -56,6 +56,12 @@ pub struct RunArgs {
     /// D (m): the tool-tip zone's length from T (default: the scene's).
     #[arg(long)]
     pub tool_zone: Option<f64>,
+    /// Which obstacles each zone sees: `portions`, the obstacle nearest to
+    /// the zone's own part of the arm (continuous across zone borders), or
+    /// `paper`, each obstacle only in the zone of its nearest arm point
+    /// (default: the scene's, which defaults to portions).
+    #[arg(long, value_parser = zone_rule_arg)]
+    pub zone_rule: Option<controller::detection::ZoneRule>,
     /// d_k (m): the intrusion at which the nonlinear gain reaches 1.
     #[arg(long, default_value_t = 0.005)]
     pub d_k: f64,
@@ -93,6 +99,16 @@ pub struct RunArgs {
     pub realtime: bool,
 }
 
+/// `portions` | `paper` (for `--zone-rule`).
+pub fn zone_rule_arg(s: &str) -> Result<controller::detection::ZoneRule, String> {
+    use controller::detection::ZoneRule;
+    match s {
+        "portions" => Ok(ZoneRule::Portions),
+        "paper" => Ok(ZoneRule::NearestPoint),
+        other => Err(format!("`{other}` is not one of portions, paper")),
+    }
+}
+
 fn positive(name: &str, x: f64) -> anyhow::Result<f64> {
     anyhow::ensure!(x.is_finite() && x >= 0.0, "{name} must be a finite number ≥ 0, got {x}");
     Ok(x)
@@ -112,6 +128,9 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     }
     if let Some(t) = args.threshold {
         db.threshold = positive("--threshold", t)?;
+    }
+    if let Some(r) = args.zone_rule {
+        db.zone_rule = r;
     }
     let threshold = db.threshold;
     if let Some(l) = args.list_threshold {

@@ -142,6 +142,9 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     if !avoidance {
         args.push(s("--no-avoidance"));
     }
+    if let Some(r) = &a.zone_rule {
+        args.extend([s("--zone-rule"), r.clone()]);
+    }
     if !spec.nullify_teleop {
         args.push(s("--no-nullify"));
     }

@@ -12,6 +12,7 @@ use crate::unit::{ArmUnit, UnitParams};
 use controller::avoidance::sim::{Sim1, Sim2, Trace};
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::config_control::{self, Params, TaskTarget};
+use controller::detection::ZoneRule;
 use controller::scene::Scene;
 use controller::{JointVector, Vec3, so3};
 
@@ -101,6 +102,11 @@ pub fn setup(
     let a = &spec.avoidance;
     if let Some(d) = a.tool_zone {
         db.tool_zone = d;
+    }
+    match a.zone_rule.as_deref() {
+        Some("paper") => db.zone_rule = ZoneRule::NearestPoint,
+        Some(_) => db.zone_rule = ZoneRule::Portions,
+        None => {}
     }
     if let Some(t) = a.threshold {
         db.threshold = t;

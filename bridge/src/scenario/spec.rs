@@ -23,6 +23,8 @@
 //!
 //! [avoidance]                                  # all optional
 //! stand_off = 0.10                             # m, every object (default: the scene's)
+//! # d_k, threshold, tool_zone (m), max_local_gain, and
+//! # zone_rule = "portions" | "paper"            # which obstacles each zone sees
 //!
 //! [[segment]]                                  # rates: vx vy vz (m/s), wx wy wz (rad/s), φ̇ (rad/s)
 //! rate = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -104,6 +106,9 @@ pub struct AvoidanceSpec {
     pub tool_zone: Option<f64>,
     /// G_max: cap on the local gain k_i·|∫e|/d_k.
     pub max_local_gain: Option<f64>,
+    /// `"portions"` (default) or `"paper"`: which obstacles each zone sees
+    /// (`controller::detection::ZoneRule`; default: the scene's).
+    pub zone_rule: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -303,6 +308,11 @@ impl ScenarioFile {
             {
                 return Err(err(format!("{name}: {v} must be finite and > 0")));
             }
+        }
+        if let Some(r) = &a.zone_rule
+            && !matches!(r.as_str(), "portions" | "paper")
+        {
+            return Err(err(format!("avoidance.zone_rule: `{r}` is not one of portions, paper")));
         }
         for (i, seg) in s.segments.iter().enumerate() {
             if !(seg.duration.is_finite() && seg.duration > 0.0 && seg.duration <= 600.0) {

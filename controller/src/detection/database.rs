@@ -26,6 +26,22 @@ pub enum FaceMethod {
     PaperEndpoint,
 }
 
+/// Which obstacles each zone sees (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ZoneRule {
+    /// Each zone's nearest obstacle is the one nearest to that zone's part
+    /// of the arm (tool tip: W–T within D of T; wrist: the rest of W–T;
+    /// elbow: S–E and E–W), so one obstacle can be in two zones at once
+    /// and a zone's distance changes continuously as the arm moves
+    /// (default; see `docs/avoidance.md`).
+    #[default]
+    Portions,
+    /// The paper's: an obstacle belongs only to the zone where its nearest
+    /// point on the arm lies, so it jumps between zones as that point
+    /// crosses D or W.
+    NearestPoint,
+}
+
 /// A primitive of the database.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FeatureShape {
@@ -138,6 +154,7 @@ pub struct Database {
     /// Default stand-off distance d_r (m).
     pub stand_off: f64,
     pub face_method: FaceMethod,
+    pub zone_rule: ZoneRule,
 }
 
 fn nonneg(name: &'static str, x: f64) -> Result<f64, DatabaseError> {
@@ -168,6 +185,7 @@ impl Database {
             threshold: nonneg("detection_threshold", threshold)?,
             stand_off: nonneg("stand_off", stand_off)?,
             face_method: FaceMethod::Exact,
+            zone_rule: ZoneRule::Portions,
         };
         if db.stand_off > db.threshold {
             return Err(DatabaseError::StandOffBeyondThreshold {

@@ -27,11 +27,17 @@
 //! For each feature in any of the active arm's lists, the nearest pair over
 //! the segments whose lists hold it: Q on the arm segment's centre line,
 //! P on the obstacle's surface, `d_m = |Q − P| − r_link` (surface to
-//! surface; bounding-box walls are signed: negative beyond the wall). The
-//! feature belongs to the zone where its Q lies (SPEC §2): the tool-tip
-//! zone if Q is on W–T within D of T, the wrist zone if farther, the elbow
-//! zone on S–E or E–W. Each zone keeps its nearest feature **within the
-//! detection threshold**; every object within the threshold is listed too.
+//! surface; bounding-box walls are signed: negative beyond the wall).
+//! Each zone watches a part of the arm (SPEC §2): the tool-tip zone the
+//! last D of W–T, the wrist zone the rest of W–T, the elbow zone S–E and
+//! E–W. Under [`ZoneRule::Portions`] (default) each zone keeps the feature
+//! nearest to its own part, so one feature can be in two zones and a
+//! zone's distance is continuous in the pose; under
+//! [`ZoneRule::NearestPoint`] (the paper's) a feature belongs only to the
+//! zone where its nearest Q lies, and jumps zone as Q crosses D or W (why
+//! the default departs: `docs/avoidance.md`). Each zone keeps its nearest
+//! feature **within the detection threshold**; every object within the
+//! threshold is listed too, once, at its nearest.
 //! Features whose bounding sphere is beyond the threshold are skipped, and
 //! that cut-off is passed down to the mesh BVH.
 
@@ -39,7 +45,7 @@ mod database;
 mod query;
 
 pub use database::{
-    ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists,
+    ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists, ZoneRule,
 };
 pub use query::{DetectionReport, Detector, Proximity, SensorReading, Zone, Zones};
 

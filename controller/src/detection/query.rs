@@ -1,7 +1,7 @@
 //! The per-cycle detection query (see the module docs of [`super`]).
 
 use super::Category;
-use super::database::{Database, FaceMethod, FeatureShape, sphere_lower_bound};
+use super::database::{Database, FaceMethod, FeatureShape, ZoneRule, sphere_lower_bound};
 use crate::Vec3;
 use crate::geometry::mesh::TriangleMesh;
 use crate::geometry::obb::segment_box;
@@ -166,67 +166,94 @@ impl Detector {
         let threshold = db.threshold;
         let Some(lists) = db.lists.get(arm) else { return &self.report };
         let caps = a.pose.capsules(&a.model);
+        let portions = portions(&caps, db.tool_zone);
         for &(f, mask) in &lists.features {
             let feat = &db.features[f as usize];
-            let mut best: Option<(f64, Closest, usize, f64)> = None; // (d_m, pair, segment, extra radius)
-            for (k, cap) in caps.iter().enumerate() {
+            // Per zone, this feature's nearest approach to that zone's part
+            // of the arm: (d_m, pair, segment, extra radius).
+            let mut best: [Option<(f64, Closest, usize, f64)>; 3] = [None; 3];
+            for (k, seg, zone) in portions.iter().flatten() {
+                let (k, zi) = (*k, *zone as usize);
                 if mask & (1 << k) == 0 {
                     continue;
                 }
-                let seg = LineSegment::new(cap.a, cap.b);
-                // Only an answer nearer than this feature's best so far can matter.
-                let limit = best.map_or(threshold, |b| b.0.min(threshold));
+                // Only an answer nearer than the best so far can matter: for
+                // this zone under the portion rule, for any zone under the
+                // paper's.
+                let so_far = match db.zone_rule {
+                    ZoneRule::Portions => best[zi].map(|b| b.0),
+                    ZoneRule::NearestPoint => best.iter().flatten().map(|b| b.0).reduce(f64::min),
+                };
+                let limit = so_far.map_or(threshold, |b| b.min(threshold));
                 let Some((c, extra)) =
-                    nearest(db, &feat.shape, &seg, cap.radius, limit, &feat.center, feat.radius)
+                    nearest(db, &feat.shape, seg, caps[k].radius, limit, &feat.center, feat.radius)
                 else {
                     continue;
                 };
-                let d = c.distance - cap.radius - extra;
-                if best.is_none_or(|b| d < b.0) {
-                    best = Some((d, c, k, extra));
+                let d = c.distance - caps[k].radius - extra;
+                if best[zi].is_none_or(|b| d < b.0) {
+                    best[zi] = Some((d, c, k, extra));
                 }
             }
-            let Some((d, c, k, extra)) = best else { continue };
-            if !(d <= threshold) {
-                continue;
+            if db.zone_rule == ZoneRule::NearestPoint {
+                // The paper's rule: the feature belongs to the zone of its nearest point only.
+                let mut nearest_zone = None;
+                for (zi, b) in best.iter().enumerate() {
+                    if let Some(b) = b
+                        && nearest_zone.is_none_or(|(_, d)| b.0 < d)
+                    {
+                        nearest_zone = Some((zi, b.0));
+                    }
+                }
+                for (zi, b) in best.iter_mut().enumerate() {
+                    if nearest_zone.is_none_or(|(z, _)| z != zi) {
+                        *b = None;
+                    }
+                }
             }
             let obj = &db.objects[feat.object];
-            let segment = Segment::ALL[k];
-            let zone = match segment {
-                Segment::Tool if (c.on_segment - t).norm() <= db.tool_zone => Zone::ToolTip,
-                Segment::Tool => Zone::Wrist,
-                _ => Zone::Elbow,
-            };
-            // P on the obstacle's surface: move out by the obstacle's own radius.
-            let mut p = c.on_obstacle;
-            if extra > 0.0 {
-                let dir = c.on_segment - c.on_obstacle;
-                let n = dir.norm();
-                if n > 0.0 {
-                    p += dir * (extra.min(n) / n);
+            for (zi, b) in best.iter().enumerate() {
+                let Some((d, c, k, extra)) = *b else { continue };
+                if !(d <= threshold) {
+                    continue;
                 }
-            }
-            let category = match obj.arm {
-                Some(x) if x == arm => Category::SelfCollision,
-                _ => obj.category,
-            };
-            let prox = Proximity {
-                object: feat.object,
-                feature: f as usize,
-                category,
-                segment,
-                s: c.s,
-                distance: d,
-                p,
-                q: c.on_segment,
-                link_radius: caps[k].radius,
-                stand_off: obj.stand_off,
-                zone,
-            };
-            report.zones.offer(prox);
-            let slot = &mut self.per_object[feat.object];
-            if slot.is_none_or(|b| d < b.distance) {
-                *slot = Some(prox);
+                let segment = Segment::ALL[k];
+                // P on the obstacle's surface: move out by the obstacle's own radius.
+                let mut p = c.on_obstacle;
+                if extra > 0.0 {
+                    let dir = c.on_segment - c.on_obstacle;
+                    let n = dir.norm();
+                    if n > 0.0 {
+                        p += dir * (extra.min(n) / n);
+                    }
+                }
+                let category = match obj.arm {
+                    Some(x) if x == arm => Category::SelfCollision,
+                    _ => obj.category,
+                };
+                // Where Q lies along the whole segment (a portion's own parameter differs).
+                let (a0, b0) = (caps[k].a, caps[k].b);
+                let ab = b0 - a0;
+                let len2 = ab.norm_squared();
+                let s = if len2 > 0.0 { ((c.on_segment - a0).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                let prox = Proximity {
+                    object: feat.object,
+                    feature: f as usize,
+                    category,
+                    segment,
+                    s,
+                    distance: d,
+                    p,
+                    q: c.on_segment,
+                    link_radius: caps[k].radius,
+                    stand_off: obj.stand_off,
+                    zone: Zone::ALL[zi],
+                };
+                report.zones.offer(prox);
+                let slot = &mut self.per_object[feat.object];
+                if slot.is_none_or(|b| d < b.distance) {
+                    *slot = Some(prox);
+                }
             }
         }
         for p in self.per_object.iter().flatten() {
@@ -272,6 +299,31 @@ impl Detector {
         }
         &self.report
     }
+}
+
+/// The parts of the arm each zone watches (SPEC §2): the upper arm and the
+/// forearm (elbow zone), and the tool link W–T split at D from T into the
+/// wrist part and the tool-tip part (the whole tool link is tool tip when it
+/// is no longer than D). Each: (capsule index, centre-line piece, zone).
+fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, LineSegment, Zone)>; 4] {
+    let tool = &caps[2];
+    let wt = tool.b - tool.a;
+    let len = wt.norm();
+    let (wrist, tip) = if len > d {
+        let split = tool.b - wt * (d / len);
+        (
+            Some((2, LineSegment::new(tool.a, split), Zone::Wrist)),
+            (2, LineSegment::new(split, tool.b), Zone::ToolTip),
+        )
+    } else {
+        (None, (2, LineSegment::new(tool.a, tool.b), Zone::ToolTip))
+    };
+    [
+        Some((0, LineSegment::new(caps[0].a, caps[0].b), Zone::Elbow)),
+        Some((1, LineSegment::new(caps[1].a, caps[1].b), Zone::Elbow)),
+        wrist,
+        Some(tip),
+    ]
 }
 
 /// The nearest pair between `seg` and a feature, with the feature's own
