@@ -111,6 +111,14 @@ fn exp1_the_diamond_becomes_an_octagon_and_the_window_keeps_its_10_cm() {
     assert!(d < 0.01, "on the flank the tool is {d} m off the reference");
 }
 
+/// Total variation (rad) of the commanded yaw perturbation after `t0`: its
+/// net change if it moves smoothly, many times that if it cycles.
+fn yaw_variation(run: &Run, t0: f64) -> f64 {
+    let p: Vec<f64> =
+        run.samples.iter().filter(|s| s.t >= t0).map(|s| s.commanded[5] - s.reference[5]).collect();
+    p.windows(2).map(|w| (w[1] - w[0]).abs()).sum()
+}
+
 #[test]
 fn exp2_the_wrist_rotates_away_from_the_edge() {
     let (_, off, on) = eval("exp2");
@@ -118,9 +126,33 @@ fn exp2_the_wrist_rotates_away_from_the_edge() {
     assert!(max_by(&on, |s| s.intrusion[1]) > 0.0, "the wrist zone never saw the edge");
     let turn = max_by(&on, |s| (s.commanded[5] - s.reference[5]).abs()).to_degrees();
     assert!(turn > 10.0, "the tool turned {turn}° about its tip");
-    // Only rotation: the wrist's perturbation leaves the tip where it is.
+    // Without avoidance the arm follows the path (so the 2 cm below is the
+    // path's, not a tracking error's) and comes within 2 cm of the edge.
+    let track = max_by(&off, |s| (s.achieved[1] - s.reference[1]).abs());
+    assert!(track < 0.003, "avoidance off: y tracked within {track} m");
     let (c_off, c_on) = (clearance(&off, "box_edge"), clearance(&on, "box_edge"));
-    assert!(c_off < 0.02 && c_on > c_off + 0.02, "clearance {c_off} → {c_on} m");
+    assert!(c_off < 0.02, "without avoidance {c_off} m");
+    // Clearance kept (d_r = 5 cm), to within the PI loop's settling.
+    assert!(c_on > 0.045, "with avoidance {c_on} m");
+    // Held smoothly: once the reference stops (3 s) the tool's turn drifts
+    // by its net change only, it does not cycle.
+    let tv = yaw_variation(&on, 3.2).to_degrees();
+    println!("exp2: turn {turn:.1}°, clearance {c_off:.4} → {c_on:.4} m, yaw variation after 3.2 s {tv:.2}°");
+    assert!(tv < 4.0, "the commanded yaw moved {tv}° in all after the reference stopped");
+}
+
+#[test]
+fn exp2_under_the_papers_zone_rule_the_edge_is_handed_between_zones_and_the_turn_cycles() {
+    // Why the default zone rule departs from SPEC §2 (docs/avoidance.md).
+    let mut spec = scenario::builtin("exp2").unwrap();
+    spec.spec.avoidance.zone_rule = Some("paper".into());
+    let (_, _, paper) = scenario::evaluate(&spec).unwrap();
+    let tv = yaw_variation(&paper, 3.2).to_degrees();
+    let c = clearance(&paper, "box_edge");
+    let (_, _, ours) = eval("exp2");
+    println!("exp2, paper's zone rule: clearance {c:.4} m, yaw variation after 3.2 s {tv:.1}°");
+    assert!(tv > 10.0 * yaw_variation(&ours, 3.2).to_degrees(), "paper's rule: the yaw moved {tv}° in all");
+    assert!(c < clearance(&ours, "box_edge") - 0.003, "paper's rule kept {c} m");
 }
 
 #[test]
@@ -251,6 +283,10 @@ fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
         (text.replace("object = \"crate\"\nmin", "object = \"crates\"\nmin"), "crates"),
         (text.replace("position = [1.0, -0.35, 0.9]", "position = [9.0, -0.35, 0.9]"), "start"),
         (text.replace("[[segment]]", "[[segmnet]]"), "segmnet"),
+        (
+            text.replace("stand_off = 0.08 ", "zone_rule = \"nearest\"\nstand_off = 0.08 "),
+            "avoidance.zone_rule",
+        ),
     ];
     for (i, (bad, needle)) in cases.iter().enumerate() {
         let p = dir.join(format!("bad{i}.toml"));
