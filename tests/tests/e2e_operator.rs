@@ -476,17 +476,16 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     assert!(!last_teleop.enable);
 }
 
-#[test]
-fn a_scenario_run_through_the_real_loop_gives_the_in_process_verdict() {
-    // Exp. 5 over UDP: sim-arm, bridge run and hand-controller as processes.
-    // (Its verdict needs the planned reference: a bridge that nullified the
-    // teleop would keep the clearance without the detour the file asks for.)
-    let dir = tmp("scenario-rt");
+/// Run scenario `name` in process and through the real loop (sim-arm,
+/// bridge run and hand-controller as processes over UDP on `port`): the
+/// same verdict, and `object`'s clearances on and off within 1 cm.
+fn real_loop_matches_in_process(name: &str, object: &str, port: u16) {
+    let dir = tmp(&format!("scenario-rt-{name}"));
     let run = |realtime: bool| -> serde_json::Value {
         let mut c = Command::new(binary("bridge"));
-        c.args(["scenario", "exp5", "--json", "--no-plots", "--out"]).arg(&dir);
+        c.args(["scenario", name, "--json", "--no-plots", "--out"]).arg(&dir);
         if realtime {
-            c.args(["--realtime", "--lcm-url", &url(17975)]);
+            c.args(["--realtime", "--lcm-url", &url(port)]);
         }
         let out = c.output().unwrap();
         assert!(out.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&out.stderr));
@@ -494,16 +493,30 @@ fn a_scenario_run_through_the_real_loop_gives_the_in_process_verdict() {
     };
     let (sim, real) = (run(false), run(true));
     assert_eq!(sim["pass"], true);
-    assert_eq!(real["pass"], sim["pass"], "verdicts differ: {real}");
+    assert_eq!(real["pass"], sim["pass"], "{name}: verdicts differ: {real}");
     let clear = |v: &serde_json::Value, k: &str| {
-        v["objects"].as_array().unwrap().iter().find(|o| o["object"] == "arm0/links").unwrap()[k]
-            .as_f64()
-            .unwrap()
+        v["objects"].as_array().unwrap().iter().find(|o| o["object"] == object).unwrap()[k].as_f64().unwrap()
     };
     for k in ["min_clearance_on_m", "min_clearance_off_m"] {
         let (a, b) = (clear(&sim, k), clear(&real, k));
-        assert!((a - b).abs() < 0.01, "{k}: in process {a}, real loop {b}");
+        println!("{name} {k}: in process {a:.5} m, real loop {b:.5} m");
+        assert!((a - b).abs() < 0.01, "{name} {k}: in process {a}, real loop {b}");
     }
+}
+
+#[test]
+fn a_scenario_run_through_the_real_loop_gives_the_in_process_verdict() {
+    // Exp. 5: its verdict needs the planned reference (a bridge that
+    // nullified the teleop would keep the clearance without the detour the
+    // file asks for).
+    real_loop_matches_in_process("exp5", "arm0/links", 17975);
+}
+
+#[test]
+fn the_wrist_scenario_through_the_real_loop_gives_the_in_process_verdict() {
+    // Exp. 2: two zones share the edge; under the paper's zone rule this
+    // one cycled and its real-loop verdict depended on the cycle's phase.
+    real_loop_matches_in_process("exp2", "box_edge", 17977);
 }
 
 #[test]
