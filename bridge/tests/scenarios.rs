@@ -300,3 +300,46 @@ fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `exp9`"));
 }
+
+/// Every number in `a` equals the one at the same place in `b` to `tol`
+/// (relative to 1 m); strings and booleans exactly. The path says where not.
+fn same_json(a: &serde_json::Value, b: &serde_json::Value, tol: f64, path: &str) -> Result<(), String> {
+    use serde_json::Value::*;
+    match (a, b) {
+        (Number(x), Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            if (x - y).abs() <= tol * (1.0 + x.abs().max(y.abs())) {
+                Ok(())
+            } else {
+                Err(format!("{path}: {x} vs {y}"))
+            }
+        }
+        (Array(x), Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .try_for_each(|(i, (p, q))| same_json(p, q, tol, &format!("{path}[{i}]"))),
+        (Object(x), Object(y)) if x.len() == y.len() => x.iter().try_for_each(|(k, v)| match y.get(k) {
+            Some(w) => same_json(v, w, tol, &format!("{path}.{k}")),
+            None => Err(format!("{path}.{k}: missing")),
+        }),
+        _ if a == b => Ok(()),
+        _ => Err(format!("{path}: {a} vs {b}")),
+    }
+}
+
+#[test]
+fn the_gallery_in_docs_shows_what_the_scenarios_give_now() {
+    // The README shows docs/gallery; its JSON must be today's numbers
+    // (regenerate with `bridge scenario all --out docs/gallery`).
+    let gallery = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/gallery");
+    for (name, _) in scenario::BUILTIN {
+        let (summary, _, _) = eval(name);
+        let now = serde_json::to_value(&summary).unwrap();
+        let text = std::fs::read_to_string(gallery.join(format!("{name}.json"))).unwrap();
+        let shown: serde_json::Value = serde_json::from_str(&text).unwrap();
+        if let Err(e) = same_json(&now, &shown, 1e-9, name) {
+            panic!("docs/gallery/{name}.json is stale ({e}): run `bridge scenario all --out docs/gallery`");
+        }
+    }
+}
