@@ -158,6 +158,61 @@ fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
     }
 }
 
+/// The progress lines of `bridge demo`: (reference y, z, achieved y, z) in cm.
+fn demo_progress(text: &str) -> Vec<[f64; 4]> {
+    text.lines()
+        .filter_map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            if w.first() != Some(&"t") || w.get(3) != Some(&"reference") || w.get(9) != Some(&"achieved") {
+                return None;
+            }
+            let f = |i: usize| w.get(i).and_then(|x| x.parse::<f64>().ok());
+            Some([f(5)?, f(7)?, f(11)?, f(13)?])
+        })
+        .collect()
+}
+
+#[test]
+fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
+    // The demo's claim: with avoidance off the same commands come within
+    // about 1 cm of the window's sides, and nothing but the obstacles makes
+    // the tool leave its reference (the start pose must not sit on joint
+    // limits: it once missed the left peak by 4 cm).
+    let dir = tmp("demo-off");
+    let stats = dir.join("demo.json");
+    let out = Command::new(binary("bridge"))
+        .args([
+            "demo",
+            "--no-avoidance",
+            "--lcm-url",
+            "udpm://239.255.76.67:17978?ttl=0",
+            "--speed",
+            "0.1",
+            "--duration",
+            "13",
+            "--stats-json",
+        ])
+        .arg(&stats)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let progress = demo_progress(&text);
+    assert!(progress.len() > 15, "too few progress lines:\n{text}");
+    let worst = progress.iter().map(|p| (p[0] - p[2]).abs().max((p[1] - p[3]).abs())).fold(0.0, f64::max);
+    // 10 cm/s with the unit's servo lag: about 0.7 cm here.
+    assert!(worst < 1.5, "achieved left the reference by {worst} cm with nothing in the way:\n{text}");
+    let ys: Vec<f64> = progress.iter().map(|p| p[0]).collect();
+    let span = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(span > 30.0, "the diamond spans only {span} cm in y:\n{text}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let window = v["min_clearance_m"]["window"].as_f64().unwrap();
+    assert!(
+        (0.0..0.025).contains(&window),
+        "window clearance {window} without avoidance (expected 0..2.5 cm)"
+    );
+}
+
 #[test]
 fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
     // arm1 of rrc-lab sweeps joint 2 (its shoulder pitch) ±0.6 rad every 6 s on

@@ -107,19 +107,24 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         follow: Vec::new(),
     };
     let mut cycle = cycle_from(&run_args)?;
-    // Start pose: the tool tip at the window's centre, in its plane, tool axis along +x.
+    // Start pose, as Exp. 6's: the tool tip at the window's centre, in its
+    // plane, the tool along +x turned 20° about z, solved from the model's
+    // home pose with the home pose's arm angle. Straight along +x, or solved
+    // from the scene's initial pose, the configuration ends on joint 5's and
+    // 7's limits near the wrist singularity, and the tool misses the
+    // diamond's left peak by 4 cm even with nothing in the way.
     let a = &cycle.db.arms[cycle.config.arm];
     let v = a.base.rotation * a.model.arm_angle_reference;
-    let home = controller::kinematics::forward(&a.model, &a.base, &a.pose.q);
+    let home = controller::kinematics::forward(&a.model, &a.base, &a.model.home_q);
     let target = TaskTarget {
         position: Vec3::new(1.15, 0.0, 1.30),
-        rotation: nalgebra::Matrix3::identity(),
+        rotation: *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), (-20.0f64).to_radians()).matrix(),
         phi: home.arm_angle(&v).phi,
     };
     let solve = config_control::solve(
         &a.model,
         &a.base,
-        &a.pose.q,
+        &a.model.home_q,
         &target,
         &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
     );
