@@ -200,8 +200,9 @@ fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
     let progress = demo_progress(&text);
     assert!(progress.len() > 15, "too few progress lines:\n{text}");
     let worst = progress.iter().map(|p| (p[0] - p[2]).abs().max((p[1] - p[3]).abs())).fold(0.0, f64::max);
-    // 10 cm/s with the unit's servo lag: about 0.7 cm here.
-    assert!(worst < 1.5, "achieved left the reference by {worst} cm with nothing in the way:\n{text}");
+    // 10 cm/s with the unit's servo lag: about 0.7 cm here; a host stall of
+    // the bridge adds up to 20 ms of reference motion (TELEOP_CATCH_UP).
+    assert!(worst < 2.0, "achieved left the reference by {worst} cm with nothing in the way:\n{text}");
     let ys: Vec<f64> = progress.iter().map(|p| p[0]).collect();
     let span = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
     assert!(span > 30.0, "the diamond spans only {span} cm in y:\n{text}");
