@@ -520,6 +520,32 @@ fn the_wrist_scenario_through_the_real_loop_gives_the_in_process_verdict() {
 }
 
 #[test]
+fn the_simulations_without_an_arm_are_refused_alone_and_skipped_by_all_in_real_time() {
+    let dir = tmp("scenario-rt-sims");
+    let out = Command::new(binary("bridge"))
+        .args(["scenario", "sim1", "--realtime", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("sim1: no arm"), "{err}");
+    // `all`: the two simulations are skipped with a note, then the first arm
+    // scenario meets the (deliberately) bad URL, before any process starts.
+    let out = Command::new(binary("bridge"))
+        .args(["scenario", "all", "--realtime", "--lcm-url", "udpm://no-group:1?ttl=0", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    for n in ["sim1", "sim2"] {
+        assert!(err.contains(&format!("{n}: no arm")) && err.contains("skipped"), "{err}");
+    }
+    assert!(err.contains("exp1") && err.contains("LCM URL"), "{err}");
+}
+
+#[test]
 fn teleoperation_diagonally_into_a_surface_slides_along_it_at_the_stand_off() {
     // Down and along +x at 45° onto the floor box (30 cm under the tool):
     // the downward part stops at d_r = 10 cm, the +x part goes on.

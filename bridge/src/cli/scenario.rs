@@ -77,7 +77,19 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         (None, None) => anyhow::bail!("name a scenario (see --list), `all`, or --file FILE"),
     };
     let mut all_pass = true;
+    let everything = args.file.is_none() && args.name.as_deref() == Some("all");
     for s in &todo {
+        if args.realtime && s.spec.kind != scenario::spec::Kind::Arm {
+            // Sim 1 and Sim 2 have no arm, hence no wire loop: `all
+            // --realtime` runs the rest; named alone, they are refused.
+            let why = format!(
+                "{}: no arm, so no real loop to run it through (run it without --realtime)",
+                s.spec.name
+            );
+            anyhow::ensure!(everything, "{why}");
+            eprintln!("{why}: skipped");
+            continue;
+        }
         let (summary, off, on) = if args.realtime {
             let url = args
                 .lcm_url
