@@ -239,6 +239,12 @@ impl Cycle {
         self.config.avoidance.stand_off.unwrap_or(self.db.stand_off)
     }
 
+    /// The stand-off d_r in force for this proximity's object: the global
+    /// override, else the object's own (the `e = d_r − d_m` of eq. 1).
+    pub fn stand_off_for(&self, p: &controller::detection::Proximity) -> f64 {
+        self.config.avoidance.stand_off.unwrap_or(p.stand_off)
+    }
+
     /// The largest detection threshold [`Cycle::on_parameters`] accepts.
     pub fn max_threshold(&self) -> f64 {
         self.max_threshold

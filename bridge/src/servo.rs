@@ -94,9 +94,20 @@ pub struct ServoStats {
     pub min_clearance_m: Option<f64>,
 }
 
-/// Per object: the least clearance seen (m), for the end-of-run report.
+/// One object's record over a run, for the end-of-run report.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ObjectClearance {
+    pub name: String,
+    /// The least clearance d_m seen (m).
+    pub min_clearance_m: f64,
+    /// The largest intrusion e = d_r − d_m into its stand-off (m; ≤ 0 when
+    /// the stand-off was never entered), with the d_r in force each cycle.
+    pub max_intrusion_m: f64,
+}
+
+/// Per object within the detection threshold at some cycle.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
-pub struct Clearances(pub Vec<(String, f64)>);
+pub struct Clearances(pub Vec<ObjectClearance>);
 
 fn pct(h: &Histogram<u64>) -> Percentiles {
     let us = |ns: u64| ns as f64 / 1e3;
@@ -130,7 +141,8 @@ pub fn run_with_clearances(
     cycle: &mut Cycle,
     stop: &Arc<AtomicBool>,
 ) -> anyhow::Result<(ServoStats, Clearances)> {
-    let mut per_object = vec![f64::INFINITY; cycle.db.objects.len()];
+    // Per object: (least clearance, largest intrusion).
+    let mut per_object = vec![(f64::INFINITY, f64::NEG_INFINITY); cycle.db.objects.len()];
     let (socket, dest, _) = std_socket(&cfg.url)?;
     socket.set_read_timeout(Some(Duration::from_millis(50)))?;
     let mut rec = match &cfg.record {
@@ -297,8 +309,10 @@ pub fn run_with_clearances(
             if p.category != Category::SelfCollision {
                 min_clear = min_clear.min(p.distance);
             }
-            if let Some(m) = per_object.get_mut(p.object) {
-                *m = m.min(p.distance);
+            let e = cycle.stand_off_for(p) - p.distance;
+            if let Some((d, i)) = per_object.get_mut(p.object) {
+                *d = d.min(p.distance);
+                *i = i.max(e);
             }
         }
         if stats.cycles.is_multiple_of(cfg.report_every.max(1)) {
@@ -331,8 +345,12 @@ pub fn run_with_clearances(
             .objects
             .iter()
             .zip(&per_object)
-            .filter(|(_, d)| d.is_finite())
-            .map(|(o, d)| (o.name.clone(), *d))
+            .filter(|(_, (d, _))| d.is_finite())
+            .map(|(o, &(d, i))| ObjectClearance {
+                name: o.name.clone(),
+                min_clearance_m: d,
+                max_intrusion_m: i,
+            })
             .collect(),
     );
     Ok((stats, clear))

@@ -152,6 +152,10 @@ fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let window = v["min_clearance_m"]["window"].as_f64().unwrap();
     assert!(window > 0.085, "window clearance {window} (stand-off 0.10)");
+    // The report's intrusion is e = d_r − d_m with rrc-lab's d_r = 10 cm.
+    let intrusion = v["max_intrusion_m"]["window"].as_f64().unwrap();
+    assert!((intrusion - (0.10 - window)).abs() < 1e-9, "intrusion {intrusion} against clearance {window}");
+    assert!(text.contains("largest intrusion"), "{text}");
     assert!(v["cycles"].as_u64().unwrap() > 3000, "{v}");
     for k in ["compute_us", "response_us", "period_us"] {
         assert!(v[k]["p50"].as_f64().unwrap() > 0.0, "{k}");
@@ -208,10 +212,10 @@ fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
     assert!(span > 30.0, "the diamond spans only {span} cm in y:\n{text}");
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let window = v["min_clearance_m"]["window"].as_f64().unwrap();
-    assert!(
-        (0.0..0.025).contains(&window),
-        "window clearance {window} without avoidance (expected 0..2.5 cm)"
-    );
+    // 0.7-0.85 cm here; teleop lost to a loaded host shrinks the diamond a little.
+    assert!((0.0..0.04).contains(&window), "window clearance {window} without avoidance (expected 0..4 cm)");
+    let intrusion = v["max_intrusion_m"]["window"].as_f64().unwrap();
+    assert!((intrusion - (0.10 - window)).abs() < 1e-9, "intrusion {intrusion} against clearance {window}");
 }
 
 #[test]

@@ -5,8 +5,8 @@
 //! Experiment 1 diamond inside the truss window with avoidance on: the
 //! diamond's peaks come within ~1 cm of the window's sides, the 10 cm
 //! stand-off cuts them. It shows progress from the bridge's own LCM
-//! reports and ends with the minimum clearance per object, intrusions and
-//! timing.
+//! reports and ends with the loop's timing and, per object, the least
+//! clearance and the largest intrusion into its stand-off.
 
 use super::run::{RunArgs, cycle_from, print_summary, servo_config};
 use crate::lcm::codec::LcmType;
@@ -28,7 +28,7 @@ pub struct DemoArgs {
     /// How long to run (s); default: the diamond's duration plus 3 s.
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Write the run's summary as JSON (the `bridge run` keys plus min_clearance_m per object).
+    /// Write the run's summary as JSON (the `bridge run` keys plus min_clearance_m and max_intrusion_m per object).
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
@@ -223,19 +223,21 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     drop(hand);
     println!("done.");
     print_summary(&stats);
-    println!("minimum clearance per object (stand-off 10 cm):");
-    for (name, d) in &clear.0 {
-        println!(
-            "  {name:<16} {:6.2} cm{}",
-            d * 100.0,
-            if *d < 0.10 - 0.005 { "  (inside the stand-off)" } else { "" }
-        );
+    println!("per object: least clearance d_m, largest intrusion d_r − d_m into its stand-off:");
+    for o in &clear.0 {
+        let (d, e) = (o.min_clearance_m * 100.0, o.max_intrusion_m * 100.0);
+        let note = if e > 0.0 { "" } else { "  (stand-off never entered)" };
+        println!("  {:<16} {d:6.2} cm   {:5.2} cm{note}", o.name, e.max(0.0));
     }
     if let Some(p) = &args.stats_json {
         let mut doc = serde_json::to_value(stats)?;
-        let per_object: serde_json::Map<String, serde_json::Value> =
-            clear.0.iter().map(|(n, d)| (n.clone(), serde_json::json!(d))).collect();
-        doc["min_clearance_m"] = serde_json::Value::Object(per_object);
+        let map = |f: fn(&crate::servo::ObjectClearance) -> f64| -> serde_json::Value {
+            serde_json::Value::Object(
+                clear.0.iter().map(|o| (o.name.clone(), serde_json::json!(f(o)))).collect(),
+            )
+        };
+        doc["min_clearance_m"] = map(|o| o.min_clearance_m);
+        doc["max_intrusion_m"] = map(|o| o.max_intrusion_m);
         std::fs::write(p, serde_json::to_string_pretty(&doc)?)
             .with_context(|| format!("writing {}", p.display()))?;
     }
