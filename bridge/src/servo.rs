@@ -14,7 +14,7 @@
 //! the newest status, not each stale one in turn (which would send the unit
 //! a burst of old commands); the skipped ones count as `stale`.
 
-use crate::cycle::Cycle;
+use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use crate::lcm::codec::LcmType;
 use crate::lcm::datagram::{self, Datagram, Reassembler};
 use crate::lcm::log::LogWriter;
@@ -145,18 +145,15 @@ pub fn run_with_clearances(
     let mut per_object = vec![(f64::INFINITY, f64::NEG_INFINITY); cycle.db.objects.len()];
     let (socket, dest, _) = std_socket(&cfg.url)?;
     socket.set_read_timeout(Some(Duration::from_millis(50)))?;
+    let timeline = Timeline::new();
     let mut rec = match &cfg.record {
-        Some(p) => Some(LogWriter::new(BufWriter::new(std::fs::File::create(p)?))),
+        Some(p) => Some(Recorder::create(p, timeline)?),
         None => None,
     };
     let mut buf = vec![0u8; 65_536];
     let mut peek = vec![0u8; 2048];
     let mut reassembler = Reassembler::default();
-    let mut status = ServoStatus::default();
-    let mut teleop = TeleopCommand::default();
-    let mut other = ServoStatus::default();
-    let mut param_cmd = ParameterCommand::default();
-    let mut traj_cmd = TrajectoryCommand::default();
+    let mut inputs = Inputs::default();
     let mut param_state = ParameterState { command_sequence: -1, accepted: true, ..Default::default() };
     let param_channel = format!("{}_PARAMETERS", cfg.report_prefix);
     let mut payload = Vec::with_capacity(2048);
@@ -164,7 +161,8 @@ pub fn run_with_clearances(
     let mut frags = Vec::new();
     let (mut compute, mut response, mut period) = (new_hist()?, new_hist()?, new_hist()?);
     let mut stats = ServoStats::default();
-    let epoch = Instant::now();
+    let epoch = timeline.epoch;
+    let mut first_us: Option<i64> = None;
     let mut last_status_at: Option<Instant> = None;
     let mut last_period_ns: u64 = u64::MAX;
     let mut last_seq: Option<i64> = None;
@@ -176,12 +174,12 @@ pub fn run_with_clearances(
         let at = Instant::now();
         // Short datagrams in place; fragments through the reassembler.
         let owned;
-        let (channel, data): (&str, &[u8]) = match datagram::parse(&buf[..n]) {
-            Ok(Datagram::Short { channel, payload, .. }) => (channel, payload),
+        let (seq, channel, data): (Option<u32>, &str, &[u8]) = match datagram::parse(&buf[..n]) {
+            Ok(Datagram::Short { seq, channel, payload }) => (Some(seq), channel, payload),
             Ok(Datagram::Fragment { .. }) => match reassembler.push(from, &buf[..n]) {
                 Some(m) => {
                     owned = m;
-                    (owned.channel.as_str(), owned.data.as_slice())
+                    (None, owned.channel.as_str(), owned.data.as_slice())
                 }
                 None => continue,
             },
@@ -190,76 +188,52 @@ pub fn run_with_clearances(
                 continue;
             }
         };
+        let ts = timeline.stamp(at);
         if let Some(w) = rec.as_mut() {
-            let _ = w.write(utime(), channel, data);
+            w.incoming(ts, seq, channel, data);
         }
-        let t = (at - epoch).as_secs_f64();
-        if channel == cfg.teleop_channel {
-            stats.teleop_messages += 1;
-            if teleop.decode_into(data).is_err() || cycle.on_teleop(&teleop, t).is_err() {
-                stats.bad_teleop += 1;
+        let t = (ts - *first_us.get_or_insert(ts)) as f64 * 1e-6;
+        match inputs.apply(cfg, cycle, channel, data, t) {
+            Applied::Status { valid: true } => {}
+            Applied::Status { valid: false } | Applied::OtherArm { valid: false } => {
+                stats.bad_status += 1;
+                continue;
             }
-            continue;
-        }
-        if channel == cfg.parameter_channel {
-            match param_cmd.decode_into(data) {
-                Err(_) => stats.bad_parameters += 1,
-                Ok(()) => {
-                    let verdict = cycle.on_parameters(&param_cmd);
-                    match &verdict {
-                        Ok(()) => stats.parameters_applied += 1,
-                        Err(_) => stats.parameters_refused += 1,
-                    }
-                    // Rare (an operator's key press): the answer may allocate.
-                    param_state.command_sequence = param_cmd.sequence;
-                    param_state.accepted = verdict.is_ok();
-                    param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
-                    let bytes = parameter_state(cycle, &mut param_state);
-                    send_report(
-                        &param_channel,
-                        &bytes,
-                        &socket,
-                        dest,
-                        &mut frags,
-                        &mut send_seq,
-                        rec.as_mut(),
-                    );
+            Applied::OtherArm { valid: true } => continue,
+            Applied::Teleop { valid } => {
+                stats.teleop_messages += 1;
+                stats.bad_teleop += u64::from(!valid);
+                continue;
+            }
+            Applied::Parameters(None) => {
+                stats.bad_parameters += 1;
+                continue;
+            }
+            Applied::Parameters(Some(verdict)) => {
+                match &verdict {
+                    Ok(()) => stats.parameters_applied += 1,
+                    Err(_) => stats.parameters_refused += 1,
                 }
+                // Rare (an operator's key press): the answer may allocate.
+                param_state.command_sequence = inputs.parameters.sequence;
+                param_state.accepted = verdict.is_ok();
+                param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
+                let bytes = parameter_state(cycle, &mut param_state);
+                send_report(&param_channel, &bytes, &socket, dest, &mut frags, &mut send_seq, rec.as_mut());
+                continue;
             }
-            continue;
-        }
-        if channel == cfg.trajectory_channel {
-            match traj_cmd.decode_into(data) {
-                Err(_) => stats.bad_trajectory += 1,
-                Ok(()) => match cycle.on_trajectory(&traj_cmd, t) {
-                    Ok(()) => stats.trajectories_accepted += 1,
-                    Err(_) => stats.trajectories_refused += 1,
-                },
-            }
-            continue;
-        }
-        if channel != cfg.status_channel {
-            if let Some((_, arm)) = cfg.other_arms.iter().find(|(c, _)| c == channel) {
-                let ok = other.decode_into(data).is_ok()
-                    && other.position.len() == controller::N_JOINTS
-                    && cycle
-                        .db
-                        .set_joints(
-                            *arm,
-                            &controller::JointVector::from_iterator(other.position.iter().copied()),
-                        )
-                        .is_ok();
-                if !ok {
-                    stats.bad_status += 1;
+            Applied::Trajectory(verdict) => {
+                match verdict {
+                    None => stats.bad_trajectory += 1,
+                    Some(Ok(())) => stats.trajectories_accepted += 1,
+                    Some(Err(_)) => stats.trajectories_refused += 1,
                 }
-            } else {
+                continue;
+            }
+            Applied::Other => {
                 stats.other_messages += 1;
+                continue;
             }
-            continue;
-        }
-        if status.decode_into(data).is_err() || cycle.check_status(&status).is_err() {
-            stats.bad_status += 1;
-            continue;
         }
         // A newer status already waiting (the bridge was held up): answering
         // this one would send the unit a burst of stale commands. Skip it;
@@ -274,12 +248,12 @@ pub fn run_with_clearances(
         }
         last_status_at = Some(at);
         if let Some(s) = last_seq
-            && status.sequence > s + 1
+            && inputs.status.sequence > s + 1
         {
-            stats.missed += (status.sequence - s - 1) as u64;
+            stats.missed += (inputs.status.sequence - s - 1) as u64;
         }
-        last_seq = Some(status.sequence);
-        let Ok(cmd) = cycle.on_status(&status, t) else {
+        last_seq = Some(inputs.status.sequence);
+        let Ok(cmd) = cycle.on_status(&inputs.status, t) else {
             stats.bad_status += 1;
             continue;
         };
@@ -299,7 +273,7 @@ pub fn run_with_clearances(
             stats.overruns += 1;
         }
         if let Some(w) = rec.as_mut() {
-            let _ = w.write(utime(), &cfg.command_channel, &payload);
+            w.outgoing(send_seq, &cfg.command_channel, &payload);
         }
         stats.cycles += 1;
         if cycle.outcome.reseeded {
@@ -337,7 +311,7 @@ pub fn run_with_clearances(
     stats.bad_datagrams = reassembler.counts.dropped();
     stats.min_clearance_m = min_clear.is_finite().then_some(min_clear);
     if let Some(w) = rec.as_mut() {
-        w.flush()?;
+        w.log.flush()?;
     }
     let clear = Clearances(
         cycle
@@ -356,7 +330,158 @@ pub fn run_with_clearances(
     Ok((stats, clear))
 }
 
-type Recorder = LogWriter<BufWriter<std::fs::File>>;
+/// Decode buffers for the loop's inputs, reused for every message.
+#[derive(Debug, Default)]
+pub(crate) struct Inputs {
+    /// The active arm's last status (valid after [`Applied::Status`]).
+    pub status: ServoStatus,
+    pub teleop: TeleopCommand,
+    pub other: ServoStatus,
+    /// The last parameter command (valid after [`Applied::Parameters`]).
+    pub parameters: ParameterCommand,
+    pub trajectory: TrajectoryCommand,
+}
+
+/// What one input message did to the cycle.
+#[derive(Debug)]
+pub(crate) enum Applied {
+    /// A status of the active arm: decoded and checked (`valid`); the
+    /// caller decides whether to answer it.
+    Status {
+        valid: bool,
+    },
+    /// Another arm's status (a moving obstacle).
+    OtherArm {
+        valid: bool,
+    },
+    Teleop {
+        valid: bool,
+    },
+    /// `None`: it did not decode.
+    Parameters(Option<Result<(), ParameterRefused>>),
+    Trajectory(Option<Result<(), TrajectoryRefused>>),
+    /// A channel the bridge does not read (its own outputs too).
+    Other,
+}
+
+impl Inputs {
+    /// Hand one message received at cycle time `t` to `cycle`, by channel:
+    /// the one dispatch of the live loop and of a replay.
+    pub(crate) fn apply(
+        &mut self,
+        cfg: &ServoConfig,
+        cycle: &mut Cycle,
+        channel: &str,
+        data: &[u8],
+        t: f64,
+    ) -> Applied {
+        if channel == cfg.status_channel {
+            let valid = self.status.decode_into(data).is_ok() && cycle.check_status(&self.status).is_ok();
+            return Applied::Status { valid };
+        }
+        if channel == cfg.teleop_channel {
+            let valid = self.teleop.decode_into(data).is_ok() && cycle.on_teleop(&self.teleop, t).is_ok();
+            return Applied::Teleop { valid };
+        }
+        if channel == cfg.parameter_channel {
+            return Applied::Parameters(
+                self.parameters.decode_into(data).ok().map(|()| cycle.on_parameters(&self.parameters)),
+            );
+        }
+        if channel == cfg.trajectory_channel {
+            return Applied::Trajectory(
+                self.trajectory.decode_into(data).ok().map(|()| cycle.on_trajectory(&self.trajectory, t)),
+            );
+        }
+        if let Some((_, arm)) = cfg.other_arms.iter().find(|(c, _)| c == channel) {
+            let valid = self.other.decode_into(data).is_ok()
+                && self.other.position.len() == controller::N_JOINTS
+                && cycle
+                    .db
+                    .set_joints(
+                        *arm,
+                        &controller::JointVector::from_iterator(self.other.position.iter().copied()),
+                    )
+                    .is_ok();
+            return Applied::OtherArm { valid };
+        }
+        Applied::Other
+    }
+}
+
+/// The loop's timeline: whole microseconds, anchored to the wall clock at
+/// the start and monotonic after it. Each datagram's stamp is its time in
+/// the log, and the cycle's time is its stamp less the first datagram's, so
+/// a recorded run replays with the very same times (`crate::replay`).
+#[derive(Debug, Clone, Copy)]
+struct Timeline {
+    epoch: Instant,
+    start_us: i64,
+}
+
+impl Timeline {
+    fn new() -> Self {
+        Timeline { epoch: Instant::now(), start_us: utime() }
+    }
+
+    fn stamp(&self, at: Instant) -> i64 {
+        self.start_us + at.saturating_duration_since(self.epoch).as_micros() as i64
+    }
+}
+
+/// How many of its own recent sends the recorder remembers, to know their
+/// copies when multicast loops them back.
+const ECHOES: usize = 64;
+
+/// `--record`: an LCM event log of every message the loop received and
+/// every message it sent (written as sent), each once, on the loop's
+/// timeline. On a multicast URL the loop also hears its own messages come
+/// back; those copies (the same sequence number, channel and bytes as a
+/// recent send) are not written again.
+struct Recorder {
+    log: LogWriter<BufWriter<std::fs::File>>,
+    timeline: Timeline,
+    /// Recent sends: (LCM sequence number, length, hash of channel and data).
+    sent: [(u32, usize, u64); ECHOES],
+    next: usize,
+}
+
+/// FNV-1a over the channel and the data (cheap; a filter, not a checksum).
+fn fingerprint(channel: &str, data: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in channel.as_bytes().iter().chain([0u8].iter()).chain(data) {
+        h = (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+impl Recorder {
+    fn create(path: &std::path::Path, timeline: Timeline) -> std::io::Result<Self> {
+        Ok(Recorder {
+            log: LogWriter::new(BufWriter::new(std::fs::File::create(path)?)),
+            timeline,
+            sent: [(0, usize::MAX, 0); ECHOES],
+            next: 0,
+        })
+    }
+
+    /// A received message (`seq`: its LCM sequence number, when it came in
+    /// one datagram), stamped `utime`.
+    fn incoming(&mut self, utime: i64, seq: Option<u32>, channel: &str, data: &[u8]) {
+        let h = fingerprint(channel, data);
+        let echo = self.sent.iter().any(|&(s, n, f)| n == data.len() && f == h && seq.is_none_or(|q| q == s));
+        if !echo {
+            let _ = self.log.write(utime, channel, data);
+        }
+    }
+
+    /// A message this loop sent with LCM sequence number `seq`.
+    fn outgoing(&mut self, seq: u32, channel: &str, data: &[u8]) {
+        self.sent[self.next] = (seq, data.len(), fingerprint(channel, data));
+        self.next = (self.next + 1) % ECHOES;
+        let _ = self.log.write(self.timeline.stamp(Instant::now()), channel, data);
+    }
+}
 
 /// Whether the next datagram waiting on `socket` is a (short) message on
 /// `channel`, without taking it or waiting for one.
@@ -395,7 +520,7 @@ fn send_report(
         }
     }
     if let Some(w) = rec {
-        let _ = w.write(utime(), channel, bytes);
+        w.outgoing(*seq, channel, bytes);
     }
 }
 

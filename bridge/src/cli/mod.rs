@@ -6,6 +6,7 @@ use std::process::ExitCode;
 pub mod demo;
 pub mod detect;
 pub mod kin;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod stability;
@@ -27,6 +28,8 @@ pub enum Command {
     Detect(Box<detect::DetectArgs>),
     /// The bridge in the servo loop: answer each arm status with a command (FK, detection, avoidance, configuration control).
     Run(Box<run::RunArgs>),
+    /// Replay a log recorded by `bridge run --record` through a fresh cycle, offline: the same commands, byte for byte?
+    Replay(Box<replay::ReplayArgs>),
     /// Popov stability of the avoidance loop: k_max, and whether k in [0, 1] is safe.
     Stability(Box<stability::StabilityArgs>),
     /// The embedded demo (README's first command).
@@ -42,6 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Detect(args) => detect::run(&args),
         Command::Stability(args) => stability::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Replay(args) => replay::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Scenario(args) => scenario::run(&args),
     }

@@ -1,0 +1,49 @@
+//! `bridge replay`: a recorded run through a fresh cycle, offline (see
+//! [`crate::replay`]).
+
+use super::run::{RunArgs, cycle_from, servo_config};
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The event log written by `bridge run --record FILE`.
+    pub log: PathBuf,
+    /// Print the outcome as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// The recorded run's options: give the same scene, arm, gains, stand-off and channels as it had (--lcm-url, --record, --duration, --stats-json and --realtime play no part).
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
+    let mut cycle = cycle_from(&args.run)?;
+    let cfg = servo_config(&args.run, &cycle)?;
+    let o = crate::replay::replay(&args.log, &cfg, &mut cycle)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&o)?);
+    } else {
+        println!(
+            "{}: {} events, {} statuses: {} answered by the recorded run, {} left unanswered (stale); {} bad inputs",
+            args.log.display(),
+            o.events,
+            o.statuses,
+            o.answered,
+            o.unanswered,
+            o.bad_inputs
+        );
+        if o.truncated {
+            println!("the log ends inside an event (its recorder was killed?): replayed up to it");
+        }
+        match o.first_difference {
+            None => println!("{} of {} commands replayed byte for byte", o.identical, o.answered),
+            Some(s) => println!(
+                "{} commands differ, the first answering status {s}; largest joint difference {:.3e} rad ({} identical)",
+                o.differing, o.max_joint_difference, o.identical
+            ),
+        }
+    }
+    Ok(if o.differing == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

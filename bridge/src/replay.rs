@@ -1,0 +1,164 @@
+//! Replaying a recorded run (`bridge run --record`) through a fresh
+//! [`Cycle`], offline.
+//!
+//! The cycle is pure and its clock is injected, and the live loop gives it
+//! each message's log stamp less the first one's (whole microseconds, see
+//! [`crate::servo`]), so the same messages in the same order at the same
+//! times must give the same commands, byte for byte. The replay feeds every
+//! recorded input (statuses, teleop, parameter and trajectory commands,
+//! other arms' statuses) through the same dispatch as the live loop, answers
+//! the statuses the recorded run answered (a recorded command names the
+//! status it answers by sequence number and time stamp; the others were
+//! skipped as stale), and compares each command it produces with the
+//! recorded one.
+//!
+//! What it shows: a recorded session can be re-examined step by step in a
+//! debugger, and a change that alters the loop's behaviour shows up as the
+//! first status whose command differs. What it cannot do is close the
+//! loop: the recorded statuses are what the arm did under the recorded
+//! commands, so replaying with other options (gains, stand-off) tells where
+//! the commands would first have differed, not where the arm would have
+//! gone.
+
+use crate::cycle::Cycle;
+use crate::lcm::codec::LcmType;
+use crate::lcm::log::{Event, LogError, LogReader};
+use crate::lcm::types::ServoCommand;
+use crate::servo::{Applied, Inputs, ServoConfig};
+use std::collections::HashMap;
+use std::io::BufReader;
+use std::path::Path;
+
+/// Why a log could not be replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("opening {path}")]
+    Open { path: String, source: std::io::Error },
+    #[error("reading {path}")]
+    Log { path: String, source: LogError },
+    #[error("{0}: no events")]
+    Empty(String),
+    #[error(
+        "{0}: no command on the command channel: record with `bridge run --record`, on the same channels"
+    )]
+    NoCommands(String),
+}
+
+/// What a replay found.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct ReplayOutcome {
+    pub events: u64,
+    /// Valid statuses of the active arm in the log.
+    pub statuses: u64,
+    /// Statuses the recorded run answered (a recorded command names them).
+    pub answered: u64,
+    /// Of those, the commands the replay produced byte for byte.
+    pub identical: u64,
+    pub differing: u64,
+    /// Valid statuses the recorded run left unanswered (a newer one was
+    /// already waiting); skipped in the replay too.
+    pub unanswered: u64,
+    /// Inputs that did not decode or were refused (as counted live).
+    pub bad_inputs: u64,
+    /// The sequence number of the first status whose command differs.
+    pub first_difference: Option<i64>,
+    /// The largest joint setpoint difference over the differing commands (rad).
+    pub max_joint_difference: f64,
+    /// The log ends inside an event (its recorder was killed): replayed up to it.
+    pub truncated: bool,
+}
+
+/// Visit the log's events in order. A log that ends inside an event (its
+/// recorder was killed) is read up to that event; returns whether it did.
+fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<bool, ReplayError> {
+    let name = || path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| ReplayError::Open { path: name(), source })?;
+    let mut reader = LogReader::new(BufReader::new(file));
+    loop {
+        match reader.next_event() {
+            Ok(Some(e)) => f(e),
+            Ok(None) => return Ok(false),
+            Err(LogError::Truncated) => return Ok(true),
+            Err(source) => return Err(ReplayError::Log { path: name(), source }),
+        }
+    }
+}
+
+/// Replay the log at `path` through `cycle` (built with the recorded run's
+/// options), on `cfg`'s channels.
+pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<ReplayOutcome, ReplayError> {
+    let name = path.display().to_string();
+    // Pass 1: the recorded commands, by the status they answer.
+    let mut recorded: HashMap<(i64, i64), Vec<u8>> = HashMap::new();
+    let mut probe = ServoCommand::default();
+    each_event(path, |e| {
+        if e.channel == cfg.command_channel && probe.decode_into(&e.data).is_ok() {
+            // A status is answered once; keep the first command naming it.
+            recorded.entry((probe.status_sequence, probe.utime)).or_insert(e.data);
+        }
+    })?;
+    if recorded.is_empty() {
+        return Err(ReplayError::NoCommands(name));
+    }
+    // Pass 2: every input, in order, at its recorded time.
+    let mut out = ReplayOutcome::default();
+    let mut inputs = Inputs::default();
+    let mut first_us = None;
+    let mut bytes = Vec::with_capacity(2048);
+    out.truncated = each_event(path, |e| {
+        out.events += 1;
+        let t = (e.utime - *first_us.get_or_insert(e.utime)) as f64 * 1e-6;
+        match inputs.apply(cfg, cycle, &e.channel, &e.data, t) {
+            Applied::Status { valid: true } => {
+                out.statuses += 1;
+                let key = (inputs.status.sequence, inputs.status.utime);
+                let Some(want) = recorded.get(&key) else {
+                    out.unanswered += 1;
+                    return;
+                };
+                out.answered += 1;
+                let same = match cycle.on_status(&inputs.status, t) {
+                    Ok(cmd) => {
+                        bytes.clear();
+                        cmd.encode(&mut bytes);
+                        if bytes == *want {
+                            true
+                        } else {
+                            if probe.decode_into(want).is_ok() {
+                                let d = cmd
+                                    .position
+                                    .iter()
+                                    .zip(&probe.position)
+                                    .map(|(a, b)| (a - b).abs())
+                                    .fold(0.0, f64::max);
+                                out.max_joint_difference = out.max_joint_difference.max(d);
+                            }
+                            false
+                        }
+                    }
+                    Err(_) => false,
+                };
+                if same {
+                    out.identical += 1;
+                } else {
+                    out.differing += 1;
+                    out.first_difference.get_or_insert(key.0);
+                }
+            }
+            Applied::Status { valid: false }
+            | Applied::OtherArm { valid: false }
+            | Applied::Teleop { valid: false }
+            | Applied::Parameters(None | Some(Err(_)))
+            | Applied::Trajectory(None | Some(Err(_))) => out.bad_inputs += 1,
+            Applied::OtherArm { valid: true }
+            | Applied::Teleop { valid: true }
+            | Applied::Parameters(Some(Ok(())))
+            | Applied::Trajectory(Some(Ok(())))
+            | Applied::Other => {}
+        }
+    })?;
+    if out.events == 0 {
+        return Err(ReplayError::Empty(name));
+    }
+    Ok(out)
+}
