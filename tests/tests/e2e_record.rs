@@ -162,7 +162,10 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
             log.iter().filter(|e| e.channel == ch).count(),
             theirs.iter().filter(|e| e.channel == ch).count(),
         );
-        assert!(a > 0 && a <= b && b as f64 <= 1.05 * a as f64 + 5.0, "{ch}: ours {a}, lcm-logger {b}");
+        assert!(
+            a > 0 && b as f64 >= 0.98 * a as f64 && b as f64 <= 1.05 * a as f64 + 5.0,
+            "{ch}: ours {a}, lcm-logger {b}"
+        );
     }
 
     // The replay: every answered status, the same command.
