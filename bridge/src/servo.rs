@@ -13,6 +13,10 @@
 //! socket (a non-blocking peek): after the bridge was held up, it answers
 //! the newest status, not each stale one in turn (which would send the unit
 //! a burst of old commands); the skipped ones count as `stale`.
+//!
+//! The cycle's clock is the loop's timeline of whole microseconds, the
+//! same stamps `--record` writes, so a recording replays to the same
+//! commands (`bridge replay`, [`crate::replay`]).
 
 use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use crate::lcm::codec::LcmType;
