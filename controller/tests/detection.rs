@@ -32,18 +32,20 @@ fn sphere(c: Vec3, r: f64) -> Vec<FeatureShape> {
     vec![FeatureShape::Sphere(Sphere { center: c, radius: r })]
 }
 
-#[test]
-fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
+/// The planar iiwa (D = 3 cm) with three spheres beside it, one by each
+/// zone's part: "tip" 25 cm from a point 1.5 cm from T (within D: the
+/// tool-tip part), "wrist" 15 cm from a point 5 cm from T (the wrist part;
+/// the forearm's surface there is 0.8 cm farther: its radius is 1 cm larger
+/// but its end W is 7.6 cm away), "elbow" 30 cm from mid upper arm.
+/// Returns the database and those three arm points.
+fn three_spheres(rule: ZoneRule) -> (Database, Vec3, Vec3, Vec3) {
     let mut db = iiwa_db(-0.3, 0.03);
-    db.zone_rule = ZoneRule::NearestPoint;
+    db.zone_rule = rule;
     let a = db.arms[0].pose;
     let (s, e, w, t) = (a.s, a.e, a.w, a.t);
     assert!(a.axes.iter().all(|ax| ax.y.abs() < 1e-12 || ax.y.abs() > 1.0 - 1e-12), "arm not planar");
     let y = Vec3::y();
     let tool_dir = (t - w).normalize();
-    // 1.5 cm from T (within D = 3 cm): tool-tip zone. 5 cm from T: wrist zone (the
-    // forearm's surface there is 0.8 cm farther: its radius is 1 cm larger but its
-    // end W is 7.6 cm away). Mid upper arm: elbow.
     let q_tip = t - tool_dir * 0.015;
     let q_wrist = t - tool_dir * 0.05;
     let q_elbow = s + (e - s) * 0.5;
@@ -51,6 +53,13 @@ fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
     db.add_object("wrist", Category::ArmVehicle, None, sphere(q_wrist - y * 0.15, 0.0)).unwrap();
     db.add_object("elbow", Category::ArmVehicle, None, sphere(q_elbow + y * 0.30, 0.05)).unwrap();
     db.build_lists();
+    (db, q_tip, q_wrist, q_elbow)
+}
+
+#[test]
+fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
+    let (db, q_tip, q_wrist, q_elbow) = three_spheres(ZoneRule::NearestPoint);
+    let y = Vec3::y();
     let mut det = Detector::new(&db);
     let r = det.detect(&db, 0, &[]).clone();
     let m = ArmModel::load("iiwa14").unwrap();
@@ -85,19 +94,11 @@ fn under_the_portion_rule_each_zone_sees_the_obstacle_nearest_its_own_part() {
     // also the nearest to the tool-tip part (the last 3 cm of W–T): by hand,
     // from that part's end 2 cm away along the axis, √(15² + 2²) cm less the
     // tool's radius, against the "tip" sphere's 20 cm less the radius.
-    let mut db = iiwa_db(-0.3, 0.03);
-    assert_eq!(db.zone_rule, ZoneRule::Portions, "the default");
+    assert_eq!(iiwa_db(-0.3, 0.03).zone_rule, ZoneRule::Portions, "the default");
+    let (db, ..) = three_spheres(ZoneRule::Portions);
     let a = db.arms[0].pose;
-    let (s, e, w, t) = (a.s, a.e, a.w, a.t);
-    let y = Vec3::y();
+    let (w, t) = (a.w, a.t);
     let tool_dir = (t - w).normalize();
-    let q_tip = t - tool_dir * 0.015;
-    let q_wrist = t - tool_dir * 0.05;
-    let q_elbow = s + (e - s) * 0.5;
-    db.add_object("tip", Category::ArmVehicle, None, sphere(q_tip + y * 0.25, 0.05)).unwrap();
-    db.add_object("wrist", Category::ArmVehicle, None, sphere(q_wrist - y * 0.15, 0.0)).unwrap();
-    db.add_object("elbow", Category::ArmVehicle, None, sphere(q_elbow + y * 0.30, 0.05)).unwrap();
-    db.build_lists();
     let r = Detector::new(&db).detect(&db, 0, &[]).clone();
     let m = ArmModel::load("iiwa14").unwrap();
     let tip = r.zones.tool_tip.expect("tool-tip zone");

@@ -128,28 +128,26 @@ fn tokio_rt() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
 }
 
-#[test]
-fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
-    let dir = tmp("demo");
-    let stats = dir.join("demo.json");
+/// `bridge demo` at 10 cm/s for 13 s on `port` with `extra` options: its
+/// output and its `--stats-json`.
+fn demo(tag: &str, port: u16, extra: &[&str]) -> (String, serde_json::Value) {
+    let stats = tmp(tag).join("demo.json");
+    let url = format!("udpm://239.255.76.67:{port}?ttl=0");
     let out = Command::new(binary("bridge"))
-        .args([
-            "demo",
-            "--lcm-url",
-            "udpm://239.255.76.67:17964?ttl=0",
-            "--speed",
-            "0.1",
-            "--duration",
-            "13",
-            "--stats-json",
-        ])
+        .args(["demo", "--lcm-url", &url, "--speed", "0.1", "--duration", "13", "--stats-json"])
         .arg(&stats)
+        .args(extra)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8_lossy(&out.stdout);
+    let v = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    (String::from_utf8_lossy(&out.stdout).into_owned(), v)
+}
+
+#[test]
+fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
+    let (text, v) = demo("demo", 17964, &[]);
     assert!(text.contains("avoiding"), "the diamond never reached the sides' stand-off:\n{text}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let window = v["min_clearance_m"]["window"].as_f64().unwrap();
     assert!(window > 0.085, "window clearance {window} (stand-off 0.10)");
     // The report's intrusion is e = d_r − d_m with rrc-lab's d_r = 10 cm.
@@ -182,25 +180,7 @@ fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
     // about 1 cm of the window's sides, and nothing but the obstacles makes
     // the tool leave its reference (the start pose must not sit on joint
     // limits: it once missed the left peak by 4 cm).
-    let dir = tmp("demo-off");
-    let stats = dir.join("demo.json");
-    let out = Command::new(binary("bridge"))
-        .args([
-            "demo",
-            "--no-avoidance",
-            "--lcm-url",
-            "udpm://239.255.76.67:17978?ttl=0",
-            "--speed",
-            "0.1",
-            "--duration",
-            "13",
-            "--stats-json",
-        ])
-        .arg(&stats)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8_lossy(&out.stdout);
+    let (text, v) = demo("demo-off", 17978, &["--no-avoidance"]);
     let progress = demo_progress(&text);
     assert!(progress.len() > 15, "too few progress lines:\n{text}");
     let worst = progress.iter().map(|p| (p[0] - p[2]).abs().max((p[1] - p[3]).abs())).fold(0.0, f64::max);
@@ -210,7 +190,6 @@ fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
     let ys: Vec<f64> = progress.iter().map(|p| p[0]).collect();
     let span = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
     assert!(span > 30.0, "the diamond spans only {span} cm in y:\n{text}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     let window = v["min_clearance_m"]["window"].as_f64().unwrap();
     // 0.7-0.85 cm here; teleop lost to a loaded host shrinks the diamond a little.
     assert!((0.0..0.04).contains(&window), "window clearance {window} without avoidance (expected 0..4 cm)");
