@@ -11,8 +11,10 @@
 //! | [`datagram`] | LC02 / LC03 datagrams and fragment reassembly (pure) |
 //! | [`transport`] | UDP multicast and unicast on tokio; URLs; subscriptions |
 //! | [`log`] | lcm-logger event logs: writer and reader |
+//! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |
 
 pub mod codec;
+pub mod contract;
 pub mod datagram;
 pub mod log;
 pub mod schema;
