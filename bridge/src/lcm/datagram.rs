@@ -124,7 +124,12 @@ pub fn parse(b: &[u8]) -> Result<Datagram<'_>, DropReason> {
             }
             let (seq, msg_size, offset) = (be32(b, 4), be32(b, 8), be32(b, 12));
             let (index, count) = (be16(b, 16), be16(b, 18));
-            if count == 0 || index >= count || msg_size as usize > MAX_MESSAGE {
+            // No datagram carries more than FRAGMENT_MAX_PAYLOAD bytes after
+            // its header, so `count` fragments cannot make a larger message:
+            // a forged first fragment must not make the reassembler set
+            // aside megabytes it could never fill.
+            let most = u64::from(count) * FRAGMENT_MAX_PAYLOAD as u64;
+            if count == 0 || index >= count || msg_size as usize > MAX_MESSAGE || u64::from(msg_size) > most {
                 return Err(DropReason::FragmentOutOfRange);
             }
             let (ch, data) = if index == 0 {
@@ -361,6 +366,28 @@ mod tests {
         let m = r.push(addr(), &out[1]).unwrap(); // ok: unit test
         assert_eq!(m.channel, "BIG");
         assert_eq!(m.data, payload);
+    }
+
+    #[test]
+    fn a_fragment_declaring_more_than_its_count_could_carry_is_dropped() {
+        // LC03 header: seq 1, msg_size 10 MB, offset 0, index 0 of 1, then "F\0" and 3 bytes.
+        let mut d = b"LC03".to_vec();
+        for v in [1u32, 10_000_000, 0] {
+            d.extend_from_slice(&v.to_be_bytes());
+        }
+        d.extend_from_slice(&[0, 0, 0, 1]);
+        d.extend_from_slice(b"F\0abc");
+        assert_eq!(parse(&d), Err(DropReason::FragmentOutOfRange));
+        // 153 fragments could carry it: then it is a (partial) message.
+        d[18..20].copy_from_slice(&153u16.to_be_bytes());
+        assert!(matches!(parse(&d), Ok(Datagram::Fragment { count: 153, .. })));
+        // The largest real message of that count still fits.
+        let mut out = Vec::new();
+        build(2, "F", &vec![5u8; 3 * FRAGMENT_MAX_PAYLOAD - 2], &mut out).unwrap(); // ok: unit test
+        assert_eq!(out.len(), 3);
+        let mut r = Reassembler::default();
+        let got = out.iter().filter_map(|x| r.push(addr(), x)).next().unwrap(); // ok: unit test
+        assert_eq!(got.data.len(), 3 * FRAGMENT_MAX_PAYLOAD - 2);
     }
 
     #[test]
