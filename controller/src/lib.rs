@@ -28,6 +28,7 @@ pub mod avoidance;
 pub mod config_control;
 pub mod detection;
 pub mod geometry;
+pub mod guard;
 pub mod kinematics;
 pub mod model;
 pub mod scene;

@@ -47,7 +47,7 @@ mod query;
 pub use database::{
     ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists, ZoneRule,
 };
-pub use query::{DetectionReport, Detector, Proximity, SensorReading, Zone, Zones};
+pub use query::{DetectionReport, Detector, Margins, Proximity, SensorReading, Zone, Zones, margins};
 
 /// What an obstacle is to the active arm (the paper's three categories,
 /// plus self-collision and external sensors).

@@ -185,9 +185,17 @@ impl Detector {
                     ZoneRule::NearestPoint => best.iter().flatten().map(|b| b.0).reduce(f64::min),
                 };
                 let limit = so_far.map_or(threshold, |b| b.min(threshold));
-                let Some((c, extra)) =
-                    nearest(db, &feat.shape, seg, caps[k].radius, limit, &feat.center, feat.radius)
-                else {
+                let Some((c, extra)) = nearest(
+                    db,
+                    db.face_method,
+                    &feat.shape,
+                    seg,
+                    caps[k].radius,
+                    limit,
+                    &feat.center,
+                    feat.radius,
+                    None,
+                ) else {
                     continue;
                 };
                 let d = c.distance - caps[k].radius - extra;
@@ -331,14 +339,17 @@ fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, L
 /// (surface distance; the caller passes the feature's best so far when
 /// that is smaller), or, for the paper's face test, when the face does not
 /// apply.
+#[allow(clippy::too_many_arguments)]
 fn nearest(
     db: &Database,
+    face_method: FaceMethod,
     shape: &FeatureShape,
     seg: &LineSegment,
     r: f64,
     threshold: f64,
     center: &Vec3,
     bound: f64,
+    own: Option<(usize, &[crate::kinematics::Capsule; 3])>,
 ) -> Option<(Closest, f64)> {
     let cutoff = threshold + r;
     let culled = |extra: f64| sphere_lower_bound(seg, center, bound) > cutoff + extra;
@@ -353,7 +364,7 @@ fn nearest(
             if culled(0.0) {
                 return None;
             }
-            match db.face_method {
+            match face_method {
                 FaceMethod::Exact => Some((segment_polygon(seg, poly), 0.0)),
                 FaceMethod::PaperEndpoint => paper_endpoint_projection(seg, poly).map(|c| (c, 0.0)),
             }
@@ -371,7 +382,11 @@ fn nearest(
         FeatureShape::Wall { bounds, wall } => Some((bounds.wall(seg, *wall), 0.0)),
         FeatureShape::ArmLink { arm, segment } => {
             let o = &db.arms[*arm];
-            let cap = o.pose.capsule(*segment, &o.model);
+            // The querying arm's own links are where its query puts them.
+            let cap = match own {
+                Some((a, caps)) if a == *arm => caps[*segment as usize],
+                _ => o.pose.capsule(*segment, &o.model),
+            };
             let other = LineSegment::new(cap.a, cap.b);
             let c = segment_segment(seg, &other);
             Some((c, cap.radius))
@@ -382,4 +397,82 @@ fn nearest(
 fn mesh(m: &TriangleMesh, seg: &LineSegment, cutoff: f64) -> Option<(Closest, f64)> {
     let c = m.segment_distance(seg, cutoff);
     c.distance.is_finite().then_some((c, 0.0))
+}
+
+/// The clearance margins of one arm configuration, for the hard guard
+/// ([`crate::guard`]): per segment (upper arm, forearm, tool), the least
+/// `d − floor(object)` over the features in that segment's obstacle list,
+/// with `d` the exact surface distance (faces always exact, whatever the
+/// database's face method). Self pairs (the tool link against its own
+/// upper arm) are kept apart in `self_pair`, since both sides move;
+/// other arms' links in `moving` per segment, since they move on their own.
+/// A margin above `horizon` is reported as `horizon` (a lower bound).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    pub segment: [f64; 3],
+    pub moving: [f64; 3],
+    pub self_pair: f64,
+}
+
+impl Margins {
+    /// Everything at the horizon.
+    pub fn far(horizon: f64) -> Self {
+        Margins { segment: [horizon; 3], moving: [horizon; 3], self_pair: horizon }
+    }
+}
+
+/// [`Margins`] of `arm` with its capsules at `caps` (which need not be
+/// the pose the database holds), each object's floor from `floors`
+/// (indexed by object). Allocation-free.
+pub fn margins(
+    db: &Database,
+    arm: usize,
+    caps: &[crate::kinematics::Capsule; 3],
+    floors: &[f64],
+    horizon: f64,
+) -> Margins {
+    let mut m = Margins::far(horizon);
+    let Some(lists) = db.lists.get(arm) else { return m };
+    for &(f, mask) in &lists.features {
+        let feat = &db.features[f as usize];
+        let floor = floors.get(feat.object).copied().unwrap_or(0.0);
+        let (own, other) = match feat.shape {
+            FeatureShape::ArmLink { arm: a, .. } => (a == arm, a != arm),
+            _ => (false, false),
+        };
+        for (k, cap) in caps.iter().enumerate() {
+            if mask & (1 << k) == 0 {
+                continue;
+            }
+            let seg = LineSegment::new(cap.a, cap.b);
+            let slot = if own {
+                &mut m.self_pair
+            } else if other {
+                &mut m.moving[k]
+            } else {
+                &mut m.segment[k]
+            };
+            // Only a margin below the best so far matters.
+            let limit = *slot + floor;
+            let Some((c, extra)) = nearest(
+                db,
+                FaceMethod::Exact,
+                &feat.shape,
+                &seg,
+                cap.radius,
+                limit,
+                &feat.center,
+                feat.radius,
+                Some((arm, caps)),
+            ) else {
+                continue;
+            };
+            let d = c.distance - cap.radius - extra;
+            let margin = d - floor;
+            if margin < *slot {
+                *slot = margin;
+            }
+        }
+    }
+    m
 }

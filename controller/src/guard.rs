@@ -1,0 +1,443 @@
+//! The hard clearance guard (beyond the paper; `docs/safety.md`): the last
+//! stage before a joint command leaves, independent of the avoidance gains
+//! and of where the reference came from.
+//!
+//! The paper's avoidance (eqs. 1–3) is a soft outer loop: a PI
+//! perturbation with a bandwidth, so a reference that moves faster than
+//! that (a large increment, a fast trajectory, a catch-up) can carry the
+//! arm through the stand-off d_r. The guard makes a floor d_f < d_r hard
+//! for every commanded step q → q′ = q + Δq:
+//!
+//! **Swept bound (conservative advancement).** Along the straight joint
+//! path q + sΔq, s ∈ [0, 1], a point p fixed in link m moves at speed
+//! `|ṗ| ≤ Σ_{j<m} |q̇_j| · r_j(p)`, with r_j(p) its distance from joint
+//! j's axis. That distance is unchanged by joint j itself and by the
+//! joints before it, and the joints after it move p relative to axis j by
+//! at most `Σ_{i>j} |Δq_i| ρ_i(p)`, where
+//! `ρ_i(p) = Σ_{l=i}^{m−2} |c_{l+1} − c_l| + |p₀ − c_{m−1}|` is the chain
+//! bound of p's distance from any point of axis i (cᵢ the axis points at
+//! q = 0; the same bound the obstacle lists use). So p travels at most
+//! `δ(p) = Σ_{j<m} |Δq_j| (r_j(p; q) + Σ_{i>j} |Δq_i| ρ_i(p))`. Every point
+//! of a capsule's centre line is a convex combination of its end points,
+//! so it travels at most `δ_k = max(δ(a), δ(b))`. The clearance to the
+//! union of obstacles is 1-Lipschitz in position, so with margins
+//! `m = d − d_f` (each object's own floor) at both ends of the step,
+//! the least margin during the step is at least
+//! `min(m₀, m₁, (m₀ + m₁ − δ_k)/2) − e_servo`.
+//! A self pair (tool link against its own upper arm) moves on both sides:
+//! δ_tool + δ_upper. Other arms' links may themselves move by
+//! `obstacle_speed·dt` in a cycle: subtracted from their margins.
+//!
+//! **Speed and separation.** With a stopping deceleration a the arm can be
+//! relied on for, a stop fits before the floor iff `v ≤ √(2 a m)`: the
+//! approach per step, `m₀ − m₁`, is capped at `dt·√(2 a m₁)`.
+//!
+//! **Scaling.** If the whole step passes, it is taken. Otherwise the step
+//! is scaled, Δq ← αΔq, with the largest α ∈ [0, 1] bisection finds to
+//! pass; α = 0 holds the last command. A step that starts below the floor
+//! (the floor was entered by something the guard does not command: an
+//! obstacle that moved, a re-seed) may only end no nearer, on every
+//! segment: the arm can back out, never go deeper.
+//!
+//! **Fast path.** From the last detection (at the measured joints q_m, any
+//! obstacle within its threshold is in some zone), the least distance L is
+//! a lower bound on every segment's clearance there; with the chain bounds
+//! from q_m to q and on to q′ the whole step is cleared without a query
+//! when `L − d_f,max − e_servo − (bounds) ≥ 0` and the speed bound holds.
+//! Away from obstacles the guard costs a few dozen multiplications.
+//!
+//! What it assumes is written down in `docs/safety.md`: the capsules and
+//! obstacle geometry cover the real arm and obstacles; the unit follows
+//! the setpoints within `servo_error`; statuses report the true joints;
+//! other arms move at most `obstacle_speed`.
+
+use crate::detection::{Database, Margins, margins};
+use crate::kinematics::{ArmPose, forward};
+use crate::{JointVector, N_JOINTS, Vec3};
+
+/// The smallest floor the guard accepts (m): below this the capsule model's
+/// accuracy is of the same order as the floor itself.
+pub const MIN_FLOOR: f64 = 0.01;
+
+/// The smallest scale the guard looks for: 2⁻¹⁶ of the step.
+const MAX_HALVINGS: i32 = 16;
+
+/// Tuning of the guard.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardParams {
+    /// Each object's floor as a fraction of its stand-off d_r (0, 1).
+    pub floor_fraction: f64,
+    /// No floor below this (m, ≥ [`MIN_FLOOR`]).
+    pub min_floor: f64,
+    /// How far the unit may be from the setpoint path (m, at any arm point).
+    pub servo_error: f64,
+    /// How fast other arms' links may move toward ours (m/s).
+    pub obstacle_speed: f64,
+    /// The deceleration a stop can be relied on for (m/s², at any arm point).
+    pub stop_deceleration: f64,
+    /// Bisection steps when the whole step does not pass.
+    pub bisections: u32,
+    /// Off: commands pass unguarded (tests that show what the guard does).
+    pub enabled: bool,
+}
+
+impl Default for GuardParams {
+    fn default() -> Self {
+        GuardParams {
+            floor_fraction: 0.5,
+            min_floor: 0.02,
+            servo_error: 0.002,
+            obstacle_speed: 0.25,
+            stop_deceleration: 4.0,
+            bisections: 10,
+            enabled: true,
+        }
+    }
+}
+
+/// Why guard settings were refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum GuardError {
+    #[error("floor fraction {0} must lie in (0, 1)")]
+    FloorFraction(f64),
+    #[error("minimum floor {0} m must be finite and at least {MIN_FLOOR} m")]
+    MinFloor(f64),
+    #[error("`{0}` must be finite and ≥ 0")]
+    Negative(&'static str),
+    #[error("stop deceleration {0} m/s² must be finite and > 0")]
+    Deceleration(f64),
+    #[error("the detection threshold {threshold} m leaves less than 1 cm above the largest floor {floor} m")]
+    Horizon { threshold: f64, floor: f64 },
+    #[error("arm {0} is not in the database")]
+    Arm(usize),
+    #[error("object `{object}`: floor {floor} m is not below its stand-off {stand_off} m")]
+    FloorAboveStandOff { object: usize, floor: f64, stand_off: f64 },
+}
+
+impl GuardParams {
+    pub fn validate(&self) -> Result<(), GuardError> {
+        if !(self.floor_fraction > 0.0 && self.floor_fraction < 1.0) {
+            return Err(GuardError::FloorFraction(self.floor_fraction));
+        }
+        if !(self.min_floor.is_finite() && self.min_floor >= MIN_FLOOR) {
+            return Err(GuardError::MinFloor(self.min_floor));
+        }
+        for (v, name) in [(self.servo_error, "servo_error"), (self.obstacle_speed, "obstacle_speed")] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(GuardError::Negative(name));
+            }
+        }
+        if !(self.stop_deceleration.is_finite() && self.stop_deceleration > 0.0) {
+            return Err(GuardError::Deceleration(self.stop_deceleration));
+        }
+        Ok(())
+    }
+}
+
+/// What the guard did to the last step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardOutcome {
+    /// The scale α applied to the step (1: untouched).
+    pub scale: f64,
+    /// Whether it cut the step (α < 1).
+    pub acted: bool,
+    /// The step started at or below the floor (there, only backing out is allowed).
+    pub inside: bool,
+    /// Margin queries made (0 on the fast path).
+    pub queries: u32,
+    /// A lower bound of the least margin d − d_f at the commanded
+    /// configuration (m; the horizon when nothing is near).
+    pub margin: f64,
+}
+
+impl Default for GuardOutcome {
+    fn default() -> Self {
+        GuardOutcome { scale: 1.0, acted: false, inside: false, queries: 0, margin: f64::INFINITY }
+    }
+}
+
+/// The four points that span the capsules: S, E, W, T.
+#[derive(Debug, Clone, Copy)]
+struct ChainPoint {
+    /// Joints 0..link move it.
+    link: usize,
+    /// ρ_i: chain bound of its distance from any point of axis i (m).
+    rho: [f64; N_JOINTS],
+}
+
+/// The guard, with per-object floors and chain bounds computed once.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    params: GuardParams,
+    arm: usize,
+    floors: Vec<f64>,
+    max_floor: f64,
+    points: [ChainPoint; 4],
+    /// Margins are looked for up to this (m).
+    horizon: f64,
+    /// The last accepted configuration and its margins (reused as the next
+    /// step's start when the next step starts there).
+    last: Option<(JointVector, Margins)>,
+    pub outcome: GuardOutcome,
+}
+
+impl Guard {
+    /// A guard for `arm` of `db`; each object's floor is
+    /// `max(min_floor, floor_fraction · d_r)` with d_r its stand-off, or the
+    /// global `stand_off` where one overrides the objects'.
+    pub fn new(
+        db: &Database,
+        arm: usize,
+        stand_off: Option<f64>,
+        params: GuardParams,
+    ) -> Result<Self, GuardError> {
+        params.validate()?;
+        let a = db.arms.get(arm).ok_or(GuardError::Arm(arm))?;
+        let mut floors = Vec::with_capacity(db.objects.len());
+        for (i, o) in db.objects.iter().enumerate() {
+            let d_r = stand_off.unwrap_or(o.stand_off);
+            let f = (params.floor_fraction * d_r).max(params.min_floor);
+            if !(f < d_r) {
+                return Err(GuardError::FloorAboveStandOff { object: i, floor: f, stand_off: d_r });
+            }
+            floors.push(f);
+        }
+        let max_floor = floors.iter().copied().fold(0.0, f64::max);
+        let m = &a.model;
+        let tool = crate::model::LinkPoint { link: N_JOINTS, home: m.tool_home.translation.vector };
+        let points = [m.shoulder, m.elbow, m.wrist, tool].map(|p| {
+            let c = &m.axis_points;
+            let mut rho = [0.0; N_JOINTS];
+            if p.link > 0 {
+                // From the last moving axis back to the first.
+                let mut r = (p.home - c[p.link - 1]).norm();
+                rho[p.link - 1] = r;
+                for i in (0..p.link - 1).rev() {
+                    r += (c[i + 1] - c[i]).norm();
+                    rho[i] = r;
+                }
+            }
+            ChainPoint { link: p.link, rho }
+        });
+        // Margins beyond the lists' threshold are not looked for (the lists
+        // hold what can come that near); a floor on top is still in the lists.
+        let horizon = db.threshold - max_floor;
+        if !(horizon >= 0.01) {
+            return Err(GuardError::Horizon { threshold: db.threshold, floor: max_floor });
+        }
+        Ok(Guard {
+            params,
+            arm,
+            floors,
+            max_floor,
+            points,
+            horizon,
+            last: None,
+            outcome: GuardOutcome::default(),
+        })
+    }
+
+    pub fn params(&self) -> &GuardParams {
+        &self.params
+    }
+
+    /// The floor d_f of object `i` (m).
+    pub fn floor(&self, i: usize) -> f64 {
+        self.floors.get(i).copied().unwrap_or(self.max_floor)
+    }
+
+    /// The largest floor of any object (m).
+    pub fn max_floor(&self) -> f64 {
+        self.max_floor
+    }
+
+    /// Forget the cached start (after the scene or the arm changed).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// The chain bound of how far any arm point moves for a joint step `dq`
+    /// (m), from no configuration at all.
+    fn chain_bound(&self, dq: &JointVector) -> f64 {
+        self.points
+            .iter()
+            .map(|p| (0..p.link).map(|j| dq[j].abs() * p.rho[j]).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
+
+    /// δ(p) of the module docs for a point at `x` in `pose`.
+    fn swept(&self, pose: &ArmPose, p: &ChainPoint, x: &Vec3, dq: &JointVector) -> f64 {
+        let mut delta = 0.0;
+        for j in 0..p.link {
+            if dq[j] == 0.0 {
+                continue;
+            }
+            let w = pose.axes[j];
+            let r = (x - pose.axis_points[j]).cross(&w).norm();
+            let growth: f64 = (j + 1..p.link).map(|i| dq[i].abs() * p.rho[i]).sum();
+            delta += dq[j].abs() * (r + growth);
+        }
+        delta
+    }
+
+    /// δ_k for the three capsules for a step `dq` from `pose`.
+    fn swept_capsules(&self, pose: &ArmPose, dq: &JointVector) -> [f64; 3] {
+        let xs = [pose.s, pose.e, pose.w, pose.t];
+        let d: [f64; 4] = std::array::from_fn(|i| self.swept(pose, &self.points[i], &xs[i], dq));
+        [d[0].max(d[1]), d[1].max(d[2]), d[2].max(d[3])]
+    }
+
+    fn margins_at(&mut self, db: &Database, pose: &ArmPose) -> Margins {
+        self.outcome.queries += 1;
+        let a = &db.arms[self.arm];
+        margins(db, self.arm, &pose.capsules(&a.model), &self.floors, self.horizon)
+    }
+
+    /// Guard the step from `q_from` (the unit's setpoint: the last command)
+    /// to `q_to`, over `dt` seconds. `nearest_measured`: the least distance
+    /// the last detection found at the measured joints `q_measured` (`None`:
+    /// nothing within the database's threshold there). Returns the
+    /// configuration to command; [`Guard::outcome`] says what was done.
+    pub fn step(
+        &mut self,
+        db: &Database,
+        q_from: &JointVector,
+        q_to: &JointVector,
+        q_measured: &JointVector,
+        nearest_measured: Option<f64>,
+        dt: f64,
+    ) -> JointVector {
+        self.outcome = GuardOutcome::default();
+        if !self.params.enabled {
+            return *q_to;
+        }
+        let dq = q_to - q_from;
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
+        let moving = self.params.obstacle_speed * dt;
+        let e = self.params.servo_error;
+        // Fast path: far enough from everything that no step of this size matters.
+        let near = nearest_measured.unwrap_or(db.threshold).min(db.threshold);
+        let lag = self.chain_bound(&(q_from - q_measured));
+        let sweep = self.chain_bound(&dq);
+        let lower = near - self.max_floor - e - moving - 2.0 * (lag + sweep);
+        if lower >= 0.0 && sweep <= dt * (2.0 * self.params.stop_deceleration * lower).sqrt() {
+            self.outcome.margin = lower;
+            self.last = None;
+            return *q_to;
+        }
+        let a = &db.arms[self.arm];
+        let start = forward(&a.model, &a.base, q_from);
+        let m0 = match self.last {
+            Some((q, m)) if q == *q_from => m,
+            _ => self.margins_at(db, &start),
+        };
+        let full = self.swept_capsules(&start, &dq);
+        self.outcome.inside = worst(&m0, moving) - e < 0.0;
+        let try_scale = |guard: &mut Guard, alpha: f64| -> Option<(JointVector, Margins, f64)> {
+            let q = q_from + dq * alpha;
+            let pose = forward(&a.model, &a.base, &q);
+            let m1 = guard.margins_at(db, &pose);
+            // δ for the scaled step: the same sums with every |Δq| scaled.
+            let delta = if alpha == 1.0 { full } else { guard.swept_capsules(&start, &(dq * alpha)) };
+            guard.passes(&m0, &m1, &delta, moving, dt).map(|least| (q, m1, least))
+        };
+        if let Some((q, m1, least)) = try_scale(self, 1.0) {
+            self.outcome.margin = least;
+            self.last = Some((q, m1));
+            return q;
+        }
+        self.outcome.acted = true;
+        // The largest passing α: first its power of two (a hostile step may
+        // be hundreds of times what may be taken), then bisection below it.
+        let mut best: Option<(JointVector, Margins, f64)> = None;
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let (mut k_lo, mut k_hi) = (0i32, MAX_HALVINGS);
+        let halvings = self.params.bisections / 2;
+        for _ in 0..halvings {
+            let k = (k_lo + k_hi + 1) / 2;
+            let alpha = (0.5f64).powi(k);
+            match try_scale(self, alpha) {
+                Some(found) => {
+                    k_hi = k;
+                    best = Some(found);
+                }
+                None => k_lo = k,
+            }
+            if k_hi - k_lo <= 1 {
+                break;
+            }
+        }
+        if best.is_some() {
+            lo = (0.5f64).powi(k_hi);
+            hi = (2.0 * lo).min(1.0);
+        }
+        for _ in halvings..self.params.bisections {
+            let mid = 0.5 * (lo + hi);
+            match try_scale(self, mid) {
+                Some(found) => {
+                    lo = mid;
+                    best = Some(found);
+                }
+                None => hi = mid,
+            }
+        }
+        self.outcome.scale = lo;
+        match best {
+            Some((q, m1, least)) => {
+                self.outcome.margin = least;
+                self.last = Some((q, m1));
+                q
+            }
+            None => {
+                self.outcome.margin = worst(&m0, moving) - e;
+                self.last = Some((*q_from, m0));
+                *q_from
+            }
+        }
+    }
+
+    /// Whether a step with end margins `m0`, `m1` and swept bounds `delta`
+    /// keeps every floor (see the module docs); the least margin bound if so.
+    fn passes(&self, m0: &Margins, m1: &Margins, delta: &[f64; 3], moving: f64, dt: f64) -> Option<f64> {
+        let e = self.params.servo_error;
+        let a = self.params.stop_deceleration;
+        let mut least = f64::INFINITY;
+        // (start, end, swept) for each pair kind.
+        let mut pairs = [(0.0, 0.0, 0.0); 7];
+        for k in 0..3 {
+            pairs[k] = (m0.segment[k], m1.segment[k], delta[k]);
+            pairs[3 + k] = (m0.moving[k] - moving, m1.moving[k] - moving, delta[k]);
+        }
+        pairs[6] = (m0.self_pair, m1.self_pair, delta[2] + delta[0]);
+        for (s, t, d) in pairs {
+            if s - e < 0.0 {
+                // At or below the floor already: back out, never deeper.
+                if t < s {
+                    return None;
+                }
+                least = least.min(t - e);
+                continue;
+            }
+            let during = s.min(t).min(0.5 * (s + t - d)) - e;
+            if during < 0.0 {
+                return None;
+            }
+            // Speed and separation: the approach must leave room to stop.
+            let approach = s - t;
+            if approach > 0.0 && approach > dt * (2.0 * a * t.max(0.0)).sqrt() {
+                return None;
+            }
+            least = least.min(during);
+        }
+        Some(least)
+    }
+}
+
+/// The least margin of a set, moving obstacles allowed for.
+fn worst(m: &Margins, moving: f64) -> f64 {
+    let mut w = m.self_pair;
+    for k in 0..3 {
+        w = w.min(m.segment[k]).min(m.moving[k] - moving);
+    }
+    w
+}
