@@ -59,6 +59,7 @@ use crate::lcm::types::{ParameterCommand, ServoCommand, ServoStatus, TeleopComma
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector};
+use controller::guard::{Guard, GuardOutcome, GuardParams};
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
 
@@ -71,6 +72,10 @@ pub const TELEOP_CATCH_UP: f64 = 8.0;
 /// re-seeded.
 pub const RESYNC_POSE_TOLERANCE: f64 = 0.05;
 
+/// A stand-off set over the wire must lie this far above the largest
+/// hard floor (m).
+pub const STAND_OFF_ABOVE_FLOOR: f64 = 0.01;
+
 /// Settings of the cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleConfig {
@@ -82,12 +87,28 @@ pub struct CycleConfig {
     pub teleop_timeout: f64,
     pub status_timeout: f64,
     /// Largest teleop rates accepted (m/s, rad/s); larger ones are clamped.
+    /// Increments are fed into the reference no faster than these either.
     pub max_linear_rate: f64,
     pub max_angular_rate: f64,
+    /// Largest arm-angle rate (rad/s): the elbow swings on a circle of up
+    /// to the upper arm's length, so this is kept below the tool's.
+    pub max_arm_angle_rate: f64,
+    /// Largest increment one teleop message may ask for (m; rad for the
+    /// rotation and the arm angle), and the most that may wait to be fed in.
+    pub max_increment: f64,
+    /// The leash (m): teleop may not take the commanded tool position more
+    /// than this from the achieved one (a held or cut arm does not let the
+    /// command run ahead; `docs/safety.md`).
+    pub leash: f64,
     /// Remove the part of a teleop motion that points into an intruded
     /// tool-tip zone (Experiment 6). Off, teleop is a planned reference that
     /// avoidance alone keeps off the obstacle (Experiments 1–5).
     pub nullify_teleop: bool,
+    /// The hard clearance guard (`controller::guard`, `docs/safety.md`).
+    pub guard: GuardParams,
+    /// Whether a parameter command may turn avoidance off (the bridge's
+    /// `--allow-remote-avoidance-off`; refused by default).
+    pub allow_remote_avoidance_off: bool,
 }
 
 impl Default for CycleConfig {
@@ -100,9 +121,23 @@ impl Default for CycleConfig {
             status_timeout: 0.1,
             max_linear_rate: 0.25,
             max_angular_rate: 1.0,
+            max_arm_angle_rate: 0.5,
+            max_increment: 0.05,
+            leash: 0.05,
             nullify_teleop: true,
+            guard: GuardParams::default(),
+            allow_remote_avoidance_off: false,
         }
     }
+}
+
+/// Why a cycle could not be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CycleError {
+    #[error("avoidance: {0}")]
+    Avoidance(#[from] controller::avoidance::AvoidanceError),
+    #[error("guard: {0}")]
+    Guard(#[from] controller::guard::GuardError),
 }
 
 /// Why a message was refused (counted by the caller).
@@ -114,6 +149,8 @@ pub enum Refused {
     BadJoint(usize),
     #[error("teleop command has non-finite values")]
     BadTeleop,
+    #[error("teleop mode {0} is neither rate (0) nor increment (1)")]
+    TeleopMode(i8),
 }
 
 /// Why a parameter command was refused (nothing of it was applied).
@@ -123,6 +160,14 @@ pub enum ParameterRefused {
     NothingToSet(i32),
     #[error("stand-off {0} m must be finite and > 0")]
     StandOff(f64),
+    #[error(
+        "stand-off {stand_off} m is below {min} m: 1 cm above the hard floor {floor} m (the floors are set at start)"
+    )]
+    StandOffNearFloor { stand_off: f64, min: f64, floor: f64 },
+    #[error(
+        "turning avoidance off over the wire is refused (start the bridge with --allow-remote-avoidance-off)"
+    )]
+    AvoidanceOff,
     #[error("detection threshold {0} m must be finite and > 0")]
     Threshold(f64),
     #[error("detection threshold {threshold} m is above {max} m, what the obstacle lists were built for")]
@@ -175,6 +220,10 @@ pub struct CycleOutcome {
     pub teleop_active: bool,
     /// The cycle re-seeded from the measured pose (first status, gap, fault).
     pub reseeded: bool,
+    /// What the hard guard did to this cycle's joint step.
+    pub guard: GuardOutcome,
+    /// Teleop motion was dropped at the leash this cycle.
+    pub leashed: bool,
 }
 
 /// The bridge's per-cycle state.
@@ -184,11 +233,15 @@ pub struct Cycle {
     pub db: Database,
     detector: Detector,
     avoidance: Avoidance,
+    guard: Guard,
     reference: Option<TaskTarget>,
     q_cmd: JointVector,
     last_status_t: Option<f64>,
     teleop: TeleopCommand,
     teleop_t: Option<f64>,
+    /// Increments received and not yet fed into the reference (linear m,
+    /// rotation vector rad, arm angle rad).
+    pending: (Vec3, Vec3, f64),
     command: ServoCommand,
     seq: i64,
     trajectory: Option<Running>,
@@ -200,12 +253,27 @@ pub struct Cycle {
     /// The threshold the obstacle lists were built for (m).
     max_threshold: f64,
     pub outcome: CycleOutcome,
+    /// The last cycle's reference and commanded task coordinates.
+    outcome_last: Option<(TaskTarget, TaskTarget)>,
+}
+
+/// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero).
+fn cap(v: Vec3, max: f64) -> Vec3 {
+    let n = v.norm();
+    if !n.is_finite() {
+        Vec3::zeros()
+    } else if n > max {
+        v * (max / n)
+    } else {
+        v
+    }
 }
 
 impl Cycle {
-    pub fn new(db: Database, config: CycleConfig) -> Result<Self, controller::avoidance::AvoidanceError> {
+    pub fn new(db: Database, config: CycleConfig) -> Result<Self, CycleError> {
         let detector = Detector::new(&db);
         let avoidance = Avoidance::new(config.avoidance)?;
+        let guard = Guard::new(&db, config.arm, config.avoidance.stand_off, config.guard)?;
         let q = db.arms[config.arm].pose.q;
         let max_threshold = db.threshold;
         Ok(Cycle {
@@ -213,11 +281,13 @@ impl Cycle {
             db,
             detector,
             avoidance,
+            guard,
             reference: None,
             q_cmd: q,
             last_status_t: None,
             teleop: TeleopCommand::default(),
             teleop_t: None,
+            pending: (Vec3::zeros(), Vec3::zeros(), 0.0),
             command: ServoCommand {
                 position: Vec::with_capacity(N_JOINTS),
                 velocity: vec![0.0; N_JOINTS],
@@ -230,6 +300,7 @@ impl Cycle {
             last_sequence: None,
             max_threshold,
             outcome: CycleOutcome::default(),
+            outcome_last: None,
         })
     }
 
@@ -281,6 +352,13 @@ impl Cycle {
             if !(d.is_finite() && d > 0.0) {
                 return Err(ParameterRefused::StandOff(d));
             }
+            // The guard's floors are fixed at start; a stand-off at or under
+            // them would leave the PI loop nothing to work in.
+            let floor = self.guard.max_floor();
+            let min = floor + STAND_OFF_ABOVE_FLOOR;
+            if self.guard.params().enabled && d < min {
+                return Err(ParameterRefused::StandOffNearFloor { stand_off: d, min, floor });
+            }
             params.stand_off = Some(d);
         }
         // Every stand-off that will be in force must lie within the threshold.
@@ -292,6 +370,9 @@ impl Cycle {
             return Err(ParameterRefused::StandOffBeyondThreshold { stand_off: largest, threshold });
         }
         if c.set & ParameterCommand::SET_AVOIDANCE != 0 {
+            if !c.avoidance_enabled && params.enabled && !self.config.allow_remote_avoidance_off {
+                return Err(ParameterRefused::AvoidanceOff);
+            }
             params.enabled = c.avoidance_enabled;
         }
         // Validated above; set_params checks the same ranges again.
@@ -369,13 +450,34 @@ impl Cycle {
         &mut self.avoidance
     }
 
+    /// The hard clearance guard (its floors and tuning).
+    pub fn guard(&self) -> &Guard {
+        &self.guard
+    }
+
     /// Take a teleop command received at time `t`.
     pub fn on_teleop(&mut self, c: &TeleopCommand, t: f64) -> Result<(), Refused> {
         if !(c.tool.iter().all(|x| x.is_finite()) && c.arm_angle.is_finite()) {
             return Err(Refused::BadTeleop);
         }
+        if c.mode != TeleopCommand::MODE_RATE && c.mode != TeleopCommand::MODE_INCREMENT {
+            return Err(Refused::TeleopMode(c.mode));
+        }
         self.teleop.clone_from(c);
         self.teleop_t = Some(t);
+        if c.mode == TeleopCommand::MODE_INCREMENT {
+            if c.enable {
+                // Each increment is capped, and so is what waits: a 1 m step
+                // is 5 cm, fed in at the rate limits.
+                let m = self.config.max_increment;
+                let (p, r, phi) = &mut self.pending;
+                *p = cap(*p + cap(Vec3::new(c.tool[0], c.tool[1], c.tool[2]), m), m);
+                *r = cap(*r + cap(Vec3::new(c.tool[3], c.tool[4], c.tool[5]), m * 4.0), m * 4.0);
+                *phi = (*phi + c.arm_angle.clamp(-m * 4.0, m * 4.0)).clamp(-m * 4.0, m * 4.0);
+            } else {
+                self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
+            }
+        }
         Ok(())
     }
 
@@ -386,8 +488,29 @@ impl Cycle {
         }
     }
 
+    /// The unit holds where it stands: move the reference so that, with the
+    /// perturbation last applied, it commands the achieved pose — motion
+    /// the held arm did not make is not made up later in a lurch.
+    fn resync_reference(&mut self) {
+        let a = &self.db.arms[self.config.arm];
+        let x = TaskTarget::of(&a.pose, &(a.base.rotation * a.model.arm_angle_reference));
+        let Some(r) = self.reference.as_mut() else { return };
+        match self.outcome_last {
+            Some((r0, c0)) => {
+                r.position = x.position - (c0.position - r0.position);
+                r.rotation = (c0.rotation * r0.rotation.transpose()).transpose() * x.rotation;
+                r.phi = x.phi - controller::arm_angle::wrap(c0.phi - r0.phi);
+            }
+            None => *r = x,
+        }
+        self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
+    }
+
     fn reseed(&mut self, q: &JointVector) {
         self.q_cmd = *q;
+        self.outcome_last = None;
+        self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
+        self.guard.reset();
         let a = &self.db.arms[self.config.arm];
         self.reference = Some(TaskTarget::of(&a.pose, &(a.base.rotation * a.model.arm_angle_reference)));
         self.avoidance.reset();
@@ -460,9 +583,14 @@ impl Cycle {
                 // setpoint is the measured pose, so it restarts from that.
                 if holding {
                     self.q_cmd = q;
+                    self.resync_reference();
                 }
                 self.outcome.reseeded = true;
-                if gap && let Some(run) = self.trajectory {
+                // A trajectory does not run on while the unit holds or the
+                // statuses stall: it goes on from where the reference is.
+                if (gap || holding)
+                    && let Some(run) = self.trajectory
+                {
                     let _ = self.plan(run.goal, t);
                 }
             } else {
@@ -518,31 +646,30 @@ impl Cycle {
                 self.trajectory = None;
             }
         }
-        // Teleop into the reference.
+        // Teleop into the reference. Not while the unit holds (READY): a
+        // held arm would fall behind a moving command.
         let fresh = self.teleop_t.is_some_and(|tt| t - tt <= self.config.teleop_timeout);
-        if let (Some(r), true) = (self.reference.as_mut(), fresh && self.teleop.enable) {
+        if !(fresh && self.teleop.enable) {
+            self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
+        }
+        if let (Some(r), true) = (self.reference.as_mut(), fresh && self.teleop.enable && !holding) {
             let c = &self.teleop;
+            let (v_max, w_max, phi_max) =
+                (self.config.max_linear_rate, self.config.max_angular_rate, self.config.max_arm_angle_rate);
             let (lin, ang, phi) = if c.mode == TeleopCommand::MODE_INCREMENT {
-                (
-                    Vec3::new(c.tool[0], c.tool[1], c.tool[2]),
-                    Vec3::new(c.tool[3], c.tool[4], c.tool[5]),
-                    c.arm_angle,
-                )
+                // Fed in no faster than the rate limits.
+                let (p, w, f) = &mut self.pending;
+                let lin = cap(*p, v_max * teleop_dt);
+                let ang = cap(*w, w_max * teleop_dt);
+                let phi = f.clamp(-phi_max * teleop_dt, phi_max * teleop_dt);
+                *p -= lin;
+                *w -= ang;
+                *f -= phi;
+                (lin, ang, phi)
             } else {
-                let mut v = Vec3::new(c.tool[0], c.tool[1], c.tool[2]);
-                let mut w = Vec3::new(c.tool[3], c.tool[4], c.tool[5]);
-                if v.norm() > self.config.max_linear_rate {
-                    v *= self.config.max_linear_rate / v.norm();
-                }
-                if w.norm() > self.config.max_angular_rate {
-                    w *= self.config.max_angular_rate / w.norm();
-                }
-                (
-                    v * teleop_dt,
-                    w * teleop_dt,
-                    c.arm_angle.clamp(-self.config.max_angular_rate, self.config.max_angular_rate)
-                        * teleop_dt,
-                )
+                let v = cap(Vec3::new(c.tool[0], c.tool[1], c.tool[2]), v_max);
+                let w = cap(Vec3::new(c.tool[3], c.tool[4], c.tool[5]), w_max);
+                (v * teleop_dt, w * teleop_dt, c.arm_angle.clamp(-phi_max, phi_max) * teleop_dt)
             };
             let mut lin = lin;
             let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
@@ -558,6 +685,27 @@ impl Cycle {
                     }
                 }
             }
+            // The leash: the commanded tool position (the reference plus the
+            // perturbation last applied) may not be taken farther than
+            // `leash` from where the arm is; motion that would is dropped.
+            let achieved = self.db.arms[arm].pose.t;
+            let perturbation = self.outcome_last.map_or(Vec3::zeros(), |(r0, c0)| c0.position - r0.position);
+            let ahead = r.position + perturbation - achieved;
+            let after = ahead + lin;
+            if after.norm() > self.config.leash && after.norm() > ahead.norm() {
+                let n = ahead.norm();
+                if n > 0.0 {
+                    let u = ahead / n;
+                    let out = lin.dot(&u);
+                    if out > 0.0 {
+                        lin -= u * out;
+                    }
+                }
+                if (ahead + lin).norm() > self.config.leash.max(ahead.norm()) {
+                    lin = Vec3::zeros();
+                }
+                self.outcome.leashed = true;
+            }
             let moves = lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0;
             if moves {
                 // The operator takes over from a trajectory.
@@ -567,11 +715,6 @@ impl Cycle {
             r.rotation = so3::exp(&ang) * r.rotation;
             r.phi += phi;
             self.outcome.teleop_active = true;
-            if self.teleop.mode == TeleopCommand::MODE_INCREMENT {
-                // An increment is used once.
-                self.teleop.tool = [0.0; 6];
-                self.teleop.arm_angle = 0.0;
-            }
         }
         let a = &self.db.arms[arm];
         let points = ArmPoints::from(&a.pose);
@@ -583,6 +726,7 @@ impl Cycle {
         let cmd = self.avoidance.step(dt, &zones, &points, &reference);
         self.outcome.reference = Some(reference);
         self.outcome.commanded = cmd;
+        self.outcome_last = cmd.map(|c| (reference, c));
         let Some(cmd) = cmd else {
             self.command.mode = ServoCommand::MODE_HOLD;
             return Ok(&self.command);
@@ -592,7 +736,11 @@ impl Cycle {
             ..Params::servo(&a.model, dt, self.config.iterations)
         };
         let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
-        self.q_cmd = out.q;
+        // The last stage: whatever asked for this step, it may not carry any
+        // part of the arm nearer an obstacle than its floor.
+        let nearest = zones.nearest().map(|p| p.distance);
+        self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, &q, nearest, dt);
+        self.outcome.guard = self.guard.outcome;
         self.command.mode = ServoCommand::MODE_POSITION;
         self.command.position.clear();
         self.command.position.extend(self.q_cmd.iter());

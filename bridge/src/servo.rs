@@ -96,6 +96,12 @@ pub struct ServoStats {
     /// longer than the status timeout, a unit fault or idle).
     pub reseeds: u64,
     pub min_clearance_m: Option<f64>,
+    /// Cycles in which the hard guard cut the commanded step.
+    pub guard_cycles: u64,
+    /// Cycles whose step started at or below a floor (only backing out allowed).
+    pub guard_inside: u64,
+    /// The least margin d − d_f the guard saw at a command (m).
+    pub guard_min_margin_m: Option<f64>,
 }
 
 /// One object's record over a run, for the end-of-run report.
@@ -172,6 +178,7 @@ pub fn run_with_clearances(
     let mut last_seq: Option<i64> = None;
     let mut send_seq: u32 = 0;
     let mut min_clear = f64::INFINITY;
+    let mut guard_margin = f64::INFINITY;
     let end = cfg.duration.map(|d| epoch + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
         let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
@@ -283,6 +290,12 @@ pub fn run_with_clearances(
         if cycle.outcome.reseeded {
             stats.reseeds += 1;
         }
+        let g = cycle.outcome.guard;
+        stats.guard_cycles += u64::from(g.acted);
+        stats.guard_inside += u64::from(g.inside);
+        if g.margin.is_finite() {
+            guard_margin = guard_margin.min(g.margin);
+        }
         for p in &cycle.detection().within {
             if p.category != Category::SelfCollision {
                 min_clear = min_clear.min(p.distance);
@@ -314,6 +327,7 @@ pub fn run_with_clearances(
     stats.period_us = pct(&period);
     stats.bad_datagrams = reassembler.counts.dropped();
     stats.min_clearance_m = min_clear.is_finite().then_some(min_clear);
+    stats.guard_min_margin_m = guard_margin.is_finite().then_some(guard_margin);
     if let Some(w) = rec.as_mut() {
         w.log.flush()?;
     }
@@ -535,6 +549,8 @@ fn parameter_state(cycle: &Cycle, state: &mut ParameterState) -> Vec<u8> {
     state.stand_off = cycle.stand_off();
     state.detection_threshold = cycle.db.threshold;
     state.max_detection_threshold = cycle.max_threshold();
+    state.floor = if cycle.guard().params().enabled { cycle.guard().max_floor() } else { 0.0 };
+    state.remote_avoidance_off_allowed = cycle.config.allow_remote_avoidance_off;
     state.to_bytes()
 }
 
@@ -611,6 +627,11 @@ fn publish_reports(
         intrusion: st.zones.map(|z| if z.intrusion.is_finite() { z.intrusion } else { -1.0 }),
         spring: st.zones.map(|z| z.spring),
         damper: st.zones.map(|z| z.damper),
+        guard_enabled: cycle.guard().params().enabled,
+        guard_acting: cycle.outcome.guard.acted,
+        guard_scale: cycle.outcome.guard.scale,
+        guard_margin: if cycle.outcome.guard.margin.is_finite() { cycle.outcome.guard.margin } else { -1.0 },
+        guard_cycles: stats.guard_cycles as i64,
     };
     let timing = LoopTiming {
         utime: utime(),

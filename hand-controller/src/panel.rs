@@ -102,7 +102,7 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
     let rows = Layout::vertical([
         Constraint::Length(7),
         Constraint::Length(6),
-        Constraint::Length(4),
+        Constraint::Length(5),
         Constraint::Length(3),
         Constraint::Min(5),
     ])
@@ -211,13 +211,47 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
     }
     lines.push(Line::from(l));
     match &s.parameters {
-        Some((p, _)) => lines.push(Line::raw(format!(
-            "stand-off d_r {:.1} cm   detection threshold {:.1} cm (max {:.1})",
-            p.stand_off * 100.0,
-            p.detection_threshold * 100.0,
-            p.max_detection_threshold * 100.0
-        ))),
+        Some((p, _)) => {
+            let mut l = vec![Span::raw(format!(
+                "stand-off d_r {:.1} cm   detection threshold {:.1} cm (max {:.1})",
+                p.stand_off * 100.0,
+                p.detection_threshold * 100.0,
+                p.max_detection_threshold * 100.0
+            ))];
+            if p.remote_avoidance_off_allowed {
+                let bold = Style::new().fg(Color::Red).add_modifier(Modifier::BOLD);
+                l.push(Span::styled("   REMOTE AVOIDANCE-OFF ALLOWED", bold));
+            }
+            lines.push(Line::from(l));
+        }
         None => lines.push(Line::raw("parameters: waiting for the bridge")),
+    }
+    if let Some((a, _)) = &s.avoidance {
+        let bold = Modifier::BOLD;
+        let floor = s.parameters.as_ref().map_or(0.0, |(p, _)| p.floor);
+        let l = if !a.guard_enabled {
+            vec![Span::styled("hard guard OFF", Style::new().fg(Color::Red).add_modifier(bold))]
+        } else {
+            let (c, w) = if a.guard_acting {
+                (Color::Red, "hard guard ACTING — step cut")
+            } else {
+                (Color::Green, "hard guard on")
+            };
+            vec![
+                Span::styled(w, Style::new().fg(c).add_modifier(bold)),
+                Span::raw(format!(
+                    "   floor {:.1} cm   margin {}   cut in {} cycles",
+                    floor * 100.0,
+                    if a.guard_margin >= 0.0 || a.guard_acting {
+                        format!("{:.1} cm", a.guard_margin * 100.0)
+                    } else {
+                        "—".to_owned()
+                    },
+                    a.guard_cycles
+                )),
+            ]
+        };
+        lines.push(Line::from(l));
     }
     f.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" avoidance ")),
@@ -306,6 +340,12 @@ mod tests {
         buf[(col as u16, y as u16)].bg
     }
 
+    fn fg_of(buf: &ratatui::buffer::Buffer, text: &str, word: &str) -> Color {
+        let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap(); // ok: unit test
+        let col = line.find(word).map(|b| line[..b].chars().count()).unwrap(); // ok: unit test
+        buf[(col as u16, y as u16)].fg
+    }
+
     #[test]
     fn the_light_is_green_clear_yellow_within_red_collided() {
         let mut d = DetectionReport { detection_threshold: 0.3, ..Default::default() };
@@ -335,6 +375,7 @@ mod tests {
                 detection_threshold: 0.3,
                 max_detection_threshold: 0.4,
                 avoidance_enabled: true,
+                floor: 0.05,
                 ..Default::default()
             },
             0.4,
@@ -343,6 +384,10 @@ mod tests {
             AvoidanceReport {
                 enabled: true,
                 applying: true,
+                guard_enabled: true,
+                guard_acting: true,
+                guard_margin: 0.004,
+                guard_cycles: 12,
                 achieved: [1.15, 0.0, 1.3, 0.0, 0.0, 0.0, 0.5],
                 intrusion: [0.03, -1.0, -1.0],
                 ..Default::default()
@@ -356,6 +401,8 @@ mod tests {
         assert!(text.contains("forearm ↔ window_top"), "{text}");
         assert!(text.contains("stand-off d_r 10.0 cm   detection threshold 30.0 cm (max 40.0)"), "{text}");
         assert!(text.contains("applying perturbations"), "{text}");
+        assert!(text.contains("floor 5.0 cm   margin 0.4 cm   cut in 12 cycles"), "{text}");
+        assert_eq!(fg_of(&buf, &text, "hard guard ACTING"), Color::Red);
         assert!(text.contains("  115.0"), "achieved x in cm: {text}");
         assert!(text.contains("   28.6"), "arm angle 0.5 rad in degrees: {text}");
         let mut d = d;

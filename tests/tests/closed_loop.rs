@@ -53,18 +53,31 @@ fn rate(enable: bool, v: Vec3) -> TeleopCommand {
 
 /// Teleop at 5 cm/s toward the wall for `secs`; returns the least tool–wall
 /// distance seen and the cycle.
+/// (Avoidance off runs without the hard guard too: the paper's arm.)
 fn drive(avoid: bool, secs: f64, release_after: Option<f64>) -> (f64, Cycle, ArmUnit) {
-    drive_dir(avoid, secs, release_after, None)
+    drive_guarded(avoid, avoid, secs, release_after, None)
 }
 
 fn drive_dir(avoid: bool, secs: f64, release_after: Option<f64>, dir: Option<Vec3>) -> (f64, Cycle, ArmUnit) {
+    drive_guarded(avoid, avoid, secs, release_after, dir)
+}
+
+fn drive_guarded(
+    avoid: bool,
+    guard: bool,
+    secs: f64,
+    release_after: Option<f64>,
+    dir: Option<Vec3>,
+) -> (f64, Cycle, ArmUnit) {
     let (db, down) = scene();
     let dir = dir.unwrap_or(down);
     let model = db.arms[0].model.clone();
     let q0 = db.arms[0].pose.q;
     let params =
         AvoidanceParams { gains: Gains::uniform(0.2, 30.0), enabled: avoid, ..AvoidanceParams::default() };
-    let mut cycle = Cycle::new(db, CycleConfig { avoidance: params, ..CycleConfig::default() }).unwrap();
+    let guard = controller::guard::GuardParams { enabled: guard, ..Default::default() };
+    let config = CycleConfig { avoidance: params, guard, ..CycleConfig::default() };
+    let mut cycle = Cycle::new(db, config).unwrap();
     let mut unit = ArmUnit::new(model, q0, UnitParams::default());
     let mut status = ServoStatus::default();
     let mut least = f64::INFINITY;
@@ -94,6 +107,22 @@ fn teleoperation_into_a_wall_stops_at_the_stand_off_and_without_avoidance_goes_i
     assert!(off < 0.0, "without avoidance the tool reaches the wall: {off}");
     assert!(on > 0.10 - 0.01, "with avoidance the clearance stays near d_r = 10 cm: {on}");
     eprintln!("least clearance: {:.2} cm with avoidance, {:.2} cm without", on * 100.0, off * 100.0);
+}
+
+#[test]
+fn without_avoidance_the_hard_guard_stops_the_tool_at_the_floor() {
+    // The same 35 cm push with avoidance off: the guard alone holds the
+    // floor (half the 10 cm stand-off), measured on the unit's own joints.
+    let (_, cycle, unit) = drive_guarded(false, true, 9.0, None, None);
+    let a = &cycle.db.arms[0];
+    let t = controller::kinematics::forward(&a.model, &a.base, &unit.q).t;
+    let (db0, _) = scene();
+    let top = db0.arms[0].pose.t.z - 0.30;
+    let clearance = t.z - top - a.model.radii.tool;
+    let floor = cycle.guard().floor(1);
+    eprintln!("guard alone: tool {:.2} cm above the box, floor {:.1} cm", clearance * 100.0, floor * 100.0);
+    assert!(clearance > floor - 0.002, "clearance {clearance}");
+    assert!(clearance < floor + 0.01, "the guard should let the tool come near the floor: {clearance}");
 }
 
 #[test]
@@ -296,10 +325,16 @@ fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothin
         }
     });
     assert!((0.14..0.155).contains(&last), "clearance {last} after raising d_r to 15 cm");
-    // Avoidance off on line: the same push now goes in.
-    cycle.on_parameters(&set(ParameterCommand::SET_AVOIDANCE, false, 0.0, 0.0)).unwrap();
+    // Avoidance off on line is refused unless the bridge was started to
+    // allow it; allowed, the same push goes on to the hard floor (5 cm), no
+    // nearer.
+    let off = set(ParameterCommand::SET_AVOIDANCE, false, 0.0, 0.0);
+    assert!(matches!(cycle.on_parameters(&off), Err(ParameterRefused::AvoidanceOff)));
+    cycle.config.allow_remote_avoidance_off = true;
+    cycle.on_parameters(&off).unwrap();
     let least = run_for(&mut cycle, &mut unit, 4400, 2800, |t, c| c.on_teleop(&down, t).unwrap());
-    assert!(least < 0.0, "with avoidance switched off the tool reaches the box: {least}");
+    let floor = cycle.guard().floor(1);
+    assert!(least < 0.10 && least > floor - 0.002, "with avoidance off the guard holds the floor: {least}");
 }
 
 #[test]
@@ -430,23 +465,29 @@ fn a_holding_unit_far_from_the_last_command_is_started_again_from_its_pose() {
     // Numbering on, READY, but the arm holds 0.2 rad away from our last
     // command (say a unit restarted with a count that happens to fit):
     // going on from the old reference would drive the arm back there at the
-    // speed limits, so the reference is re-seeded from the measured pose.
+    // speed limits, so the cycle starts again from the measured pose (a
+    // running trajectory is cancelled). Near the last command it is the
+    // same unit holding: the trajectory goes on. Either way the reference
+    // follows the held arm (nothing it did not do is made up later).
+    use bridge::lcm::types::TrajectoryCommand;
     for (offset, reseeded) in [(0.01, false), (0.2, true)] {
         let (mut cycle, mut unit) = fresh(true);
         run_for(&mut cycle, &mut unit, 0, 100, |_, _| {});
+        let r0 = cycle.outcome.reference.unwrap();
+        let rpy = controller::so3::to_rpy(&r0.rotation);
+        let p = r0.position;
+        let goal = [p.x + 0.10, p.y, p.z, rpy[0], rpy[1], rpy[2], r0.phi];
+        cycle
+            .on_trajectory(&TrajectoryCommand { target: goal, speed: 0.5, ..Default::default() }, 100.0 * DT)
+            .unwrap();
         let mut status = ServoStatus::default();
         unit.status(100, 100, &mut status);
         status.state = ServoStatus::STATE_READY;
         status.position[0] += offset;
-        let before = cycle.outcome.reference.unwrap().position;
         cycle.on_status(&status, 100.0 * DT).unwrap();
         let after = cycle.outcome.reference.unwrap().position;
-        let a = &cycle.db.arms[0];
-        let measured = a.pose.t;
-        if reseeded {
-            assert!((after - measured).norm() < 1e-9, "not re-seeded from the pose");
-        } else {
-            assert!((after - before).norm() < 1e-9, "the reference moved on a re-sync");
-        }
+        let measured = cycle.db.arms[0].pose.t;
+        assert!((after - measured).norm() < 1e-3, "the reference does not follow the held arm");
+        assert_eq!(cycle.trajectory_active(), !reseeded, "offset {offset}");
     }
 }

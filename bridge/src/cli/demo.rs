@@ -105,6 +105,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         stats_json: None,
         realtime: false,
         follow: Vec::new(),
+        safety: Default::default(),
     };
     let mut cycle = cycle_from(&run_args)?;
     // Start pose, as Exp. 6's: the tool tip at the window's centre, in its

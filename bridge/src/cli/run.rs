@@ -97,6 +97,70 @@ pub struct RunArgs {
     /// Opt in to SCHED_FIFO (priority 80) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     pub realtime: bool,
+    #[command(flatten)]
+    pub safety: SafetyArgs,
+}
+
+/// The hard clearance guard and what may be changed over the wire
+/// (`docs/safety.md`).
+#[derive(Debug, Args, Clone, PartialEq)]
+pub struct SafetyArgs {
+    /// Each object's hard floor as a fraction of its stand-off d_r: no
+    /// command brings any part of the arm nearer (the guard cuts the step).
+    #[arg(long, default_value_t = 0.5)]
+    pub floor_fraction: f64,
+    /// No floor below this (m; at least 0.01).
+    #[arg(long, default_value_t = 0.02)]
+    pub min_floor: f64,
+    /// How far the unit may lag off the commanded path (m, any arm point).
+    #[arg(long, default_value_t = 0.002)]
+    pub servo_error: f64,
+    /// How fast other arms' links may move (m/s), for the guard's margins.
+    #[arg(long, default_value_t = 0.25)]
+    pub obstacle_speed: f64,
+    /// The deceleration (m/s², at any arm point) a stop can be relied on for:
+    /// approach speed is capped at √(2·a·(d − floor)).
+    #[arg(long, default_value_t = 4.0)]
+    pub stop_deceleration: f64,
+    /// Turn the hard guard off. For simulation studies only: with avoidance
+    /// off as well, commands then go where they point, into obstacles too.
+    #[arg(long)]
+    pub no_guard: bool,
+    /// Accept parameter commands that turn avoidance off (refused by default:
+    /// anyone on the network could send one).
+    #[arg(long)]
+    pub allow_remote_avoidance_off: bool,
+}
+
+impl Default for SafetyArgs {
+    fn default() -> Self {
+        let g = controller::guard::GuardParams::default();
+        SafetyArgs {
+            floor_fraction: g.floor_fraction,
+            min_floor: g.min_floor,
+            servo_error: g.servo_error,
+            obstacle_speed: g.obstacle_speed,
+            stop_deceleration: g.stop_deceleration,
+            no_guard: false,
+            allow_remote_avoidance_off: false,
+        }
+    }
+}
+
+impl SafetyArgs {
+    pub fn guard(&self) -> anyhow::Result<controller::guard::GuardParams> {
+        let g = controller::guard::GuardParams {
+            floor_fraction: self.floor_fraction,
+            min_floor: self.min_floor,
+            servo_error: self.servo_error,
+            obstacle_speed: self.obstacle_speed,
+            stop_deceleration: self.stop_deceleration,
+            enabled: !self.no_guard,
+            ..controller::guard::GuardParams::default()
+        };
+        g.validate().context("the hard guard's settings")?;
+        Ok(g)
+    }
 }
 
 /// `portions` | `paper` (for `--zone-rule`).
@@ -147,7 +211,13 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     let mut avoidance = AvoidanceParams {
         gains: Gains::uniform(positive("--kp", args.kp)?, positive("--ki", args.ki)?),
         enabled: !args.no_avoidance,
-        stand_off: args.stand_off.map(|d| positive("--stand-off", d)).transpose()?,
+        stand_off: args
+            .stand_off
+            .map(|d| {
+                anyhow::ensure!(d.is_finite() && d > 0.0, "--stand-off must be a finite number > 0, got {d}");
+                Ok(d)
+            })
+            .transpose()?,
         ..AvoidanceParams::default()
     };
     avoidance.loops.d_k = positive("--d-k", args.d_k)?;
@@ -162,6 +232,8 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
             avoidance,
             iterations: args.iterations,
             nullify_teleop: !args.no_nullify,
+            guard: args.safety.guard()?,
+            allow_remote_avoidance_off: args.safety.allow_remote_avoidance_off,
             ..CycleConfig::default()
         },
     )?;
@@ -225,6 +297,14 @@ pub fn print_summary(s: &ServoStats) {
     }
     if let Some(c) = s.min_clearance_m {
         println!("minimum clearance: {:.1} cm", c * 100.0);
+    }
+    if s.guard_cycles > 0 || s.guard_inside > 0 {
+        println!(
+            "hard guard: cut the step in {} cycles ({} started at a floor); least margin to a floor {:.1} cm",
+            s.guard_cycles,
+            s.guard_inside,
+            s.guard_min_margin_m.unwrap_or(0.0) * 100.0
+        );
     }
 }
 

@@ -55,6 +55,9 @@ fn verdict(s: &scenario::metrics::Summary) {
             c.figure
         );
     }
+    if s.guard_cycles != 0 {
+        println!("         FAIL the hard guard had to cut {} steps (avoidance on)", s.guard_cycles);
+    }
     if s.unit_refusals != [0, 0] {
         println!("         FAIL the arm unit refused {:?} commands (on, off)", s.unit_refusals);
     }

@@ -349,6 +349,11 @@ pub struct AvoidanceReport {
     pub intrusion: [f64; 3],
     pub spring: [f64; 3],
     pub damper: [f64; 3],
+    pub guard_enabled: bool,
+    pub guard_acting: bool,
+    pub guard_scale: f64,
+    pub guard_margin: f64,
+    pub guard_cycles: i64,
 }
 
 impl LcmType for AvoidanceReport {
@@ -367,6 +372,11 @@ impl LcmType for AvoidanceReport {
         e.f64s(&self.intrusion);
         e.f64s(&self.spring);
         e.f64s(&self.damper);
+        e.bool(self.guard_enabled);
+        e.bool(self.guard_acting);
+        e.f64(self.guard_scale);
+        e.f64(self.guard_margin);
+        e.i64(self.guard_cycles);
     }
     fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         self.utime = d.i64()?;
@@ -379,6 +389,11 @@ impl LcmType for AvoidanceReport {
         self.intrusion = d.f64_array()?;
         self.spring = d.f64_array()?;
         self.damper = d.f64_array()?;
+        self.guard_enabled = d.bool()?;
+        self.guard_acting = d.bool()?;
+        self.guard_scale = d.f64()?;
+        self.guard_margin = d.f64()?;
+        self.guard_cycles = d.i64()?;
         Ok(())
     }
 }
@@ -559,6 +574,8 @@ pub struct ParameterState {
     pub stand_off: f64,
     pub detection_threshold: f64,
     pub max_detection_threshold: f64,
+    pub floor: f64,
+    pub remote_avoidance_off_allowed: bool,
 }
 
 impl LcmType for ParameterState {
@@ -575,6 +592,8 @@ impl LcmType for ParameterState {
         e.f64(self.stand_off);
         e.f64(self.detection_threshold);
         e.f64(self.max_detection_threshold);
+        e.f64(self.floor);
+        e.bool(self.remote_avoidance_off_allowed);
     }
     fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         self.utime = d.i64()?;
@@ -585,6 +604,8 @@ impl LcmType for ParameterState {
         self.stand_off = d.f64()?;
         self.detection_threshold = d.f64()?;
         self.max_detection_threshold = d.f64()?;
+        self.floor = d.f64()?;
+        self.remote_avoidance_off_allowed = d.bool()?;
         Ok(())
     }
 }

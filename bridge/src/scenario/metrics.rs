@@ -52,6 +52,9 @@ pub struct Summary {
     pub damper_peak: [f64; 3],
     /// Commands the arm unit refused (on, off): should both be 0.
     pub unit_refusals: [u64; 2],
+    /// Cycles in which the hard guard cut the step, avoidance on (must be 0:
+    /// the paper's method keeps the stand-off by itself). Off, the guard is off.
+    pub guard_cycles: u64,
     pub checks: Vec<Check>,
 }
 
@@ -198,7 +201,7 @@ pub fn summarise(spec: &ScenarioFile, off: &Run, on: &Run) -> Result<Summary, St
         }
         m
     };
-    let pass = checks.iter().all(|c| c.pass) && on.refusals == 0 && off.refusals == 0;
+    let pass = checks.iter().all(|c| c.pass) && on.refusals == 0 && off.refusals == 0 && on.guard_cycles == 0;
     Ok(Summary {
         name: spec.name.clone(),
         title: spec.title.clone(),
@@ -215,6 +218,7 @@ pub fn summarise(spec: &ScenarioFile, off: &Run, on: &Run) -> Result<Summary, St
         spring_peak: parts(|s| s.spring),
         damper_peak: parts(|s| s.damper),
         unit_refusals: [on.refusals, off.refusals],
+        guard_cycles: on.guard_cycles,
         checks,
     })
 }

@@ -140,7 +140,9 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
         }
     }
     if !avoidance {
+        // As in process: the run without avoidance is without the guard too.
         args.push(s("--no-avoidance"));
+        args.push(s("--no-guard"));
     }
     if let Some(r) = &a.zone_rule {
         args.extend([s("--zone-rule"), r.clone()]);

@@ -13,6 +13,7 @@ use controller::avoidance::sim::{Sim1, Sim2, Trace};
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::ZoneRule;
+use controller::guard::GuardParams;
 use controller::scene::Scene;
 use controller::{JointVector, Vec3, so3};
 
@@ -46,6 +47,9 @@ pub struct Run {
     pub distance: Vec<Vec<f64>>,
     /// Commands the arm unit refused (a jump or a limit): should be 0.
     pub refusals: u64,
+    /// Cycles in which the hard guard cut the step (should be 0 with
+    /// avoidance on: the PI loop keeps the stand-off, the floor lies inside it).
+    pub guard_cycles: u64,
 }
 
 /// Why a scenario could not run.
@@ -157,8 +161,16 @@ pub fn setup(
     };
     let model = inst.model.clone();
     db.set_joints(arm, &q0).map_err(|e| RunError::Start(e.to_string()))?;
-    let config =
-        CycleConfig { arm, avoidance: params, nullify_teleop: spec.nullify_teleop, ..CycleConfig::default() };
+    // Without avoidance the guard is off too: the run shows what the
+    // paper's arm would do without the method, not the guard stopping it.
+    let guard = GuardParams { enabled: avoidance, ..GuardParams::default() };
+    let config = CycleConfig {
+        arm,
+        avoidance: params,
+        nullify_teleop: spec.nullify_teleop,
+        guard,
+        ..CycleConfig::default()
+    };
     let cycle = Cycle::new(db, config).map_err(|e| RunError::Avoidance(e.to_string()))?;
     let unit = ArmUnit::new(model, q0, UnitParams::default());
     Ok((cycle, unit, q0))
@@ -205,6 +217,7 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
             run.refusals += 1;
         }
         unit.step(dt);
+        run.guard_cycles += u64::from(cycle.outcome.guard.acted);
         let a = &cycle.db.arms[arm];
         let achieved = TaskTarget::of(&a.pose, &v);
         let st = cycle.avoidance().status();
