@@ -60,6 +60,7 @@ use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector};
 use controller::guard::{Guard, GuardOutcome, GuardParams};
+use controller::kinematics::Capsule;
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
 
@@ -177,7 +178,7 @@ pub enum ParameterRefused {
 }
 
 /// Why a trajectory command was refused.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrajectoryRefused {
     #[error("unknown trajectory mode {0}")]
     Mode(i8),
@@ -189,6 +190,8 @@ pub enum TrajectoryRefused {
     OutOfReach { distance: f64, reach: f64 },
     #[error("no reference yet (no arm status received)")]
     NoReference,
+    #[error("the tool's straight path to the target passes {depth:.3} m inside the hard floor of `{object}`")]
+    IntoObstacle { object: String, depth: f64 },
 }
 
 /// A trajectory's goal, kept so the profile can be re-planned.
@@ -257,8 +260,11 @@ pub struct Cycle {
     outcome_last: Option<(TaskTarget, TaskTarget)>,
 }
 
-/// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero).
+/// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
+/// finite one too large to square is scaled down first).
 fn cap(v: Vec3, max: f64) -> Vec3 {
+    let big = v.amax();
+    let v = if big.is_finite() && big > 1.0 { v / big } else { v };
     let n = v.norm();
     if !n.is_finite() {
         Vec3::zeros()
@@ -407,6 +413,15 @@ impl Cycle {
         if distance > reach {
             return Err(TrajectoryRefused::OutOfReach { distance, reach });
         }
+        // The tool tip's straight path (a capsule of the tool's radius) must
+        // keep every floor; the guard would stop it there anyway, but a goal
+        // it cannot reach is refused with the reason rather than followed.
+        if let Some(r) = self.reference {
+            let path = Capsule { a: r.position, b: goal_p, radius: a.model.radii.tool };
+            if let Some((object, depth)) = self.path_into_floor(&path) {
+                return Err(TrajectoryRefused::IntoObstacle { object, depth });
+            }
+        }
         let goal = Goal {
             position: goal_p,
             rotation: so3::from_rpy(c.target[3], c.target[4], c.target[5]),
@@ -414,6 +429,34 @@ impl Cycle {
             speed: c.speed,
         };
         self.plan(goal, t)
+    }
+
+    /// The object whose floor a tool-sized capsule enters, and how deep.
+    fn path_into_floor(&self, path: &Capsule) -> Option<(String, f64)> {
+        let arm = self.config.arm;
+        let g = &self.guard;
+        let m = controller::detection::margins(&self.db, arm, &[*path; 3], g.floors(), g.horizon());
+        let worst = m.segment[2].min(m.moving[2]);
+        if worst >= 0.0 {
+            return None;
+        }
+        // Which object: the one with the least margin (rare: refusals only).
+        let mut name = String::from("an obstacle");
+        let mut least = f64::INFINITY;
+        for (i, o) in self.db.objects.iter().enumerate() {
+            if o.arm == Some(arm) {
+                continue;
+            }
+            let mut floors = vec![f64::NEG_INFINITY; self.db.objects.len()];
+            floors[i] = g.floor(i);
+            let mi = controller::detection::margins(&self.db, arm, &[*path; 3], &floors, g.horizon());
+            let v = mi.segment[2].min(mi.moving[2]);
+            if v < least {
+                least = v;
+                name.clone_from(&o.name);
+            }
+        }
+        Some((name, -worst))
     }
 
     /// Start a profile from the reference to `goal` at time `t`.

@@ -246,6 +246,16 @@ impl Guard {
         self.floors.get(i).copied().unwrap_or(self.max_floor)
     }
 
+    /// Every object's floor, by object index (m).
+    pub fn floors(&self) -> &[f64] {
+        &self.floors
+    }
+
+    /// How far margins are looked for (m).
+    pub fn horizon(&self) -> f64 {
+        self.horizon
+    }
+
     /// The largest floor of any object (m).
     pub fn max_floor(&self) -> f64 {
         self.max_floor

@@ -22,7 +22,7 @@ fn script(dir: &Path, secs: f64) -> PathBuf {
 }
 
 /// One run: returns the bridge's stats JSON.
-fn run(port: u16, avoidance: bool) -> serde_json::Value {
+fn run(port: u16, mode: Mode) -> serde_json::Value {
     let dir = tmp(&format!("wall{port}"));
     let url = format!("udpm://239.255.76.67:{port}?ttl=0");
     let scene = scene(&dir);
@@ -40,8 +40,10 @@ fn run(port: u16, avoidance: bool) -> serde_json::Value {
         "--stats-json",
         stats.to_str().unwrap(),
     ];
-    if !avoidance {
-        bridge_args.push("--no-avoidance");
+    match mode {
+        Mode::On => {}
+        Mode::Off => bridge_args.extend(["--no-avoidance", "--no-guard"]),
+        Mode::GuardOnly => bridge_args.push("--no-avoidance"),
     }
     let mut bridge = spawn("bridge", &bridge_args);
     std::thread::sleep(Duration::from_millis(500));
@@ -56,10 +58,18 @@ fn run(port: u16, avoidance: bool) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap()
 }
 
+/// Avoidance and the hard guard: both on, both off, the guard alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    On,
+    Off,
+    GuardOnly,
+}
+
 #[test]
 fn teleoperation_onto_a_surface_stops_at_the_stand_off_and_penetrates_without_avoidance() {
-    let on = run(17961, true);
-    let off = run(17962, false);
+    let on = run(17961, Mode::On);
+    let off = run(17962, Mode::Off);
     let c_on = on["min_clearance_m"].as_f64().unwrap();
     let c_off = off["min_clearance_m"].as_f64().unwrap();
     eprintln!(
@@ -70,6 +80,18 @@ fn teleoperation_onto_a_surface_stops_at_the_stand_off_and_penetrates_without_av
     assert!(c_off < 0.0, "without avoidance the same commands go in: {c_off}");
     assert!(on["cycles"].as_u64().unwrap() > 2500, "{on}");
     assert_eq!(on["bad_status"], 0);
+    assert_eq!(on["guard_cycles"], 0, "with avoidance the guard never acts: {on}");
+}
+
+#[test]
+fn without_avoidance_the_hard_guard_alone_stops_the_push_at_the_floor() {
+    // Avoidance off, the guard on (its default floor: half the 10 cm
+    // stand-off): the same push ends at the floor, not in the surface.
+    let g = run(17963, Mode::GuardOnly);
+    let c = g["min_clearance_m"].as_f64().unwrap();
+    eprintln!("guard alone: min clearance {c:.4} m, guard cut {} cycles", g["guard_cycles"]);
+    assert!(c > 0.05 - 0.002 && c < 0.07, "clearance {c}");
+    assert!(g["guard_cycles"].as_u64().unwrap() > 0, "{g}");
 }
 
 #[test]
@@ -180,7 +202,7 @@ fn without_avoidance_the_demo_tracks_the_diamond_into_the_stand_off() {
     // about 1 cm of the window's sides, and nothing but the obstacles makes
     // the tool leave its reference (the start pose must not sit on joint
     // limits: it once missed the left peak by 4 cm).
-    let (text, v) = demo("demo-off", 17978, &["--no-avoidance"]);
+    let (text, v) = demo("demo-off", 17978, &["--no-avoidance", "--no-guard"]);
     let progress = demo_progress(&text);
     assert!(progress.len() > 15, "too few progress lines:\n{text}");
     let worst = progress.iter().map(|p| (p[0] - p[2]).abs().max((p[1] - p[3]).abs())).fold(0.0, f64::max);

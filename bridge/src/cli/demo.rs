@@ -9,6 +9,7 @@
 //! clearance and the largest intrusion into its stand-off.
 
 use super::run::{RunArgs, cycle_from, print_summary, servo_config};
+use crate::cycle::Cycle;
 use crate::lcm::codec::LcmType;
 use crate::lcm::transport::{Lcm, LcmUrl};
 use crate::lcm::types::AvoidanceReport;
@@ -34,9 +35,14 @@ pub struct DemoArgs {
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
     pub lcm_url: Option<String>,
-    /// Run the same commands with avoidance off (the diamond then nearly touches the sides).
+    /// Run the same commands with avoidance off (the hard guard then stops
+    /// the tool at its floor, half the stand-off, from the sides).
     #[arg(long)]
     pub no_avoidance: bool,
+    /// Turn the hard guard off too (with --no-avoidance the diamond then
+    /// nearly touches the sides).
+    #[arg(long)]
+    pub no_guard: bool,
     /// Diamond half-diagonal (m); the window's half-width is 0.30 m.
     #[arg(long, default_value_t = 0.2)]
     pub size: f64,
@@ -105,36 +111,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         stats_json: None,
         realtime: false,
         follow: Vec::new(),
-        safety: Default::default(),
+        safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
     };
     let mut cycle = cycle_from(&run_args)?;
-    // Start pose, as Exp. 6's: the tool tip at the window's centre, in its
-    // plane, the tool along +x turned 20° about z, solved from the model's
-    // home pose with the home pose's arm angle. Straight along +x, or solved
-    // from the scene's initial pose, the configuration ends on joint 5's and
-    // 7's limits near the wrist singularity, and the tool misses the
-    // diamond's left peak by 4 cm even with nothing in the way.
-    let a = &cycle.db.arms[cycle.config.arm];
-    let v = a.base.rotation * a.model.arm_angle_reference;
-    let home = controller::kinematics::forward(&a.model, &a.base, &a.model.home_q);
-    let target = TaskTarget {
-        position: Vec3::new(1.15, 0.0, 1.30),
-        rotation: *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), (-20.0f64).to_radians()).matrix(),
-        phi: home.arm_angle(&v).phi,
-    };
-    let solve = config_control::solve(
-        &a.model,
-        &a.base,
-        &a.model.home_q,
-        &target,
-        &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
-    );
-    anyhow::ensure!(
-        solve.residual.max() < 1e-6,
-        "could not place the tool in the window (residual {:.3e})",
-        solve.residual.max()
-    );
-    let q0 = solve.q;
+    let q0 = start_pose(&cycle)?;
     let arm = cycle.config.arm;
     cycle.db.set_joints(arm, &q0)?;
     let q0_arg = q0.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
@@ -243,4 +223,34 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The demo's start: Exp. 6's pose, the tool tip at the window's centre in
+/// its plane, the tool along +x turned 20° about z, solved from the model's
+/// home pose with the home pose's arm angle. Straight along +x, or solved
+/// from the scene's initial pose, the configuration ends on joint 5's and
+/// 7's limits near the wrist singularity, and the tool misses the
+/// diamond's left peak by 4 cm even with nothing in the way.
+pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
+    let a = &cycle.db.arms[cycle.config.arm];
+    let v = a.base.rotation * a.model.arm_angle_reference;
+    let home = controller::kinematics::forward(&a.model, &a.base, &a.model.home_q);
+    let target = TaskTarget {
+        position: Vec3::new(1.15, 0.0, 1.30),
+        rotation: *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), (-20.0f64).to_radians()).matrix(),
+        phi: home.arm_angle(&v).phi,
+    };
+    let solve = config_control::solve(
+        &a.model,
+        &a.base,
+        &a.model.home_q,
+        &target,
+        &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
+    );
+    anyhow::ensure!(
+        solve.residual.max() < 1e-6,
+        "could not place the tool in the window (residual {:.3e})",
+        solve.residual.max()
+    );
+    Ok(solve.q)
 }
