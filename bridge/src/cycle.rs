@@ -258,6 +258,8 @@ pub struct Cycle {
     pub outcome: CycleOutcome,
     /// The last cycle's reference and commanded task coordinates.
     outcome_last: Option<(TaskTarget, TaskTarget)>,
+    /// The link is at fault (a second status stream): answer with HOLD.
+    link_hold: bool,
 }
 
 /// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
@@ -307,6 +309,7 @@ impl Cycle {
             max_threshold,
             outcome: CycleOutcome::default(),
             outcome_last: None,
+            link_hold: false,
         })
     }
 
@@ -493,6 +496,13 @@ impl Cycle {
         &mut self.avoidance
     }
 
+    /// Hold the arm while the link is at fault (the loop sees a second
+    /// status stream and cannot tell which is the unit): statuses are
+    /// answered with HOLD, as for a unit that is not servoing.
+    pub fn set_link_hold(&mut self, hold: bool) {
+        self.link_hold = hold;
+    }
+
     /// The hard clearance guard (its floors and tuning).
     pub fn guard(&self) -> &Guard {
         &self.guard
@@ -610,7 +620,8 @@ impl Cycle {
         self.command.utime = s.utime;
         self.command.sequence = self.seq;
         self.command.status_sequence = s.sequence;
-        let servoing = s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY;
+        let servoing = (s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY)
+            && !self.link_hold;
         // READY: the unit holds its measured position (it has not taken a
         // command yet, or its watchdog tripped): commanding on from where
         // we were would jump, so the joint command restarts from the

@@ -15,4 +15,5 @@ pub mod replay;
 pub mod rt;
 pub mod scenario;
 pub mod servo;
+pub mod trust;
 pub mod unit;

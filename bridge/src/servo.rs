@@ -22,11 +22,12 @@ use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use crate::lcm::codec::LcmType;
 use crate::lcm::datagram::{self, Datagram, Reassembler};
 use crate::lcm::log::LogWriter;
-use crate::lcm::transport::{LcmUrl, std_socket};
+use crate::lcm::transport::{LcmUrl, sender, std_socket};
 use crate::lcm::types::{
     AvoidanceReport, DetectionReport, LoopTiming, ParameterCommand, ParameterState, Proximity, ServoStatus,
     TeleopCommand, TrajectoryCommand,
 };
+use crate::trust::{AllowList, Source, SourceLock};
 use controller::detection::{Category, Zone};
 use hdrhistogram::Histogram;
 use std::io::BufWriter;
@@ -55,7 +56,25 @@ pub struct ServoConfig {
     /// Other arms to follow: (status channel, arm index in the scene). Their
     /// capsules move with their measured joints (moving obstacles).
     pub other_arms: Vec<(String, usize)>,
+    /// Where teleop, trajectory and parameter commands are taken from.
+    pub allow: AllowList,
 }
+
+/// The locked unit must be silent this long (s) before another source's
+/// statuses are taken (a restarted unit sends from a new port).
+pub const LOCK_SILENCE: f64 = 0.25;
+
+/// While a second status stream was seen within this (s), the bridge holds
+/// the arm (a fault of the link: it cannot tell which stream is the unit).
+pub const CONTESTED_HOLD: f64 = 0.1;
+
+/// Statuses not newer than the last one taken are dropped, until this many
+/// in a row (a unit whose count started over on the same port).
+pub const OLD_RUN_RESTART: u32 = 20;
+
+/// A sequence gap larger than this is not counted as missed statuses (a
+/// forged or restarted count).
+pub const MAX_MISSED_RUN: i64 = 1 << 20;
 
 /// Percentiles of one histogram (µs).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
@@ -89,8 +108,8 @@ pub struct ServoStats {
     pub trajectories_accepted: u64,
     /// Messages on channels the bridge does not read (its own reports too).
     pub other_messages: u64,
-    /// Statuses left unanswered because a newer one was already waiting
-    /// (after the bridge was held up).
+    /// Statuses left unanswered because a newer one had come in by the time
+    /// the socket was drained (after the bridge was held up).
     pub stale: u64,
     /// Cycles that re-seeded from the measured pose (first status, a gap
     /// longer than the status timeout, a unit fault or idle).
@@ -102,6 +121,20 @@ pub struct ServoStats {
     pub guard_inside: u64,
     /// The least margin d − d_f the guard saw at a command (m).
     pub guard_min_margin_m: Option<f64>,
+    /// Cycles whose teleop motion was dropped at the leash.
+    pub leashed: u64,
+    /// Statuses from a second source while the locked unit was alive (not
+    /// answered; the arm is held while they last), and how often the lock
+    /// moved to a new source after the unit fell silent.
+    pub foreign_status: u64,
+    pub relocks: u64,
+    /// Statuses not newer than the last one taken (duplicates, reordered).
+    pub old_status: u64,
+    /// Operator inputs from addresses not on the allow-list.
+    pub not_allowed: u64,
+    /// Datagrams the socket refused to send; log entries not written.
+    pub send_errors: u64,
+    pub record_errors: u64,
 }
 
 /// One object's record over a run, for the end-of-run report.
@@ -154,14 +187,18 @@ pub fn run_with_clearances(
     // Per object: (least clearance, largest intrusion).
     let mut per_object = vec![(f64::INFINITY, f64::NEG_INFINITY); cycle.db.objects.len()];
     let (socket, dest, _) = std_socket(&cfg.url)?;
-    socket.set_read_timeout(Some(Duration::from_millis(50)))?;
+    socket.set_nonblocking(true)?;
+    // Sent from a port of our own: the unit locks onto it (`crate::trust`).
+    let tx = match sender(&cfg.url)? {
+        Some(t) => t,
+        None => socket.try_clone()?,
+    };
     let timeline = Timeline::new();
-    let mut rec = match &cfg.record {
+    let rec = match &cfg.record {
         Some(p) => Some(Recorder::create(p, timeline)?),
         None => None,
     };
     let mut buf = vec![0u8; 65_536];
-    let mut peek = vec![0u8; 2048];
     let mut reassembler = Reassembler::default();
     let mut inputs = Inputs::default();
     let mut param_state = ParameterState { command_sequence: -1, accepted: true, ..Default::default() };
@@ -175,13 +212,103 @@ pub fn run_with_clearances(
     let mut first_us: Option<i64> = None;
     let mut last_status_at: Option<Instant> = None;
     let mut last_period_ns: u64 = u64::MAX;
-    let mut last_seq: Option<i64> = None;
+    // The sequence of the last status answered, or waiting to be.
+    let mut newest_seq: Option<i64> = None;
+    let mut old_run = 0u32;
+    let mut last_answered: Option<i64> = None;
     let mut send_seq: u32 = 0;
     let mut min_clear = f64::INFINITY;
     let mut guard_margin = f64::INFINITY;
+    let mut lock = SourceLock::new(LOCK_SILENCE);
+    // The newest valid status not yet answered: (arrival, cycle time).
+    let mut pending: Option<(Instant, f64)> = None;
     let end = cfg.duration.map(|d| epoch + d);
+    let mut io = Io { socket: &tx, dest, rec, stats: IoCounts::default() };
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
-        let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
+        let (n, from) = match socket.recv_from(&mut buf) {
+            Ok(got) => got,
+            Err(_) => {
+                // Nothing waiting: every datagram that came in is handled, so
+                // answer the newest status (one command after a stall, never
+                // a burst), or wait for the next datagram.
+                let Some((at, t)) = pending.take() else {
+                    wait_readable(&socket, 50);
+                    continue;
+                };
+                if let Some(p) = last_status_at {
+                    last_period_ns = (at - p).as_nanos() as u64;
+                    let _ = period.record(last_period_ns);
+                }
+                last_status_at = Some(at);
+                let s = inputs.status.sequence;
+                if let Some(l) = last_answered
+                    && let Some(d) = s.checked_sub(l)
+                    && d > 1
+                    && d <= MAX_MISSED_RUN
+                {
+                    stats.missed += (d - 1) as u64;
+                }
+                last_answered = Some(s);
+                cycle.set_link_hold(lock.contested(t, CONTESTED_HOLD));
+                let Ok(cmd) = cycle.on_status(&inputs.status, t) else {
+                    stats.bad_status += 1;
+                    continue;
+                };
+                payload.clear();
+                cmd.encode(&mut payload);
+                let computed = Instant::now();
+                send_seq = send_seq.wrapping_add(1);
+                if datagram::build_short_into(send_seq, &cfg.command_channel, &payload, &mut out).is_some() {
+                    io.send(&out);
+                }
+                let sent = Instant::now();
+                let c_ns = (computed - at).as_nanos() as u64;
+                let _ = compute.record(c_ns);
+                let _ = response.record((sent - at).as_nanos() as u64);
+                // An overrun: the cycle took longer than the status period it is in.
+                if c_ns > last_period_ns {
+                    stats.overruns += 1;
+                }
+                io.outgoing(send_seq, &cfg.command_channel, &payload);
+                stats.cycles += 1;
+                if cycle.outcome.reseeded {
+                    stats.reseeds += 1;
+                }
+                let g = cycle.outcome.guard;
+                stats.guard_cycles += u64::from(g.acted);
+                stats.guard_inside += u64::from(g.inside);
+                stats.leashed += u64::from(cycle.outcome.leashed);
+                if g.margin.is_finite() {
+                    guard_margin = guard_margin.min(g.margin);
+                }
+                for p in &cycle.detection().within {
+                    if p.category != Category::SelfCollision {
+                        min_clear = min_clear.min(p.distance);
+                    }
+                    let e = cycle.stand_off_for(p) - p.distance;
+                    if let Some((d, i)) = per_object.get_mut(p.object) {
+                        *d = d.min(p.distance);
+                        *i = i.max(e);
+                    }
+                }
+                if stats.cycles.is_multiple_of(cfg.report_every.max(1)) {
+                    stats.foreign_status = lock.foreign;
+                    stats.relocks = lock.relocks;
+                    publish_reports(
+                        cfg,
+                        cycle,
+                        &stats,
+                        [&compute, &response, &period],
+                        &mut io,
+                        &mut frags,
+                        &mut send_seq,
+                    );
+                    let bytes = parameter_state(cycle, &mut param_state);
+                    io.report(&param_channel, &bytes, &mut frags, &mut send_seq);
+                }
+                continue;
+            }
+        };
         let at = Instant::now();
         // Short datagrams in place; fragments through the reassembler.
         let owned;
@@ -200,26 +327,50 @@ pub fn run_with_clearances(
             }
         };
         let ts = timeline.stamp(at);
-        if let Some(w) = rec.as_mut() {
-            w.incoming(ts, seq, channel, data);
-        }
+        io.incoming(ts, seq, channel, data);
         let t = (ts - *first_us.get_or_insert(ts)) as f64 * 1e-6;
+        // Who sent it: one unit on the status channel, operator inputs
+        // from the allow-list only.
+        if channel == cfg.status_channel && lock.check(from, t) == Source::Foreign {
+            lock.foreign_seen(t);
+            continue;
+        }
+        let operator = channel == cfg.teleop_channel
+            || channel == cfg.parameter_channel
+            || channel == cfg.trajectory_channel;
+        if operator && !cfg.allow.allows(from.ip()) {
+            stats.not_allowed += 1;
+            continue;
+        }
         match inputs.apply(cfg, cycle, channel, data, t) {
-            Applied::Status { valid: true } => {}
+            Applied::Status { valid: true } => {
+                lock.accept(from, t);
+                // Not newer than what was answered or waits (a duplicate, a
+                // reordered datagram): not answered. A unit whose count
+                // starts over on the same port is taken after a few.
+                let s = inputs.status.sequence;
+                if newest_seq.is_some_and(|n| s <= n) && old_run < OLD_RUN_RESTART {
+                    old_run += 1;
+                    stats.old_status += 1;
+                    inputs.restore_previous_status();
+                    continue;
+                }
+                old_run = 0;
+                newest_seq = Some(s);
+                if pending.is_some() {
+                    stats.stale += 1;
+                }
+                pending = Some((at, t));
+            }
             Applied::Status { valid: false } | Applied::OtherArm { valid: false } => {
                 stats.bad_status += 1;
-                continue;
             }
-            Applied::OtherArm { valid: true } => continue,
+            Applied::OtherArm { valid: true } => {}
             Applied::Teleop { valid } => {
                 stats.teleop_messages += 1;
                 stats.bad_teleop += u64::from(!valid);
-                continue;
             }
-            Applied::Parameters(None) => {
-                stats.bad_parameters += 1;
-                continue;
-            }
+            Applied::Parameters(None) => stats.bad_parameters += 1,
             Applied::Parameters(Some(verdict)) => {
                 match &verdict {
                     Ok(()) => stats.parameters_applied += 1,
@@ -230,106 +381,31 @@ pub fn run_with_clearances(
                 param_state.accepted = verdict.is_ok();
                 param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
                 let bytes = parameter_state(cycle, &mut param_state);
-                send_report(&param_channel, &bytes, &socket, dest, &mut frags, &mut send_seq, rec.as_mut());
-                continue;
+                io.report(&param_channel, &bytes, &mut frags, &mut send_seq);
             }
-            Applied::Trajectory(verdict) => {
-                match verdict {
-                    None => stats.bad_trajectory += 1,
-                    Some(Ok(())) => stats.trajectories_accepted += 1,
-                    Some(Err(_)) => stats.trajectories_refused += 1,
-                }
-                continue;
-            }
-            Applied::Other => {
-                stats.other_messages += 1;
-                continue;
-            }
-        }
-        // A newer status already waiting (the bridge was held up): answering
-        // this one would send the unit a burst of stale commands. Skip it;
-        // the next iteration answers the newest.
-        if status_waiting(&socket, &mut peek, &cfg.status_channel) {
-            stats.stale += 1;
-            continue;
-        }
-        if let Some(p) = last_status_at {
-            last_period_ns = (at - p).as_nanos() as u64;
-            let _ = period.record(last_period_ns);
-        }
-        last_status_at = Some(at);
-        if let Some(s) = last_seq
-            && inputs.status.sequence > s + 1
-        {
-            stats.missed += (inputs.status.sequence - s - 1) as u64;
-        }
-        last_seq = Some(inputs.status.sequence);
-        let Ok(cmd) = cycle.on_status(&inputs.status, t) else {
-            stats.bad_status += 1;
-            continue;
-        };
-        payload.clear();
-        cmd.encode(&mut payload);
-        let computed = Instant::now();
-        send_seq = send_seq.wrapping_add(1);
-        if datagram::build_short_into(send_seq, &cfg.command_channel, &payload, &mut out).is_some() {
-            let _ = socket.send_to(&out, dest);
-        }
-        let sent = Instant::now();
-        let c_ns = (computed - at).as_nanos() as u64;
-        let _ = compute.record(c_ns);
-        let _ = response.record((sent - at).as_nanos() as u64);
-        // An overrun: the cycle took longer than the status period it is in.
-        if c_ns > last_period_ns {
-            stats.overruns += 1;
-        }
-        if let Some(w) = rec.as_mut() {
-            w.outgoing(send_seq, &cfg.command_channel, &payload);
-        }
-        stats.cycles += 1;
-        if cycle.outcome.reseeded {
-            stats.reseeds += 1;
-        }
-        let g = cycle.outcome.guard;
-        stats.guard_cycles += u64::from(g.acted);
-        stats.guard_inside += u64::from(g.inside);
-        if g.margin.is_finite() {
-            guard_margin = guard_margin.min(g.margin);
-        }
-        for p in &cycle.detection().within {
-            if p.category != Category::SelfCollision {
-                min_clear = min_clear.min(p.distance);
-            }
-            let e = cycle.stand_off_for(p) - p.distance;
-            if let Some((d, i)) = per_object.get_mut(p.object) {
-                *d = d.min(p.distance);
-                *i = i.max(e);
-            }
-        }
-        if stats.cycles.is_multiple_of(cfg.report_every.max(1)) {
-            publish_reports(
-                cfg,
-                cycle,
-                &stats,
-                [&compute, &response, &period],
-                &socket,
-                dest,
-                &mut frags,
-                &mut send_seq,
-                rec.as_mut(),
-            );
-            let bytes = parameter_state(cycle, &mut param_state);
-            send_report(&param_channel, &bytes, &socket, dest, &mut frags, &mut send_seq, rec.as_mut());
+            Applied::Trajectory(verdict) => match verdict {
+                None => stats.bad_trajectory += 1,
+                Some(Ok(())) => stats.trajectories_accepted += 1,
+                Some(Err(_)) => stats.trajectories_refused += 1,
+            },
+            Applied::Other => stats.other_messages += 1,
         }
     }
+    stats.foreign_status = lock.foreign;
+    stats.relocks = lock.relocks;
+    stats.send_errors = io.stats.send_errors;
+    stats.record_errors = io.stats.record_errors;
     stats.compute_us = pct(&compute);
     stats.response_us = pct(&response);
     stats.period_us = pct(&period);
     stats.bad_datagrams = reassembler.counts.dropped();
     stats.min_clearance_m = min_clear.is_finite().then_some(min_clear);
     stats.guard_min_margin_m = guard_margin.is_finite().then_some(guard_margin);
-    if let Some(w) = rec.as_mut() {
-        w.log.flush()?;
+    if let Some(w) = io.rec.as_mut()
+        && let Err(e) = w.log.flush()
+    {
+        stats.record_errors += 1;
+        eprintln!("bridge: --record: {e}");
     }
     let clear = Clearances(
         cycle
@@ -353,6 +429,8 @@ pub fn run_with_clearances(
 pub(crate) struct Inputs {
     /// The active arm's last status (valid after [`Applied::Status`]).
     pub status: ServoStatus,
+    /// The status before it (a status is decoded here and swapped in when valid).
+    previous: ServoStatus,
     pub teleop: TeleopCommand,
     pub other: ServoStatus,
     /// The last parameter command (valid after [`Applied::Parameters`]).
@@ -383,6 +461,11 @@ pub(crate) enum Applied {
 }
 
 impl Inputs {
+    /// Put back the status the last valid one replaced (it is not to be taken).
+    pub(crate) fn restore_previous_status(&mut self) {
+        std::mem::swap(&mut self.status, &mut self.previous);
+    }
+
     /// Hand one message received at cycle time `t` to `cycle`, by channel:
     /// the one dispatch of the live loop and of a replay.
     pub(crate) fn apply(
@@ -394,7 +477,10 @@ impl Inputs {
         t: f64,
     ) -> Applied {
         if channel == cfg.status_channel {
-            let valid = self.status.decode_into(data).is_ok() && cycle.check_status(&self.status).is_ok();
+            let valid = self.previous.decode_into(data).is_ok() && cycle.check_status(&self.previous).is_ok();
+            if valid {
+                std::mem::swap(&mut self.status, &mut self.previous);
+            }
             return Applied::Status { valid };
         }
         if channel == cfg.teleop_channel {
@@ -485,60 +571,79 @@ impl Recorder {
 
     /// A received message (`seq`: its LCM sequence number, when it came in
     /// one datagram), stamped `utime`.
-    fn incoming(&mut self, utime: i64, seq: Option<u32>, channel: &str, data: &[u8]) {
+    fn incoming(&mut self, utime: i64, seq: Option<u32>, channel: &str, data: &[u8]) -> std::io::Result<()> {
         let h = fingerprint(channel, data);
         let echo = self.sent.iter().any(|&(s, n, f)| n == data.len() && f == h && seq.is_none_or(|q| q == s));
-        if !echo {
-            let _ = self.log.write(utime, channel, data);
-        }
+        if echo { Ok(()) } else { self.log.write(utime, channel, data) }
     }
 
     /// A message this loop sent with LCM sequence number `seq`.
-    fn outgoing(&mut self, seq: u32, channel: &str, data: &[u8]) {
+    fn outgoing(&mut self, seq: u32, channel: &str, data: &[u8]) -> std::io::Result<()> {
         self.sent[self.next] = (seq, data.len(), fingerprint(channel, data));
         self.next = (self.next + 1) % ECHOES;
-        let _ = self.log.write(self.timeline.stamp(Instant::now()), channel, data);
+        self.log.write(self.timeline.stamp(Instant::now()), channel, data)
     }
 }
 
-/// Whether the next datagram waiting on `socket` is a (short) message on
-/// `channel`, without taking it or waiting for one.
-fn status_waiting(socket: &std::net::UdpSocket, peek: &mut [u8], channel: &str) -> bool {
+/// Wait until `socket` has a datagram, at most `ms` milliseconds.
+fn wait_readable(socket: &std::net::UdpSocket, ms: i32) {
     use std::os::fd::AsRawFd;
-    // SAFETY: `peek` is a valid, writable buffer of `peek.len()` bytes for
-    // the duration of the call; MSG_PEEK leaves the datagram queued and
-    // MSG_DONTWAIT makes the call return at once when nothing is.
-    let n = unsafe {
-        libc::recv(
-            socket.as_raw_fd(),
-            peek.as_mut_ptr().cast(),
-            peek.len(),
-            libc::MSG_PEEK | libc::MSG_DONTWAIT,
-        )
-    };
-    let Ok(n) = usize::try_from(n) else { return false };
-    // A truncated peek still holds the header and channel of a short datagram.
-    matches!(datagram::parse(&peek[..n.min(peek.len())]), Ok(Datagram::Short { channel: c, .. }) if c == channel)
+    let mut fds = libc::pollfd { fd: socket.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+    // SAFETY: one valid pollfd for the duration of the call.
+    let _ = unsafe { libc::poll(&mut fds, 1, ms) };
 }
 
-/// Send one report (fragmented if large) and record it.
-fn send_report(
-    channel: &str,
-    bytes: &[u8],
-    socket: &std::net::UdpSocket,
+/// Send and record failures, counted (a lost report or log entry must
+/// not go unnoticed, nor stop the loop).
+#[derive(Debug, Clone, Copy, Default)]
+struct IoCounts {
+    send_errors: u64,
+    record_errors: u64,
+}
+
+/// Where the loop's output goes: the send socket and the recording.
+struct Io<'a> {
+    socket: &'a std::net::UdpSocket,
     dest: std::net::SocketAddr,
-    frags: &mut Vec<Vec<u8>>,
-    seq: &mut u32,
-    rec: Option<&mut Recorder>,
-) {
-    *seq = seq.wrapping_add(1);
-    if datagram::build(*seq, channel, bytes, frags).is_ok() {
-        for f in frags.iter() {
-            let _ = socket.send_to(f, dest);
+    rec: Option<Recorder>,
+    stats: IoCounts,
+}
+
+impl Io<'_> {
+    fn send(&mut self, bytes: &[u8]) {
+        if self.socket.send_to(bytes, self.dest).is_err() {
+            self.stats.send_errors += 1;
         }
     }
-    if let Some(w) = rec {
-        w.outgoing(*seq, channel, bytes);
+
+    fn record_error(&mut self, e: &std::io::Error) {
+        if self.stats.record_errors == 0 {
+            eprintln!("bridge: --record: {e} (counted as record_errors; the run goes on)");
+        }
+        self.stats.record_errors += 1;
+    }
+
+    fn incoming(&mut self, utime: i64, seq: Option<u32>, channel: &str, data: &[u8]) {
+        if let Some(Err(e)) = self.rec.as_mut().map(|w| w.incoming(utime, seq, channel, data)) {
+            self.record_error(&e);
+        }
+    }
+
+    fn outgoing(&mut self, seq: u32, channel: &str, data: &[u8]) {
+        if let Some(Err(e)) = self.rec.as_mut().map(|w| w.outgoing(seq, channel, data)) {
+            self.record_error(&e);
+        }
+    }
+
+    /// Send one report (fragmented if large) and record it.
+    fn report(&mut self, channel: &str, bytes: &[u8], frags: &mut Vec<Vec<u8>>, seq: &mut u32) {
+        *seq = seq.wrapping_add(1);
+        if datagram::build(*seq, channel, bytes, frags).is_ok() {
+            for f in frags.iter() {
+                self.send(f);
+            }
+        }
+        self.outgoing(*seq, channel, bytes);
     }
 }
 
@@ -588,17 +693,14 @@ fn task7(t: &controller::config_control::TaskTarget) -> [f64; 7] {
 }
 
 /// The decimated reports (they allocate; they run every `report_every` cycles).
-#[allow(clippy::too_many_arguments)]
 fn publish_reports(
     cfg: &ServoConfig,
     cycle: &Cycle,
     stats: &ServoStats,
     h: [&Histogram<u64>; 3],
-    socket: &std::net::UdpSocket,
-    dest: std::net::SocketAddr,
+    io: &mut Io<'_>,
     frags: &mut Vec<Vec<u8>>,
     seq: &mut u32,
-    mut rec: Option<&mut Recorder>,
 ) {
     let db = &cycle.db;
     let d = cycle.detection();
@@ -657,6 +759,6 @@ fn publish_reports(
         (format!("{}_TIMING", cfg.report_prefix), timing.to_bytes()),
     ];
     for (ch, bytes) in &msgs {
-        send_report(ch, bytes, socket, dest, frags, seq, rec.as_deref_mut());
+        io.report(ch, bytes, frags, seq);
     }
 }

@@ -193,7 +193,9 @@ impl ArmUnit {
                 self.setpoint = sp;
                 self.accepted = sp;
                 self.state = UnitState::Servoing;
-                self.faults &= !ServoStatus::FAULT_WATCHDOG;
+                // An accepted command clears what earlier refusals and the
+                // watchdog reported, in every state that accepts one.
+                self.faults = 0;
                 self.last_command = c.sequence;
                 self.since_command = 0;
                 self.counts.accepted += 1;
@@ -306,6 +308,24 @@ mod tests {
         }
         assert_eq!(u.state, UnitState::Servoing);
         assert!((u.q[1] - sp[1]).abs() < 1e-3, "{} vs {}", u.q[1], sp[1]);
+    }
+
+    #[test]
+    fn a_refusal_while_ready_is_reported_until_the_next_accepted_command() {
+        let mut u = unit();
+        let q0 = u.q;
+        let mut far = q0;
+        far[0] += 0.5;
+        // READY: refused, reported, but not latched (nothing was servoing).
+        assert!(u.command(&pos(&far, 1), DT).is_err());
+        assert_eq!(u.state, UnitState::Ready);
+        assert!(u.faults & ServoStatus::FAULT_JUMP != 0);
+        u.command(&pos(&q0, 2), DT).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            (u.state, u.faults),
+            (UnitState::Servoing, 0),
+            "the fault bit outlived an accepted command"
+        );
     }
 
     #[test]

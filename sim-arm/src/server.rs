@@ -11,8 +11,9 @@ use crate::pacer::Pacer;
 use crate::unit::{ArmUnit, UnitParams};
 use bridge::lcm::codec::LcmType;
 use bridge::lcm::datagram::{self, DropCounts, Reassembler};
-use bridge::lcm::transport::{LcmUrl, std_socket};
+use bridge::lcm::transport::{LcmUrl, sender, std_socket};
 use bridge::lcm::types::{ServoCommand, ServoStatus};
+use bridge::trust::{Source, SourceLock};
 use controller::JointVector;
 use controller::model::ArmModel;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -62,7 +63,14 @@ pub struct Stats {
     /// Commands dropped unapplied because more than [`QUEUE`] arrived within
     /// one period (the oldest go first).
     pub commands_overflowed: u64,
+    /// Commands from a second source while the locked bridge was alive
+    /// (never applied).
+    pub foreign_commands: u64,
 }
+
+/// The locked bridge must be silent this long (s) before another source's
+/// commands are taken.
+pub const LOCK_SILENCE: f64 = 0.25;
 
 /// Commands held between two periods. A bridge answers each status with one
 /// command; after the host stalls this process, the bridge's answers to the
@@ -105,6 +113,7 @@ struct Inbox {
     bad_messages: u64,
     other_channels: u64,
     overflowed: u64,
+    foreign_commands: u64,
     drops: DropCounts,
 }
 
@@ -117,12 +126,18 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     anyhow::ensure!(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0, "rate must be > 0 Hz");
     let (socket, dest, _) = std_socket(&cfg.url)?;
     let rx_socket = socket.try_clone()?;
+    // Statuses go out from a port of our own, which the bridge locks onto.
+    let socket = match sender(&cfg.url)? {
+        Some(tx) => tx,
+        None => socket,
+    };
     rx_socket.set_read_timeout(Some(Duration::from_millis(50)))?;
     let inbox = Arc::new(Mutex::new(Inbox {
         queue: Queue::new(),
         bad_messages: 0,
         other_channels: 0,
         overflowed: 0,
+        foreign_commands: 0,
         drops: DropCounts::default(),
     }));
     let rx = {
@@ -133,8 +148,13 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             let mut buf = vec![0u8; 65_536];
             let mut re = Reassembler::default();
             let mut cmd = ServoCommand::default();
+            // One bridge: the first whose command decodes; another only once
+            // it has been silent (a restarted bridge sends from a new port).
+            let mut lock = SourceLock::new(LOCK_SILENCE);
+            let epoch = std::time::Instant::now();
             while !stop.load(Ordering::Relaxed) {
                 let Ok((n, from)) = rx_socket.recv_from(&mut buf) else { continue };
+                let t = epoch.elapsed().as_secs_f64();
                 let msg = re.push(from, &buf[..n]);
                 let mut ib = match inbox.lock() {
                     Ok(g) => g,
@@ -146,9 +166,15 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                     ib.other_channels += 1;
                     continue;
                 }
+                if lock.check(from, t) == Source::Foreign {
+                    lock.foreign_seen(t);
+                    ib.foreign_commands += 1;
+                    continue;
+                }
                 match cmd.decode_into(&m.data) {
                     // Swap buffers with the inbox: no allocation per command.
                     Ok(()) => {
+                        lock.accept(from, t);
                         if ib.queue.push_swap(&mut cmd) {
                             ib.overflowed += 1;
                         }
@@ -229,6 +255,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.bad_datagrams = ib.drops.dropped();
     stats.other_channels = ib.other_channels;
     stats.commands_overflowed = ib.overflowed;
+    stats.foreign_commands = ib.foreign_commands;
     Ok(stats)
 }
 

@@ -79,6 +79,8 @@ pub struct Seen {
     pub t: f64,
     pub channel: String,
     pub data: Vec<u8>,
+    /// The sender's address and port (each process sends from its own).
+    pub from: std::net::SocketAddr,
 }
 
 /// Records every message on an LCM URL from a thread of its own (a test
@@ -107,7 +109,7 @@ impl Monitor {
                     let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
                     if let Some(m) = re.push(from, &buf[..n]) {
                         let t = start.elapsed().as_secs_f64();
-                        seen.lock().unwrap().push(Seen { t, channel: m.channel, data: m.data });
+                        seen.lock().unwrap().push(Seen { t, channel: m.channel, data: m.data, from });
                     }
                 }
             })
@@ -118,6 +120,21 @@ impl Monitor {
     /// Seconds since the monitor started.
     pub fn now(&self) -> f64 {
         self.start.elapsed().as_secs_f64()
+    }
+
+    /// Wait (at most `timeout` s) until `done` holds for what was seen on
+    /// `channel`; whether it did.
+    pub fn wait_for(&self, channel: &str, timeout: f64, done: impl Fn(&[Seen]) -> bool) -> bool {
+        let end = Instant::now() + Duration::from_secs_f64(timeout);
+        loop {
+            if done(&self.on(channel)) {
+                return true;
+            }
+            if Instant::now() > end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 
     /// Everything seen so far on `channel`, in order.

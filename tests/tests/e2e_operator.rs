@@ -13,7 +13,7 @@ use bridge::lcm::types::{
 };
 use controller::config_control::TaskTarget;
 use controller::{JointVector, Vec3};
-use standoff_tests::{Monitor, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
+use standoff_tests::{Monitor, Seen, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
 use std::process::Command;
 use std::time::Duration;
 
@@ -369,11 +369,16 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let (arm, br) = (j(&arm_stats), j(&bridge_stats));
     eprintln!("sim-arm: {arm}\nbridge: {br}");
     let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
-    // Per round: 3 undecodable on each of the 5 channels, plus the bad values.
-    assert!(n(&arm, "bad_messages") >= 6, "{arm}");
+    // Per round: 3 undecodable on each of the 5 channels, plus the bad
+    // values. The test sends from a source of its own: the unit, locked onto
+    // the bridge, drops its commands unread, and the bridge, locked onto the
+    // unit, its statuses (`docs/safety.md`, trust model).
+    assert!(n(&arm, "foreign_commands") >= 6, "{arm}");
+    assert_eq!(n(&arm, "bad_messages"), 0, "{arm}");
     assert!(n(&arm, "bad_datagrams") >= 4, "{arm}");
     assert_eq!(n(&arm, "commands_refused"), 0, "{arm}");
-    assert!(n(&br, "bad_status") >= 2 * (3 + 3), "{br}");
+    assert!(n(&br, "foreign_status") >= 2 * (3 + 3), "{br}");
+    assert_eq!(n(&br, "bad_status"), 0, "{br}");
     assert!(n(&br, "bad_teleop") >= 2 * (3 + 2), "{br}");
     assert!(n(&br, "bad_parameters") >= 2 * 3, "{br}");
     assert!(n(&br, "parameters_refused") >= 2 * 3, "{br}");
@@ -382,6 +387,86 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     assert!(n(&br, "trajectories_refused") >= 2 * 3, "{br}");
     assert_eq!(n(&br, "trajectories_accepted"), 0, "{br}");
     assert!(n(&br, "bad_datagrams") >= 4, "{br}");
+}
+
+#[test]
+fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_command_the_unit() {
+    // While the bridge serves sim-arm, a forger on the same host publishes
+    // READY statuses 0.3 rad off at 400 Hz (and a FAULT), and sends the
+    // unit position commands 0.3 rad off. The bridge must answer neither
+    // stream as a unit (it holds while the second stream lasts), the unit
+    // must obey only its bridge, and the loop must servo again after.
+    let dir = tmp("forged");
+    let u = url(17975);
+    let scene = floor_scene(&dir);
+    let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
+    let monitor = Monitor::new(&u);
+    let mut arm =
+        spawn("sim-arm", &["--lcm-url", &u, "--duration", "6", "--stats-json", arm_stats.to_str().unwrap()]);
+    let mut br = bridge_run(&u, &scene, 5, &bridge_stats);
+    let servoing = |s: &[Seen]| {
+        s.iter()
+            .rev()
+            .take(50)
+            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok())
+            .any(|st| st.state == ServoStatus::STATE_SERVOING)
+    };
+    assert!(monitor.wait_for("STANDOFF_STATUS", 10.0, servoing), "the loop never servoed");
+    let genuine =
+        |m: &Seen| bridge::lcm::decode::<ServoStatus>(&m.data).ok().filter(|s| s.message != "forged");
+    let last = monitor.on("STANDOFF_STATUS").iter().rev().find_map(genuine).unwrap();
+    let (socket, dest, _) = std_socket(&LcmUrl::parse(&u).unwrap()).unwrap();
+    let mut seq = 0;
+    let mut forged = last.clone();
+    forged.state = ServoStatus::STATE_READY;
+    forged.message = "forged".into();
+    forged.position[0] += 0.3;
+    let mut jump = ServoCommand {
+        mode: ServoCommand::MODE_POSITION,
+        position: forged.position.clone(),
+        velocity: vec![0.0; 7],
+        ..Default::default()
+    };
+    let t0 = monitor.now();
+    for k in 0..200 {
+        forged.sequence = last.sequence + 1 + k;
+        if k == 100 {
+            forged.state = ServoStatus::STATE_FAULT;
+        }
+        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &forged.to_bytes());
+        jump.sequence = 1_000_000 + k;
+        send(&socket, dest, &mut seq, "STANDOFF_COMMAND", &jump.to_bytes());
+        sleep(0.0025);
+    }
+    let t1 = monitor.now();
+    // Servoing again after the second stream ends (the hold lasts 100 ms).
+    let resumed = monitor.wait_for("STANDOFF_STATUS", 3.0, |s| {
+        s.iter()
+            .filter(|m| m.t > t1 + 0.1)
+            .filter_map(genuine)
+            .any(|st| st.state == ServoStatus::STATE_SERVOING)
+    });
+    assert!(resumed, "the loop did not servo again after the forgery");
+    assert!(br.0.wait().unwrap().success());
+    assert!(arm.0.wait().unwrap().success());
+    let st: Vec<(f64, ServoStatus)> =
+        monitor.on("STANDOFF_STATUS").iter().filter_map(|m| genuine(m).map(|s| (m.t, s))).collect();
+    assert!(st.iter().all(|(_, s)| s.state != ServoStatus::STATE_FAULT), "the unit faulted");
+    let during: Vec<&ServoStatus> =
+        st.iter().filter(|(t, _)| (t0..t1 + 0.1).contains(t)).map(|(_, s)| s).collect();
+    let q0 = during.first().unwrap().position[0];
+    let moved = during.iter().map(|s| (s.position[0] - q0).abs()).fold(0.0, f64::max);
+    assert!(moved < 0.01, "joint 1 moved {moved} rad while forged statuses and commands came in");
+    let j = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    eprintln!("sim-arm: {arm}\nbridge: {br}");
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
+    assert!(n(&br, "foreign_status") >= 150, "{br}");
+    assert!(n(&arm, "foreign_commands") >= 150, "{arm}");
+    assert_eq!(n(&arm, "commands_refused"), 0, "{arm}");
+    assert_eq!(n(&br, "relocks"), 0, "{br}");
 }
 
 #[test]

@@ -130,6 +130,11 @@ pub struct SafetyArgs {
     /// anyone on the network could send one).
     #[arg(long)]
     pub allow_remote_avoidance_off: bool,
+    /// Take teleop, trajectory and parameter commands from these sources:
+    /// ADDRESS, ADDRESS/BITS, `local` (this host) or `any` (repeatable;
+    /// default: this host only).
+    #[arg(long = "allow-from", value_name = "SOURCE")]
+    pub allow_from: Vec<String>,
 }
 
 impl Default for SafetyArgs {
@@ -143,6 +148,7 @@ impl Default for SafetyArgs {
             stop_deceleration: g.stop_deceleration,
             no_guard: false,
             allow_remote_avoidance_off: false,
+            allow_from: Vec::new(),
         }
     }
 }
@@ -255,7 +261,13 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         );
         other_arms.push((channel.to_owned(), arm));
     }
+    let allow = if args.safety.allow_from.is_empty() {
+        crate::trust::AllowList::local()
+    } else {
+        crate::trust::AllowList::parse(&args.safety.allow_from).context("--allow-from")?
+    };
     Ok(ServoConfig {
+        allow,
         other_arms,
         url: LcmUrl::resolve(args.lcm_url.as_deref())?,
         status_channel: args.status_channel.clone(),

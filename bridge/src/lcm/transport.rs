@@ -161,7 +161,10 @@ pub fn std_socket(url: &LcmUrl) -> Result<(std::net::UdpSocket, SocketAddr, usiz
     let granted = socket.recv_buffer_size().unwrap_or(0);
     let dest = match &url.kind {
         Kind::Multicast { group, port, ttl } => {
-            socket.bind(&SocketAddr::from((Ipv4Addr::UNSPECIFIED, *port)).into())?;
+            // Bound to the group, not 0.0.0.0: only datagrams sent to the
+            // group arrive, so a host on the LAN cannot inject by unicast to
+            // this host's address and port (`docs/safety.md`).
+            socket.bind(&SocketAddr::from((*group, *port)).into())?;
             socket.set_multicast_loop_v4(true)?;
             socket.set_multicast_ttl_v4(*ttl)?;
             socket.join_multicast_v4(group, &Ipv4Addr::UNSPECIFIED)?;
@@ -195,6 +198,20 @@ impl Subscription {
             Subscription::Regex(r) => r.is_match(channel),
         }
     }
+}
+
+/// A socket to send from on its own ephemeral port (multicast URLs), so
+/// that receivers can tell this process's datagrams from every other
+/// process's on the host (all of which receive on the group's port): the
+/// source address and port a bridge or a unit locks onto. `None` for a
+/// unicast URL, whose one bound socket sends too.
+pub fn sender(url: &LcmUrl) -> Result<Option<std::net::UdpSocket>, TransportError> {
+    let Kind::Multicast { ttl, .. } = &url.kind else { return Ok(None) };
+    let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
+    socket.set_multicast_loop_v4(true)?;
+    socket.set_multicast_ttl_v4(*ttl)?;
+    socket.bind(&SocketAddr::from((Ipv4Addr::UNSPECIFIED, 0)).into())?;
+    Ok(Some(socket.into()))
 }
 
 #[cfg(test)]
