@@ -397,13 +397,14 @@ fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_comman
     // stream as a unit (it holds while the second stream lasts), the unit
     // must obey only its bridge, and the loop must servo again after.
     let dir = tmp("forged");
-    let u = url(17975);
+    let u = url(17981);
     let scene = floor_scene(&dir);
     let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
     let monitor = Monitor::new(&u);
+    // Long enough for a loaded host; stopped by signal once the checks are in.
     let mut arm =
-        spawn("sim-arm", &["--lcm-url", &u, "--duration", "6", "--stats-json", arm_stats.to_str().unwrap()]);
-    let mut br = bridge_run(&u, &scene, 5, &bridge_stats);
+        spawn("sim-arm", &["--lcm-url", &u, "--duration", "60", "--stats-json", arm_stats.to_str().unwrap()]);
+    let mut br = bridge_run(&u, &scene, 60, &bridge_stats);
     let servoing = |s: &[Seen]| {
         s.iter()
             .rev()
@@ -447,8 +448,11 @@ fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_comman
             .any(|st| st.state == ServoStatus::STATE_SERVOING)
     });
     assert!(resumed, "the loop did not servo again after the forgery");
-    assert!(br.0.wait().unwrap().success());
-    assert!(arm.0.wait().unwrap().success());
+    for p in [&mut br, &mut arm] {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
+        assert!(p.0.wait().unwrap().success());
+    }
     let st: Vec<(f64, ServoStatus)> =
         monitor.on("STANDOFF_STATUS").iter().filter_map(|m| genuine(m).map(|s| (m.t, s))).collect();
     assert!(st.iter().all(|(_, s)| s.state != ServoStatus::STATE_FAULT), "the unit faulted");
