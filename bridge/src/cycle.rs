@@ -792,8 +792,8 @@ impl Cycle {
         let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
-        let nearest = zones.nearest().map(|p| p.distance);
-        self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, &q, nearest, dt);
+        let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
+        self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, Some(nearest), dt);
         self.outcome.guard = self.guard.outcome;
         self.command.mode = ServoCommand::MODE_POSITION;
         self.command.position.clear();

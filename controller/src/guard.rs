@@ -266,15 +266,6 @@ impl Guard {
         self.last = None;
     }
 
-    /// The chain bound of how far any arm point moves for a joint step `dq`
-    /// (m), from no configuration at all.
-    fn chain_bound(&self, dq: &JointVector) -> f64 {
-        self.points
-            .iter()
-            .map(|p| (0..p.link).map(|j| dq[j].abs() * p.rho[j]).sum::<f64>())
-            .fold(0.0, f64::max)
-    }
-
     /// δ(p) of the module docs for a point at `x` in `pose`.
     fn swept(&self, pose: &ArmPose, p: &ChainPoint, x: &Vec3, dq: &JointVector) -> f64 {
         let mut delta = 0.0;
@@ -304,17 +295,17 @@ impl Guard {
     }
 
     /// Guard the step from `q_from` (the unit's setpoint: the last command)
-    /// to `q_to`, over `dt` seconds. `nearest_measured`: the least distance
-    /// the last detection found at the measured joints `q_measured` (`None`:
-    /// nothing within the database's threshold there). Returns the
-    /// configuration to command; [`Guard::outcome`] says what was done.
+    /// to `q_to`, over `dt` seconds. `nearest`: the least distance the last
+    /// detection found with the arm where `db` holds it (the measured
+    /// joints), the database's threshold if nothing was within it; `None`
+    /// if unknown (no fast path). Returns the configuration to command;
+    /// [`Guard::outcome`] says what was done.
     pub fn step(
         &mut self,
         db: &Database,
         q_from: &JointVector,
         q_to: &JointVector,
-        q_measured: &JointVector,
-        nearest_measured: Option<f64>,
+        nearest: Option<f64>,
         dt: f64,
     ) -> JointVector {
         self.outcome = GuardOutcome::default();
@@ -325,23 +316,27 @@ impl Guard {
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
         let moving = self.params.obstacle_speed * dt;
         let e = self.params.servo_error;
-        // Fast path: far enough from everything that no step of this size matters.
-        let near = nearest_measured.unwrap_or(db.threshold).min(db.threshold);
-        let lag = self.chain_bound(&(q_from - q_measured));
-        let sweep = self.chain_bound(&dq);
-        let lower = near - self.max_floor - e - moving - 2.0 * (lag + sweep);
-        if lower >= 0.0 && sweep <= dt * (2.0 * self.params.stop_deceleration * lower).sqrt() {
-            self.outcome.margin = lower;
-            self.last = None;
-            return *q_to;
-        }
+        // Fast path: far enough from everything that no step of this size
+        // matters. The swept bounds from the measured pose to the last
+        // command, and from that to the new one, cover every point.
         let a = &db.arms[self.arm];
         let start = forward(&a.model, &a.base, q_from);
+        let full = self.swept_capsules(&start, &dq);
+        if let Some(near) = nearest {
+            let near = near.min(db.threshold);
+            let lag = max3(&self.swept_capsules(&a.pose, &(q_from - a.pose.q)));
+            let sweep = max3(&full);
+            let lower = near - self.max_floor - e - moving - 2.0 * (lag + sweep);
+            if lower >= 0.0 && sweep <= dt * (2.0 * self.params.stop_deceleration * lower).sqrt() {
+                self.outcome.margin = lower;
+                self.last = None;
+                return *q_to;
+            }
+        }
         let m0 = match self.last {
             Some((q, m)) if q == *q_from => m,
             _ => self.margins_at(db, &start),
         };
-        let full = self.swept_capsules(&start, &dq);
         self.outcome.inside = worst(&m0, moving) - e < 0.0;
         let try_scale = |guard: &mut Guard, alpha: f64| -> Option<(JointVector, Margins, f64)> {
             let q = q_from + dq * alpha;
@@ -441,6 +436,10 @@ impl Guard {
         }
         Some(least)
     }
+}
+
+fn max3(v: &[f64; 3]) -> f64 {
+    v[0].max(v[1]).max(v[2])
 }
 
 /// The least margin of a set, moving obstacles allowed for.

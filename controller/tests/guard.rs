@@ -133,7 +133,7 @@ fn clamp_to_limits(m: &ArmModel, q: &JointVector) -> JointVector {
 
 /// One random case: its start margin, the guarded path's least margin, and
 /// whether the guarded step stayed within the asked one.
-fn case(seed: u64, model_name: &str, max_step: f64) -> (f64, f64, bool, f64) {
+fn case(seed: u64, model_name: &str, max_step: f64, fast: bool) -> (f64, f64, bool, f64) {
     let mut rng = common::rng(seed);
     let model = ArmModel::load(model_name).unwrap();
     let q0 = common::random_q(&model, &mut rng, 0.05);
@@ -143,7 +143,13 @@ fn case(seed: u64, model_name: &str, max_step: f64) -> (f64, f64, bool, f64) {
     let dq = JointVector::from_fn(|_, _| rng.random_range(-max_step..max_step));
     let q1 = clamp_to_limits(&model, &(q0 + dq));
     let start = oracle_margin(&w, &guard, &q0);
-    let qg = guard.step(&w.db, &q0, &q1, &q0, None, DT);
+    // With the detection's nearest distance (the fast path may clear the
+    // step without a query), or without.
+    let near = fast.then(|| {
+        let mut det = controller::detection::Detector::new(&w.db);
+        det.detect(&w.db, 0, &[]).zones.nearest().map_or(w.db.threshold, |p| p.distance)
+    });
+    let qg = guard.step(&w.db, &q0, &q1, near, DT);
     let within = (0..N_JOINTS).all(|i| (qg[i] - q0[i]).abs() <= (q1[i] - q0[i]).abs() + 1e-12);
     let end = oracle_margin(&w, &guard, &qg);
     (start, path_margin(&w, &guard, &q0, &qg), within, end)
@@ -156,9 +162,14 @@ proptest! {
     /// it (to 1e-9 m of the oracle); from a start inside the floor, it ends
     /// no nearer. Never larger than the step asked for.
     #[test]
-    fn a_guarded_step_never_passes_nearer_than_the_floor(seed in any::<u64>(), big in any::<bool>(), arm in 0usize..3) {
+    fn a_guarded_step_never_passes_nearer_than_the_floor(
+        seed in any::<u64>(),
+        big in any::<bool>(),
+        fast in any::<bool>(),
+        arm in 0usize..3,
+    ) {
         let name = ["rrc-k1207i", "iiwa14", "panda"][arm];
-        let (start, during, within, end) = case(seed, name, if big { 0.5 } else { 0.02 });
+        let (start, during, within, end) = case(seed, name, if big { 0.5 } else { 0.02 }, fast);
         prop_assert!(within, "the guarded step is larger than the asked one");
         if start >= 1e-6 {
             prop_assert!(during >= -1e-9, "start margin {start}, least margin on the way {during}");
@@ -183,7 +194,7 @@ fn the_property_test_fails_with_the_guard_off() {
         let dq = JointVector::from_fn(|_, _| rng.random_range(-0.5..0.5));
         let q1 = clamp_to_limits(&model, &(q0 + dq));
         let start = oracle_margin(&w, &guard, &q0);
-        let qg = guard.step(&w.db, &q0, &q1, &q0, None, DT);
+        let qg = guard.step(&w.db, &q0, &q1, None, DT);
         if start >= 1e-6 && path_margin(&w, &guard, &q0, &qg) < 0.0 {
             broken += 1;
         }
@@ -207,7 +218,7 @@ fn the_guard_keeps_most_of_a_step_it_cuts() {
         }
         let dq = JointVector::from_fn(|_, _| rng.random_range(-0.3..0.3));
         let q1 = clamp_to_limits(&model, &(q0 + dq));
-        guard.step(&w.db, &q0, &q1, &q0, None, 0.1);
+        guard.step(&w.db, &q0, &q1, None, 0.1);
         if guard.outcome.acted {
             cut += 1;
             moved += usize::from(guard.outcome.scale > 0.0);
@@ -256,7 +267,7 @@ fn the_swept_bound_covers_the_arm_points_real_travel() {
         if oracle_margin(&w, &guard, &q0) < 0.001 {
             continue;
         }
-        let qg = guard.step(&w.db, &q0, &q1, &q0, None, DT);
+        let qg = guard.step(&w.db, &q0, &q1, None, DT);
         assert!(guard.outcome.acted, "seed {seed}: a step through a ball was not cut");
         assert!(path_margin(&w, &guard, &q0, &qg) >= -1e-9, "seed {seed}");
     }
@@ -289,7 +300,7 @@ fn far_from_everything_a_step_is_not_touched_and_costs_no_query() {
     let mut det = controller::detection::Detector::new(&w.db);
     let near = det.detect(&w.db, 0, &[]).zones.nearest().map(|p| p.distance);
     assert!(near.is_some_and(|d| d > 0.2), "{near:?}");
-    let out = guard.step(&w.db, &q, &q1, &q, near, DT);
+    let out = guard.step(&w.db, &q, &q1, Some(near.unwrap_or(w.db.threshold)), DT);
     assert_eq!(out, q1);
     assert!(!guard.outcome.acted);
     assert_eq!(guard.outcome.queries, 0);
@@ -332,7 +343,7 @@ fn a_hostile_jump_toward_the_box_is_cut_at_the_floor_and_stopping_room_is_kept()
     for _ in 0..400 {
         let want = controller::config_control::solve(&w.model, &Isometry3::identity(), &q, &target, &p).q;
         let before = oracle_margin(&w, &guard, &q);
-        let next = guard.step(&w.db, &q, &want, &q, Some(before + guard.floor(1)), DT);
+        let next = guard.step(&w.db, &q, &want, None, DT);
         least = least.min(path_margin(&w, &guard, &q, &next));
         let after = oracle_margin(&w, &guard, &next);
         speeds.push(((before - after) / DT, after));
