@@ -68,6 +68,19 @@ use controller::{JointVector, N_JOINTS, Vec3, so3};
 /// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).
 pub const TELEOP_CATCH_UP: f64 = 8.0;
 
+/// How many recent commands the cycle remembers (by sequence).
+pub const SENT_RING: usize = 32;
+
+/// A new joint command stays within this many unit periods at the speed
+/// limits of the setpoint the unit last applied (it refuses a jump beyond
+/// a few periods): a lost command never makes the next one a jump.
+pub const APPLIED_ALLOWANCE: f64 = 3.0;
+
+/// Commands the unit has not applied, in a row, after which teleop motion
+/// is not integrated (40 ms at 400 Hz: a round trip of 5 ± 5 ms each way
+/// leaves up to 8 in flight).
+pub const UNAPPLIED_HOLD: i64 = 16;
+
 /// A holding unit's pose must lie this close to the last joint command
 /// (rad, every joint) for a late status stream to be re-synced rather than
 /// re-seeded.
@@ -101,6 +114,9 @@ pub struct CycleConfig {
     /// than this from the achieved one (a held or cut arm does not let the
     /// command run ahead; `docs/safety.md`).
     pub leash: f64,
+    /// Teleop toward the tool tip's nearest obstacle slows as if braking at
+    /// this (m/s²) to stop at the stand-off (with nullification on).
+    pub teleop_deceleration: f64,
     /// Remove the part of a teleop motion that points into an intruded
     /// tool-tip zone (Experiment 6). Off, teleop is a planned reference that
     /// avoidance alone keeps off the obstacle (Experiments 1–5).
@@ -125,6 +141,7 @@ impl Default for CycleConfig {
             max_arm_angle_rate: 0.5,
             max_increment: 0.05,
             leash: 0.05,
+            teleop_deceleration: 0.5,
             nullify_teleop: true,
             guard: GuardParams::default(),
             allow_remote_avoidance_off: false,
@@ -249,6 +266,16 @@ pub struct Cycle {
     seq: i64,
     trajectory: Option<Running>,
     last_sequence: Option<i64>,
+    /// The last status's `utime` (the unit's clock, µs).
+    last_utime: Option<i64>,
+    /// Where the period estimate stands without the unit's clock: arrival
+    /// time and sequence of a status some way back.
+    anchor: Option<(f64, i64)>,
+    /// Whether the last status's Δt came from the unit's clock.
+    pub unit_clock: bool,
+    /// Our recent commands by sequence: the setpoint the unit holds is the
+    /// one its status says it applied.
+    sent: [(i64, JointVector); SENT_RING],
     /// The unit's servo period (s), estimated from the status intervals;
     /// 2.5 ms until measured.
     period: f64,
@@ -306,6 +333,10 @@ impl Cycle {
             period: 0.0025,
             period_samples: 0,
             last_sequence: None,
+            last_utime: None,
+            anchor: None,
+            unit_clock: false,
+            sent: [(-1, q); SENT_RING],
             max_threshold,
             outcome: CycleOutcome::default(),
             outcome_last: None,
@@ -551,7 +582,11 @@ impl Cycle {
         match self.outcome_last {
             Some((r0, c0)) => {
                 r.position = x.position - (c0.position - r0.position);
-                r.rotation = (c0.rotation * r0.rotation.transpose()).transpose() * x.rotation;
+                // The perturbation as a rotation, made exactly orthonormal
+                // again: otherwise rounding compounds from one held status
+                // to the next (R ← R·Rᵀ·x squares any scale error).
+                let p = so3::exp(&so3::log(&(c0.rotation * r0.rotation.transpose())));
+                r.rotation = p.transpose() * x.rotation;
                 r.phi = x.phi - controller::arm_angle::wrap(c0.phi - r0.phi);
             }
             None => *r = x,
@@ -596,8 +631,20 @@ impl Cycle {
             };
             return Err(Refused::BadJoint(j));
         }
-        let dt = self.last_status_t.map_or(0.0, |p| t - p);
         let gap = self.last_status_t.is_none_or(|p| t - p > self.config.status_timeout);
+        // Time from the unit's clock, not from arrivals (`docs/servo-protocol.md`
+        // § Time): the statuses taken since the last one, and the unit time
+        // that spans when its `utime` is plausible (0.1–100 ms a period).
+        let steps =
+            self.last_sequence.and_then(|n| s.sequence.checked_sub(n)).filter(|d| (1..=1 << 20).contains(d));
+        let by_clock = match (self.last_utime, steps) {
+            (Some(u0), Some(d)) if s.utime > u0 => {
+                let e = (s.utime - u0) as f64 * 1e-6;
+                let per = e / d as f64;
+                (1e-4..=0.1).contains(&per).then_some((e, per))
+            }
+            _ => None,
+        };
         // The same unit, numbering on: after a gap or a hold it is
         // re-synced, not re-seeded (below). Numbering on means one more than
         // the last status answered, or as many more as the unit can have
@@ -616,6 +663,13 @@ impl Cycle {
             && (s.state != ServoStatus::STATE_READY || (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
+        self.last_utime = Some(s.utime);
+        // The setpoint the unit holds: the command its status says it applied.
+        let applied = {
+            let (n, q) = self.sent[s.command_sequence.rem_euclid(SENT_RING as i64) as usize];
+            (n == s.command_sequence && n >= 0).then_some(q)
+        };
+        let unapplied = self.seq - s.command_sequence;
         self.seq += 1;
         self.command.utime = s.utime;
         self.command.sequence = self.seq;
@@ -656,38 +710,50 @@ impl Cycle {
         self.detector.detect(&self.db, arm, &[]);
         if !servoing {
             self.command.mode = ServoCommand::MODE_HOLD;
+            // A HOLD makes the unit's setpoint where it stands.
+            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
             self.command.position.clear();
             self.command.position.extend(q.iter());
             return Ok(&self.command);
         }
-        // The step is bounded by the unit's period, not by when statuses
-        // happened to arrive: statuses delayed on their way come in bunches,
-        // and a joint step sized by the delay would be one the unit refuses
-        // as a jump (it allows a few of its own periods). So the period is
-        // estimated (a running average of the intervals, ignoring outliers
-        // once settled) and each cycle integrates over at most two of them;
-        // after a gap, over one.
-        // The operator's rates, though, are per second of real time: the
-        // reference moves by rate × the time since the last answered status,
-        // so the few statuses a busy bridge skips (it answers the newest)
-        // cost no motion. A longer stall is not made up — catching up would
-        // be a lurch at the joint speed limits the operator did not ask
-        // for — so this is bounded by `TELEOP_CATCH_UP` periods.
-        let teleop_dt = if !gap && dt > 0.0 && dt.is_finite() {
-            dt.min(TELEOP_CATCH_UP * self.period)
-        } else {
-            self.period
-        };
-        let dt = if !gap && dt > 0.0 && dt.is_finite() {
-            let settled = self.period_samples >= 20;
-            if !settled || dt < 2.0 * self.period {
-                let alpha = if settled { 0.01 } else { 0.2 };
-                self.period += alpha * (dt.min(0.05) - self.period);
+        // The period: from the unit's clock where it has one, else from
+        // arrivals over many statuses (unbiased under jitter: the long-run
+        // mean of the intervals, by sequence count). A cycle's Δt is the
+        // unit time since the last status taken (or the periods its
+        // numbering says passed), never an arrival interval, so jitter on
+        // the link does not change the motion a cycle commands.
+        if gap || steps.is_none() {
+            self.anchor = Some((t, s.sequence));
+        }
+        self.unit_clock = by_clock.is_some();
+        match by_clock {
+            Some((_, per)) => {
+                let alpha = if self.period_samples >= 20 { 0.05 } else { 0.3 };
+                self.period += alpha * (per - self.period);
                 self.period_samples += 1;
             }
-            dt.min(2.0 * self.period)
-        } else {
-            self.period
+            None => {
+                if let Some((t0, n0)) = self.anchor
+                    && s.sequence - n0 >= 20
+                    && t > t0
+                {
+                    self.period = ((t - t0) / (s.sequence - n0) as f64).clamp(1e-4, 0.1);
+                    self.period_samples += 1;
+                }
+            }
+        }
+        let elapsed = by_clock.map(|(e, _)| e).or(steps.map(|d| d as f64 * self.period));
+        // The joint step covers at most two of the unit's periods (it
+        // refuses a jump beyond a few); after a gap, one.
+        // The operator's rates, though, are per second of the unit's time:
+        // the reference moves by rate × the time since the last answered
+        // status, so the few statuses a busy bridge skips (it answers the
+        // newest) cost no motion. A longer stall is not made up — catching
+        // up would be a lurch at the joint speed limits the operator did not
+        // ask for — so this is bounded by `TELEOP_CATCH_UP` periods.
+        let (dt, teleop_dt) = match elapsed {
+            Some(e) if !gap => (e.min(2.0 * self.period), e.min(TELEOP_CATCH_UP * self.period)),
+            _ => (self.period, self.period),
         };
         // A trajectory drives the reference, unless teleop takes over below.
         if let (Some(run), Some(r)) = (self.trajectory, self.reference.as_mut()) {
@@ -706,7 +772,11 @@ impl Cycle {
         if !(fresh && self.teleop.enable) {
             self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
         }
-        if let (Some(r), true) = (self.reference.as_mut(), fresh && self.teleop.enable && !holding) {
+        // Nor while commands are not being applied (lost on the way).
+        let applying = unapplied <= UNAPPLIED_HOLD;
+        if let (Some(r), true) =
+            (self.reference.as_mut(), fresh && self.teleop.enable && !holding && applying)
+        {
             let c = &self.teleop;
             let (v_max, w_max, phi_max) =
                 (self.config.max_linear_rate, self.config.max_angular_rate, self.config.max_arm_angle_rate);
@@ -726,23 +796,32 @@ impl Cycle {
                 (v * teleop_dt, w * teleop_dt, c.arm_angle.clamp(-phi_max, phi_max) * teleop_dt)
             };
             let mut lin = lin;
+            // Toward the tool tip's nearest obstacle, teleop slows so that it
+            // could stop at the stand-off (√(2·a·(d − d_r)), a =
+            // `teleop_deceleration`) and stops inside it (the paper's
+            // Experiment 6), with d measured at the commanded tool position
+            // (the arm lags its command by the servo's following error).
             let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
+            let achieved = self.db.arms[arm].pose.t;
+            let lead = self.outcome_last.map_or(Vec3::zeros(), |(_, c0)| c0.position - achieved);
             if let (true, Some(tip)) = (nullify, self.detector.report().zones.tool_tip) {
                 let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
                 let away = tip.q - tip.p;
                 let n = away.norm();
-                if d_r - tip.distance > 0.0 && n > 0.0 {
+                if n > 0.0 {
                     let u = away / n;
-                    let into = lin.dot(&u);
-                    if into < 0.0 {
-                        lin -= u * into;
+                    let d = tip.distance + lead.dot(&u).min(0.0);
+                    let allowed =
+                        (2.0 * self.config.teleop_deceleration * (d - d_r).max(0.0)).sqrt() * teleop_dt;
+                    let into = -lin.dot(&u);
+                    if into > allowed {
+                        lin += u * (into - allowed);
                     }
                 }
             }
             // The leash: the commanded tool position (the reference plus the
             // perturbation last applied) may not be taken farther than
             // `leash` from where the arm is; motion that would is dropped.
-            let achieved = self.db.arms[arm].pose.t;
             let perturbation = self.outcome_last.map_or(Vec3::zeros(), |(r0, c0)| c0.position - r0.position);
             let ahead = r.position + perturbation - achieved;
             let after = ahead + lin;
@@ -774,6 +853,8 @@ impl Cycle {
         let points = ArmPoints::from(&a.pose);
         let Some(reference) = self.reference else {
             self.command.mode = ServoCommand::MODE_HOLD;
+            // A HOLD makes the unit's setpoint where it stands.
+            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
             return Ok(&self.command);
         };
         let zones = self.detector.report().zones;
@@ -783,13 +864,26 @@ impl Cycle {
         self.outcome_last = cmd.map(|c| (reference, c));
         let Some(cmd) = cmd else {
             self.command.mode = ServoCommand::MODE_HOLD;
+            // A HOLD makes the unit's setpoint where it stands.
+            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
             return Ok(&self.command);
         };
         let params = Params {
             reference: a.base.rotation * a.model.arm_angle_reference,
             ..Params::servo(&a.model, dt, self.config.iterations)
         };
-        let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
+        let mut out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
+        // Within reach of the setpoint the unit last applied, so that a
+        // command lost on the way never makes this one a jump.
+        if let (Some(qa), false) = (applied, holding) {
+            // Each command still on its way will have moved the unit's
+            // setpoint on (or, lost, given it one more period's allowance).
+            let periods = APPLIED_ALLOWANCE + (unapplied.clamp(0, UNAPPLIED_HOLD)) as f64;
+            for i in 0..N_JOINTS {
+                let allow = a.model.v_max[i] * self.period * periods;
+                out.q[i] = out.q[i].clamp(qa[i] - allow, qa[i] + allow);
+            }
+        }
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
         let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
@@ -798,6 +892,7 @@ impl Cycle {
         self.command.mode = ServoCommand::MODE_POSITION;
         self.command.position.clear();
         self.command.position.extend(self.q_cmd.iter());
+        self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, self.q_cmd);
         Ok(&self.command)
     }
 }

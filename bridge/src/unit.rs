@@ -20,8 +20,9 @@
 //! has the wrong joint count, a non-finite value, a setpoint outside the
 //! joint limits, or a setpoint that jumps further than the speed limit
 //! allows in `jump_periods` periods from the last setpoint it accepted —
-//! or, while READY (holding after its watchdog, a HOLD or a start), from
-//! its measured position, whichever is nearer: a command stream that
+//! (`jump_periods` plus the periods since that command was accepted, up to
+//! the watchdog's), or, while READY (holding after its watchdog, a HOLD or
+//! a start), from its measured position, whichever is nearer: a command stream that
 //! resumes where it left off, and one that restarts from where the arm
 //! stands, are both continuous. A refused
 //! command never moves the arm. The watchdog: no valid command for
@@ -84,6 +85,10 @@ pub enum Refusal {
     Jump { joint: usize, jump: f64, allowed: f64 },
     #[error("unit is {0:?}: position commands are not accepted")]
     NotAccepting(UnitState),
+    #[error(
+        "command {sequence} is not newer than {last}, the last one taken (a duplicate or reordered datagram): dropped"
+    )]
+    Stale { sequence: i64, last: i64 },
 }
 
 /// Counters a user can read.
@@ -92,6 +97,8 @@ pub struct UnitCounts {
     pub accepted: u64,
     pub refused: u64,
     pub watchdog_trips: u64,
+    /// Commands not newer than the last one taken (dropped, not refused).
+    pub stale: u64,
 }
 
 /// The simulated unit.
@@ -111,6 +118,8 @@ pub struct ArmUnit {
     since_command: u32,
     pub message: String,
     pub counts: UnitCounts,
+    /// The sequence of the last command taken from the current peer.
+    peer_last: Option<i64>,
 }
 
 impl ArmUnit {
@@ -128,6 +137,7 @@ impl ArmUnit {
             since_command: 0,
             message: "ready".into(),
             counts: UnitCounts::default(),
+            peer_last: None,
         }
     }
 
@@ -148,7 +158,11 @@ impl ArmUnit {
             if v < self.model.q_min[i] || v > self.model.q_max[i] {
                 return Err(Refusal::Limit { joint: i + 1, value: v });
             }
-            let allowed = self.model.v_max[i] * dt * self.params.jump_periods;
+            // A few periods, plus the periods since the last accepted
+            // command (a lost one leaves the next further to go).
+            let periods =
+                self.params.jump_periods + f64::from(self.since_command.min(self.params.watchdog_periods));
+            let allowed = self.model.v_max[i] * dt * periods;
             // Against the last accepted setpoint (a servo's position lags a
             // moving setpoint); holding, also against where the arm stands.
             let mut jump = (v - self.accepted[i]).abs();
@@ -163,8 +177,22 @@ impl ArmUnit {
         Ok(sp)
     }
 
-    /// Take one command (every command received is taken, in order).
+    /// A new commanding peer (a bridge that restarted): its numbering
+    /// starts over, so the stale-command check starts over too.
+    pub fn new_peer(&mut self) {
+        self.peer_last = None;
+    }
+
+    /// Take one command (every command received is taken, in order; one
+    /// not newer than the last taken from this peer is dropped unapplied).
     pub fn command(&mut self, c: &ServoCommand, dt: f64) -> Result<(), Refusal> {
+        if let Some(last) = self.peer_last
+            && c.sequence <= last
+        {
+            self.counts.stale += 1;
+            return Err(Refusal::Stale { sequence: c.sequence, last });
+        }
+        self.peer_last = Some(c.sequence);
         if c.mode == ServoCommand::MODE_HOLD {
             self.setpoint = self.q;
             self.accepted = self.q;

@@ -66,6 +66,9 @@ pub struct Stats {
     /// Commands from a second source while the locked bridge was alive
     /// (never applied).
     pub foreign_commands: u64,
+    /// Commands not newer than the last one taken (duplicates, reordered):
+    /// dropped unapplied.
+    pub stale_commands: u64,
 }
 
 /// The locked bridge must be silent this long (s) before another source's
@@ -114,6 +117,8 @@ struct Inbox {
     other_channels: u64,
     overflowed: u64,
     foreign_commands: u64,
+    /// The lock moved to a new bridge since the servo thread last looked.
+    new_peer: bool,
     drops: DropCounts,
 }
 
@@ -138,6 +143,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         other_channels: 0,
         overflowed: 0,
         foreign_commands: 0,
+        new_peer: false,
         drops: DropCounts::default(),
     }));
     let rx = {
@@ -174,6 +180,10 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 match cmd.decode_into(&m.data) {
                     // Swap buffers with the inbox: no allocation per command.
                     Ok(()) => {
+                        if lock.peer().is_some_and(|p| p != from) {
+                            // A new bridge: its numbering starts over.
+                            ib.new_peer = true;
+                        }
                         lock.accept(from, t);
                         if ib.queue.push_swap(&mut cmd) {
                             ib.overflowed += 1;
@@ -205,7 +215,12 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         // Never wait on the receiver: if it holds the inbox right now, the
         // commands are picked up next period. Taking them is a buffer swap.
         match inbox.try_lock() {
-            Ok(mut ib) => std::mem::swap(&mut ib.queue, &mut pending),
+            Ok(mut ib) => {
+                std::mem::swap(&mut ib.queue, &mut pending);
+                if std::mem::take(&mut ib.new_peer) {
+                    unit.new_peer();
+                }
+            }
             Err(std::sync::TryLockError::Poisoned(p)) => {
                 std::mem::swap(&mut p.into_inner().queue, &mut pending)
             }
@@ -256,6 +271,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.other_channels = ib.other_channels;
     stats.commands_overflowed = ib.overflowed;
     stats.foreign_commands = ib.foreign_commands;
+    stats.stale_commands = unit.counts.stale;
     Ok(stats)
 }
 

@@ -491,3 +491,31 @@ fn a_holding_unit_far_from_the_last_command_is_started_again_from_its_pose() {
         assert_eq!(cycle.trajectory_active(), !reseeded, "offset {offset}");
     }
 }
+
+#[test]
+fn a_watchdog_hold_resyncs_the_reference_to_the_held_arm() {
+    // Commands stop reaching the unit for 0.3 s while teleop goes on: the
+    // unit's watchdog holds it (READY); the reference follows the held arm,
+    // position and orientation alike, and motion resumes from there.
+    let (mut cycle, mut unit) = fresh(true);
+    let mut status = ServoStatus::default();
+    for k in 0..400 {
+        let t = k as f64 * DT;
+        cycle.on_teleop(&rate(true, Vec3::new(0.0, 0.0, -0.05)), t).unwrap();
+        unit.status((t * 1e6) as i64, k as i64, &mut status);
+        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        let lost = (200..320).contains(&k);
+        if !lost {
+            unit.command(&cmd, DT).unwrap_or_else(|e| panic!("refused at {t}: {e}"));
+        }
+        unit.step(DT);
+        if status.state == ServoStatus::STATE_READY && k > 250 {
+            let r = cycle.outcome.reference.unwrap();
+            let a = &cycle.db.arms[0];
+            let err = controller::so3::log(&(r.rotation * a.pose.rotation().transpose())).norm();
+            assert!(err < 1e-6, "k {k}: the held reference is turned {err} rad from the held arm");
+            assert!((r.position - a.pose.t).norm() < 1e-6, "k {k}");
+        }
+    }
+    assert!(unit.counts.watchdog_trips >= 1);
+}

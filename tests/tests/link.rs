@@ -1,0 +1,287 @@
+//! The bridge's cycle and the simulated unit joined by a simulated link,
+//! in process and simulated time (seeded, deterministic): statuses and
+//! commands each cross their own impaired direction (loss, delay, jitter
+//! with or without reordering, duplicates, blackouts). The bridge side
+//! behaves as the servo loop does: it answers a status only if it is newer
+//! than the last one answered. Every verdict is taken on the unit's own
+//! joints.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::cycle::{Cycle, CycleConfig};
+use bridge::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
+use controller::detection::{Category, Database, Detector, FeatureShape};
+use controller::geometry::obb::Obb;
+use controller::model::ArmModel;
+use controller::{JointVector, N_JOINTS, Vec3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sim_arm::unit::{ArmUnit, UnitParams};
+use std::collections::BTreeMap;
+
+const DT: f64 = 0.0025;
+
+/// One direction of the link.
+#[derive(Debug, Clone, Copy, Default)]
+struct Impair {
+    loss: f64,
+    delay: f64,
+    /// Uniform extra delay in [0, 2·jitter] (mean `jitter`).
+    jitter: f64,
+    /// Keep order: a datagram never arrives before one sent earlier.
+    in_order: bool,
+    duplicate: f64,
+    /// No datagram gets through in [from, to).
+    blackout: Option<(f64, f64)>,
+}
+
+/// Arrival times of one datagram sent at `t` (none if lost, two if duplicated).
+fn arrivals(rng: &mut ChaCha8Rng, i: &Impair, last: &mut f64, t: f64) -> Vec<f64> {
+    if i.blackout.is_some_and(|(a, b)| (a..b).contains(&t)) || rng.random_bool(i.loss) {
+        return Vec::new();
+    }
+    let mut at = t + i.delay + if i.jitter > 0.0 { rng.random_range(0.0..2.0 * i.jitter) } else { 0.0 };
+    if i.in_order {
+        at = at.max(*last);
+        *last = at;
+    }
+    let mut out = vec![at];
+    if rng.random_bool(i.duplicate) {
+        out.push(at + rng.random_range(0.0..0.02));
+    }
+    out
+}
+
+/// The RRC arm upright and a box whose top is 30 cm below the tool tip.
+fn scene() -> Database {
+    let mut db = Database::new(0.1, 0.4, 0.10).unwrap();
+    let model = ArmModel::load("rrc-k1207i").unwrap();
+    let base = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.0),
+        UnitQuaternion::rotation_between(&Vec3::x(), &Vec3::z()).unwrap(),
+    );
+    let q = model.home_q;
+    db.add_arm("arm", model, base, q, None).unwrap();
+    let t = db.arms[0].pose.t;
+    let b = Obb {
+        center: Vec3::new(t.x, t.y, t.z - 0.30 - 0.1),
+        rotation: Matrix3::identity(),
+        half: Vec3::new(0.4, 0.4, 0.1),
+    };
+    db.add_object("box", Category::ArmVehicle, None, vec![FeatureShape::Box(b)]).unwrap();
+    db.build_lists();
+    db
+}
+
+#[derive(Debug, Default)]
+struct Outcome {
+    /// The mean commanded joint velocity after 0.5 s, summed over the
+    /// joints: |q_end − q_0|₁ / Δt of the commands the bridge sent (rad/s).
+    commanded_speed: f64,
+    /// The least box clearance on the unit's joints (m), and when.
+    least: f64,
+    least_at: f64,
+    /// The largest joint speed over its limit.
+    speed_ratio: f64,
+    refusals: u64,
+    watchdog_trips: u64,
+    answered: u64,
+    /// The tool's displacement over the run (m).
+    moved: f64,
+}
+
+/// Teleop at `v` (m/s) for `secs`, through the two directions.
+fn run(seed: u64, up: Impair, down: Impair, v: Vec3, secs: f64) -> Outcome {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let db = scene();
+    let model = db.arms[0].model.clone();
+    let q0 = db.arms[0].pose.q;
+    let mut oracle = db.clone();
+    let mut det = Detector::new(&oracle);
+    let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
+    let mut unit = ArmUnit::new(model.clone(), q0, UnitParams::default());
+    // Datagrams in flight: arrival time (ns) → payload, ordered.
+    let mut to_bridge: BTreeMap<(u64, u64), ServoStatus> = BTreeMap::new();
+    let mut to_unit: BTreeMap<(u64, u64), ServoCommand> = BTreeMap::new();
+    let (mut last_up, mut last_down, mut n) = (0.0, 0.0, 0u64);
+    let ns = |t: f64| (t * 1e9).round() as u64;
+    let mut status = ServoStatus::default();
+    let mut answered: Option<i64> = None;
+    let mut out = Outcome { least: f64::INFINITY, ..Default::default() };
+    let mut last_cmd: Option<JointVector> = None;
+    let mut first_cmd: Option<(f64, JointVector)> = None;
+    let mut last_t = 0.0;
+    let t_start = cycle.db.arms[0].pose.t;
+    let steps = (secs / DT).round() as usize;
+    for k in 0..steps {
+        let t = k as f64 * DT;
+        // The bridge: everything that arrived by now, in arrival order.
+        while let Some((&key, _)) = to_bridge.first_key_value() {
+            if key.0 > ns(t) {
+                break;
+            }
+            let s = to_bridge.remove(&key).unwrap();
+            let at = key.0 as f64 * 1e-9;
+            if answered.is_some_and(|a| s.sequence <= a) {
+                continue;
+            }
+            answered = Some(s.sequence);
+            // The operator: a rate command every 10 ms of arrival time.
+            cycle.on_teleop(&rate(v), at).unwrap();
+            let cmd = cycle.on_status(&s, at).unwrap().clone();
+            out.answered += 1;
+            if cmd.mode == ServoCommand::MODE_POSITION {
+                let q = JointVector::from_iterator(cmd.position.iter().copied());
+                // The mean commanded joint velocity after the start-up.
+                if at >= 0.5 && first_cmd.is_none() {
+                    first_cmd = Some((at, q));
+                }
+                last_cmd = Some(q);
+                last_t = at;
+            }
+            for a in arrivals(&mut rng, &down, &mut last_down, at) {
+                n += 1;
+                to_unit.insert((ns(a), n), cmd.clone());
+            }
+        }
+        // The unit: the commands that arrived during the last period, in order.
+        while let Some((&key, _)) = to_unit.first_key_value() {
+            if key.0 > ns(t) {
+                break;
+            }
+            let c = to_unit.remove(&key).unwrap();
+            // A stale one (duplicate, reordered) is dropped, not refused.
+            let _ = unit.command(&c, DT);
+        }
+        unit.step(DT);
+        for i in 0..N_JOINTS {
+            out.speed_ratio = out.speed_ratio.max(unit.qd[i].abs() / model.v_max[i]);
+        }
+        oracle.set_joints(0, &unit.q).unwrap();
+        if let Some(p) =
+            det.detect(&oracle, 0, &[]).within.iter().find(|p| p.category == Category::ArmVehicle)
+            && p.distance < out.least
+        {
+            out.least = p.distance;
+            out.least_at = t;
+        }
+        // `LINK_TRACE=1` prints the loop every 50 ms.
+        if std::env::var_os("LINK_TRACE").is_some() && k % 20 == 0 {
+            let d = det
+                .report()
+                .within
+                .iter()
+                .find(|p| p.category == Category::ArmVehicle)
+                .map_or(f64::NAN, |p| p.distance);
+            let o = &cycle.outcome;
+            eprintln!(
+                "t {t:.2} d {:.3} state {:?} guard {} ref z {:.3} cmd z {:.3} tip z {:.3} maxqd {:.2} rot err {:.3} ref rot err {:.3} phi ref {:.3} phi {:.3}",
+                d,
+                unit.state,
+                o.guard.acted,
+                o.reference.map_or(f64::NAN, |r| r.position.z),
+                o.commanded.map_or(f64::NAN, |r| r.position.z),
+                oracle.arms[0].pose.t.z,
+                (0..N_JOINTS).map(|i| unit.qd[i].abs() / model.v_max[i]).fold(0.0, f64::max),
+                o.commanded.map_or(f64::NAN, |c| controller::so3::log(
+                    &(c.rotation * oracle.arms[0].pose.rotation().transpose())
+                )
+                .norm()),
+                o.reference.map_or(f64::NAN, |c| controller::so3::log(
+                    &(c.rotation * oracle.arms[0].pose.rotation().transpose())
+                )
+                .norm()),
+                o.reference.map_or(f64::NAN, |c| c.phi),
+                oracle.arms[0]
+                    .pose
+                    .arm_angle(&(oracle.arms[0].base.rotation * model.arm_angle_reference))
+                    .phi,
+            );
+        }
+        unit.status((t * 1e6).round() as i64, k as i64, &mut status);
+        for a in arrivals(&mut rng, &up, &mut last_up, t) {
+            n += 1;
+            to_bridge.insert((ns(a), n), status.clone());
+        }
+    }
+    out.commanded_speed = match (first_cmd, last_cmd) {
+        (Some((t0, a)), Some(b)) if last_t > t0 => (b - a).abs().sum() / (last_t - t0),
+        _ => 0.0,
+    };
+    out.refusals = unit.counts.refused;
+    out.watchdog_trips = unit.counts.watchdog_trips;
+    out.moved = (oracle.arms[0].pose.t - t_start).norm();
+    out
+}
+
+fn rate(v: Vec3) -> TeleopCommand {
+    TeleopCommand {
+        enable: true,
+        mode: TeleopCommand::MODE_RATE,
+        tool: [v.x, v.y, v.z, 0.0, 0.0, 0.0],
+        ..Default::default()
+    }
+}
+
+/// Sideways, clear of the box.
+const SIDE: Vec3 = Vec3::new(0.0, 0.05, 0.0);
+
+#[test]
+fn jitter_on_the_link_does_not_change_the_motion_a_cycle_commands() {
+    let clean = run(1, Impair::default(), Impair::default(), SIDE, 2.0);
+    for (what, in_order) in [("5 ± 5 ms jitter, in order", true), ("5 ± 5 ms jitter, reordering", false)] {
+        let j = Impair { jitter: 0.005, in_order, ..Impair::default() };
+        let o = run(2, j, j, SIDE, 2.0);
+        let ratio = o.commanded_speed / clean.commanded_speed;
+        eprintln!(
+            "{what}: commanded joint speed {:.4} vs {:.4} rad/s without ({:.3}×), tool moved {:.3} vs {:.3} m, {} answered, {} refusals",
+            o.commanded_speed, clean.commanded_speed, ratio, o.moved, clean.moved, o.answered, o.refusals
+        );
+        assert!((0.95..=1.05).contains(&ratio), "{what}: {ratio}");
+        assert_eq!(o.refusals, 0, "{what}");
+    }
+}
+
+#[test]
+fn loss_and_duplicates_cost_no_motion_and_no_refusal() {
+    let clean = run(3, Impair::default(), Impair::default(), SIDE, 2.0);
+    for (what, i) in [
+        ("10 % loss", Impair { loss: 0.1, ..Impair::default() }),
+        ("30 % loss", Impair { loss: 0.3, ..Impair::default() }),
+        ("20 % duplicates", Impair { duplicate: 0.2, jitter: 0.001, ..Impair::default() }),
+    ] {
+        let o = run(4, i, i, SIDE, 2.0);
+        let ratio = o.moved / clean.moved;
+        eprintln!(
+            "{what}: tool moved {:.3} vs {:.3} m ({ratio:.3}×), {} refusals, {} watchdog trips",
+            o.moved, clean.moved, o.refusals, o.watchdog_trips
+        );
+        assert!((0.95..=1.05).contains(&ratio), "{what}: {ratio}");
+        assert_eq!(o.refusals, 0, "{what}");
+    }
+}
+
+#[test]
+fn a_command_outage_while_approaching_the_box_does_not_lurch_into_it_afterwards() {
+    // Down toward the box at the rate cap; commands (only) black out for
+    // 0.3 s and 3 s on the way. The unit's watchdog holds the arm; when
+    // commands flow again the arm must not catch up into the stand-off.
+    let down = Vec3::new(0.0, 0.0, -0.25);
+    let o = run(5, Impair::default(), Impair::default(), down, 6.0);
+    eprintln!("no outage: least clearance {:.2} cm", o.least * 100.0);
+    for blackout in [0.3, 3.0] {
+        let cut = Impair { blackout: Some((0.6, 0.6 + blackout)), ..Impair::default() };
+        let o = run(5, Impair::default(), cut, down, 6.0);
+        eprintln!(
+            "commands out {blackout} s: least clearance {:.2} cm at {:.2} s, speed {:.2} of the limit, {} refusals, {} watchdog trips",
+            o.least * 100.0,
+            o.least_at,
+            o.speed_ratio,
+            o.refusals,
+            o.watchdog_trips
+        );
+        assert!(o.least >= 0.10 - 0.005, "{blackout} s: {:.2} cm", o.least * 100.0);
+        assert_eq!(o.refusals, 0);
+        assert!(o.watchdog_trips >= 1, "the outage should have tripped the watchdog");
+    }
+}
