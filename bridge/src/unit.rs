@@ -422,7 +422,7 @@ mod tests {
         nan[3] = f64::NAN;
         let mut out_of_range = q0;
         out_of_range[1] = 3.0;
-        let six = ServoCommand { mode: 1, position: vec![0.0; 6], ..Default::default() };
+        let six = ServoCommand { mode: 1, sequence: 3, position: vec![0.0; 6], ..Default::default() };
         assert!(matches!(u.command(&pos(&nan, 1), DT), Err(Refusal::NotFinite(4))));
         assert!(matches!(u.command(&pos(&out_of_range, 2), DT), Err(Refusal::Limit { joint: 2, .. })));
         assert!(matches!(u.command(&six, DT), Err(Refusal::JointCount(6))));
@@ -462,8 +462,25 @@ mod tests {
         let q0 = m.home_q;
         let mut u = ArmUnit::new(m, q0, UnitParams { start_idle: true, ..UnitParams::default() });
         assert!(matches!(u.command(&pos(&q0, 1), DT), Err(Refusal::NotAccepting(UnitState::Idle))));
-        u.command(&ServoCommand { mode: ServoCommand::MODE_HOLD, ..Default::default() }, DT)
+        u.command(&ServoCommand { mode: ServoCommand::MODE_HOLD, sequence: 2, ..Default::default() }, DT)
             .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(u.state, UnitState::Ready);
+    }
+
+    #[test]
+    fn a_command_not_newer_than_the_last_is_dropped_unapplied_until_a_new_peer() {
+        let mut u = unit();
+        let q0 = u.q;
+        let mut sp = q0;
+        sp[0] += 0.001;
+        u.command(&pos(&sp, 5), DT).unwrap_or_else(|e| panic!("{e}"));
+        // A duplicate and a late older one: dropped, no fault, setpoint kept.
+        assert!(matches!(u.command(&pos(&q0, 5), DT), Err(Refusal::Stale { sequence: 5, last: 5 })));
+        assert!(matches!(u.command(&pos(&q0, 4), DT), Err(Refusal::Stale { .. })));
+        assert_eq!((u.counts.stale, u.counts.refused, u.faults), (2, 0, 0));
+        assert_eq!(u.state, UnitState::Servoing);
+        // A restarted bridge numbers from 1 again.
+        u.new_peer();
+        u.command(&pos(&sp, 1), DT).unwrap_or_else(|e| panic!("{e}"));
     }
 }
