@@ -33,9 +33,52 @@ pub fn floats_arg<const N: usize>(s: &str) -> Result<[f64; N], String> {
     floats::<N>(s).map_err(|e| e.to_string())
 }
 
+/// The longest `--duration` any binary takes (s): about 115 days.
+pub const MAX_SECONDS: f64 = 1e7;
+
+/// A clap value parser for `--duration`: finite seconds in (0, 1e7].
+pub fn seconds_arg(s: &str) -> Result<f64, String> {
+    let x: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if !(x > 0.0 && x <= MAX_SECONDS) {
+        return Err(format!("`{s}` s is not in (0, {MAX_SECONDS:e}] s"));
+    }
+    Ok(x)
+}
+
+/// A clap value parser for a unit's status rate: [1, 10000] Hz.
+pub fn unit_rate_arg(s: &str) -> Result<f64, String> {
+    hz(s, 10_000.0)
+}
+
+/// A clap value parser for a command rate: [1, 1000] Hz.
+pub fn command_rate_arg(s: &str) -> Result<f64, String> {
+    hz(s, 1_000.0)
+}
+
+fn hz(s: &str, max: f64) -> Result<f64, String> {
+    let x: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a rate in Hz"))?;
+    if !(x >= 1.0 && x <= max) {
+        return Err(format!("`{s}` Hz is not in [1, {max}] Hz"));
+    }
+    Ok(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn durations_and_rates_out_of_range_are_refused() {
+        for bad in ["1e300", "1e19", "0", "-1", "NaN", "inf", "x"] {
+            assert!(seconds_arg(bad).is_err(), "{bad}");
+        }
+        assert_eq!(seconds_arg("8.5"), Ok(8.5));
+        for bad in ["1e-300", "0.5", "20000", "NaN"] {
+            assert!(unit_rate_arg(bad).is_err(), "{bad}");
+        }
+        assert_eq!(unit_rate_arg("400"), Ok(400.0));
+        assert!(command_rate_arg("2000").is_err() && command_rate_arg("50").is_ok());
+    }
 
     #[test]
     fn rejects_wrong_count_nan_and_words() {

@@ -96,6 +96,27 @@ fn bad_input_gets_a_clear_message_and_exit_code_2() {
 }
 
 #[test]
+fn bridge_run_refuses_unsafe_or_impossible_settings_before_it_starts() {
+    let long = "X".repeat(60);
+    for (args, needle) in [
+        (vec!["run", "--duration", "1e300"], "--duration"),
+        (vec!["run", "--duration", "1e19"], "--duration"),
+        (vec!["run", "--stand-off", "0"], "--stand-off"),
+        (vec!["run", "--stand-off", "0.015"], "floor"),
+        (vec!["run", "--min-floor", "0.005"], "minimum floor"),
+        (vec!["run", "--floor-fraction", "1.5"], "floor fraction"),
+        (vec!["run", "--report-prefix", long.as_str()], "63 bytes"),
+        (vec!["run", "--allow-from", "10.0.0.0/40"], "--allow-from"),
+        (vec!["demo", "--duration", "1e300"], "--duration"),
+    ] {
+        let (code, out, err) = bridge(&args);
+        assert_eq!(code, 2, "{args:?}: {out}{err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
 fn kin_help_explains_every_option() {
     let (code, out, _) = bridge(&["kin", "--help"]);
     assert_eq!(code, 0);

@@ -40,7 +40,7 @@ struct Cli {
     #[arg(long, default_value_t = 0)]
     axis: usize,
     /// Commands per second.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, value_parser = bridge::parse::command_rate_arg)]
     rate: f64,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
@@ -68,8 +68,19 @@ struct Cli {
     report_prefix: String,
 }
 
-fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+/// Errors print as one line of causes, never a backtrace (whatever
+/// `RUST_BACKTRACE` says): they are the user's to act on.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hand-controller: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     anyhow::ensure!(
         cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 1000.0,
         "--rate must be in (0, 1000] Hz"

@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::Parser;
 use controller::JointVector;
 use controller::model::ArmModel;
-use sim_arm::server::{Config, Sweep, run};
+use sim_arm::server::{Config, Sweep};
 use sim_arm::unit::UnitParams;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -22,7 +22,7 @@ struct Cli {
     #[arg(long, value_parser = bridge::parse::floats_arg::<7>, allow_hyphen_values = true)]
     q0: Option<[f64; 7]>,
     /// Status rate (Hz): 400 as RRC's servo-level interface, 1000 as KUKA FRI.
-    #[arg(long, default_value_t = 400.0)]
+    #[arg(long, default_value_t = 400.0, value_parser = bridge::parse::unit_rate_arg)]
     rate: f64,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
@@ -52,7 +52,7 @@ struct Cli {
     #[arg(long)]
     sweep: Option<String>,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = bridge::parse::seconds_arg)]
     duration: Option<f64>,
     /// Write the run's counters as JSON here at exit.
     #[arg(long)]
@@ -76,8 +76,19 @@ fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
     Ok(Sweep { joint: joint - 1, amplitude, period })
 }
 
-fn main() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+/// Errors print as one line of causes, never a backtrace (whatever
+/// `RUST_BACKTRACE` says): they are the user's to act on.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim-arm: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     let model = ArmModel::load(&cli.arm).context("loading the arm model")?;
     let q0 = match cli.q0 {
         Some(q) => {
@@ -97,8 +108,10 @@ fn main() -> anyhow::Result<()> {
     );
     anyhow::ensure!(cli.jump_periods.is_finite() && cli.jump_periods > 0.0, "--jump-periods must be > 0");
     let duration = match cli.duration {
-        Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
-        Some(_) => anyhow::bail!("--duration must be > 0"),
+        Some(d) => Some(
+            Duration::try_from_secs_f64(d)
+                .map_err(|_| anyhow::anyhow!("--duration {d} s is out of range"))?,
+        ),
         None => None,
     };
     let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
@@ -130,7 +143,7 @@ fn main() -> anyhow::Result<()> {
         sweep,
         realtime: cli.realtime,
     };
-    let stats = run(cfg, Arc::clone(&stop))?;
+    let stats = sim_arm::server::run(cfg, Arc::clone(&stop))?;
     stop.store(true, Ordering::Relaxed);
     let _ = watcher.join();
     eprintln!("sim-arm: {}", serde_json::to_string(&stats)?);

@@ -35,9 +35,19 @@ fn help_explains_every_option_and_bad_input_is_refused() {
         (vec!["--arm", "iiwa14", "--q0", "0,3,0,0,0,0,0"], "joint 2"),
         (vec!["--sweep", "9:0.1:2"], "--sweep"),
         (vec!["--lcm-url", "tcp://x:1"], "udpm"),
+        (vec!["--rate", "1e-300"], "--rate"),
+        (vec!["--duration", "1e300"], "--duration"),
+        (vec!["--duration", "1e19"], "--duration"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_sim-arm")).args(&args).output().unwrap();
+        // Errors are one line of causes, never a panic or a backtrace.
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
+            .args(&args)
+            .env("RUST_BACKTRACE", "1")
+            .output()
+            .unwrap();
         assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked") && !err.contains("stack backtrace"), "{args:?}: {err}");
         assert!(
             String::from_utf8_lossy(&out.stderr).contains(needle),
             "{args:?}: {}",

@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// How long to run (s); default: the diamond's duration plus 3 s.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::parse::seconds_arg)]
     pub duration: Option<f64>,
     /// Write the run's summary as JSON (the `bridge run` keys plus min_clearance_m and max_intrusion_m per object).
     #[arg(long)]

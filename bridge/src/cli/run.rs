@@ -83,7 +83,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::parse::seconds_arg)]
     pub duration: Option<f64>,
     /// Record every message in and out as an LCM event log.
     #[arg(long)]
@@ -261,6 +261,30 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         );
         other_arms.push((channel.to_owned(), arm));
     }
+    // LCM channel names are at most 63 bytes: refuse a longer one now
+    // rather than never sending on it.
+    let prefix_longest = format!("{}_PARAMETERS", args.report_prefix);
+    for (flag, name) in [
+        ("--status-channel", args.status_channel.as_str()),
+        ("--command-channel", &args.command_channel),
+        ("--teleop-channel", &args.teleop_channel),
+        ("--parameter-channel", &args.parameter_channel),
+        ("--trajectory-channel", &args.trajectory_channel),
+        ("--report-prefix (with _PARAMETERS)", &prefix_longest),
+    ] {
+        anyhow::ensure!(
+            !name.is_empty() && name.len() <= crate::lcm::datagram::MAX_CHANNEL && !name.contains('\0'),
+            "{flag} `{name}`: an LCM channel name is 1 to {} bytes without NUL",
+            crate::lcm::datagram::MAX_CHANNEL
+        );
+    }
+    for (c, _) in &other_arms {
+        anyhow::ensure!(
+            c.len() <= crate::lcm::datagram::MAX_CHANNEL,
+            "--follow channel `{c}` is longer than {} bytes",
+            crate::lcm::datagram::MAX_CHANNEL
+        );
+    }
     let allow = if args.safety.allow_from.is_empty() {
         crate::trust::AllowList::local()
     } else {
@@ -278,8 +302,10 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         report_prefix: args.report_prefix.clone(),
         report_every: args.report_every,
         duration: match args.duration {
-            Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
-            Some(d) => anyhow::bail!("--duration must be > 0, got {d}"),
+            Some(d) => Some(
+                Duration::try_from_secs_f64(d)
+                    .map_err(|_| anyhow::anyhow!("--duration {d} s is out of range"))?,
+            ),
             None => None,
         },
         record: args.record.clone(),

@@ -224,7 +224,13 @@ struct Partial {
     from: SocketAddr,
     seq: u32,
     channel: Option<String>,
-    data: Vec<u8>,
+    /// The declared message size (nothing of it is allocated until the
+    /// fragments arrive: a forged header costs only what was received).
+    size: usize,
+    /// The fragments received: (offset, bytes).
+    pieces: Vec<(usize, Vec<u8>)>,
+    /// Bytes held in `pieces`.
+    held: usize,
     count: u16,
     seen: Vec<bool>,
     received: u16,
@@ -251,6 +257,10 @@ pub struct Reassembler {
 }
 
 const MAX_PARTIALS: usize = 16;
+
+/// The most bytes all partial messages together may hold; beyond it the
+/// oldest are dropped (counted as stale).
+pub const MAX_HELD_BYTES: usize = 16 * 1024 * 1024;
 const STALE_AFTER: u64 = 4096;
 
 impl Reassembler {
@@ -289,7 +299,9 @@ impl Reassembler {
                             from,
                             seq,
                             channel: None,
-                            data: vec![0; msg_size as usize],
+                            size: msg_size as usize,
+                            pieces: Vec::new(),
+                            held: 0,
                             count,
                             seen: vec![false; count as usize],
                             received: 0,
@@ -299,9 +311,9 @@ impl Reassembler {
                     }
                 };
                 let p = &mut self.partials[i];
-                if p.count != count || p.data.len() != msg_size as usize || p.seen[index as usize] {
+                if p.count != count || p.size != msg_size as usize || p.seen[index as usize] {
                     self.counts.fragment_inconsistent += 1;
-                    if p.count != count || p.data.len() != msg_size as usize {
+                    if p.count != count || p.size != msg_size as usize {
                         self.partials.remove(i);
                     }
                     return None;
@@ -312,13 +324,23 @@ impl Reassembler {
                 if let Some(c) = channel {
                     p.channel = Some(c.to_owned());
                 }
-                p.data[offset as usize..offset as usize + data.len()].copy_from_slice(data);
+                p.pieces.push((offset as usize, data.to_vec()));
+                p.held += data.len();
                 if p.received == p.count {
                     let p = self.partials.remove(i)?;
+                    // Every byte of the message, once.
+                    if p.held != p.size {
+                        self.counts.fragment_inconsistent += 1;
+                        return None;
+                    }
+                    let mut whole = vec![0u8; p.size];
+                    for (at, bytes) in &p.pieces {
+                        whole[*at..*at + bytes.len()].copy_from_slice(bytes);
+                    }
                     match p.channel {
                         Some(channel) => {
                             self.counts.messages += 1;
-                            Some(Message { channel, data: p.data, from })
+                            Some(Message { channel, data: whole, from })
                         }
                         None => {
                             self.counts.fragment_inconsistent += 1;
@@ -326,10 +348,23 @@ impl Reassembler {
                         }
                     }
                 } else {
+                    // The memory cap over every partial message: oldest first.
+                    let mut total: usize = self.partials.iter().map(|p| p.held).sum();
+                    while total > MAX_HELD_BYTES && self.partials.len() > 1 {
+                        if let Some(old) = self.partials.pop_front() {
+                            total -= old.held;
+                            self.counts.stale += 1;
+                        }
+                    }
                     None
                 }
             }
         }
+    }
+
+    /// Bytes all partial messages hold now.
+    pub fn held_bytes(&self) -> usize {
+        self.partials.iter().map(|p| p.held).sum()
     }
 }
 
@@ -388,6 +423,29 @@ mod tests {
         let mut r = Reassembler::default();
         let got = out.iter().filter_map(|x| r.push(addr(), x)).next().unwrap(); // ok: unit test
         assert_eq!(got.data.len(), 3 * FRAGMENT_MAX_PAYLOAD - 2);
+    }
+
+    #[test]
+    fn partial_messages_cost_the_bytes_received_not_the_bytes_declared() {
+        // The first fragment of a 4 MB message from 16 senders: each holds
+        // one fragment's bytes, not 4 MB.
+        let big = vec![7u8; 4 * 1024 * 1024];
+        let mut frags = Vec::new();
+        build(1, "BIG", &big, &mut frags).unwrap_or_else(|e| panic!("{e}"));
+        let mut r = Reassembler::default();
+        for k in 0..16u16 {
+            let from = SocketAddr::from(([127, 0, 0, 1], 9000 + k));
+            assert!(r.push(from, &frags[0]).is_none());
+        }
+        let one = frags[0].len();
+        assert!(r.held_bytes() <= 16 * one, "{} bytes held", r.held_bytes());
+        // All of one sender's fragments still make the message.
+        let from = SocketAddr::from(([127, 0, 0, 1], 9000));
+        let mut got = None;
+        for f in &frags[1..] {
+            got = got.or(r.push(from, f));
+        }
+        assert_eq!(got.map(|m| m.data.len()), Some(big.len()));
     }
 
     #[test]

@@ -29,6 +29,8 @@ pub enum LogError {
     BadChannel(i64),
     #[error("log ends inside an event")]
     Truncated,
+    #[error("no event sync word in {0} bytes: not an LCM log")]
+    NoSync(u64),
 }
 
 /// Writes events, numbering them from 0.
@@ -72,14 +74,23 @@ pub struct LogReader<R: Read> {
     input: R,
     /// Bytes skipped looking for a sync word.
     pub skipped: u64,
+    /// Events skipped because their header was corrupt (impossible
+    /// lengths, a channel that is not UTF-8): reading goes on at the next
+    /// sync word.
+    pub corrupt: u64,
 }
 
-/// Largest event data accepted (LCM messages are far smaller).
-const MAX_DATA: i32 = 256 * 1024 * 1024;
+/// Largest event data accepted (the largest LCM message standoff
+/// reassembles is 64 MB).
+const MAX_DATA: i32 = 64 * 1024 * 1024;
+
+/// Bytes searched for a sync word before the input is judged not a log
+/// (`/dev/zero` and other endless inputs stop here).
+pub const MAX_SYNC_SEARCH: u64 = 64 * 1024 * 1024;
 
 impl<R: Read> LogReader<R> {
     pub fn new(input: R) -> Self {
-        LogReader { input, skipped: 0 }
+        LogReader { input, skipped: 0, corrupt: 0 }
     }
 
     fn read_exact_or_eof(&mut self, buf: &mut [u8]) -> Result<bool, LogError> {
@@ -98,41 +109,53 @@ impl<R: Read> LogReader<R> {
 
     /// The next event, or `None` at the end of the log.
     pub fn next_event(&mut self) -> Result<Option<Event>, LogError> {
-        // Find the sync word.
-        let mut w = [0u8; 4];
-        if !self.read_exact_or_eof(&mut w)? {
-            return Ok(None);
-        }
-        while u32::from_be_bytes(w) != SYNC {
-            let mut b = [0u8; 1];
-            if !self.read_exact_or_eof(&mut b)? {
-                self.skipped += 4;
+        loop {
+            // Find the sync word.
+            let mut w = [0u8; 4];
+            if !self.read_exact_or_eof(&mut w)? {
                 return Ok(None);
             }
-            w = [w[1], w[2], w[3], b[0]];
-            self.skipped += 1;
+            let mut searched = 0u64;
+            while u32::from_be_bytes(w) != SYNC {
+                let mut b = [0u8; 1];
+                if !self.read_exact_or_eof(&mut b)? {
+                    self.skipped += 4;
+                    return Ok(None);
+                }
+                w = [w[1], w[2], w[3], b[0]];
+                self.skipped += 1;
+                searched += 1;
+                if searched > MAX_SYNC_SEARCH {
+                    return Err(LogError::NoSync(searched));
+                }
+            }
+            let mut head = [0u8; 24];
+            if !self.read_exact_or_eof(&mut head)? {
+                return Err(LogError::Truncated);
+            }
+            let number = i64::from_be_bytes(head[0..8].try_into().unwrap_or([0; 8]));
+            let utime = i64::from_be_bytes(head[8..16].try_into().unwrap_or([0; 8]));
+            let clen = i32::from_be_bytes(head[16..20].try_into().unwrap_or([0; 4]));
+            let dlen = i32::from_be_bytes(head[20..24].try_into().unwrap_or([0; 4]));
+            if !(0..=4096).contains(&clen) || !(0..=MAX_DATA).contains(&dlen) {
+                // A corrupt header (or a sync word inside some data): go on
+                // at the next sync word.
+                self.corrupt += 1;
+                continue;
+            }
+            let mut channel = vec![0u8; clen as usize];
+            let mut data = vec![0u8; dlen as usize];
+            if !(self.read_exact_or_eof(&mut channel)? || clen == 0) {
+                return Err(LogError::Truncated);
+            }
+            if !(self.read_exact_or_eof(&mut data)? || dlen == 0) {
+                return Err(LogError::Truncated);
+            }
+            match String::from_utf8(channel) {
+                Ok(channel) => return Ok(Some(Event { number, utime, channel, data })),
+                Err(_) => self.corrupt += 1,
+            }
         }
-        let mut head = [0u8; 24];
-        if !self.read_exact_or_eof(&mut head)? {
-            return Err(LogError::Truncated);
-        }
-        let number = i64::from_be_bytes(head[0..8].try_into().unwrap_or([0; 8]));
-        let utime = i64::from_be_bytes(head[8..16].try_into().unwrap_or([0; 8]));
-        let clen = i32::from_be_bytes(head[16..20].try_into().unwrap_or([0; 4]));
-        let dlen = i32::from_be_bytes(head[20..24].try_into().unwrap_or([0; 4]));
-        if !(0..=4096).contains(&clen) || !(0..=MAX_DATA).contains(&dlen) {
-            return Err(LogError::BadLengths { number, channel: clen, data: dlen });
-        }
-        let mut channel = vec![0u8; clen as usize];
-        let mut data = vec![0u8; dlen as usize];
-        if !(self.read_exact_or_eof(&mut channel)? || clen == 0) {
-            return Err(LogError::Truncated);
-        }
-        if !(self.read_exact_or_eof(&mut data)? || dlen == 0) {
-            return Err(LogError::Truncated);
-        }
-        let channel = String::from_utf8(channel).map_err(|_| LogError::BadChannel(number))?;
-        Ok(Some(Event { number, utime, channel, data }))
     }
 }
 
@@ -154,6 +177,26 @@ mod tests {
         assert_eq!((b.number, b.channel.as_str(), b.data.len()), (1, "BB", 0));
         assert!(r.next_event().unwrap().is_none()); // ok: unit test
         assert_eq!(r.skipped, 3);
+    }
+
+    #[test]
+    fn a_corrupt_event_is_skipped_and_an_endless_input_is_refused() {
+        let mut w = LogWriter::new(Vec::new());
+        w.write(1, "A", b"one").unwrap(); // ok: unit test
+        w.write(2, "B", b"two").unwrap(); // ok: unit test
+        w.write(3, "C", b"three").unwrap(); // ok: unit test
+        let mut bytes = w.into_inner();
+        // Event 1's data length becomes -1.
+        let second = 28 + 1 + 3;
+        bytes[second + 24..second + 28].copy_from_slice(&(-1i32).to_be_bytes());
+        let mut r = LogReader::new(bytes.as_slice());
+        let names: Vec<String> =
+            std::iter::from_fn(|| r.next_event().ok().flatten()).map(|e| e.channel).collect();
+        assert_eq!(names, ["A", "C"]);
+        assert_eq!(r.corrupt, 1);
+        // An input of zeros that never ends.
+        let mut zeros = LogReader::new(io::repeat(0));
+        assert!(matches!(zeros.next_event(), Err(LogError::NoSync(_))));
     }
 
     #[test]
