@@ -5,6 +5,8 @@
 //! Test support: a failing set-up panics with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+pub mod proxy;
+
 use bridge::lcm::datagram::Reassembler;
 use bridge::lcm::transport::{LcmUrl, std_socket};
 use controller::model::ArmModel;

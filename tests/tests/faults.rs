@@ -1,0 +1,237 @@
+//! The fault matrix on real sockets: `sim-arm` on one LCM URL, `bridge run`
+//! and the hand controller on another, and the fault-injection proxy
+//! (`standoff_tests::proxy`) between them. The operator pushes the tool
+//! down onto a box (avoidance acting: a 10 cm stand-off) slowly (5 cm/s)
+//! or fast (25 cm/s) while the link misbehaves. Every verdict comes from
+//! the unit's own status stream, recorded on the unit's side of the proxy:
+//! clearance never below the stand-off − 0.5 cm, no joint faster than its
+//! limit, no command refused, and servoing again soon after a blackout.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::types::ServoStatus;
+use controller::JointVector;
+use controller::detection::Detector;
+use controller::scene::Scene;
+use standoff_tests::proxy::{Impair, Proxy};
+use standoff_tests::{Monitor, floor_scene, spawn, tmp};
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+/// Which direction a blackout cuts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cut {
+    Commands,
+    Statuses,
+    Both,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Case {
+    name: &'static str,
+    port: u16,
+    speed: f64,
+    up: Impair,
+    down: Impair,
+    /// A blackout from 1.5 s into the push, this long.
+    blackout: Option<(Cut, f64)>,
+}
+
+fn impair(loss: f64, jitter: f64, reorder: bool, duplicate: f64) -> Impair {
+    Impair { loss, jitter, reorder, duplicate, late: 0.01, ..Impair::default() }
+}
+
+fn run(c: Case) {
+    let dir = tmp(&format!("faults-{}", c.port));
+    let unit_url = format!("udpm://239.255.76.67:{}?ttl=0", c.port);
+    let bridge_url = format!("udpm://239.255.76.67:{}?ttl=0", c.port + 100);
+    let scene = floor_scene(&dir);
+    let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
+    let monitor = Monitor::new(&unit_url);
+    let proxy =
+        Proxy::start(&unit_url, &bridge_url, "STANDOFF_STATUS", "STANDOFF_COMMAND", u64::from(c.port));
+    *proxy.up.impair.lock().unwrap() = c.up;
+    *proxy.down.impair.lock().unwrap() = c.down;
+    let mut arm = spawn(
+        "sim-arm",
+        &["--lcm-url", &unit_url, "--duration", "60", "--stats-json", arm_stats.to_str().unwrap()],
+    );
+    let mut br = spawn(
+        "bridge",
+        &[
+            "run",
+            "--lcm-url",
+            &bridge_url,
+            "--scene",
+            scene.to_str().unwrap(),
+            "--duration",
+            "60",
+            "--stats-json",
+            bridge_stats.to_str().unwrap(),
+        ],
+    );
+    let servoing = |s: &ServoStatus| s.state == ServoStatus::STATE_SERVOING;
+    let statuses = || -> Vec<(f64, ServoStatus)> {
+        monitor
+            .on("STANDOFF_STATUS")
+            .iter()
+            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
+            .collect()
+    };
+    assert!(
+        monitor.wait_for("STANDOFF_STATUS", 15.0, |s| s
+            .iter()
+            .rev()
+            .take(20)
+            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok())
+            .any(|s| servoing(&s))),
+        "{}: the loop never servoed",
+        c.name
+    );
+    // The push: 0.3 m down at the case's speed, then 1 s more held down.
+    let push = 0.35 / c.speed + 1.0;
+    let script = dir.join("down.toml");
+    std::fs::write(
+        &script,
+        format!("[[segment]]\nrate = [0.0, 0.0, {}, 0.0, 0.0, 0.0, 0.0]\nduration = {push}\n", -c.speed),
+    )
+    .unwrap();
+    let mut hc = spawn("hand-controller", &["--lcm-url", &bridge_url, "--script", script.to_str().unwrap()]);
+    let t_push = monitor.now();
+    let mut cut_end = None;
+    if let Some((cut, secs)) = c.blackout {
+        std::thread::sleep(Duration::from_secs_f64(1.5));
+        let dirs: Vec<_> = match cut {
+            Cut::Commands => vec![&proxy.down],
+            Cut::Statuses => vec![&proxy.up],
+            Cut::Both => vec![&proxy.up, &proxy.down],
+        };
+        dirs.iter().for_each(|d| d.blackout.store(true, Ordering::Relaxed));
+        std::thread::sleep(Duration::from_secs_f64(secs));
+        dirs.iter().for_each(|d| d.blackout.store(false, Ordering::Relaxed));
+        cut_end = Some(monitor.now());
+    }
+    assert!(hc.0.wait().unwrap().success());
+    let t_end = monitor.now();
+    // Back in SERVOING after the blackout: the first servoing status after it.
+    let recovery = cut_end.map(|e| {
+        let after = |m: &standoff_tests::Seen| {
+            m.t > e && bridge::lcm::decode::<ServoStatus>(&m.data).is_ok_and(|s| servoing(&s))
+        };
+        monitor.wait_for("STANDOFF_STATUS", 5.0, |seen| seen.iter().any(after));
+        statuses().iter().find(|(t, s)| *t > e && servoing(s)).map_or(f64::INFINITY, |(t, _)| t - e)
+    });
+    for p in [&mut br, &mut arm] {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
+        assert!(p.0.wait().unwrap().success());
+    }
+    // The verdicts, on the unit's own statuses.
+    let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
+    let v_max = db.arms[0].model.v_max;
+    let mut det = Detector::new(&db);
+    let (mut least, mut speed) = (f64::INFINITY, 0.0f64);
+    let st = statuses();
+    for (t, s) in st.iter().filter(|(t, _)| (t_push..t_end).contains(t)) {
+        let q = JointVector::from_iterator(s.position.iter().copied());
+        db.set_joints(0, &q).unwrap();
+        if let Some(p) =
+            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
+        {
+            least = least.min(p.distance);
+        }
+        for (i, v) in s.velocity.iter().enumerate() {
+            speed = speed.max(v.abs() / v_max[i]);
+        }
+        let _ = t;
+    }
+    let j = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
+    let counts = |d: &standoff_tests::proxy::Direction| {
+        let c = &d.counts;
+        (
+            c.forwarded.load(Ordering::Relaxed),
+            c.dropped.load(Ordering::Relaxed),
+            c.duplicated.load(Ordering::Relaxed),
+            c.blacked_out.load(Ordering::Relaxed),
+        )
+    };
+    eprintln!(
+        "| {} | {:.2} cm | {:.2} | {} | {} | {} | {} | up {:?} down {:?} (forwarded, dropped, duplicated, blacked out) |",
+        c.name,
+        least * 100.0,
+        speed,
+        n(&arm, "commands_refused"),
+        n(&arm, "watchdog_trips"),
+        recovery.map_or("—".to_owned(), |r| format!("{:.0} ms", r * 1e3)),
+        n(&br, "guard_cycles"),
+        counts(&proxy.up),
+        counts(&proxy.down),
+    );
+    assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
+    assert!(speed <= 1.0 + 1e-9, "{}: a joint at {speed} of its limit", c.name);
+    assert_eq!(n(&arm, "commands_refused"), 0, "{}: {arm}", c.name);
+    if let Some(r) = recovery {
+        // 50 ms on an idle host; a loaded CI host stalls processes for more.
+        assert!(r <= 0.25, "{}: servoing again {:.0} ms after the blackout", c.name, r * 1e3);
+    }
+}
+
+fn case(
+    name: &'static str,
+    port: u16,
+    speed: f64,
+    up: Impair,
+    down: Impair,
+    blackout: Option<(Cut, f64)>,
+) -> Case {
+    Case { name, port, speed, up, down, blackout }
+}
+
+const NONE: Impair = Impair { loss: 0.0, delay: 0.0, jitter: 0.0, reorder: false, duplicate: 0.0, late: 0.0 };
+
+#[test]
+fn a_clean_link_through_the_proxy() {
+    run(case("none, slow", 18101, 0.05, NONE, NONE, None));
+    run(case("none, fast", 18102, 0.25, NONE, NONE, None));
+}
+
+#[test]
+fn loss_on_both_directions() {
+    run(case(
+        "10 % loss each way, fast",
+        18103,
+        0.25,
+        impair(0.1, 0.0, false, 0.0),
+        impair(0.1, 0.0, false, 0.0),
+        None,
+    ));
+    run(case(
+        "30 % loss each way, slow",
+        18104,
+        0.05,
+        impair(0.3, 0.0, false, 0.0),
+        impair(0.3, 0.0, false, 0.0),
+        None,
+    ));
+}
+
+#[test]
+fn jitter_reordering_and_duplicates() {
+    let j = impair(0.0, 0.005, false, 0.0);
+    let jr = impair(0.0, 0.005, true, 0.0);
+    let d = impair(0.0, 0.0, false, 0.2);
+    run(case("5 ± 5 ms jitter each way, fast", 18105, 0.25, j, j, None));
+    run(case("5 ± 5 ms jitter with reordering, fast", 18106, 0.25, jr, jr, None));
+    run(case("20 % duplicates (10 ms late) each way, fast", 18107, 0.25, d, d, None));
+}
+
+#[test]
+fn blackouts_of_commands_statuses_and_both() {
+    run(case("commands out 3 s, fast", 18108, 0.25, NONE, NONE, Some((Cut::Commands, 3.0))));
+    run(case("commands out 0.3 s, slow", 18109, 0.05, NONE, NONE, Some((Cut::Commands, 0.3))));
+    run(case("statuses out 0.3 s, fast", 18110, 0.25, NONE, NONE, Some((Cut::Statuses, 0.3))));
+    run(case("both out 3 s, fast", 18111, 0.25, NONE, NONE, Some((Cut::Both, 3.0))));
+}
