@@ -186,8 +186,12 @@ impl ArmUnit {
     /// Take one command (every command received is taken, in order; one
     /// not newer than the last taken from this peer is dropped unapplied).
     pub fn command(&mut self, c: &ServoCommand, dt: f64) -> Result<(), Refusal> {
+        // Only while servoing: a unit that holds (after its watchdog, a
+        // HOLD, a start) takes a new numbering, as from a bridge restarted
+        // behind a relay that keeps its source port.
         if let Some(last) = self.peer_last
             && c.sequence <= last
+            && self.state == UnitState::Servoing
         {
             self.counts.stale += 1;
             return Err(Refusal::Stale { sequence: c.sequence, last });

@@ -108,6 +108,7 @@ fn bridge_run_refuses_unsafe_or_impossible_settings_before_it_starts() {
         (vec!["run", "--report-prefix", long.as_str()], "63 bytes"),
         (vec!["run", "--allow-from", "10.0.0.0/40"], "--allow-from"),
         (vec!["demo", "--duration", "1e300"], "--duration"),
+        (vec!["run", "--ki", "80"], "Popov"),
     ] {
         let (code, out, err) = bridge(&args);
         assert_eq!(code, 2, "{args:?}: {out}{err}");

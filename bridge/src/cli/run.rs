@@ -130,6 +130,10 @@ pub struct SafetyArgs {
     /// anyone on the network could send one).
     #[arg(long)]
     pub allow_remote_avoidance_off: bool,
+    /// Accept gains outside the Popov-stable range for the stated inner
+    /// loop (a = 40, b = 400: `docs/avoidance.md`; check with `bridge stability`).
+    #[arg(long)]
+    pub allow_unstable_gains: bool,
     /// Take teleop, trajectory and parameter commands from these sources:
     /// ADDRESS, ADDRESS/BITS, `local` (this host) or `any` (repeatable;
     /// default: this host only).
@@ -148,6 +152,7 @@ impl Default for SafetyArgs {
             stop_deceleration: g.stop_deceleration,
             no_guard: false,
             allow_remote_avoidance_off: false,
+            allow_unstable_gains: false,
             allow_from: Vec::new(),
         }
     }
@@ -168,6 +173,11 @@ impl SafetyArgs {
         Ok(g)
     }
 }
+
+/// The inner loop the gains are checked against (a = 2ξω, b = ω²; ξ = 1,
+/// ω = 20 rad/s, `docs/avoidance.md`).
+pub const INNER_A: f64 = 40.0;
+pub const INNER_B: f64 = 400.0;
 
 /// `portions` | `paper` (for `--zone-rule`).
 pub fn zone_rule_arg(s: &str) -> Result<controller::detection::ZoneRule, String> {
@@ -227,6 +237,21 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
         ..AvoidanceParams::default()
     };
     avoidance.loops.d_k = positive("--d-k", args.d_k)?;
+    // The PI gains must keep the loop Popov-stable (eqs. 19–21) with the
+    // inner loop we state (a = 2ξω = 40, b = ω² = 400: `docs/avoidance.md`).
+    let popov = controller::avoidance::stability::Loop::new(INNER_A, INNER_B, args.kp, args.ki)
+        .map_err(|e| anyhow::anyhow!("--kp/--ki: {e}"))?
+        .popov();
+    anyhow::ensure!(
+        popov.gain_range_stable || args.safety.allow_unstable_gains,
+        "--kp {} --ki {}: k_max = {:.3} ≤ 1, outside the Popov-stable range for the inner loop a = {INNER_A}, b = {INNER_B} \
+         (`bridge stability --a {INNER_A} --b {INNER_B} --kp {} --ki {}`); --allow-unstable-gains to run anyway",
+        args.kp,
+        args.ki,
+        popov.k_max.unwrap_or(f64::INFINITY),
+        args.kp,
+        args.ki
+    );
     if let (Some(d), t) = (avoidance.stand_off, db.threshold) {
         anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
     }
