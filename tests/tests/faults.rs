@@ -23,6 +23,12 @@ enum Cut {
     Commands,
     Statuses,
     Both,
+    /// Not the link: the bridge is stopped (SIGSTOP) for the time, then continued.
+    StopBridge,
+    /// The bridge is killed, and a new one started after the time.
+    RestartBridge,
+    /// The hand controller is killed mid-motion (the time is ignored).
+    KillHand,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -55,20 +61,23 @@ fn run(c: Case) {
         "sim-arm",
         &["--lcm-url", &unit_url, "--duration", "60", "--stats-json", arm_stats.to_str().unwrap()],
     );
-    let mut br = spawn(
-        "bridge",
-        &[
-            "run",
-            "--lcm-url",
-            &bridge_url,
-            "--scene",
-            scene.to_str().unwrap(),
-            "--duration",
-            "60",
-            "--stats-json",
-            bridge_stats.to_str().unwrap(),
-        ],
-    );
+    let bridge = |stats: &std::path::Path| {
+        spawn(
+            "bridge",
+            &[
+                "run",
+                "--lcm-url",
+                &bridge_url,
+                "--scene",
+                scene.to_str().unwrap(),
+                "--duration",
+                "60",
+                "--stats-json",
+                stats.to_str().unwrap(),
+            ],
+        )
+    };
+    let mut br = bridge(&bridge_stats);
     let servoing = |s: &ServoStatus| s.state == ServoStatus::STATE_SERVOING;
     let statuses = || -> Vec<(f64, ServoStatus)> {
         monitor
@@ -98,21 +107,92 @@ fn run(c: Case) {
     let mut hc = spawn("hand-controller", &["--lcm-url", &bridge_url, "--script", script.to_str().unwrap()]);
     let t_push = monitor.now();
     let mut cut_end = None;
+    let mut killed_hand = None;
+    let signal = |p: &standoff_tests::Proc, sig| {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(p.0.id() as i32, sig) };
+    };
     if let Some((cut, secs)) = c.blackout {
-        std::thread::sleep(Duration::from_secs_f64(1.5));
-        let dirs: Vec<_> = match cut {
-            Cut::Commands => vec![&proxy.down],
-            Cut::Statuses => vec![&proxy.up],
-            Cut::Both => vec![&proxy.up, &proxy.down],
-        };
-        dirs.iter().for_each(|d| d.blackout.store(true, Ordering::Relaxed));
-        std::thread::sleep(Duration::from_secs_f64(secs));
-        dirs.iter().for_each(|d| d.blackout.store(false, Ordering::Relaxed));
-        cut_end = Some(monitor.now());
+        std::thread::sleep(Duration::from_secs_f64(if cut == Cut::KillHand { 1.0 } else { 1.5 }));
+        match cut {
+            Cut::StopBridge => {
+                signal(&br, libc::SIGSTOP);
+                std::thread::sleep(Duration::from_secs_f64(secs));
+                signal(&br, libc::SIGCONT);
+            }
+            Cut::RestartBridge => {
+                drop(br);
+                cut_end = Some(monitor.now());
+                std::thread::sleep(Duration::from_secs_f64(secs));
+                br = bridge(&bridge_stats);
+                // The fault ends when the new bridge's first command reaches the unit.
+                let spawned = monitor.now();
+                assert!(
+                    monitor.wait_for("STANDOFF_COMMAND", 15.0, |m| m.iter().any(|m| m.t > spawned)),
+                    "{}: the restarted bridge never commanded",
+                    c.name
+                );
+            }
+            Cut::KillHand => {
+                killed_hand = Some(monitor.now());
+                let _ = hc.0.kill();
+            }
+            _ => {
+                let dirs: Vec<_> = match cut {
+                    Cut::Commands => vec![&proxy.down],
+                    Cut::Statuses => vec![&proxy.up],
+                    _ => vec![&proxy.up, &proxy.down],
+                };
+                dirs.iter().for_each(|d| d.blackout.store(true, Ordering::Relaxed));
+                std::thread::sleep(Duration::from_secs_f64(secs));
+                dirs.iter().for_each(|d| d.blackout.store(false, Ordering::Relaxed));
+            }
+        }
+        if cut == Cut::RestartBridge {
+            let spawned_at = cut_end.unwrap_or(0.0);
+            cut_end = monitor
+                .on("STANDOFF_COMMAND")
+                .iter()
+                .map(|m| m.t)
+                .filter(|t| *t > spawned_at)
+                .reduce(f64::min);
+        } else if cut != Cut::KillHand {
+            cut_end = Some(monitor.now());
+        }
     }
-    assert!(hc.0.wait().unwrap().success());
+    if killed_hand.is_some() {
+        let _ = hc.0.wait();
+        // Give the dead-man time to act and the arm to settle, by the unit's statuses.
+        let t = monitor.now() + 1.0;
+        monitor.wait_for("STANDOFF_STATUS", 5.0, |s| s.last().is_some_and(|m| m.t > t));
+    } else {
+        assert!(hc.0.wait().unwrap().success());
+    }
     let t_end = monitor.now();
     // Back in SERVOING after the blackout: the first servoing status after it.
+    if std::env::var_os("FAULTS_TRACE").is_some()
+        && let Some(e) = cut_end
+    {
+        for m in monitor.on("STANDOFF_COMMAND").iter().filter(|m| m.t > e).take(5) {
+            let c = bridge::lcm::decode::<bridge::lcm::types::ServoCommand>(&m.data).unwrap();
+            eprintln!(
+                "cmd t {:.3} seq {} mode {} answers {}",
+                m.t - e,
+                c.sequence,
+                c.mode,
+                c.status_sequence
+            );
+        }
+        for (t, s) in statuses().iter().filter(|(t, _)| *t > e).take(12) {
+            eprintln!(
+                "status t {:.3} state {} applied {} msg {}",
+                t - e,
+                s.state,
+                s.command_sequence,
+                s.message
+            );
+        }
+    }
     let recovery = cut_end.map(|e| {
         let after = |m: &standoff_tests::Seen| {
             m.t > e && bridge::lcm::decode::<ServoStatus>(&m.data).is_ok_and(|s| servoing(&s))
@@ -131,9 +211,20 @@ fn run(c: Case) {
     let mut det = Detector::new(&db);
     let (mut least, mut speed) = (f64::INFINITY, 0.0f64);
     let st = statuses();
+    // After a killed hand controller: how far the tool moves once the
+    // dead-man (100 ms) has had its time.
+    let mut tip_at_deadman = None;
+    let mut coast = 0.0f64;
     for (t, s) in st.iter().filter(|(t, _)| (t_push..t_end).contains(t)) {
         let q = JointVector::from_iterator(s.position.iter().copied());
         db.set_joints(0, &q).unwrap();
+        if let Some(k) = killed_hand
+            && *t >= k + 0.1
+        {
+            let tip = db.arms[0].pose.t;
+            let first = *tip_at_deadman.get_or_insert(tip);
+            coast = coast.max((tip - first).norm());
+        }
         if let Some(p) =
             det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
         {
@@ -148,6 +239,9 @@ fn run(c: Case) {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
     };
     let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    if std::env::var_os("FAULTS_TRACE").is_some() {
+        eprintln!("sim-arm {arm}");
+    }
     let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
     let counts = |d: &standoff_tests::proxy::Direction| {
         let c = &d.counts;
@@ -170,6 +264,11 @@ fn run(c: Case) {
         counts(&proxy.up),
         counts(&proxy.down),
     );
+    if killed_hand.is_some() {
+        eprintln!("{}: after the dead-man's 100 ms the tool coasted {:.2} cm", c.name, coast * 100.0);
+        // The arm lags its command by v·2/ω (1/15 s at 5 cm/s: 3.3 mm).
+        assert!(coast < 0.005, "{}: the tool went on {:.2} cm after the dead-man", c.name, coast * 100.0);
+    }
     assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
     assert!(speed <= 1.0 + 1e-9, "{}: a joint at {speed} of its limit", c.name);
     assert_eq!(n(&arm, "commands_refused"), 0, "{}: {arm}", c.name);
@@ -226,6 +325,29 @@ fn jitter_reordering_and_duplicates() {
     run(case("5 ± 5 ms jitter each way, fast", 18105, 0.25, j, j, None));
     run(case("5 ± 5 ms jitter with reordering, fast", 18106, 0.25, jr, jr, None));
     run(case("20 % duplicates (10 ms late) each way, fast", 18107, 0.25, d, d, None));
+}
+
+#[test]
+fn one_way_and_light_loss() {
+    let l = impair(0.1, 0.0, false, 0.0);
+    let light = impair(0.01, 0.0, false, 0.0);
+    run(case("10 % loss of statuses only, fast", 18112, 0.25, l, NONE, None));
+    run(case("10 % loss of commands only, fast", 18113, 0.25, NONE, l, None));
+    run(case("1 % loss each way, fast", 18114, 0.25, light, light, None));
+}
+
+#[test]
+fn a_stopped_a_restarted_bridge_and_a_killed_hand_controller() {
+    run(case("bridge stopped (SIGSTOP) 0.5 s, fast", 18115, 0.25, NONE, NONE, Some((Cut::StopBridge, 0.5))));
+    run(case(
+        "bridge killed, restarted 0.3 s later, fast",
+        18116,
+        0.25,
+        NONE,
+        NONE,
+        Some((Cut::RestartBridge, 0.3)),
+    ));
+    run(case("hand controller killed mid-motion, slow", 18117, 0.05, NONE, NONE, Some((Cut::KillHand, 0.0))));
 }
 
 #[test]
