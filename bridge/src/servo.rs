@@ -752,6 +752,17 @@ fn publish_reports(
             let p = pct(h[2]);
             [p.p50, p.p99, p.p999, p.max]
         },
+        stale: stats.stale as i64,
+        old_status: stats.old_status as i64,
+        foreign_status: stats.foreign_status as i64,
+        not_allowed: stats.not_allowed as i64,
+        bad_inputs: (stats.bad_status
+            + stats.bad_teleop
+            + stats.bad_parameters
+            + stats.parameters_refused
+            + stats.bad_trajectory
+            + stats.trajectories_refused) as i64,
+        send_errors: stats.send_errors as i64,
     };
     let msgs: [(String, Vec<u8>); 3] = [
         (format!("{}_DETECTION", cfg.report_prefix), det.to_bytes()),

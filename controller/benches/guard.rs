@@ -66,6 +66,34 @@ fn bench(c: &mut Criterion) {
         eprintln!("{name}: nearest {d:.4} m, {:?}", g.outcome);
         c.bench_function(name, |b| b.iter(|| black_box(g.step(&db, black_box(&q), &q1, Some(d), 0.0025))));
     }
+    // Near, as in the loop: each step starts where the last one ended, so
+    // the start's margins come from the cache (one query a step).
+    {
+        let (db, q) = at(Vec3::new(1.15, 0.0, 1.30));
+        let mut near_db = db.clone();
+        let mut qn = q;
+        for k in 0..200 {
+            let p = at(Vec3::new(1.15, 0.001 * f64::from(k), 1.30));
+            if nearest(&p.0) < 0.08 {
+                near_db = p.0;
+                qn = p.1;
+                break;
+            }
+        }
+        let d = nearest(&near_db);
+        let mut g = Guard::new(&near_db, 0, None, GuardParams::default()).unwrap();
+        let (a, b) = (qn + step * 0.5, qn);
+        g.step(&near_db, &b, &a, Some(d), 0.0025);
+        let mut flip = false;
+        c.bench_function("guard: 8 cm from the bar, steps back and forth (start cached)", |bch| {
+            bch.iter(|| {
+                flip = !flip;
+                let (from, to) = if flip { (&a, &b) } else { (&b, &a) };
+                black_box(g.step(&near_db, black_box(from), to, Some(d), 0.0025))
+            })
+        });
+        eprintln!("cached: {:?}", g.outcome);
+    }
     // Cut: at the floor plus 2 mm, a 3 mm step of the tool into it.
     let mut cut = at(Vec3::new(1.15, 0.0, 1.30));
     for k in 0..250 {

@@ -104,7 +104,7 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
         Constraint::Length(6),
         Constraint::Length(5),
         Constraint::Length(3),
-        Constraint::Min(5),
+        Constraint::Min(6),
     ])
     .split(f.area());
 
@@ -292,6 +292,12 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
             "loop: {} cycles, {} missed, {} overruns; response p99 {:.0} µs, max {:.0} µs; {} reports, {} bad",
             t.cycles, t.missed, t.overruns, t.response_us[1], t.response_us[3], s.messages, s.bad_messages
         )));
+        let link = format!(
+            "unanswered: {} stale, {} old, {} from a 2nd unit · refused: {} not allowed, {} bad · {} send errors",
+            t.stale, t.old_status, t.foreign_status, t.not_allowed, t.bad_inputs, t.send_errors
+        );
+        let worrying = t.foreign_status > 0 || t.not_allowed > 0 || t.send_errors > 0;
+        lines.push(Line::styled(link, Style::new().fg(if worrying { Color::Red } else { Color::Reset })));
     }
     for h in [
         "w/s a/d r/f: ±x ±y ±z   i/k j/l u/o: ±roll ±pitch ±yaw   q/e: ±arm angle   x: stop",
@@ -402,6 +408,11 @@ mod tests {
         assert!(text.contains("stand-off d_r 10.0 cm   detection threshold 30.0 cm (max 40.0)"), "{text}");
         assert!(text.contains("applying perturbations"), "{text}");
         assert!(text.contains("floor 5.0 cm   margin 0.4 cm   cut in 12 cycles"), "{text}");
+        s.timing =
+            Some((LoopTiming { cycles: 400, foreign_status: 3, not_allowed: 2, ..Default::default() }, 0.4));
+        let (text, buf) = screen(&s, &keys);
+        assert!(text.contains("3 from a 2nd unit") && text.contains("2 not allowed"), "{text}");
+        assert_eq!(fg_of(&buf, &text, "unanswered"), Color::Red);
         assert_eq!(fg_of(&buf, &text, "hard guard ACTING"), Color::Red);
         assert!(text.contains("  115.0"), "achieved x in cm: {text}");
         assert!(text.contains("   28.6"), "arm angle 0.5 rad in degrees: {text}");

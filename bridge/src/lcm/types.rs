@@ -408,6 +408,12 @@ pub struct LoopTiming {
     pub compute_us: [f64; 4],
     pub response_us: [f64; 4],
     pub period_us: [f64; 4],
+    pub stale: i64,
+    pub old_status: i64,
+    pub foreign_status: i64,
+    pub not_allowed: i64,
+    pub bad_inputs: i64,
+    pub send_errors: i64,
 }
 
 impl LcmType for LoopTiming {
@@ -423,6 +429,16 @@ impl LcmType for LoopTiming {
         e.f64s(&self.compute_us);
         e.f64s(&self.response_us);
         e.f64s(&self.period_us);
+        for v in [
+            self.stale,
+            self.old_status,
+            self.foreign_status,
+            self.not_allowed,
+            self.bad_inputs,
+            self.send_errors,
+        ] {
+            e.i64(v);
+        }
     }
     fn decode_body_into(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         self.utime = d.i64()?;
@@ -432,6 +448,12 @@ impl LcmType for LoopTiming {
         self.compute_us = d.f64_array()?;
         self.response_us = d.f64_array()?;
         self.period_us = d.f64_array()?;
+        self.stale = d.i64()?;
+        self.old_status = d.i64()?;
+        self.foreign_status = d.i64()?;
+        self.not_allowed = d.i64()?;
+        self.bad_inputs = d.i64()?;
+        self.send_errors = d.i64()?;
         Ok(())
     }
 }
