@@ -57,6 +57,33 @@ pub fn floor_arm() -> (ArmModel, Isometry3<f64>) {
     (model, base)
 }
 
+/// The in-process floor: an RRC arm upright at the origin in its home pose
+/// and a box named `object` whose top is 30 cm below the tool tip (the home
+/// pose can reach 40 cm down with its orientation and arm angle held; the
+/// tool tip is the arm's lowest point, so the tool-tip zone meets the box
+/// first). Stand-off 10 cm, threshold 40 cm.
+pub fn rrc_over_box(object: &str) -> controller::detection::Database {
+    use controller::Vec3;
+    use controller::detection::{Category, Database, FeatureShape};
+    let mut db = Database::new(0.1, 0.4, 0.10).unwrap();
+    let model = ArmModel::load("rrc-k1207i").unwrap();
+    let base = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.0),
+        UnitQuaternion::rotation_between(&Vec3::x(), &Vec3::z()).unwrap(),
+    );
+    let q = model.home_q;
+    db.add_arm("arm", model, base, q, None).unwrap();
+    let t = db.arms[0].pose.t;
+    let b = controller::geometry::obb::Obb {
+        center: Vec3::new(t.x, t.y, t.z - 0.30 - 0.1),
+        rotation: nalgebra::Matrix3::identity(),
+        half: Vec3::new(0.4, 0.4, 0.1),
+    };
+    db.add_object(object, Category::ArmVehicle, None, vec![FeatureShape::Box(b)]).unwrap();
+    db.build_lists();
+    db
+}
+
 /// An RRC arm upright at the origin (home pose) and a floor-like box 30 cm
 /// under its tool tip; written into `dir`, its path returned.
 pub fn floor_scene(dir: &Path) -> PathBuf {

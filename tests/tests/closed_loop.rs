@@ -8,37 +8,15 @@ use bridge::cycle::{Cycle, CycleConfig};
 use bridge::lcm::types::{ServoStatus, TeleopCommand};
 use controller::Vec3;
 use controller::avoidance::{AvoidanceParams, Gains};
-use controller::detection::{Category, Database, FeatureShape};
-use controller::geometry::obb::Obb;
-use controller::model::ArmModel;
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion};
+use controller::detection::{Category, Database};
 use sim_arm::unit::{ArmUnit, UnitParams};
 
 const DT: f64 = 0.0025;
 
-/// An RRC arm upright at the origin and a floor-like box whose top is 30 cm
-/// below the tool tip (the home pose can reach 40 cm down with its
-/// orientation and arm angle held; the tool tip is the arm's lowest point,
-/// so the tool-tip zone meets the box first).
+/// The floor of `standoff_tests::rrc_over_box` (its box named "wall") and
+/// the direction down onto it.
 fn scene() -> (Database, Vec3) {
-    let mut db = Database::new(0.1, 0.4, 0.10).unwrap();
-    let model = ArmModel::load("rrc-k1207i").unwrap();
-    let base = Isometry3::from_parts(
-        Translation3::new(0.0, 0.0, 0.0),
-        UnitQuaternion::rotation_between(&Vec3::x(), &Vec3::z()).unwrap(),
-    );
-    let q = model.home_q;
-    db.add_arm("arm", model, base, q, None).unwrap();
-    let t = db.arms[0].pose.t;
-    let top = t.z - 0.30;
-    let b = Obb {
-        center: Vec3::new(t.x, t.y, top - 0.1),
-        rotation: Matrix3::identity(),
-        half: Vec3::new(0.4, 0.4, 0.1),
-    };
-    db.add_object("wall", Category::ArmVehicle, None, vec![FeatureShape::Box(b)]).unwrap();
-    db.build_lists();
-    (db, Vec3::new(0.0, 0.0, -1.0))
+    (standoff_tests::rrc_over_box("wall"), Vec3::new(0.0, 0.0, -1.0))
 }
 
 /// A teleop rate command (m/s along the tool's base-frame axes).

@@ -9,11 +9,8 @@
 
 use bridge::cycle::{Cycle, CycleConfig};
 use bridge::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
-use controller::detection::{Category, Database, Detector, FeatureShape};
-use controller::geometry::obb::Obb;
-use controller::model::ArmModel;
+use controller::detection::{Category, Database, Detector};
 use controller::{JointVector, N_JOINTS, Vec3};
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim_arm::unit::{ArmUnit, UnitParams};
@@ -54,23 +51,7 @@ fn arrivals(rng: &mut ChaCha8Rng, i: &Impair, last: &mut f64, t: f64) -> Vec<f64
 
 /// The RRC arm upright and a box whose top is 30 cm below the tool tip.
 fn scene() -> Database {
-    let mut db = Database::new(0.1, 0.4, 0.10).unwrap();
-    let model = ArmModel::load("rrc-k1207i").unwrap();
-    let base = Isometry3::from_parts(
-        Translation3::new(0.0, 0.0, 0.0),
-        UnitQuaternion::rotation_between(&Vec3::x(), &Vec3::z()).unwrap(),
-    );
-    let q = model.home_q;
-    db.add_arm("arm", model, base, q, None).unwrap();
-    let t = db.arms[0].pose.t;
-    let b = Obb {
-        center: Vec3::new(t.x, t.y, t.z - 0.30 - 0.1),
-        rotation: Matrix3::identity(),
-        half: Vec3::new(0.4, 0.4, 0.1),
-    };
-    db.add_object("box", Category::ArmVehicle, None, vec![FeatureShape::Box(b)]).unwrap();
-    db.build_lists();
-    db
+    standoff_tests::rrc_over_box("box")
 }
 
 #[derive(Debug, Default)]
