@@ -214,6 +214,7 @@ pub fn run_with_clearances(
     let mut last_period_ns: u64 = u64::MAX;
     // The sequence of the last status answered, or waiting to be.
     let mut newest_seq: Option<i64> = None;
+    let mut newest_utime = i64::MIN;
     let mut old_run = 0u32;
     let mut last_answered: Option<i64> = None;
     let mut send_seq: u32 = 0;
@@ -346,10 +347,15 @@ pub fn run_with_clearances(
             Applied::Status { valid: true } => {
                 lock.accept(from, t);
                 // Not newer than what was answered or waits (a duplicate, a
-                // reordered datagram): not answered. A unit whose count
-                // starts over on the same port is taken after a few.
+                // reordered datagram: its sequence and its time are both
+                // old): not answered. A unit whose count starts over (a
+                // restart behind a relay keeping the port) has an older
+                // sequence but a newer time, and is taken at once; without
+                // a clock, after a few.
                 let s = inputs.status.sequence;
-                if newest_seq.is_some_and(|n| s <= n) && old_run < OLD_RUN_RESTART {
+                let later = inputs.status.utime > newest_utime;
+                let restarted = later && newest_utime > 0;
+                if newest_seq.is_some_and(|n| s <= n) && !restarted && old_run < OLD_RUN_RESTART {
                     old_run += 1;
                     stats.old_status += 1;
                     inputs.restore_previous_status();
@@ -357,6 +363,7 @@ pub fn run_with_clearances(
                 }
                 old_run = 0;
                 newest_seq = Some(s);
+                newest_utime = newest_utime.max(inputs.status.utime);
                 if pending.is_some() {
                     stats.stale += 1;
                 }

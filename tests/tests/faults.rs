@@ -29,6 +29,8 @@ enum Cut {
     RestartBridge,
     /// The hand controller is killed mid-motion (the time is ignored).
     KillHand,
+    /// The unit is killed, and a new one started where the arm stood after the time.
+    RestartUnit,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -57,10 +59,16 @@ fn run(c: Case) {
         Proxy::start(&unit_url, &bridge_url, "STANDOFF_STATUS", "STANDOFF_COMMAND", u64::from(c.port));
     *proxy.up.impair.lock().unwrap() = c.up;
     *proxy.down.impair.lock().unwrap() = c.down;
-    let mut arm = spawn(
-        "sim-arm",
-        &["--lcm-url", &unit_url, "--duration", "60", "--stats-json", arm_stats.to_str().unwrap()],
-    );
+    let unit = |stats: &std::path::Path, q0: Option<String>| {
+        let mut args = vec!["--lcm-url".to_owned(), unit_url.clone(), "--duration".into(), "60".into()];
+        args.extend(["--stats-json".to_owned(), stats.display().to_string()]);
+        if let Some(q) = q0 {
+            args.extend(["--q0".to_owned(), q]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        spawn("sim-arm", &args)
+    };
+    let mut arm = unit(&arm_stats, None);
     let bridge = |stats: &std::path::Path| {
         spawn(
             "bridge",
@@ -133,6 +141,21 @@ fn run(c: Case) {
                     c.name
                 );
             }
+            Cut::RestartUnit => {
+                drop(arm);
+                cut_end = Some(monitor.now());
+                std::thread::sleep(Duration::from_secs_f64(secs));
+                // Where the arm stood: the last status of the killed unit.
+                let last = statuses().last().map(|(_, s)| s.position.clone()).unwrap();
+                let q0 = last.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
+                let restarted_at = monitor.now();
+                arm = unit(&arm_stats, Some(q0));
+                assert!(
+                    monitor.wait_for("STANDOFF_STATUS", 15.0, |m| m.iter().any(|m| m.t > restarted_at)),
+                    "{}: the restarted unit never reported",
+                    c.name
+                );
+            }
             Cut::KillHand => {
                 killed_hand = Some(monitor.now());
                 let _ = hc.0.kill();
@@ -148,7 +171,12 @@ fn run(c: Case) {
                 dirs.iter().for_each(|d| d.blackout.store(false, Ordering::Relaxed));
             }
         }
-        if cut == Cut::RestartBridge {
+        if cut == Cut::RestartUnit {
+            // The fault ends with the new unit's first status.
+            let killed = cut_end.unwrap_or(0.0);
+            let first = statuses().iter().map(|(t, _)| *t).filter(|t| *t > killed + secs).reduce(f64::min);
+            cut_end = first;
+        } else if cut == Cut::RestartBridge {
             let spawned_at = cut_end.unwrap_or(0.0);
             cut_end = monitor
                 .on("STANDOFF_COMMAND")
@@ -348,6 +376,14 @@ fn a_stopped_a_restarted_bridge_and_a_killed_hand_controller() {
         Some((Cut::RestartBridge, 0.3)),
     ));
     run(case("hand controller killed mid-motion, slow", 18117, 0.05, NONE, NONE, Some((Cut::KillHand, 0.0))));
+    run(case(
+        "unit killed, restarted 0.3 s later, fast",
+        18118,
+        0.25,
+        NONE,
+        NONE,
+        Some((Cut::RestartUnit, 0.3)),
+    ));
 }
 
 #[test]
