@@ -393,3 +393,129 @@ fn blackouts_of_commands_statuses_and_both() {
     run(case("statuses out 0.3 s, fast", 18110, 0.25, NONE, NONE, Some((Cut::Statuses, 0.3))));
     run(case("both out 3 s, fast", 18111, 0.25, NONE, NONE, Some((Cut::Both, 3.0))));
 }
+
+/// A soak: random faults, one after another, under a continuous up-and-down
+/// push onto the box. `cargo test -p standoff-tests --test faults -- --ignored --nocapture`
+/// (`STANDOFF_SOAK_SECONDS`, default 600; figures in `docs/safety.md`).
+#[test]
+#[ignore = "a 10-minute soak; run on purpose"]
+fn soak_random_faults() {
+    use rand::{Rng, SeedableRng};
+    let secs: f64 = std::env::var("STANDOFF_SOAK_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(600.0);
+    let dir = tmp("soak");
+    let (unit_url, bridge_url) = ("udpm://239.255.76.67:18150?ttl=0", "udpm://239.255.76.67:18250?ttl=0");
+    let scene = floor_scene(&dir);
+    let (arm_stats, bridge_stats) = (dir.join("arm.json"), dir.join("bridge.json"));
+    let monitor = Monitor::new(unit_url);
+    let proxy = Proxy::start(unit_url, bridge_url, "STANDOFF_STATUS", "STANDOFF_COMMAND", 42);
+    let total = format!("{}", secs + 30.0);
+    let mut arm = spawn(
+        "sim-arm",
+        &["--lcm-url", unit_url, "--duration", &total, "--stats-json", arm_stats.to_str().unwrap()],
+    );
+    let mut br = spawn(
+        "bridge",
+        &[
+            "run",
+            "--lcm-url",
+            bridge_url,
+            "--scene",
+            scene.to_str().unwrap(),
+            "--duration",
+            &total,
+            "--stats-json",
+            bridge_stats.to_str().unwrap(),
+        ],
+    );
+    assert!(monitor.wait_for("STANDOFF_STATUS", 15.0, |s| s.len() > 100));
+    // Down 0.3 m at 10 cm/s (the stand-off stops it after 0.2 m), up 0.2 m.
+    let script = dir.join("soak.toml");
+    let mut text = String::new();
+    for _ in 0..(secs / 5.0).ceil() as usize {
+        text.push_str("[[segment]]\nrate = [0.0, 0.0, -0.1, 0.0, 0.0, 0.0, 0.0]\nduration = 3.0\n");
+        text.push_str("[[segment]]\nrate = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0]\nduration = 2.0\n");
+    }
+    std::fs::write(&script, text).unwrap();
+    let mut hc = spawn("hand-controller", &["--lcm-url", bridge_url, "--script", script.to_str().unwrap()]);
+    let t0 = monitor.now();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut phases = std::collections::BTreeMap::<&str, u32>::new();
+    while monitor.now() - t0 < secs {
+        let kind = [
+            "clean",
+            "loss",
+            "jitter",
+            "reorder",
+            "duplicates",
+            "commands out",
+            "statuses out",
+            "both out",
+            "bridge stopped",
+        ][rng.random_range(0..9)];
+        let imp = match kind {
+            "loss" => impair(rng.random_range(0.01..0.3), 0.0, false, 0.0),
+            "jitter" => impair(0.0, 0.005, false, 0.0),
+            "reorder" => impair(0.0, 0.005, true, 0.0),
+            "duplicates" => impair(0.0, 0.0, false, 0.2),
+            _ => NONE,
+        };
+        *proxy.up.impair.lock().unwrap() = imp;
+        *proxy.down.impair.lock().unwrap() = imp;
+        let hold = rng.random_range(0.3..3.0);
+        let cut: Vec<_> = match kind {
+            "commands out" => vec![&proxy.down],
+            "statuses out" => vec![&proxy.up],
+            "both out" => vec![&proxy.up, &proxy.down],
+            _ => vec![],
+        };
+        cut.iter().for_each(|d| d.blackout.store(true, Ordering::Relaxed));
+        if kind == "bridge stopped" {
+            // SAFETY: kill(2) on our own child's pid.
+            unsafe { libc::kill(br.0.id() as i32, libc::SIGSTOP) };
+        }
+        std::thread::sleep(Duration::from_secs_f64(hold));
+        cut.iter().for_each(|d| d.blackout.store(false, Ordering::Relaxed));
+        if kind == "bridge stopped" {
+            // SAFETY: as above.
+            unsafe { libc::kill(br.0.id() as i32, libc::SIGCONT) };
+        }
+        *phases.entry(kind).or_default() += 1;
+        std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.5..2.0)));
+    }
+    *proxy.up.impair.lock().unwrap() = NONE;
+    *proxy.down.impair.lock().unwrap() = NONE;
+    let t_end = monitor.now();
+    let _ = hc.0.kill();
+    for p in [&mut br, &mut arm] {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
+        assert!(p.0.wait().unwrap().success());
+    }
+    let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
+    let v_max = db.arms[0].model.v_max;
+    let mut det = Detector::new(&db);
+    let (mut least, mut speed, mut n) = (f64::INFINITY, 0.0f64, 0u64);
+    for m in monitor.on("STANDOFF_STATUS").iter().filter(|m| (t0..t_end).contains(&m.t)) {
+        let Ok(s) = bridge::lcm::decode::<ServoStatus>(&m.data) else { continue };
+        n += 1;
+        db.set_joints(0, &JointVector::from_iterator(s.position.iter().copied())).unwrap();
+        if let Some(p) =
+            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
+        {
+            least = least.min(p.distance);
+        }
+        for (i, v) in s.velocity.iter().enumerate() {
+            speed = speed.max(v.abs() / v_max[i]);
+        }
+    }
+    let j = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    eprintln!("soak {:.0} s, {n} unit statuses, phases {phases:?}", t_end - t0);
+    eprintln!("least clearance {:.2} cm, largest joint speed {speed:.2} of its limit", least * 100.0);
+    eprintln!("sim-arm {arm}\nbridge {br}");
+    assert!(least >= 0.10 - 0.005, "clearance {:.2} cm", least * 100.0);
+    assert!(speed <= 1.0 + 1e-9);
+    assert_eq!(arm["commands_refused"], 0, "{arm}");
+}
