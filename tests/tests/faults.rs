@@ -48,6 +48,57 @@ fn impair(loss: f64, jitter: f64, reorder: bool, duplicate: f64) -> Impair {
     Impair { loss, jitter, reorder, duplicate, late: 0.01, ..Impair::default() }
 }
 
+/// SIGTERM to each (they write their stats on the way out), and a clean exit.
+fn stop(procs: [&mut standoff_tests::Proc; 2]) {
+    for p in procs {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
+        assert!(p.0.wait().unwrap().success());
+    }
+}
+
+fn json(p: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// Over the unit's statuses in [t0, t1): the least clearance to the box
+/// and the largest joint speed over its limit; `each(t, tip)` sees the tool
+/// tip of every status.
+fn judge(
+    st: &[(f64, ServoStatus)],
+    scene: &std::path::Path,
+    t0: f64,
+    t1: f64,
+    mut each: impl FnMut(f64, controller::Vec3),
+) -> (f64, f64) {
+    let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
+    let v_max = db.arms[0].model.v_max;
+    let mut det = Detector::new(&db);
+    let (mut least, mut speed) = (f64::INFINITY, 0.0f64);
+    for (t, s) in st.iter().filter(|(t, _)| (t0..t1).contains(t)) {
+        db.set_joints(0, &JointVector::from_iterator(s.position.iter().copied())).unwrap();
+        if let Some(p) =
+            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
+        {
+            least = least.min(p.distance);
+        }
+        for (i, v) in s.velocity.iter().enumerate() {
+            speed = speed.max(v.abs() / v_max[i]);
+        }
+        each(*t, db.arms[0].pose.t);
+    }
+    (least, speed)
+}
+
+/// The unit's statuses a monitor saw, with their times.
+fn statuses_of(monitor: &Monitor) -> Vec<(f64, ServoStatus)> {
+    monitor
+        .on("STANDOFF_STATUS")
+        .iter()
+        .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
+        .collect()
+}
+
 fn run(c: Case) {
     let dir = tmp(&format!("faults-{}", c.port));
     let unit_url = format!("udpm://239.255.76.67:{}?ttl=0", c.port);
@@ -87,13 +138,7 @@ fn run(c: Case) {
     };
     let mut br = bridge(&bridge_stats);
     let servoing = |s: &ServoStatus| s.state == ServoStatus::STATE_SERVOING;
-    let statuses = || -> Vec<(f64, ServoStatus)> {
-        monitor
-            .on("STANDOFF_STATUS")
-            .iter()
-            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
-            .collect()
-    };
+    let statuses = || statuses_of(&monitor);
     assert!(
         monitor.wait_for("STANDOFF_STATUS", 15.0, |s| s
             .iter()
@@ -228,45 +273,21 @@ fn run(c: Case) {
         monitor.wait_for("STANDOFF_STATUS", 5.0, |seen| seen.iter().any(after));
         statuses().iter().find(|(t, s)| *t > e && servoing(s)).map_or(f64::INFINITY, |(t, _)| t - e)
     });
-    for p in [&mut br, &mut arm] {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
-        assert!(p.0.wait().unwrap().success());
-    }
-    // The verdicts, on the unit's own statuses.
-    let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
-    let v_max = db.arms[0].model.v_max;
-    let mut det = Detector::new(&db);
-    let (mut least, mut speed) = (f64::INFINITY, 0.0f64);
-    let st = statuses();
-    // After a killed hand controller: how far the tool moves once the
-    // dead-man (100 ms) has had its time.
+    stop([&mut br, &mut arm]);
+    // The verdicts, on the unit's own statuses. After a killed hand
+    // controller: how far the tool moves once the dead-man (100 ms) has had
+    // its time.
     let mut tip_at_deadman = None;
     let mut coast = 0.0f64;
-    for (t, s) in st.iter().filter(|(t, _)| (t_push..t_end).contains(t)) {
-        let q = JointVector::from_iterator(s.position.iter().copied());
-        db.set_joints(0, &q).unwrap();
+    let (least, speed) = judge(&statuses(), &scene, t_push, t_end, |t, tip| {
         if let Some(k) = killed_hand
-            && *t >= k + 0.1
+            && t >= k + 0.1
         {
-            let tip = db.arms[0].pose.t;
             let first = *tip_at_deadman.get_or_insert(tip);
             coast = coast.max((tip - first).norm());
         }
-        if let Some(p) =
-            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
-        {
-            least = least.min(p.distance);
-        }
-        for (i, v) in s.velocity.iter().enumerate() {
-            speed = speed.max(v.abs() / v_max[i]);
-        }
-        let _ = t;
-    }
-    let j = |p: &std::path::Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-    };
-    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    });
+    let (arm, br) = (json(&arm_stats), json(&bridge_stats));
     if std::env::var_os("FAULTS_TRACE").is_some() {
         eprintln!("sim-arm {arm}");
     }
@@ -486,32 +507,10 @@ fn soak_random_faults() {
     *proxy.down.impair.lock().unwrap() = NONE;
     let t_end = monitor.now();
     let _ = hc.0.kill();
-    for p in [&mut br, &mut arm] {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
-        assert!(p.0.wait().unwrap().success());
-    }
-    let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
-    let v_max = db.arms[0].model.v_max;
-    let mut det = Detector::new(&db);
-    let (mut least, mut speed, mut n) = (f64::INFINITY, 0.0f64, 0u64);
-    for m in monitor.on("STANDOFF_STATUS").iter().filter(|m| (t0..t_end).contains(&m.t)) {
-        let Ok(s) = bridge::lcm::decode::<ServoStatus>(&m.data) else { continue };
-        n += 1;
-        db.set_joints(0, &JointVector::from_iterator(s.position.iter().copied())).unwrap();
-        if let Some(p) =
-            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
-        {
-            least = least.min(p.distance);
-        }
-        for (i, v) in s.velocity.iter().enumerate() {
-            speed = speed.max(v.abs() / v_max[i]);
-        }
-    }
-    let j = |p: &std::path::Path| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-    };
-    let (arm, br) = (j(&arm_stats), j(&bridge_stats));
+    stop([&mut br, &mut arm]);
+    let mut n = 0u64;
+    let (least, speed) = judge(&statuses_of(&monitor), &scene, t0, t_end, |_, _| n += 1);
+    let (arm, br) = (json(&arm_stats), json(&bridge_stats));
     eprintln!("soak {:.0} s, {n} unit statuses, phases {phases:?}", t_end - t0);
     eprintln!("least clearance {:.2} cm, largest joint speed {speed:.2} of its limit", least * 100.0);
     eprintln!("sim-arm {arm}\nbridge {br}");
