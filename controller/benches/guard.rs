@@ -66,9 +66,8 @@ fn bench(c: &mut Criterion) {
         eprintln!("{name}: nearest {d:.4} m, {:?}", g.outcome);
         c.bench_function(name, |b| b.iter(|| black_box(g.step(&db, black_box(&q), &q1, Some(d), 0.0025))));
     }
-    // Near, as in the loop: each step starts where the last one ended (the
-    // start's margins cached when a query is needed); half-size steps stay
-    // on the fast path even 8 cm from the bar.
+    // Near, as in the loop: each step starts where the last one ended, so
+    // the start's margins come from the cache (one query a step).
     {
         let (db, q) = at(Vec3::new(1.15, 0.0, 1.30));
         let mut near_db = db.clone();
@@ -83,10 +82,10 @@ fn bench(c: &mut Criterion) {
         }
         let d = nearest(&near_db);
         let mut g = Guard::new(&near_db, 0, None, GuardParams::default()).unwrap();
-        let (a, b) = (qn + step * 0.5, qn);
+        let (a, b) = (qn + step, qn);
         g.step(&near_db, &b, &a, Some(d), 0.0025);
         let mut flip = false;
-        c.bench_function("guard: 8 cm from the bar, 0.25 mrad steps back and forth", |bch| {
+        c.bench_function("guard: 8 cm from the bar, 0.5 mrad steps back and forth (start cached)", |bch| {
             bch.iter(|| {
                 flip = !flip;
                 let (from, to) = if flip { (&a, &b) } else { (&b, &a) };
