@@ -756,6 +756,20 @@ impl Cycle {
             _ => (self.period, self.period),
         };
         // A trajectory drives the reference, unless teleop takes over below.
+        // Near an obstacle it slows, as teleop brakes (`teleop_deceleration`):
+        // its clock runs at the fraction of its speed that could stop at the
+        // stand-off, never under a fifth (so it passes at a crawl while the
+        // perturbation works; the guard keeps the floor).
+        if let Some(run) = self.trajectory.as_mut()
+            && let Some(near) = self.detector.report().zones.nearest()
+            && self.avoidance.params().enabled
+        {
+            let d_r = self.config.avoidance.stand_off.unwrap_or(near.stand_off);
+            let v = self.config.max_linear_rate * run.goal.speed;
+            let allowed = (2.0 * self.config.teleop_deceleration * (near.distance - d_r).max(0.0)).sqrt();
+            let f = (allowed / v).clamp(0.2, 1.0);
+            run.start += dt * (1.0 - f);
+        }
         if let (Some(run), Some(r)) = (self.trajectory, self.reference.as_mut()) {
             let tau = t - run.start;
             let x = run.profile.sample(tau);
