@@ -22,6 +22,12 @@ use rand::Rng;
 
 const DT: f64 = 0.0025;
 
+/// How far the oracle's distances and ours may differ (m). parry3d's GJK
+/// for capsule–cuboid pairs converges to within a few µm: in one case the
+/// upper arm's nearest point (at the fixed shoulder) did not move, our
+/// exact distance did not change, and parry's moved by 4.9 µm.
+const ORACLE_TOLERANCE: f64 = 2e-5;
+
 fn pp(v: &Vec3) -> pna::Point3<f64> {
     pna::Point3::new(v.x, v.y, v.z)
 }
@@ -159,8 +165,9 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     /// From a start that keeps the floor, the guarded step's whole path keeps
-    /// it (to 1e-9 m of the oracle); from a start inside the floor, it ends
-    /// no nearer. Never larger than the step asked for.
+    /// it; from a start inside the floor, it ends no nearer. Both to 20 µm,
+    /// the oracle's precision (`ORACLE_TOLERANCE`).
+    /// Never larger than the step asked for.
     #[test]
     fn a_guarded_step_never_passes_nearer_than_the_floor(
         seed in any::<u64>(),
@@ -172,9 +179,9 @@ proptest! {
         let (start, during, within, end) = case(seed, name, if big { 0.5 } else { 0.02 }, fast);
         prop_assert!(within, "the guarded step is larger than the asked one");
         if start >= 1e-6 {
-            prop_assert!(during >= -1e-9, "start margin {start}, least margin on the way {during}");
+            prop_assert!(during >= -ORACLE_TOLERANCE, "start margin {start}, least margin on the way {during}");
         } else {
-            prop_assert!(end >= start - 1e-9, "inside the floor: margin went {start} → {end}");
+            prop_assert!(end >= start - ORACLE_TOLERANCE, "inside the floor: margin went {start} → {end}");
         }
     }
 }
@@ -269,7 +276,7 @@ fn the_swept_bound_covers_the_arm_points_real_travel() {
         }
         let qg = guard.step(&w.db, &q0, &q1, None, DT);
         assert!(guard.outcome.acted, "seed {seed}: a step through a ball was not cut");
-        assert!(path_margin(&w, &guard, &q0, &qg) >= -1e-9, "seed {seed}");
+        assert!(path_margin(&w, &guard, &q0, &qg) >= -ORACLE_TOLERANCE, "seed {seed}");
     }
 }
 
@@ -349,7 +356,7 @@ fn a_hostile_jump_toward_the_box_is_cut_at_the_floor_and_stopping_room_is_kept()
         speeds.push(((before - after) / DT, after));
         q = next;
     }
-    assert!(least >= -1e-9, "least margin {least}");
+    assert!(least >= -ORACLE_TOLERANCE, "least margin {least}");
     let end = oracle_margin(&w, &guard, &q);
     assert!(end < 0.01, "the tool should have come near the floor: margin {end}");
     for (v, m) in speeds {
