@@ -58,3 +58,16 @@ pub fn stop_on_signals() -> (std::sync::Arc<std::sync::atomic::AtomicBool>, std:
     });
     (stop, watcher)
 }
+
+/// The end of a binary's `main`: an error prints as one line of causes
+/// (`PROGRAM: error: …`), never a backtrace whatever `RUST_BACKTRACE` says,
+/// and exits 2.
+pub fn finish(program: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{program}: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

@@ -71,13 +71,7 @@ struct Cli {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("hand-controller: error: {e:#}");
-            std::process::ExitCode::from(2)
-        }
-    }
+    bridge::rt::finish("hand-controller", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

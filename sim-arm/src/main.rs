@@ -79,13 +79,7 @@ fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("sim-arm: error: {e:#}");
-            std::process::ExitCode::from(2)
-        }
-    }
+    bridge::rt::finish("sim-arm", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
