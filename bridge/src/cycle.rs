@@ -156,6 +156,31 @@ pub enum CycleError {
     Avoidance(#[from] controller::avoidance::AvoidanceError),
     #[error("guard: {0}")]
     Guard(#[from] controller::guard::GuardError),
+    #[error("{name} must be finite and in {range}, got {value}")]
+    Limit { name: &'static str, value: f64, range: &'static str },
+}
+
+impl CycleConfig {
+    /// The operator limits are finite and positive; the rate limits are at
+    /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
+    /// largest increment at most 1 m.
+    pub fn validate(&self) -> Result<(), CycleError> {
+        let checks: [(&'static str, f64, f64, &'static str); 7] = [
+            ("the tool speed limit", self.max_linear_rate, 10.0, "(0, 10] m/s"),
+            ("the tool turn-rate limit", self.max_angular_rate, 10.0, "(0, 10] rad/s"),
+            ("the arm-angle rate limit", self.max_arm_angle_rate, 10.0, "(0, 10] rad/s"),
+            ("the largest increment", self.max_increment, 1.0, "(0, 1] m"),
+            ("the leash", self.leash, 1.0, "(0, 1] m"),
+            ("the teleop deceleration", self.teleop_deceleration, 100.0, "(0, 100] m/s²"),
+            ("the teleop timeout", self.teleop_timeout, 10.0, "(0, 10] s"),
+        ];
+        for (name, value, max, range) in checks {
+            if !(value > 0.0 && value <= max) {
+                return Err(CycleError::Limit { name, value, range });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Why a message was refused (counted by the caller).
@@ -306,6 +331,7 @@ fn cap(v: Vec3, max: f64) -> Vec3 {
 
 impl Cycle {
     pub fn new(db: Database, config: CycleConfig) -> Result<Self, CycleError> {
+        config.validate()?;
         let detector = Detector::new(&db);
         let avoidance = Avoidance::new(config.avoidance)?;
         let guard = Guard::new(&db, config.arm, config.avoidance.stand_off, config.guard)?;

@@ -109,6 +109,10 @@ fn bridge_run_refuses_unsafe_or_impossible_settings_before_it_starts() {
         (vec!["run", "--allow-from", "10.0.0.0/40"], "--allow-from"),
         (vec!["demo", "--duration", "1e300"], "--duration"),
         (vec!["run", "--ki", "80"], "Popov"),
+        (vec!["run", "--max-tool-speed", "NaN"], "tool speed limit"),
+        (vec!["run", "--max-tool-turn-rate", "0"], "turn-rate limit"),
+        (vec!["run", "--max-arm-angle-rate", "1e300"], "arm-angle rate limit"),
+        (vec!["run", "--leash=-0.1"], "leash"),
     ] {
         let (code, out, err) = bridge(&args);
         assert_eq!(code, 2, "{args:?}: {out}{err}");

@@ -2,7 +2,8 @@
 //! and the hand controller on another, and the fault-injection proxy
 //! (`standoff_tests::proxy`) between them. The operator pushes the tool
 //! down onto a box (avoidance acting: a 10 cm stand-off) slowly (5 cm/s)
-//! or fast (25 cm/s) while the link misbehaves. Every verdict comes from
+//! or fast (25 cm/s, turning the elbow at 0.55 rad/s: joint 3 at 90 % of
+//! its speed limit) while the link misbehaves. Every verdict comes from
 //! the unit's own status stream, recorded on the unit's side of the proxy:
 //! clearance never below the stand-off − 0.5 cm, no joint faster than its
 //! limit, no command refused, and servoing again soon after a blackout.
@@ -44,6 +45,18 @@ struct Case {
     blackout: Option<(Cut, f64)>,
 }
 
+/// The arm-angle rate of a fast case (rad/s; the bridge is started with
+/// this as its `--max-arm-angle-rate`, above the default 0.5): joint 3 at
+/// 0.9 of its speed limit.
+const FAST_ARM_ANGLE_RATE: f64 = 0.55;
+
+impl Case {
+    /// A fast case: the 25 cm/s push with the elbow turning.
+    fn fast(&self) -> bool {
+        self.speed >= 0.25
+    }
+}
+
 fn impair(loss: f64, jitter: f64, reorder: bool, duplicate: f64) -> Impair {
     Impair { loss, jitter, reorder, duplicate, late: 0.01, ..Impair::default() }
 }
@@ -69,7 +82,7 @@ fn judge(
     scene: &std::path::Path,
     t0: f64,
     t1: f64,
-    mut each: impl FnMut(f64, controller::Vec3),
+    mut each: impl FnMut(f64, controller::Vec3, f64),
 ) -> (f64, f64) {
     let mut db = Scene::load(scene.to_str().unwrap()).unwrap().database;
     let v_max = db.arms[0].model.v_max;
@@ -82,10 +95,9 @@ fn judge(
         {
             least = least.min(p.distance);
         }
-        for (i, v) in s.velocity.iter().enumerate() {
-            speed = speed.max(v.abs() / v_max[i]);
-        }
-        each(*t, db.arms[0].pose.t);
+        let fastest = s.velocity.iter().enumerate().map(|(i, v)| v.abs() / v_max[i]).fold(0.0, f64::max);
+        speed = speed.max(fastest);
+        each(*t, db.arms[0].pose.t, fastest);
     }
     (least, speed)
 }
@@ -133,6 +145,8 @@ fn run(c: Case) {
                 "60",
                 "--stats-json",
                 stats.to_str().unwrap(),
+                "--max-arm-angle-rate",
+                &FAST_ARM_ANGLE_RATE.to_string(),
             ],
         )
     };
@@ -149,12 +163,18 @@ fn run(c: Case) {
         "{}: the loop never servoed",
         c.name
     );
-    // The push: 0.3 m down at the case's speed, then 1 s more held down.
+    // The push: 0.3 m down at the case's speed, then 1 s more held down;
+    // a fast case turns the elbow (the arm angle) meanwhile, which takes
+    // joint 3 to 90 % of its speed limit.
     let push = 0.35 / c.speed + 1.0;
+    let phi_rate = if c.fast() { FAST_ARM_ANGLE_RATE } else { 0.0 };
     let script = dir.join("down.toml");
     std::fs::write(
         &script,
-        format!("[[segment]]\nrate = [0.0, 0.0, {}, 0.0, 0.0, 0.0, 0.0]\nduration = {push}\n", -c.speed),
+        format!(
+            "[[segment]]\nrate = [0.0, 0.0, {}, 0.0, 0.0, 0.0, {phi_rate}]\nduration = {push}\n",
+            -c.speed
+        ),
     )
     .unwrap();
     let mut hc = spawn("hand-controller", &["--lcm-url", &bridge_url, "--script", script.to_str().unwrap()]);
@@ -279,7 +299,7 @@ fn run(c: Case) {
     // its time.
     let mut tip_at_deadman = None;
     let mut coast = 0.0f64;
-    let (least, speed) = judge(&statuses(), &scene, t_push, t_end, |t, tip| {
+    let (least, speed) = judge(&statuses(), &scene, t_push, t_end, |t, tip, _| {
         if let Some(k) = killed_hand
             && t >= k + 0.1
         {
@@ -320,6 +340,7 @@ fn run(c: Case) {
     }
     assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
     assert!(speed <= 1.0 + 1e-9, "{}: a joint at {speed} of its limit", c.name);
+    assert!(!c.fast() || speed > 0.8, "{}: a fast case reached only {speed:.2} of a joint's limit", c.name);
     assert_eq!(n(&arm, "commands_refused"), 0, "{}: {arm}", c.name);
     if let Some(r) = recovery {
         // 50 ms on an idle host; a loaded CI host stalls processes for more.
@@ -449,11 +470,17 @@ fn soak_random_faults() {
         ],
     );
     assert!(monitor.wait_for("STANDOFF_STATUS", 15.0, |s| s.len() > 100));
-    // Down 0.3 m at 10 cm/s (the stand-off stops it after 0.2 m), up 0.2 m.
+    // Down 0.6 m at 10 cm/s (the stand-off stops it after 0.2 m), up 0.2 m.
+    // Every down stroke ends at the stand-off however much of it a fault
+    // ate, so the tool works between the stand-off and the start. (With
+    // down and up strokes of equal reach, the motion faults ate from a down
+    // stroke was made up by no later one, and the tool ratcheted up to
+    // 27 cm above its start, near the arm's full reach: 0.97 of a joint's
+    // speed limit.)
     let script = dir.join("soak.toml");
     let mut text = String::new();
-    for _ in 0..(secs / 5.0).ceil() as usize {
-        text.push_str("[[segment]]\nrate = [0.0, 0.0, -0.1, 0.0, 0.0, 0.0, 0.0]\nduration = 3.0\n");
+    for _ in 0..(secs / 8.0).ceil() as usize {
+        text.push_str("[[segment]]\nrate = [0.0, 0.0, -0.1, 0.0, 0.0, 0.0, 0.0]\nduration = 6.0\n");
         text.push_str("[[segment]]\nrate = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0]\nduration = 2.0\n");
     }
     std::fs::write(&script, text).unwrap();
@@ -461,6 +488,7 @@ fn soak_random_faults() {
     let t0 = monitor.now();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mut phases = std::collections::BTreeMap::<&str, u32>::new();
+    let mut log = Vec::new();
     while monitor.now() - t0 < secs {
         let kind = [
             "clean",
@@ -501,6 +529,7 @@ fn soak_random_faults() {
             unsafe { libc::kill(br.0.id() as i32, libc::SIGCONT) };
         }
         *phases.entry(kind).or_default() += 1;
+        log.push((monitor.now() - hold, kind, hold));
         std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.5..2.0)));
     }
     *proxy.up.impair.lock().unwrap() = NONE;
@@ -509,7 +538,18 @@ fn soak_random_faults() {
     let _ = hc.0.kill();
     stop([&mut br, &mut arm]);
     let mut n = 0u64;
-    let (least, speed) = judge(&statuses_of(&monitor), &scene, t0, t_end, |_, _| n += 1);
+    // The fastest moments (> 0.9 of a limit), with the tool tip and the fault then.
+    let mut fast: Vec<(f64, controller::Vec3, f64, &str)> = Vec::new();
+    let (least, speed) = judge(&statuses_of(&monitor), &scene, t0, t_end, |t, tip, v| {
+        n += 1;
+        if v > 0.9 && fast.last().is_none_or(|(t0, ..)| t - t0 > 0.5) {
+            let fault = log.iter().rev().find(|(s, ..)| *s <= t).map_or("", |(_, k, _)| *k);
+            fast.push((t, tip, v, fault));
+        }
+    });
+    for (t, tip, v, fault) in &fast {
+        eprintln!("at {t:.2} s: {v:.2} of a limit, tip {:.3?}, during/after {fault}", tip.as_slice());
+    }
     let (arm, br) = (json(&arm_stats), json(&bridge_stats));
     eprintln!("soak {:.0} s, {n} unit statuses, phases {phases:?}", t_end - t0);
     eprintln!("least clearance {:.2} cm, largest joint speed {speed:.2} of its limit", least * 100.0);

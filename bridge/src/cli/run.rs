@@ -139,11 +139,25 @@ pub struct SafetyArgs {
     /// default: this host only).
     #[arg(long = "allow-from", value_name = "SOURCE")]
     pub allow_from: Vec<String>,
+    /// The operator's limits: tool speed (m/s) teleop and trajectories may ask for.
+    #[arg(long, default_value_t = 0.25)]
+    pub max_tool_speed: f64,
+    /// Tool turn rate (rad/s) teleop and trajectories may ask for.
+    #[arg(long, default_value_t = 1.0)]
+    pub max_tool_turn_rate: f64,
+    /// Arm-angle rate (rad/s, the elbow's self-motion) teleop may ask for.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_arm_angle_rate: f64,
+    /// The leash (m): teleop may not take the commanded tool position farther
+    /// than this from where the arm is.
+    #[arg(long, default_value_t = 0.05)]
+    pub leash: f64,
 }
 
 impl Default for SafetyArgs {
     fn default() -> Self {
         let g = controller::guard::GuardParams::default();
+        let c = CycleConfig::default();
         SafetyArgs {
             floor_fraction: g.floor_fraction,
             min_floor: g.min_floor,
@@ -154,6 +168,10 @@ impl Default for SafetyArgs {
             allow_remote_avoidance_off: false,
             allow_unstable_gains: false,
             allow_from: Vec::new(),
+            max_tool_speed: c.max_linear_rate,
+            max_tool_turn_rate: c.max_angular_rate,
+            max_arm_angle_rate: c.max_arm_angle_rate,
+            leash: c.leash,
         }
     }
 }
@@ -265,6 +283,10 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
             nullify_teleop: !args.no_nullify,
             guard: args.safety.guard()?,
             allow_remote_avoidance_off: args.safety.allow_remote_avoidance_off,
+            max_linear_rate: args.safety.max_tool_speed,
+            max_angular_rate: args.safety.max_tool_turn_rate,
+            max_arm_angle_rate: args.safety.max_arm_angle_rate,
+            leash: args.safety.leash,
             ..CycleConfig::default()
         },
     )?;
