@@ -55,7 +55,8 @@
 //! obstacle lists were built for (raising it further would need new lists,
 //! which would allocate in the loop).
 
-use crate::lcm::types::{ParameterCommand, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
+use crate::lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
+use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitState};
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector};
@@ -163,14 +164,14 @@ pub enum CycleError {
 impl CycleConfig {
     /// The operator limits are finite and positive; the rate limits are at
     /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
-    /// largest increment at most 1 m.
+    /// largest increment at most 10 m (no limit within an arm's reach).
     pub fn validate(&self) -> Result<(), CycleError> {
         let checks: [(&'static str, f64, f64, &'static str); 7] = [
             ("the tool speed limit", self.max_linear_rate, 10.0, "(0, 10] m/s"),
             ("the tool turn-rate limit", self.max_angular_rate, 10.0, "(0, 10] rad/s"),
             ("the arm-angle rate limit", self.max_arm_angle_rate, 10.0, "(0, 10] rad/s"),
-            ("the largest increment", self.max_increment, 1.0, "(0, 1] m"),
-            ("the leash", self.leash, 1.0, "(0, 1] m"),
+            ("the largest increment", self.max_increment, 10.0, "(0, 10] m"),
+            ("the leash", self.leash, 10.0, "(0, 10] m"),
             ("the teleop deceleration", self.teleop_deceleration, 100.0, "(0, 100] m/s²"),
             ("the teleop timeout", self.teleop_timeout, 10.0, "(0, 10] s"),
         ];
@@ -186,8 +187,8 @@ impl CycleConfig {
 /// Why a message was refused (counted by the caller).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum Refused {
-    #[error("status has {0} joints, the arm has 7")]
-    JointCount(usize),
+    #[error("{0}")]
+    Status(StatusRefused),
     #[error("status joint {0} is not finite or outside its limits")]
     BadJoint(usize),
     #[error("teleop command has non-finite values")]
@@ -287,7 +288,7 @@ pub struct Cycle {
     /// Increments received and not yet fed into the reference (linear m,
     /// rotation vector rad, arm angle rad).
     pending: (Vec3, Vec3, f64),
-    command: ServoCommand,
+    command: JointCommand,
     seq: i64,
     trajectory: Option<Running>,
     last_sequence: Option<i64>,
@@ -349,11 +350,7 @@ impl Cycle {
             teleop: TeleopCommand::default(),
             teleop_t: None,
             pending: (Vec3::zeros(), Vec3::zeros(), 0.0),
-            command: ServoCommand {
-                position: Vec::with_capacity(N_JOINTS),
-                velocity: vec![0.0; N_JOINTS],
-                ..Default::default()
-            },
+            command: JointCommand { hold: true, position: q, ..Default::default() },
             seq: 0,
             trajectory: None,
             period: 0.0025,
@@ -632,23 +629,16 @@ impl Cycle {
         self.outcome.reseeded = true;
     }
 
-    /// Whether a status is fit to answer (7 finite joints within limits),
-    /// without acting on it; [`Cycle::on_status`] checks the same.
-    pub fn check_status(&self, s: &ServoStatus) -> Result<(), Refused> {
-        if s.position.len() != N_JOINTS {
-            return Err(Refused::JointCount(s.position.len()));
-        }
-        let q = JointVector::from_iterator(s.position.iter().copied());
-        self.db.arms[self.config.arm].model.check_joints(&q).map_err(|e| Refused::BadJoint(e.joint))
+    /// Whether a status is fit to answer (joints within limits), without
+    /// acting on it; [`Cycle::on_status`] checks the same.
+    pub fn check_status(&self, s: &ArmStatus) -> Result<(), Refused> {
+        self.db.arms[self.config.arm].model.check_joints(&s.position).map_err(|e| Refused::BadJoint(e.joint))
     }
 
     /// Answer a status received at time `t`; the command is returned by reference.
-    pub fn on_status(&mut self, s: &ServoStatus, t: f64) -> Result<&ServoCommand, Refused> {
+    pub fn on_status(&mut self, s: &ArmStatus, t: f64) -> Result<&JointCommand, Refused> {
         self.outcome = CycleOutcome::default();
-        if s.position.len() != N_JOINTS {
-            return Err(Refused::JointCount(s.position.len()));
-        }
-        let q = JointVector::from_iterator(s.position.iter().copied());
+        let q = s.position;
         let arm = self.config.arm;
         if let Err(e) = self.db.set_joints(arm, &q) {
             let j = match e {
@@ -663,9 +653,9 @@ impl Cycle {
         // that spans when its `utime` is plausible (0.1–100 ms a period).
         let steps =
             self.last_sequence.and_then(|n| s.sequence.checked_sub(n)).filter(|d| (1..=1 << 20).contains(d));
-        let by_clock = match (self.last_utime, steps) {
-            (Some(u0), Some(d)) if s.utime > u0 => {
-                let e = (s.utime - u0) as f64 * 1e-6;
+        let by_clock = match (self.last_utime, s.utime, steps) {
+            (Some(u0), Some(u), Some(d)) if u > u0 => {
+                let e = (u - u0) as f64 * 1e-6;
                 let per = e / d as f64;
                 (1e-4..=0.1).contains(&per).then_some((e, per))
             }
@@ -685,28 +675,28 @@ impl Cycle {
             }),
             _ => false,
         };
-        let follows_on = follows_on
-            && (s.state != ServoStatus::STATE_READY || (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE);
+        let follows_on =
+            follows_on && (s.state != UnitState::Ready || (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
-        self.last_utime = Some(s.utime);
+        self.last_utime = s.utime;
         // The setpoint the unit holds: the command its status says it applied.
-        let applied = {
-            let (n, q) = self.sent[s.command_sequence.rem_euclid(SENT_RING as i64) as usize];
-            (n == s.command_sequence && n >= 0).then_some(q)
-        };
-        let unapplied = self.seq - s.command_sequence;
+        let applied = s.command_sequence.and_then(|c| {
+            let (n, q) = self.sent[c.rem_euclid(SENT_RING as i64) as usize];
+            (n == c && n >= 0).then_some(q)
+        });
+        // None of ours applied: as if none since the first.
+        let unapplied = self.seq - s.command_sequence.unwrap_or(0);
         self.seq += 1;
-        self.command.utime = s.utime;
+        self.command.utime = s.utime.unwrap_or(0);
         self.command.sequence = self.seq;
         self.command.status_sequence = s.sequence;
-        let servoing = (s.state == ServoStatus::STATE_SERVOING || s.state == ServoStatus::STATE_READY)
-            && !self.link_hold;
+        let servoing = (s.state == UnitState::Servoing || s.state == UnitState::Ready) && !self.link_hold;
         // READY: the unit holds its measured position (it has not taken a
         // command yet, or its watchdog tripped): commanding on from where
         // we were would jump, so the joint command restarts from the
         // measured pose.
-        let holding = s.state == ServoStatus::STATE_READY;
+        let holding = s.state == UnitState::Ready;
         if gap || !servoing || holding {
             if follows_on && servoing && self.reference.is_some() {
                 // The same unit, merely late or holding: keep the reference,
@@ -735,12 +725,7 @@ impl Cycle {
         }
         self.detector.detect(&self.db, arm, &[]);
         if !servoing {
-            self.command.mode = ServoCommand::MODE_HOLD;
-            // A HOLD makes the unit's setpoint where it stands.
-            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
-            self.command.position.clear();
-            self.command.position.extend(q.iter());
-            return Ok(&self.command);
+            return Ok(self.hold(q));
         }
         // The period: from the unit's clock where it has one, else from
         // arrivals over many statuses (unbiased under jitter: the long-run
@@ -892,10 +877,7 @@ impl Cycle {
         let a = &self.db.arms[arm];
         let points = ArmPoints::from(&a.pose);
         let Some(reference) = self.reference else {
-            self.command.mode = ServoCommand::MODE_HOLD;
-            // A HOLD makes the unit's setpoint where it stands.
-            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
-            return Ok(&self.command);
+            return Ok(self.hold(q));
         };
         let zones = self.detector.report().zones;
         let cmd = self.avoidance.step(dt, &zones, &points, &reference);
@@ -903,10 +885,7 @@ impl Cycle {
         self.outcome.commanded = cmd;
         self.outcome_last = cmd.map(|c| (reference, c));
         let Some(cmd) = cmd else {
-            self.command.mode = ServoCommand::MODE_HOLD;
-            // A HOLD makes the unit's setpoint where it stands.
-            self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
-            return Ok(&self.command);
+            return Ok(self.hold(q));
         };
         let params = Params {
             reference: a.base.rotation * a.model.arm_angle_reference,
@@ -929,10 +908,18 @@ impl Cycle {
         let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
         self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, Some(nearest), dt);
         self.outcome.guard = self.guard.outcome;
-        self.command.mode = ServoCommand::MODE_POSITION;
-        self.command.position.clear();
-        self.command.position.extend(self.q_cmd.iter());
+        self.command.hold = false;
+        self.command.position = self.q_cmd;
         self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, self.q_cmd);
         Ok(&self.command)
+    }
+
+    /// A HOLD at the measured pose `q` (it makes the unit's setpoint where
+    /// it stands).
+    fn hold(&mut self, q: JointVector) -> &JointCommand {
+        self.command.hold = true;
+        self.command.position = q;
+        self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
+        &self.command
     }
 }

@@ -11,6 +11,7 @@ pub mod cli;
 pub mod cycle;
 pub mod lcm;
 pub mod parse;
+pub mod protocol;
 pub mod replay;
 pub mod rt;
 pub mod scenario;

@@ -42,6 +42,8 @@ pub enum ReplayError {
         "{0}: no command on the command channel: record with `bridge run --record`, on the same channels"
     )]
     NoCommands(String),
+    #[error("{0}")]
+    Unit(String),
 }
 
 /// What a replay found.
@@ -102,7 +104,9 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
     }
     // Pass 2: every input, in order, at its recorded time.
     let mut out = ReplayOutcome::default();
-    let mut inputs = Inputs::default();
+    let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)
+        .map_err(|e| ReplayError::Unit(e.to_string()))?;
+    let mut inputs = Inputs::new(unit);
     let mut first_us = None;
     let mut bytes = Vec::with_capacity(2048);
     out.truncated = each_event(path, |e| {
@@ -111,7 +115,7 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
         match inputs.apply(cfg, cycle, &e.channel, &e.data, t) {
             Applied::Status { valid: true } => {
                 out.statuses += 1;
-                let key = (inputs.status.sequence, inputs.status.utime);
+                let key = (inputs.status.sequence, inputs.status.utime.unwrap_or(0));
                 let Some(want) = recorded.get(&key) else {
                     out.unanswered += 1;
                     return;
@@ -119,8 +123,8 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
                 out.answered += 1;
                 let same = match cycle.on_status(&inputs.status, t) {
                     Ok(cmd) => {
-                        bytes.clear();
-                        cmd.encode(&mut bytes);
+                        let cmd = *cmd;
+                        inputs.unit.write(&inputs.status, &cmd, &mut bytes);
                         if bytes == *want {
                             true
                         } else {

@@ -27,6 +27,7 @@ use crate::lcm::types::{
     AvoidanceReport, DetectionReport, LoopTiming, ParameterCommand, ParameterState, Proximity, ServoStatus,
     TeleopCommand, TrajectoryCommand,
 };
+use crate::protocol::{ArmStatus, UnitProtocol};
 use crate::trust::{AllowList, Source, SourceLock};
 use controller::detection::{Category, Zone};
 use hdrhistogram::Histogram;
@@ -58,6 +59,8 @@ pub struct ServoConfig {
     pub other_arms: Vec<(String, usize)>,
     /// Where teleop, trajectory and parameter commands are taken from.
     pub allow: AllowList,
+    /// The arm unit's protocol (`crate::protocol::UNITS`).
+    pub unit: String,
 }
 
 /// The locked unit must be silent this long (s) before another source's
@@ -132,6 +135,9 @@ pub struct ServoStats {
     pub old_status: u64,
     /// Operator inputs from addresses not on the allow-list.
     pub not_allowed: u64,
+    /// Cycles answered with silence: the unit must not be commanded now
+    /// (the iiwa driver's start guard), or its HOLD is said by silence.
+    pub unsent: u64,
     /// Datagrams the socket refused to send; log entries not written.
     pub send_errors: u64,
     pub record_errors: u64,
@@ -200,7 +206,8 @@ pub fn run_with_clearances(
     };
     let mut buf = vec![0u8; 65_536];
     let mut reassembler = Reassembler::default();
-    let mut inputs = Inputs::default();
+    let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
+    let mut inputs = Inputs::new(unit);
     let mut param_state = ParameterState { command_sequence: -1, accepted: true, ..Default::default() };
     let param_channel = format!("{}_PARAMETERS", cfg.report_prefix);
     let mut payload = Vec::with_capacity(2048);
@@ -255,22 +262,29 @@ pub fn run_with_clearances(
                     stats.bad_status += 1;
                     continue;
                 };
-                payload.clear();
-                cmd.encode(&mut payload);
+                let speak = inputs.unit.write(&inputs.status, cmd, &mut payload);
                 let computed = Instant::now();
-                send_seq = send_seq.wrapping_add(1);
-                if datagram::build_short_into(send_seq, &cfg.command_channel, &payload, &mut out).is_some() {
-                    io.send(&out);
+                if speak {
+                    send_seq = send_seq.wrapping_add(1);
+                    if datagram::build_short_into(send_seq, &cfg.command_channel, &payload, &mut out)
+                        .is_some()
+                    {
+                        io.send(&out);
+                    }
+                } else {
+                    stats.unsent += 1;
                 }
                 let sent = Instant::now();
                 let c_ns = (computed - at).as_nanos() as u64;
                 let _ = compute.record(c_ns);
-                let _ = response.record((sent - at).as_nanos() as u64);
+                if speak {
+                    let _ = response.record((sent - at).as_nanos() as u64);
+                    io.outgoing(send_seq, &cfg.command_channel, &payload);
+                }
                 // An overrun: the cycle took longer than the status period it is in.
                 if c_ns > last_period_ns {
                     stats.overruns += 1;
                 }
-                io.outgoing(send_seq, &cfg.command_channel, &payload);
                 stats.cycles += 1;
                 if cycle.outcome.reseeded {
                     stats.reseeds += 1;
@@ -353,7 +367,8 @@ pub fn run_with_clearances(
                 // sequence but a newer time, and is taken at once; without
                 // a clock, after a few.
                 let s = inputs.status.sequence;
-                let later = inputs.status.utime > newest_utime;
+                let u = inputs.status.utime.unwrap_or(i64::MIN);
+                let later = u > newest_utime;
                 let restarted = later && newest_utime > 0;
                 if newest_seq.is_some_and(|n| s <= n) && !restarted && old_run < OLD_RUN_RESTART {
                     old_run += 1;
@@ -363,7 +378,7 @@ pub fn run_with_clearances(
                 }
                 old_run = 0;
                 newest_seq = Some(s);
-                newest_utime = newest_utime.max(inputs.status.utime);
+                newest_utime = newest_utime.max(u);
                 if pending.is_some() {
                     stats.stale += 1;
                 }
@@ -432,12 +447,14 @@ pub fn run_with_clearances(
 }
 
 /// Decode buffers for the loop's inputs, reused for every message.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(crate) struct Inputs {
+    /// The arm unit's protocol adapter.
+    pub unit: Box<dyn UnitProtocol>,
     /// The active arm's last status (valid after [`Applied::Status`]).
-    pub status: ServoStatus,
+    pub status: ArmStatus,
     /// The status before it (a status is decoded here and swapped in when valid).
-    previous: ServoStatus,
+    previous: ArmStatus,
     pub teleop: TeleopCommand,
     pub other: ServoStatus,
     /// The last parameter command (valid after [`Applied::Parameters`]).
@@ -468,6 +485,18 @@ pub(crate) enum Applied {
 }
 
 impl Inputs {
+    pub(crate) fn new(unit: Box<dyn UnitProtocol>) -> Self {
+        Inputs {
+            unit,
+            status: ArmStatus::default(),
+            previous: ArmStatus::default(),
+            teleop: TeleopCommand::default(),
+            other: ServoStatus::default(),
+            parameters: ParameterCommand::default(),
+            trajectory: TrajectoryCommand::default(),
+        }
+    }
+
     /// Put back the status the last valid one replaced (it is not to be taken).
     pub(crate) fn restore_previous_status(&mut self) {
         std::mem::swap(&mut self.status, &mut self.previous);
@@ -484,7 +513,8 @@ impl Inputs {
         t: f64,
     ) -> Applied {
         if channel == cfg.status_channel {
-            let valid = self.previous.decode_into(data).is_ok() && cycle.check_status(&self.previous).is_ok();
+            let valid = self.unit.read(data, t, &mut self.previous).is_ok()
+                && cycle.check_status(&self.previous).is_ok();
             if valid {
                 std::mem::swap(&mut self.status, &mut self.previous);
             }

@@ -223,3 +223,14 @@ pub fn python_lcm(out: &str) -> (PathBuf, PathBuf) {
     assert!(ok, "lcm-gen failed on lcmtypes/");
     (python, gen_dir)
 }
+
+/// Answer a `servo_status_t` through `cycle` as the loop does (the
+/// standoff protocol's adapter), with the `servo_command_t` it sends.
+pub fn answer(
+    cycle: &mut bridge::cycle::Cycle,
+    s: &bridge::lcm::types::ServoStatus,
+    t: f64,
+) -> Result<bridge::lcm::types::ServoCommand, bridge::cycle::Refused> {
+    let mut session = bridge::protocol::standoff::Session::default();
+    session.answer(cycle, s, t).cloned()
+}

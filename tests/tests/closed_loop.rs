@@ -67,7 +67,7 @@ fn drive_guarded(
             cycle.on_teleop(&rate(true, dir * 0.05), t).unwrap();
         }
         unit.status(k as i64, k as i64, &mut status);
-        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
         unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
         unit.step(DT);
         if let Some(p) = cycle.detection().within.iter().find(|p| p.category == Category::ArmVehicle) {
@@ -148,7 +148,7 @@ fn run_for(
         let t = k as f64 * DT;
         each(t, cycle);
         unit.status(k as i64, k as i64, &mut status);
-        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        let cmd = standoff_tests::answer(cycle, &status, t).unwrap().clone();
         unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
         unit.step(DT);
         if let Some(p) = cycle.detection().within.iter().find(|p| p.category == Category::ArmVehicle) {
@@ -340,7 +340,7 @@ fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
             _ => 0,
         };
         unit.status(seq, seq, &mut status);
-        let cmd = cycle.on_status(&status, k as f64 * DT).unwrap().clone();
+        let cmd = standoff_tests::answer(&mut cycle, &status, k as f64 * DT).unwrap().clone();
         assert!(cycle.outcome.reseeded);
         unit.command(&cmd, DT).unwrap();
         unit.step(DT);
@@ -349,7 +349,7 @@ fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
         for j in 1..1200 {
             let k = k + j;
             unit.status(seq + j as i64, seq + j as i64, &mut s2);
-            let cmd = cycle.on_status(&s2, k as f64 * DT).unwrap().clone();
+            let cmd = standoff_tests::answer(&mut cycle, &s2, k as f64 * DT).unwrap().clone();
             unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused: {e}"));
             unit.step(DT);
         }
@@ -385,7 +385,7 @@ fn statuses_the_bridge_was_too_busy_to_answer_cost_no_teleop_motion() {
         }
         unit.status(k as i64, k as i64, &mut status);
         if t < 0.3 || k >= next {
-            let cmd = cycle.on_status(&status, t).unwrap().clone();
+            let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
             unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
             let s = skips[answered % skips.len()];
             next = k + 1 + s;
@@ -422,7 +422,7 @@ fn a_longer_stall_of_the_bridge_is_not_made_up_in_one_lurch() {
         unit.status(k as i64, k as i64, &mut status);
         let stalled = (200..224).contains(&k);
         if !stalled {
-            let cmd = cycle.on_status(&status, t).unwrap().clone();
+            let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
             unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
             let r = cycle.outcome.reference.unwrap().position;
             if k == 224 {
@@ -462,7 +462,7 @@ fn a_holding_unit_far_from_the_last_command_is_started_again_from_its_pose() {
         unit.status(100, 100, &mut status);
         status.state = ServoStatus::STATE_READY;
         status.position[0] += offset;
-        cycle.on_status(&status, 100.0 * DT).unwrap();
+        standoff_tests::answer(&mut cycle, &status, 100.0 * DT).unwrap();
         let after = cycle.outcome.reference.unwrap().position;
         let measured = cycle.db.arms[0].pose.t;
         assert!((after - measured).norm() < 1e-3, "the reference does not follow the held arm");
@@ -481,7 +481,7 @@ fn a_watchdog_hold_resyncs_the_reference_to_the_held_arm() {
         let t = k as f64 * DT;
         cycle.on_teleop(&rate(true, Vec3::new(0.0, 0.0, -0.05)), t).unwrap();
         unit.status((t * 1e6) as i64, k as i64, &mut status);
-        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
         let lost = (200..320).contains(&k);
         if !lost {
             unit.command(&cmd, DT).unwrap_or_else(|e| panic!("refused at {t}: {e}"));

@@ -51,8 +51,8 @@ fn episode(seed: u64) -> Episode {
     // unshaped, to see the check fail.
     if std::env::var_os("STANDOFF_EPISODES_NO_GUARD").is_some() {
         config.guard.enabled = false;
-        config.max_increment = 1e9;
-        config.leash = 1e9;
+        config.max_increment = 10.0; // the most CycleConfig::validate takes: no limit at the arm's reach
+        config.leash = 10.0;
     }
     let mut cycle = Cycle::new(db.clone(), config).unwrap();
     let model = db.arms[arm].model.clone();
@@ -145,7 +145,7 @@ fn episode(seed: u64) -> Episode {
             cycle.on_teleop(&teleop, t).unwrap();
         }
         unit.status((t_true * 1e6) as i64, k as i64, &mut status);
-        let cmd = cycle.on_status(&status, t).unwrap().clone();
+        let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
         out.guard_cycles += u64::from(cycle.outcome.guard.acted);
         let _ = unit.command(&cmd, DT);
         unit.step(DT);

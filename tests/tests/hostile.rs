@@ -60,7 +60,7 @@ impl Rig {
             let t = self.k as f64 * DT;
             each(t, &mut self.cycle);
             self.unit.status((t * 1e6) as i64, self.k as i64, &mut status);
-            let cmd = self.cycle.on_status(&status, t).unwrap().clone();
+            let cmd = standoff_tests::answer(&mut self.cycle, &status, t).unwrap().clone();
             self.guard_cycles += u64::from(self.cycle.outcome.guard.acted);
             if self.unit.command(&cmd, DT).is_err() {
                 self.refusals += 1;
@@ -123,9 +123,9 @@ fn guard_only(c: &mut CycleConfig) {
 fn unprotected(c: &mut CycleConfig) {
     c.avoidance.enabled = false;
     c.guard.enabled = false;
-    c.max_increment = 1e9;
+    c.max_increment = 10.0; // the most CycleConfig::validate takes: no limit at the arm's reach
     c.max_arm_angle_rate = 1.0;
-    c.leash = 1e9;
+    c.leash = 10.0;
 }
 
 /// Run an attack with avoidance and guard, with the guard alone (both must

@@ -109,7 +109,7 @@ fn run(seed: u64, up: Impair, down: Impair, v: Vec3, secs: f64) -> Outcome {
             answered = Some(s.sequence);
             // The operator: a rate command every 10 ms of arrival time.
             cycle.on_teleop(&rate(v), at).unwrap();
-            let cmd = cycle.on_status(&s, at).unwrap().clone();
+            let cmd = standoff_tests::answer(&mut cycle, &s, at).unwrap().clone();
             out.answered += 1;
             if cmd.mode == ServoCommand::MODE_POSITION {
                 let q = JointVector::from_iterator(cmd.position.iter().copied());

@@ -7,7 +7,8 @@
 use bridge::cycle::{Cycle, CycleConfig};
 use bridge::lcm::codec::LcmType;
 use bridge::lcm::datagram;
-use bridge::lcm::types::{ServoStatus, TeleopCommand};
+use bridge::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
+use bridge::protocol::{ArmStatus, UnitProtocol, standoff::Standoff};
 use controller::scene::Scene;
 use sim_arm::unit::{ArmUnit, UnitParams};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -50,6 +51,10 @@ fn two_thousand_cycles_allocate_nothing() {
     let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
     let mut unit = ArmUnit::new(model, q0, UnitParams::default());
     let mut status = ServoStatus::default();
+    // The loop's own adapter between the wire and the cycle.
+    let mut adapter = Standoff::default();
+    let mut arm = ArmStatus::default();
+    let mut to_unit = ServoCommand::default();
     let mut wire = Vec::with_capacity(1024);
     let mut payload = Vec::with_capacity(1024);
     let mut out = Vec::with_capacity(1024);
@@ -69,15 +74,13 @@ fn two_thousand_cycles_allocate_nothing() {
         unit.status(k as i64, k as i64, &mut status);
         wire.clear();
         status.encode(&mut wire);
-        status.decode_into(&wire).unwrap();
-        let cmd = cycle.on_status(&status, t).unwrap();
-        payload.clear();
-        cmd.encode(&mut payload);
+        adapter.read(&wire, t, &mut arm).unwrap();
+        let cmd = *cycle.on_status(&arm, t).unwrap();
+        assert!(adapter.write(&arm, &cmd, &mut payload));
         datagram::build_short_into(k as u32, "STANDOFF_COMMAND", &payload, &mut out).unwrap();
-        let cmd = cmd.clone();
-        let _ = unit.command(&cmd, dt);
+        to_unit.decode_into(&payload).unwrap();
+        let _ = unit.command(&to_unit, dt);
         unit.step(dt);
-        drop(cmd);
     };
     for k in 0..500 {
         step(k, &mut cycle, &mut unit);
@@ -98,15 +101,14 @@ fn two_thousand_cycles_allocate_nothing() {
         wire.clear();
         status.encode(&mut wire);
         ON.store(true, Ordering::Relaxed);
-        status.decode_into(&wire).unwrap();
-        let cmd = cycle.on_status(&status, t).unwrap();
-        payload.clear();
-        cmd.encode(&mut payload);
+        adapter.read(&wire, t, &mut arm).unwrap();
+        let cmd = *cycle.on_status(&arm, t).unwrap();
+        assert!(adapter.write(&arm, &cmd, &mut payload));
         datagram::build_short_into(k as u32, "STANDOFF_COMMAND", &payload, &mut out).unwrap();
         n += COUNT.load(Ordering::Relaxed) - before;
         ON.store(false, Ordering::Relaxed);
-        let cmd = cmd.clone();
-        let _ = unit.command(&cmd, dt);
+        to_unit.decode_into(&payload).unwrap();
+        let _ = unit.command(&to_unit, dt);
         unit.step(dt);
     }
     ON.store(false, Ordering::Relaxed);

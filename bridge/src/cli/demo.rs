@@ -86,8 +86,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
     let run_args = RunArgs {
         lcm_url: Some(url_text.clone()),
-        status_channel: "STANDOFF_STATUS".into(),
-        command_channel: "STANDOFF_COMMAND".into(),
+        unit: "standoff".into(),
+        status_channel: None,
+        command_channel: None,
         teleop_channel: "STANDOFF_TELEOP".into(),
         parameter_channel: "STANDOFF_PARAMETER_COMMAND".into(),
         trajectory_channel: "STANDOFF_TRAJECTORY".into(),

@@ -17,12 +17,18 @@ pub struct RunArgs {
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
     pub lcm_url: Option<String>,
-    /// Channel of the arm unit's status (the loop's clock).
-    #[arg(long, default_value = "STANDOFF_STATUS")]
-    pub status_channel: String,
-    /// Channel the servo commands go to.
-    #[arg(long, default_value = "STANDOFF_COMMAND")]
-    pub command_channel: String,
+    /// The arm unit's protocol: `standoff` (sim-arm, an RRC unit) or
+    /// `drake-iiwa` (Drake's iiwa driver: `docs/real-arms.md`).
+    #[arg(long, default_value = "standoff", value_parser = unit_arg)]
+    pub unit: String,
+    /// Channel of the arm unit's status, the loop's clock (default:
+    /// STANDOFF_STATUS, or IIWA_STATUS for drake-iiwa).
+    #[arg(long)]
+    pub status_channel: Option<String>,
+    /// Channel the servo commands go to (default: STANDOFF_COMMAND, or
+    /// IIWA_COMMAND for drake-iiwa).
+    #[arg(long)]
+    pub command_channel: Option<String>,
     /// Channel of teleoperation commands (hand controller).
     #[arg(long, default_value = "STANDOFF_TELEOP")]
     pub teleop_channel: String,
@@ -197,6 +203,30 @@ impl SafetyArgs {
 pub const INNER_A: f64 = 40.0;
 pub const INNER_B: f64 = 400.0;
 
+/// One of [`crate::protocol::UNITS`] (for `--unit`).
+pub fn unit_arg(s: &str) -> Result<String, String> {
+    if crate::protocol::UNITS.contains(&s) {
+        Ok(s.to_owned())
+    } else {
+        Err(crate::protocol::UnknownUnit(s.to_owned()).to_string())
+    }
+}
+
+impl RunArgs {
+    /// The status and command channels: as given, else the unit's defaults.
+    pub fn channels(&self) -> (String, String) {
+        let (s, c) = if self.unit == "drake-iiwa" {
+            ("IIWA_STATUS", "IIWA_COMMAND")
+        } else {
+            ("STANDOFF_STATUS", "STANDOFF_COMMAND")
+        };
+        (
+            self.status_channel.clone().unwrap_or_else(|| s.to_owned()),
+            self.command_channel.clone().unwrap_or_else(|| c.to_owned()),
+        )
+    }
+}
+
 /// `portions` | `paper` (for `--zone-rule`).
 pub fn zone_rule_arg(s: &str) -> Result<controller::detection::ZoneRule, String> {
     use controller::detection::ZoneRule;
@@ -296,24 +326,22 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
 }
 
 pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
+    let (status_channel, command_channel) = args.channels();
     let mut other_arms = Vec::new();
     for f in &args.follow {
         let (name, channel) =
             f.split_once('=').with_context(|| format!("--follow {f}: expected NAME=CHANNEL"))?;
         let arm = cycle.db.arm_index(name).with_context(|| format!("--follow {f}"))?;
         anyhow::ensure!(arm != cycle.config.arm, "--follow {f}: that is the active arm");
-        anyhow::ensure!(
-            channel != args.status_channel,
-            "--follow {f}: that is the active arm's status channel"
-        );
+        anyhow::ensure!(channel != status_channel, "--follow {f}: that is the active arm's status channel");
         other_arms.push((channel.to_owned(), arm));
     }
     // LCM channel names are at most 63 bytes: refuse a longer one now
     // rather than never sending on it.
     let prefix_longest = format!("{}_PARAMETERS", args.report_prefix);
     for (flag, name) in [
-        ("--status-channel", args.status_channel.as_str()),
-        ("--command-channel", &args.command_channel),
+        ("--status-channel", status_channel.as_str()),
+        ("--command-channel", &command_channel),
         ("--teleop-channel", &args.teleop_channel),
         ("--parameter-channel", &args.parameter_channel),
         ("--trajectory-channel", &args.trajectory_channel),
@@ -341,8 +369,9 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         allow,
         other_arms,
         url: LcmUrl::resolve(args.lcm_url.as_deref())?,
-        status_channel: args.status_channel.clone(),
-        command_channel: args.command_channel.clone(),
+        status_channel,
+        command_channel,
+        unit: args.unit.clone(),
         teleop_channel: args.teleop_channel.clone(),
         parameter_channel: args.parameter_channel.clone(),
         trajectory_channel: args.trajectory_channel.clone(),
@@ -398,12 +427,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let cfg = servo_config(args, &cycle)?;
     let (stop, watcher) = crate::rt::stop_on_signals();
     eprintln!(
-        "bridge: serving arm {} of {} on {} (avoidance {})",
+        "bridge: serving arm {} of {} on {} (unit protocol {}, avoidance {})",
         cycle.db.arms[cycle.config.arm].name,
         args.scene,
-        args.status_channel,
+        cfg.status_channel,
+        args.unit,
         if args.no_avoidance { "off" } else { "on" }
     );
+    let unit = crate::protocol::by_name(&args.unit, &cycle.db.arms[cycle.config.arm].model)?;
+    eprintln!("bridge: {} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
     let stats = std::thread::Builder::new()
         .name("bridge-servo".into())

@@ -187,6 +187,7 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
     let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
     run.samples.reserve(steps);
     let mut status = ServoStatus::default();
+    let mut session = crate::protocol::standoff::Session::default();
     let mut seg = 0;
     let mut seg_end = spec.segments[0].duration;
     let arm = cycle.config.arm;
@@ -212,8 +213,8 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
         };
         cycle.on_teleop(&tc, t).map_err(|e| RunError::Cycle(e.to_string()))?;
         unit.status((t * 1e6) as i64, k as i64, &mut status);
-        let cmd = cycle.on_status(&status, t).map_err(|e| RunError::Cycle(e.to_string()))?.clone();
-        if unit.command(&cmd, dt).is_err() {
+        let cmd = session.answer(&mut cycle, &status, t).map_err(|e| RunError::Cycle(e.to_string()))?;
+        if unit.command(cmd, dt).is_err() {
             run.refusals += 1;
         }
         unit.step(dt);

@@ -1,0 +1,178 @@
+//! The unit seam: what the cycle knows of an arm unit, whatever it speaks.
+//!
+//! The cycle ([`crate::cycle`]) works on two typed values of its own, an
+//! [`ArmStatus`] in and a [`JointCommand`] out, never on a wire message.
+//! Each arm unit's protocol is one adapter behind [`UnitProtocol`], in the
+//! spirit of ros2_control's `read` / `update` / `write`: `read` turns a
+//! status payload into an [`ArmStatus`] (refusing what is not sane), the
+//! cycle updates, `write` turns its [`JointCommand`] into the unit's
+//! command payload, or into nothing when the unit must not be sent one.
+//!
+//! Everything the cycle's re-sync and watchdog logic needs is either given
+//! by the unit or derived by the adapter from what it does give; each
+//! adapter says which in its [`Provides`] (and `bridge run` prints it):
+//!
+//! | | [`standoff`] (`sim-arm`, an RRC unit) | [`drake_iiwa`] (`drake-iiwa-driver`) |
+//! |---|---|---|
+//! | clock (`utime`) | given | given (−1 until the driver's clock sync settles: then none) |
+//! | sequence | given | derived: status periods elapsed by `utime` (5 ms each), else one per status |
+//! | state | given (IDLE, READY, SERVOING, FAULT) | derived: SERVOING when the echoed commanded position is one of ours, READY when it is the driver's own, IDLE in the driver's start guard |
+//! | last command applied | given (`command_sequence`) | derived: the command whose position the status echoes |
+//! | velocity | given | given (`joint_velocity_estimated`) |
+//!
+//! `docs/real-arms.md` says how to connect each, and what the bridge then
+//! guarantees.
+
+pub mod drake_iiwa;
+pub mod standoff;
+
+use controller::{JointVector, N_JOINTS};
+
+/// The unit's state, as the cycle needs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum UnitState {
+    /// Not taking commands (brakes on, or in a start guard): answered with HOLD.
+    #[default]
+    Idle,
+    /// Holding a setpoint of its own (its measured position): a fresh
+    /// start, a watchdog trip, a restart. Commanding restarts from the
+    /// measured pose.
+    Ready,
+    /// Tracking our commands: its setpoint is the last command it applied.
+    Servoing,
+    /// Latched fault: answered with HOLD (which acknowledges it).
+    Fault,
+}
+
+/// One arm status in the cycle's terms (SI units: rad, rad/s, µs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ArmStatus {
+    /// The unit's own clock (µs), when it has one.
+    pub utime: Option<i64>,
+    /// The unit's numbering of its statuses: one more per status period
+    /// (given, or derived by the adapter).
+    pub sequence: i64,
+    pub state: UnitState,
+    /// Measured joint positions (rad).
+    pub position: JointVector,
+    /// Joint velocities (rad/s), when the unit gives them.
+    pub velocity: Option<JointVector>,
+    /// The sequence of the last of our commands the unit applied (given,
+    /// or derived from what it echoes); `None` when it holds none of ours.
+    pub command_sequence: Option<i64>,
+}
+
+/// What the cycle commands: a HOLD (stay where the unit stands) or a
+/// joint position setpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointCommand {
+    /// The status's `utime` this answers (0 when it had none).
+    pub utime: i64,
+    /// Our numbering of commands.
+    pub sequence: i64,
+    /// The status sequence this answers.
+    pub status_sequence: i64,
+    /// HOLD: no motion; `position` is then the measured pose.
+    pub hold: bool,
+    /// Joint setpoints (rad).
+    pub position: JointVector,
+}
+
+/// Where one item of an [`ArmStatus`] comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// The unit says it.
+    Given,
+    /// The adapter works it out (how, in words).
+    Derived(&'static str),
+}
+
+/// What a unit protocol provides, item by item.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Provides {
+    pub clock: Source,
+    pub sequence: Source,
+    pub state: Source,
+    pub applied: Source,
+    pub velocity: Source,
+}
+
+impl std::fmt::Display for Provides {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = |x: &Source| match x {
+            Source::Given => "given".to_owned(),
+            Source::Derived(how) => format!("derived ({how})"),
+        };
+        write!(
+            f,
+            "clock {}; sequence {}; state {}; command applied {}; velocity {}",
+            s(&self.clock),
+            s(&self.sequence),
+            s(&self.state),
+            s(&self.applied),
+            s(&self.velocity)
+        )
+    }
+}
+
+/// Why a status was refused (counted by the loop; nothing is answered).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum StatusRefused {
+    #[error("status does not decode")]
+    Decode,
+    #[error("status has {0} joints, the arm has 7")]
+    JointCount(usize),
+    #[error("status joint {0} is not finite")]
+    NotFinite(usize),
+    #[error("status time went backwards")]
+    Backwards,
+    #[error("status repeats the last one's time")]
+    Repeated,
+}
+
+/// One arm unit protocol: the adapter between its wire messages and the
+/// cycle's typed values. Allocation-free after the first message.
+pub trait UnitProtocol: std::fmt::Debug + Send {
+    /// The name `--unit` takes.
+    fn name(&self) -> &'static str;
+    /// What the unit gives and what is derived.
+    fn provides(&self) -> Provides;
+    /// Decode a status payload received at `t` (s, the loop's clock) into
+    /// `out`; a refused status leaves `out` as it was.
+    fn read(&mut self, payload: &[u8], t: f64, out: &mut ArmStatus) -> Result<(), StatusRefused>;
+    /// Encode the cycle's answer to `status` into `payload` (cleared
+    /// first). `false`: send nothing this time (the unit must not be
+    /// commanded now, or a HOLD is better said by silence).
+    fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool;
+}
+
+/// The unit protocols `--unit` knows.
+pub const UNITS: [&str; 2] = ["standoff", "drake-iiwa"];
+
+/// The adapter for `--unit NAME`, for an arm of `model`.
+pub fn by_name(
+    name: &str,
+    model: &controller::model::ArmModel,
+) -> Result<Box<dyn UnitProtocol>, UnknownUnit> {
+    match name {
+        "standoff" => Ok(Box::new(standoff::Standoff::default())),
+        "drake-iiwa" => Ok(Box::new(drake_iiwa::DrakeIiwa::new(model))),
+        other => Err(UnknownUnit(other.to_owned())),
+    }
+}
+
+/// An unknown `--unit`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown unit `{name}`: known are {known}", name = .0, known = UNITS.join(", "))]
+pub struct UnknownUnit(pub String);
+
+/// Copy `v` into a joint vector when it has exactly 7 finite values.
+fn joints(v: &[f64]) -> Result<JointVector, StatusRefused> {
+    if v.len() != N_JOINTS {
+        return Err(StatusRefused::JointCount(v.len()));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(StatusRefused::NotFinite(i));
+    }
+    Ok(JointVector::from_column_slice(v))
+}
