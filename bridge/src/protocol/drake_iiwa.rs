@@ -31,11 +31,11 @@
 //!
 //! ## Commands
 //! `utime` echoes the status answered (0 while it has no clock: the
-//! driver ignores only −1). Positions are clamped [`LIMIT_MARGIN`] inside
-//! the arm's joint limits (the driver clamps there too, so what it echoes
-//! is what was sent), and a step from the setpoint the driver holds is
-//! scaled back, along the step, to the arm's speed limits over the periods
-//! it may span. A HOLD is sent as nothing: in position mode the driver has
+//! driver ignores only −1). A step from the setpoint the driver holds is
+//! scaled back, along the step (so it stays on the path the guard
+//! checked), to stay [`LIMIT_MARGIN`] inside the arm's joint limits (the
+//! driver clamps there too, so what it echoes is what was sent) and within
+//! the arm's speed limits over the periods it may span. A HOLD is sent as nothing: in position mode the driver has
 //! no command timeout and holds the last command it had.
 
 use super::{ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints};
@@ -232,31 +232,40 @@ impl UnitProtocol for DrakeIiwa {
         if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
             return false;
         }
-        let mut q = cmd.position;
-        for i in 0..N_JOINTS {
-            let c = q[i].clamp(self.q_min[i], self.q_max[i]);
-            if c != q[i] {
-                self.counts.limit_clamped += 1;
-                q[i] = c;
-            }
-        }
         // Within the speed limits of the setpoint the driver holds: one
         // period for this command, one more, and one for each of ours still
-        // on its way.
+        // on its way; and inside the joint limits' margin. Both by scaling
+        // the step back along itself, so the command stays on the path the
+        // guard checked.
         let base = self.echoed.unwrap_or(status.position);
         let in_flight = self.echoed_seq.map_or(0, |n| (cmd.sequence - n - 1).clamp(0, 14));
         let periods = 2.0 + in_flight as f64;
-        let mut scale = 1.0f64;
+        let mut q = cmd.position;
+        let (mut speed, mut limit) = (1.0f64, 1.0f64);
         for i in 0..N_JOINTS {
-            let step = (q[i] - base[i]).abs();
+            let step = q[i] - base[i];
             let allow = self.v_max[i] * STATUS_PERIOD * periods;
-            if step > allow {
-                scale = scale.min(allow / step);
+            if step.abs() > allow {
+                speed = speed.min(allow / step.abs());
+            }
+            let room = if step > 0.0 { self.q_max[i] - base[i] } else { base[i] - self.q_min[i] };
+            if step.abs() > room.max(0.0) {
+                limit = limit.min(room.max(0.0) / step.abs());
             }
         }
-        if scale < 1.0 {
+        if speed < 1.0 {
             self.counts.speed_scaled += 1;
+        }
+        if limit < 1.0 {
+            self.counts.limit_clamped += 1;
+        }
+        let scale = speed.min(limit);
+        if scale < 1.0 {
             q = base + (q - base) * scale;
+        }
+        // A base outside the margin (the driver's own hold): clamp as it would.
+        for i in 0..N_JOINTS {
+            q[i] = q[i].clamp(self.q_min[i], self.q_max[i]);
         }
         self.sent[cmd.sequence.rem_euclid(RING as i64) as usize] = (cmd.sequence, q);
         self.command.utime = status.utime.unwrap_or(0);
@@ -266,5 +275,208 @@ impl UnitProtocol for DrakeIiwa {
         payload.clear();
         self.command.encode(payload);
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+    use super::*;
+
+    fn model() -> ArmModel {
+        ArmModel::load("iiwa14").unwrap()
+    }
+
+    /// A status at `utime` (µs) with the arm at `q`, holding `commanded`.
+    fn status(utime: i64, q: &JointVector, commanded: &JointVector) -> Vec<u8> {
+        let v = |x: &JointVector| x.iter().copied().collect::<Vec<_>>();
+        let s = IiwaStatus {
+            utime,
+            joint_position_measured: v(q),
+            joint_velocity_estimated: vec![0.0; 7],
+            joint_position_commanded: v(commanded),
+            joint_position_ipo: vec![f64::NAN; 7],
+            joint_torque_measured: vec![0.0; 7],
+            joint_torque_commanded: vec![0.0; 7],
+            joint_torque_external: vec![0.0; 7],
+        };
+        let mut b = Vec::new();
+        s.encode(&mut b);
+        b
+    }
+
+    fn command(q: JointVector, sequence: i64) -> JointCommand {
+        JointCommand { sequence, position: q, ..Default::default() }
+    }
+
+    fn sent(payload: &[u8]) -> IiwaCommand {
+        let mut c = IiwaCommand::default();
+        c.decode_into(payload).unwrap();
+        c
+    }
+
+    /// Through the start guard: statuses every 5 ms from t = 0 for 0.4 s.
+    fn started(a: &mut DrakeIiwa, q: &JointVector) -> (ArmStatus, f64) {
+        let mut st = ArmStatus::default();
+        let mut t = 0.0;
+        for k in 0..80 {
+            t = k as f64 * STATUS_PERIOD;
+            a.read(&status(1_000_000 + k * 5000, q, q), t, &mut st).unwrap();
+        }
+        (st, t)
+    }
+
+    #[test]
+    fn quiet_in_the_drivers_start_guard_then_ready_then_servoing_on_our_echo() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let mut st = ArmStatus::default();
+        let mut out = Vec::new();
+        // The first 0.3 s: IDLE, and nothing is sent whatever is asked.
+        for k in 0..60 {
+            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap();
+            assert_eq!(st.state, UnitState::Idle, "status {k}");
+            assert!(!a.write(&st, &command(q, k + 1), &mut out));
+        }
+        assert_eq!(a.counts.start_quiet, 60);
+        // After it: READY (the driver holds its own setpoint), and answered.
+        a.read(&status(1_000_000 + 60 * 5000, &q, &q), 0.3, &mut st).unwrap();
+        assert_eq!((st.state, st.command_sequence, st.sequence), (UnitState::Ready, None, 61));
+        let mut q1 = q;
+        q1[0] += 0.001;
+        assert!(a.write(&st, &command(q1, 100), &mut out));
+        let c = sent(&out);
+        assert_eq!(c.utime, 1_300_000, "the command echoes the status's utime");
+        assert_eq!(c.joint_position, q1.iter().copied().collect::<Vec<_>>());
+        assert!(c.joint_torque.is_empty(), "position mode: num_torques = 0");
+        // The driver echoes it: SERVOING, and it is ours, number 100.
+        a.read(&status(1_305_000, &q, &q1), 0.305, &mut st).unwrap();
+        assert_eq!((st.state, st.command_sequence), (UnitState::Servoing, Some(100)));
+        // A HOLD is said by silence.
+        let hold = JointCommand { hold: true, ..command(q, 101) };
+        assert!(!a.write(&st, &hold, &mut out));
+    }
+
+    #[test]
+    fn numbering_follows_the_drivers_clock_and_duplicates_are_the_same_status() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, t) = started(&mut a, &q);
+        let n = st.sequence;
+        // Two periods' statuses lost: the numbering says so.
+        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.01, &mut st).unwrap();
+        assert_eq!(st.sequence, n + 2);
+        // The same utime again (a duplicate datagram): the same number.
+        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.011, &mut st).unwrap();
+        assert_eq!(st.sequence, n + 2);
+        // Without a clock (−1, as the driver sends until its sync settles)
+        // after having one: a restarted driver.
+        a.read(&status(-1, &q, &q), t + 0.015, &mut st).unwrap();
+        assert_eq!(a.counts.restarts, 1);
+        assert_eq!(st.utime, None);
+        assert!(st.sequence > n + RESTART_JUMP, "the cycle must read a restart");
+        assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
+        // Clockless statuses count one each.
+        let m2 = st.sequence;
+        a.read(&status(-1, &q, &q), t + 0.02, &mut st).unwrap();
+        assert_eq!(st.sequence, m2 + 1);
+        // The command's utime is then 0, never the driver's "no command" −1.
+        for k in 1..80 {
+            a.read(&status(-1, &q, &q), t + 0.02 + k as f64 * STATUS_PERIOD, &mut st).unwrap();
+        }
+        assert_eq!(st.state, UnitState::Ready);
+        let mut out = Vec::new();
+        assert!(a.write(&st, &command(q, 7), &mut out));
+        assert_eq!(sent(&out).utime, 0);
+    }
+
+    #[test]
+    fn a_status_back_in_time_is_refused_until_a_run_of_them_shows_a_restart() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, t) = started(&mut a, &q);
+        let before = st;
+        // One reordered status: refused, the last status stands.
+        assert_eq!(a.read(&status(1_000_000, &q, &q), t + 0.005, &mut st), Err(StatusRefused::Backwards));
+        assert_eq!(st, before);
+        // A restarted simulation's clock from 0: refused RESTART_RUN − 1 times, then a new stream.
+        let mut taken = None;
+        for k in 0..40i64 {
+            if a.read(&status(k * 5000, &q, &q), t + 0.01 + k as f64 * 0.005, &mut st).is_ok() {
+                taken = Some(k);
+                break;
+            }
+        }
+        assert_eq!(taken, Some(i64::from(RESTART_RUN) - 1));
+        assert_eq!(a.counts.restarts, 1);
+        assert_eq!(st.state, UnitState::Idle);
+        // Silence longer than SILENCE, then statuses: a new stream too.
+        let t3 = t + 1.0;
+        a.read(&status(10_000_000, &q, &q), t3, &mut st).unwrap();
+        assert_eq!(a.counts.restarts, 2);
+    }
+
+    #[test]
+    fn bad_statuses_are_refused_and_change_nothing() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, t) = started(&mut a, &q);
+        let before = st;
+        let mut nan = q;
+        nan[3] = f64::NAN;
+        assert_eq!(a.read(&status(2_000_000, &nan, &q), t + 0.005, &mut st), Err(StatusRefused::NotFinite(3)));
+        let six = IiwaStatus {
+            utime: 2_000_000,
+            joint_position_measured: vec![0.0; 6],
+            joint_velocity_estimated: vec![0.0; 6],
+            joint_position_commanded: vec![0.0; 6],
+            joint_position_ipo: vec![0.0; 6],
+            joint_torque_measured: vec![0.0; 6],
+            joint_torque_commanded: vec![0.0; 6],
+            joint_torque_external: vec![0.0; 6],
+        };
+        let mut b = Vec::new();
+        six.encode(&mut b);
+        assert_eq!(a.read(&b, t + 0.005, &mut st), Err(StatusRefused::JointCount(6)));
+        assert_eq!(a.read(&b[..b.len() - 3], t + 0.005, &mut st), Err(StatusRefused::Decode));
+        assert_eq!(a.read(b"garbage", t + 0.005, &mut st), Err(StatusRefused::Decode));
+        assert_eq!(st, before);
+        // A command with a NaN is never sent.
+        let mut out = Vec::new();
+        assert!(!a.write(&st, &command(nan, 9), &mut out));
+    }
+
+    #[test]
+    fn a_step_is_scaled_back_along_itself_to_the_speed_and_joint_limits() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (st, _) = started(&mut a, &q);
+        let mut out = Vec::new();
+        // 0.5 rad on joint 1 and 0.1 on joint 2 in one period: scaled to
+        // joint 1's 2 periods at its limit, joint 2 in proportion.
+        let mut far = q;
+        far[0] += 0.5;
+        far[1] += 0.1;
+        assert!(a.write(&st, &command(far, 1), &mut out));
+        let c = sent(&out);
+        let d0 = c.joint_position[0] - q[0];
+        let d1 = c.joint_position[1] - q[1];
+        assert!((d0 - m.v_max[0] * STATUS_PERIOD * 2.0).abs() < 1e-12, "{d0}");
+        assert!((d1 / d0 - 0.2).abs() < 1e-9, "along the step: {d1} / {d0}");
+        assert_eq!(a.counts.speed_scaled, 1);
+        // Past a joint limit: stopped LIMIT_MARGIN inside it.
+        let mut at_limit = q;
+        at_limit[1] = m.q_max[1] - 0.2 * LIMIT_MARGIN;
+        let mut b = DrakeIiwa::new(&m);
+        let (st, _) = started(&mut b, &at_limit);
+        let mut past = at_limit;
+        past[1] = m.q_max[1];
+        assert!(b.write(&st, &command(past, 1), &mut out));
+        assert!((sent(&out).joint_position[1] - (m.q_max[1] - LIMIT_MARGIN)).abs() < 1e-12);
     }
 }
