@@ -44,11 +44,21 @@ pub struct UnitParams {
     pub jump_periods: f64,
     /// Start in IDLE (brakes on) instead of READY.
     pub start_idle: bool,
+    /// Hold READY after `watchdog_periods` without a command. Off, the unit
+    /// holds the last command for ever (the iiwa driver in position mode).
+    pub watchdog: bool,
 }
 
 impl Default for UnitParams {
     fn default() -> Self {
-        UnitParams { omega: 30.0, zeta: 1.0, watchdog_periods: 40, jump_periods: 4.0, start_idle: false }
+        UnitParams {
+            omega: 30.0,
+            zeta: 1.0,
+            watchdog_periods: 40,
+            jump_periods: 4.0,
+            start_idle: false,
+            watchdog: true,
+        }
     }
 }
 
@@ -143,6 +153,11 @@ impl ArmUnit {
 
     pub fn model(&self) -> &ArmModel {
         &self.model
+    }
+
+    /// The setpoint the unit tracks (its measured start until a command).
+    pub fn setpoint(&self) -> &JointVector {
+        &self.setpoint
     }
 
     fn validate(&self, c: &ServoCommand, dt: f64) -> Result<JointVector, Refusal> {
@@ -255,8 +270,8 @@ impl ArmUnit {
     /// Advance the joints by `dt`; run the watchdog.
     pub fn step(&mut self, dt: f64) {
         if self.state == UnitState::Servoing {
-            self.since_command += 1;
-            if self.since_command > self.params.watchdog_periods {
+            self.since_command = self.since_command.saturating_add(1);
+            if self.params.watchdog && self.since_command > self.params.watchdog_periods {
                 self.state = UnitState::Ready;
                 self.setpoint = self.q;
                 self.faults |= ServoStatus::FAULT_WATCHDOG;

@@ -56,12 +56,14 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The scenes shipped in `scenes/`, by name.
-pub const BUILTIN_NAMES: [&str; 3] = ["rrc-lab", "rrc-cell", "ranger"];
+pub const BUILTIN_NAMES: [&str; 5] = ["rrc-lab", "rrc-cell", "ranger", "iiwa-table", "panda-shelf"];
 
-const BUILTIN: [(&str, &str); 3] = [
+const BUILTIN: [(&str, &str); 5] = [
     ("rrc-lab", include_str!("../../scenes/rrc-lab.toml")),
     ("rrc-cell", include_str!("../../scenes/rrc-cell.toml")),
     ("ranger", include_str!("../../scenes/ranger.toml")),
+    ("iiwa-table", include_str!("../../scenes/iiwa-table.toml")),
+    ("panda-shelf", include_str!("../../scenes/panda-shelf.toml")),
 ];
 
 /// The text of a shipped scene, by name.

@@ -4,14 +4,15 @@ use anyhow::Context;
 use clap::Parser;
 use controller::JointVector;
 use controller::model::ArmModel;
-use sim_arm::server::{Config, Sweep};
+use sim_arm::server::{Config, Protocol, Sweep};
 use sim_arm::unit::UnitParams;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-/// A simulated RRC arm control unit: streams servo status at a fixed rate
-/// (it is the loop's clock) and tracks the servo commands it receives.
+/// A simulated arm control unit: streams status at a fixed rate (it is the
+/// loop's clock) and tracks the commands it receives. It speaks standoff's
+/// servo protocol (an RRC unit), or stands in for Drake's iiwa driver.
 #[derive(Debug, Parser)]
 #[command(name = "sim-arm", version)]
 struct Cli {
@@ -21,25 +22,31 @@ struct Cli {
     /// Start configuration, 7 joint angles (rad); default: the model's home pose.
     #[arg(long, value_parser = bridge::parse::floats_arg::<7>, allow_hyphen_values = true)]
     q0: Option<[f64; 7]>,
-    /// Status rate (Hz): 400 as RRC's servo-level interface, 1000 as KUKA FRI.
-    #[arg(long, default_value_t = 400.0, value_parser = bridge::parse::unit_rate_arg)]
-    rate: f64,
+    /// The protocol: `standoff` (servo_status_t / servo_command_t) or
+    /// `drake-iiwa` (lcmt_iiwa_status / lcmt_iiwa_command, as Drake's iiwa
+    /// driver in position mode: 200 Hz, no command timeout, its start guard).
+    #[arg(long, default_value = "standoff", value_parser = protocol_arg)]
+    protocol: Protocol,
+    /// Status rate (Hz; default 400 as RRC's servo-level interface, 200 for drake-iiwa).
+    #[arg(long, value_parser = bridge::parse::unit_rate_arg)]
+    rate: Option<f64>,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
     lcm_url: Option<String>,
-    /// Channel the status is published on.
-    #[arg(long, default_value = "STANDOFF_STATUS")]
-    status_channel: String,
-    /// Channel commands are read from.
-    #[arg(long, default_value = "STANDOFF_COMMAND")]
-    command_channel: String,
+    /// Channel the status is published on (default STANDOFF_STATUS, or IIWA_STATUS).
+    #[arg(long)]
+    status_channel: Option<String>,
+    /// Channel commands are read from (default STANDOFF_COMMAND, or IIWA_COMMAND).
+    #[arg(long)]
+    command_channel: Option<String>,
     /// Joint servo natural frequency ω (rad/s).
     #[arg(long, default_value_t = 30.0)]
     omega: f64,
     /// Joint servo damping ratio ζ.
     #[arg(long, default_value_t = 1.0)]
     zeta: f64,
-    /// Periods without a valid command before the watchdog holds position.
+    /// Periods without a valid command before the watchdog holds position
+    /// (drake-iiwa: no watchdog; this caps the jump allowance only).
     #[arg(long, default_value_t = 40)]
     watchdog_periods: u32,
     /// A setpoint may lead the position by at most this many periods at the speed limit.
@@ -60,6 +67,14 @@ struct Cli {
     /// Opt in to SCHED_FIFO (priority 85) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     realtime: bool,
+}
+
+fn protocol_arg(s: &str) -> Result<Protocol, String> {
+    match s {
+        "standoff" => Ok(Protocol::Standoff),
+        "drake-iiwa" => Ok(Protocol::DrakeIiwa),
+        other => Err(format!("unknown protocol `{other}`: known are standoff, drake-iiwa")),
+    }
 }
 
 fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
@@ -92,10 +107,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => model.home_q,
     };
-    anyhow::ensure!(
-        cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 10_000.0,
-        "--rate must be in (0, 10000] Hz"
-    );
+    let iiwa = cli.protocol == Protocol::DrakeIiwa;
+    let rate = cli.rate.unwrap_or(if iiwa { 200.0 } else { 400.0 });
+    anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 10_000.0, "--rate must be in (0, 10000] Hz");
+    let (status_default, command_default) =
+        if iiwa { ("IIWA_STATUS", "IIWA_COMMAND") } else { ("STANDOFF_STATUS", "STANDOFF_COMMAND") };
+    let status_channel = cli.status_channel.clone().unwrap_or_else(|| status_default.to_owned());
+    let command_channel = cli.command_channel.clone().unwrap_or_else(|| command_default.to_owned());
     anyhow::ensure!(
         cli.omega.is_finite() && cli.omega > 0.0 && cli.zeta.is_finite() && cli.zeta > 0.0,
         "--omega and --zeta must be > 0"
@@ -112,27 +130,30 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let url = bridge::lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
     let (stop, watcher) = bridge::rt::stop_on_signals();
     eprintln!(
-        "sim-arm: {} at {} Hz, status on {}, commands on {}{}",
+        "sim-arm: {} at {} Hz ({} protocol), status on {}, commands on {}{}",
         model.name,
-        cli.rate,
-        cli.status_channel,
-        cli.command_channel,
+        rate,
+        if iiwa { "drake-iiwa" } else { "standoff" },
+        status_channel,
+        command_channel,
         if sweep.is_some() { " (sweeping: commands ignored)" } else { "" }
     );
     let cfg = Config {
         url,
         model,
         q0,
-        rate_hz: cli.rate,
+        rate_hz: rate,
         params: UnitParams {
             omega: cli.omega,
             zeta: cli.zeta,
             watchdog_periods: cli.watchdog_periods,
             jump_periods: cli.jump_periods,
             start_idle: cli.start_idle,
+            watchdog: !iiwa,
         },
-        status_channel: cli.status_channel,
-        command_channel: cli.command_channel,
+        status_channel,
+        command_channel,
+        protocol: cli.protocol,
         duration,
         sweep,
         realtime: cli.realtime,

@@ -12,7 +12,7 @@ use crate::unit::{ArmUnit, UnitParams};
 use bridge::lcm::codec::LcmType;
 use bridge::lcm::datagram::{self, DropCounts, Reassembler};
 use bridge::lcm::transport::{LcmUrl, sender, std_socket};
-use bridge::lcm::types::{ServoCommand, ServoStatus};
+use bridge::lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
 use bridge::trust::{Source, SourceLock};
 use controller::JointVector;
 use controller::model::ArmModel;
@@ -29,6 +29,25 @@ pub struct Sweep {
     pub period: f64,
 }
 
+/// The protocol the unit speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Protocol {
+    /// standoff's servo protocol (`servo_status_t` / `servo_command_t`).
+    #[default]
+    Standoff,
+    /// A stand-in for Drake's iiwa driver (`lcmt_iiwa_status` /
+    /// `lcmt_iiwa_command`, position mode), with its behaviour where it
+    /// matters: a status every 5 ms, the last command held for ever (no
+    /// command timeout), commands clamped 1° inside the joint limits, a
+    /// command whose `utime` is −1 ignored, and a command within
+    /// [`IIWA_START_GUARD`] of the first status aborts the run, as the
+    /// driver does.
+    DrakeIiwa,
+}
+
+/// The iiwa driver aborts on a command this soon (s) after its first status.
+pub const IIWA_START_GUARD: f64 = 0.25;
+
 #[derive(Debug, Clone)]
 pub struct Config {
     pub url: LcmUrl,
@@ -42,6 +61,7 @@ pub struct Config {
     pub sweep: Option<Sweep>,
     /// SCHED_FIFO and locked memory for the servo thread (opt-in).
     pub realtime: bool,
+    pub protocol: Protocol,
 }
 
 /// What a run counted.
@@ -69,6 +89,8 @@ pub struct Stats {
     /// Commands not newer than the last one taken (duplicates, reordered):
     /// dropped unapplied.
     pub stale_commands: u64,
+    /// iiwa commands with `utime` −1 (the driver's "no command"): ignored.
+    pub ignored_commands: u64,
 }
 
 /// The locked bridge must be silent this long (s) before another source's
@@ -120,6 +142,9 @@ struct Inbox {
     /// The lock moved to a new bridge since the servo thread last looked.
     new_peer: bool,
     drops: DropCounts,
+    ignored: u64,
+    /// An iiwa command came within the driver's start guard.
+    guard_violation: bool,
 }
 
 fn utime() -> i64 {
@@ -145,7 +170,14 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         foreign_commands: 0,
         new_peer: false,
         drops: DropCounts::default(),
+        ignored: 0,
+        guard_violation: false,
     }));
+    let protocol = cfg.protocol;
+    let (q_min, q_max) = {
+        let m = JointVector::repeat(std::f64::consts::PI / 180.0);
+        (cfg.model.q_min + m, cfg.model.q_max - m)
+    };
     let rx = {
         let inbox = Arc::clone(&inbox);
         let stop = Arc::clone(&stop);
@@ -154,6 +186,8 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             let mut buf = vec![0u8; 65_536];
             let mut re = Reassembler::default();
             let mut cmd = ServoCommand::default();
+            let mut iiwa = IiwaCommand::default();
+            let mut iiwa_count: i64 = 0;
             // One bridge: the first whose command decodes; another only once
             // it has been silent (a restarted bridge sends from a new port).
             let mut lock = SourceLock::new(LOCK_SILENCE);
@@ -177,9 +211,33 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                     ib.foreign_commands += 1;
                     continue;
                 }
-                match cmd.decode_into(&m.data) {
+                let decoded = match protocol {
+                    Protocol::Standoff => cmd.decode_into(&m.data).map(|()| true),
+                    // The driver's command as a position command: numbered
+                    // as received, clamped inside the limits as it does.
+                    Protocol::DrakeIiwa => iiwa.decode_into(&m.data).map(|()| {
+                        if iiwa.utime == -1 {
+                            ib.ignored += 1;
+                            return false;
+                        }
+                        if t < IIWA_START_GUARD {
+                            ib.guard_violation = true;
+                        }
+                        iiwa_count += 1;
+                        cmd.sequence = iiwa_count;
+                        cmd.utime = iiwa.utime;
+                        cmd.mode = ServoCommand::MODE_POSITION;
+                        cmd.position.clear();
+                        cmd.position.extend(iiwa.joint_position.iter().enumerate().map(|(i, x)| {
+                            if i < controller::N_JOINTS { x.clamp(q_min[i], q_max[i]) } else { *x }
+                        }));
+                        true
+                    }),
+                };
+                match decoded {
+                    Ok(false) => {}
                     // Swap buffers with the inbox: no allocation per command.
-                    Ok(()) => {
+                    Ok(true) => {
                         if lock.peer().is_some_and(|p| p != from) {
                             // A new bridge: its numbering starts over.
                             ib.new_peer = true;
@@ -202,6 +260,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut pending = Queue::new();
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
     let mut status = ServoStatus::default();
+    let mut iiwa_status = IiwaStatus::default();
     let mut bytes = Vec::with_capacity(1024);
     let mut datagrams = Vec::new();
     let mut stats = Stats::default();
@@ -216,6 +275,14 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         // commands are picked up next period. Taking them is a buffer swap.
         match inbox.try_lock() {
             Ok(mut ib) => {
+                if ib.guard_violation {
+                    stop.store(true, Ordering::Relaxed);
+                    drop(ib);
+                    let _ = rx.join();
+                    anyhow::bail!(
+                        "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
+                    );
+                }
                 std::mem::swap(&mut ib.queue, &mut pending);
                 if std::mem::take(&mut ib.new_peer) {
                     unit.new_peer();
@@ -244,10 +311,18 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         }
         pending.len = 0;
         unit.step(dt);
-        unit.status(utime(), seq, &mut status);
-        seq += 1;
         bytes.clear();
-        status.encode(&mut bytes);
+        match cfg.protocol {
+            Protocol::Standoff => {
+                unit.status(utime(), seq, &mut status);
+                status.encode(&mut bytes);
+            }
+            Protocol::DrakeIiwa => {
+                iiwa_status_into(&unit, utime(), &mut iiwa_status);
+                iiwa_status.encode(&mut bytes);
+            }
+        }
+        seq += 1;
         if datagram::build(seq as u32, &cfg.status_channel, &bytes, &mut datagrams).is_ok() {
             for d in &datagrams {
                 let _ = socket.send_to(d, dest);
@@ -272,7 +347,26 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.commands_overflowed = ib.overflowed;
     stats.foreign_commands = ib.foreign_commands;
     stats.stale_commands = unit.counts.stale;
+    stats.ignored_commands = ib.ignored;
     Ok(stats)
+}
+
+/// The iiwa driver's status of the unit: measured and commanded positions,
+/// velocities; the interpolator's position is the commanded one, torques 0.
+fn iiwa_status_into(unit: &ArmUnit, utime: i64, out: &mut IiwaStatus) {
+    let fill = |v: &mut Vec<f64>, x: &JointVector| {
+        v.clear();
+        v.extend(x.iter());
+    };
+    out.utime = utime;
+    fill(&mut out.joint_position_measured, &unit.q);
+    fill(&mut out.joint_velocity_estimated, &unit.qd);
+    fill(&mut out.joint_position_commanded, unit.setpoint());
+    fill(&mut out.joint_position_ipo, unit.setpoint());
+    let zero = JointVector::zeros();
+    fill(&mut out.joint_torque_measured, &zero);
+    fill(&mut out.joint_torque_commanded, &zero);
+    fill(&mut out.joint_torque_external, &zero);
 }
 
 #[cfg(test)]

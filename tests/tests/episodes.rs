@@ -41,7 +41,7 @@ struct Episode {
 
 fn episode(seed: u64) -> Episode {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let scene = ["rrc-lab", "ranger", "rrc-cell"][rng.random_range(0..3)];
+    let scene = ["rrc-lab", "ranger", "rrc-cell", "iiwa-table", "panda-shelf"][rng.random_range(0..5)];
     let db = Scene::load(scene).unwrap().database;
     let arm = rng.random_range(0..db.arms.len());
     let mut config = CycleConfig { arm, ..CycleConfig::default() };

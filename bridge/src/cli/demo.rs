@@ -49,6 +49,23 @@ pub struct DemoArgs {
     /// Teleop speed along the diamond (m/s).
     #[arg(long, default_value_t = 0.05)]
     pub speed: f64,
+    /// The arm: `rrc-k1207i` (scene rrc-lab), `iiwa14` (iiwa-table) or
+    /// `panda` (panda-shelf).
+    #[arg(long, default_value = "rrc-k1207i", value_parser = ["rrc-k1207i", "iiwa14", "panda"])]
+    pub arm: String,
+    /// A scene of your own instead (its first arm is driven; it needs an
+    /// object named `window`: the diamond is drawn in its plane).
+    #[arg(long)]
+    pub scene: Option<String>,
+}
+
+/// The shipped scene the demo uses for an arm model.
+pub fn scene_for(arm: &str) -> &'static str {
+    match arm {
+        "iiwa14" => "iiwa-table",
+        "panda" => "panda-shelf",
+        _ => "rrc-lab",
+    }
 }
 
 struct Kid(Child);
@@ -94,8 +111,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         trajectory_channel: "STANDOFF_TRAJECTORY".into(),
         report_prefix: "STANDOFF".into(),
         report_every: 10,
-        scene: "rrc-lab".into(),
-        arm: "arm0".into(),
+        scene: args.scene.clone().unwrap_or_else(|| scene_for(&args.arm).to_owned()),
+        arm: "0".into(),
         kp: 0.2,
         ki: 30.0,
         stand_off: None,
@@ -119,15 +136,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     let arm = cycle.config.arm;
     cycle.db.set_joints(arm, &q0)?;
     let q0_arg = q0.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join(",");
+    let model = cycle.db.arms[arm].model.name.clone();
     println!(
-        "standoff demo: RRC-lab, arm0's tool in the truss window, Experiment 1's diamond by teleoperation (avoidance {})",
+        "standoff demo: scene {}, {} ({model}), its tool in the window, Experiment 1's diamond by teleoperation (avoidance {})",
+        run_args.scene,
+        cycle.db.arms[arm].name,
         if args.no_avoidance { "OFF" } else { "on" }
     );
     println!("  LCM on {url_text} — any LCM tool on this host sees the traffic (lcm-spy, lcm-logger)");
     let _arm = Kid(Command::new(sibling("sim-arm")?)
         .args([
             "--arm",
-            "rrc-k1207i",
+            &model,
             "--q0",
             &q0_arg,
             "--lcm-url",
@@ -226,28 +246,66 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The demo's start: Exp. 6's pose, the tool tip at the window's centre in
-/// its plane, the tool along +x turned 20° about z, solved from the model's
-/// home pose with the home pose's arm angle. Straight along +x, or solved
-/// from the scene's initial pose, the configuration ends on joint 5's and
-/// 7's limits near the wrist singularity, and the tool misses the
-/// diamond's left peak by 4 cm even with nothing in the way.
+/// The demo's start: Exp. 6's pose, the tool tip at the centre of the
+/// scene's `window` (the mean of its bars' midpoints), the tool pointing
+/// along +x turned 20° about z, solved from the model's home pose with the
+/// home pose's arm angle. (The tool's pointing axis is the tool-frame axis
+/// nearest W → T at home: x for the RRC arm, z for the iiwa and the Panda.)
+/// In rrc-lab, straight along +x, or solved from the scene's initial pose,
+/// the configuration ends on joint 5's and 7's limits near the wrist
+/// singularity, and the tool misses the diamond's left peak by 4 cm even
+/// with nothing in the way.
 pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
-    let a = &cycle.db.arms[cycle.config.arm];
+    let db = &cycle.db;
+    let a = &db.arms[cycle.config.arm];
+    let window = db
+        .objects
+        .iter()
+        .find(|o| o.name == "window")
+        .context("the demo needs an object named `window` in the scene (the frame the tool moves in)")?;
+    let bars = &db.features[window.features.clone()];
+    anyhow::ensure!(!bars.is_empty(), "the scene's `window` has no features");
+    let centre = bars.iter().map(|f| f.center).sum::<Vec3>() / bars.len() as f64;
     let v = a.base.rotation * a.model.arm_angle_reference;
     let home = controller::kinematics::forward(&a.model, &a.base, &a.model.home_q);
-    let target = TaskTarget {
-        position: Vec3::new(1.15, 0.0, 1.30),
-        rotation: *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), (-20.0f64).to_radians()).matrix(),
-        phi: home.arm_angle(&v).phi,
+    // The tool-frame axis that points along W → T at home.
+    let along = (home.t - home.w).normalize();
+    let r_home = home.tool.rotation.to_rotation_matrix();
+    let axis = (0..3)
+        .max_by(|&i, &j| {
+            let c = |k: usize| r_home.matrix().column(k).dot(&along);
+            c(i).total_cmp(&c(j))
+        })
+        .unwrap_or(0);
+    // A rotation taking that tool axis onto world +x.
+    let align = match axis {
+        0 => nalgebra::Rotation3::identity(),
+        1 => nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), -std::f64::consts::FRAC_PI_2),
+        _ => nalgebra::Rotation3::from_axis_angle(&Vec3::y_axis(), std::f64::consts::FRAC_PI_2),
     };
-    let solve = config_control::solve(
-        &a.model,
-        &a.base,
-        &a.model.home_q,
-        &target,
-        &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
-    );
+    let turn = nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), (-20.0f64).to_radians());
+    // The tool turned half a turn about its own axis as well, where the
+    // first is out of the wrist's reach (the Panda's joint 6).
+    let half = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI);
+    let mut best: Option<config_control::Outcome> = None;
+    for r in [turn * align, turn * align * half] {
+        let target = TaskTarget { position: centre, rotation: *r.matrix(), phi: home.arm_angle(&v).phi };
+        let solve = config_control::solve(
+            &a.model,
+            &a.base,
+            &a.model.home_q,
+            &target,
+            &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
+        );
+        let done = solve.residual.max() < 1e-6;
+        if best.as_ref().is_none_or(|b| solve.residual.max() < b.residual.max()) {
+            best = Some(solve);
+        }
+        if done {
+            break;
+        }
+    }
+    let solve = best.context("no start solved")?;
     anyhow::ensure!(
         solve.residual.max() < 1e-6,
         "could not place the tool in the window (residual {:.3e})",

@@ -428,7 +428,10 @@ mod tests {
         let before = st;
         let mut nan = q;
         nan[3] = f64::NAN;
-        assert_eq!(a.read(&status(2_000_000, &nan, &q), t + 0.005, &mut st), Err(StatusRefused::NotFinite(3)));
+        assert_eq!(
+            a.read(&status(2_000_000, &nan, &q), t + 0.005, &mut st),
+            Err(StatusRefused::NotFinite(3))
+        );
         let six = IiwaStatus {
             utime: 2_000_000,
             joint_position_measured: vec![0.0; 6],

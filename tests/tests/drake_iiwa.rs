@@ -1,0 +1,391 @@
+//! The drake-iiwa unit protocol proven against Drake itself: a simulated
+//! iiwa built from Drake's own LCM systems (`tests/drake/iiwa_peer.py`:
+//! `LcmInterfaceSystem`, `IiwaCommandReceiver`, a PD position-controlled
+//! `MultibodyPlant` of `arms/iiwa14.urdf`, `IiwaStatusSender` every
+//! `kIiwaLcmStatusPeriod`, in real time), and against `sim-arm --protocol
+//! drake-iiwa`, the stand-in for those without Drake. Judged on the unit's
+//! own `IIWA_STATUS` and on the `IIWA_COMMAND`s the bridge sent.
+//!
+//! PyPI `drake` 1.51.1 lives in a venv outside the clone,
+//! `~/.cache/standoff/drake-1.51.1` (`tools/test` makes it when missing;
+//! `STANDOFF_DRAKE_PYTHON` names another python). Without it these tests
+//! say SKIPPED, unless `STANDOFF_REQUIRE_DRAKE` is set (as `tools/test`
+//! sets it): then they fail.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use bridge::lcm::codec::LcmType;
+use bridge::lcm::types::{IiwaCommand, IiwaStatus};
+use controller::JointVector;
+use controller::detection::Detector;
+use controller::scene::Scene;
+use standoff_tests::{Monitor, Proc, spawn, tmp, workspace};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+/// The Drake venv's python, or `None` (SKIPPED) when it is not installed.
+fn drake_python() -> Option<PathBuf> {
+    let p = std::env::var_os("STANDOFF_DRAKE_PYTHON").map(PathBuf::from).or_else(|| {
+        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/standoff/drake-1.51.1/bin/python"))
+    })?;
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var_os("STANDOFF_REQUIRE_DRAKE").is_none(),
+        "{} is missing: tools/test installs PyPI drake 1.51.1 there",
+        p.display()
+    );
+    eprintln!("SKIPPED: no Drake at {} (tools/test installs it)", p.display());
+    None
+}
+
+fn urdf() -> String {
+    workspace().join("arms/iiwa14.urdf").display().to_string()
+}
+
+/// The Drake peer on `url`, the arm at `q0`; returns once it says ready.
+fn drake_peer(python: &PathBuf, url: &str, q0: &JointVector) -> Proc {
+    let q0 = q0.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
+    let script = workspace().join("tests/drake/iiwa_peer.py");
+    let mut child = Command::new(python)
+        .args([
+            script.to_str().unwrap(),
+            "--urdf",
+            &urdf(),
+            "--lcm-url",
+            url,
+            "--q0",
+            &q0,
+            "--duration",
+            "120",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    use std::io::BufRead;
+    let mut line = String::new();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    out.read_line(&mut line).unwrap();
+    assert_eq!(line.trim(), "ready", "the Drake peer did not start");
+    // Keep draining its stdout so it never blocks on a full pipe.
+    std::thread::spawn(move || for _ in out.lines() {});
+    Proc(child)
+}
+
+fn drake_limits(python: &PathBuf) -> Vec<f64> {
+    let script = workspace().join("tests/drake/iiwa_peer.py");
+    let out = Command::new(python)
+        .args([script.to_str().unwrap(), "--urdf", &urdf(), "--print-limits"])
+        .output()
+        .unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn statuses(m: &Monitor) -> Vec<(f64, IiwaStatus)> {
+    m.on("IIWA_STATUS")
+        .iter()
+        .filter_map(|s| {
+            let mut x = IiwaStatus::default();
+            x.decode_into(&s.data).ok().map(|()| (s.t, x))
+        })
+        .collect()
+}
+
+fn commands(m: &Monitor) -> Vec<(f64, IiwaCommand)> {
+    m.on("IIWA_COMMAND")
+        .iter()
+        .filter_map(|s| {
+            let mut x = IiwaCommand::default();
+            x.decode_into(&s.data).ok().map(|()| (s.t, x))
+        })
+        .collect()
+}
+
+/// The bridge on the iiwa-table scene, speaking drake-iiwa
+/// (`STANDOFF_DRAKE_NO_AVOIDANCE=1`: with avoidance off, to see the
+/// clearance check fail).
+fn bridge(url: &str, stats: &std::path::Path) -> Proc {
+    let off = std::env::var_os("STANDOFF_DRAKE_NO_AVOIDANCE").is_some();
+    spawn(
+        "bridge",
+        &[
+            "run",
+            if off { "--no-avoidance" } else { "--threshold=0.4" },
+            "--unit",
+            "drake-iiwa",
+            "--scene",
+            "iiwa-table",
+            "--arm",
+            "iiwa",
+            "--lcm-url",
+            url,
+            "--duration",
+            "60",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
+    )
+}
+
+fn sigterm(p: &mut Proc) {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(p.0.id() as i32, libc::SIGTERM) };
+    assert!(p.0.wait().unwrap().success(), "a process did not exit cleanly");
+}
+
+/// What one push toward the window's top bar gave.
+#[derive(Debug)]
+struct Push {
+    /// Least clearance to the window on the unit's measured joints (m).
+    least: f64,
+    /// Largest commanded joint speed over its limit (Δq / Δutime between
+    /// consecutive commands, `utime` echoing the statuses).
+    speed: f64,
+    /// Bridge response status → command (µs): p50, p99.
+    response: (f64, f64),
+}
+
+/// Teleop the tool +x at 5 cm/s for 5 s, under the window's top bar, with
+/// the unit `unit` (started by the caller on `url`).
+fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) -> Push {
+    let dir = tmp(tag);
+    let stats = dir.join("bridge.json");
+    let monitor = Monitor::new(url);
+    let mut unit = start_unit();
+    let mut br = bridge(url, &stats);
+    // The bridge keeps quiet for the driver's start guard, then commands.
+    assert!(monitor.wait_for("IIWA_COMMAND", 20.0, |c| c.len() > 50), "{tag}: the bridge never commanded");
+    let script = dir.join("push.toml");
+    std::fs::write(&script, "[[segment]]\nrate = [0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\nduration = 5.0\n")
+        .unwrap();
+    let t0 = monitor.now();
+    let hc = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
+    let mut hc = hc;
+    assert!(hc.0.wait().unwrap().success());
+    let t1 = monitor.now() + 0.5;
+    monitor.wait_for("IIWA_STATUS", 5.0, |s| s.last().is_some_and(|m| m.t > t1));
+    sigterm(&mut br);
+    sigterm(&mut unit);
+    let db = Scene::load("iiwa-table").unwrap().database;
+    let window = db.objects.iter().position(|o| o.name == "window").unwrap();
+    let mut db = db;
+    let mut det = Detector::new(&db);
+    let mut least = f64::INFINITY;
+    for (_, s) in statuses(&monitor).iter().filter(|(t, _)| *t >= t0) {
+        db.set_joints(0, &JointVector::from_iterator(s.joint_position_measured.iter().copied())).unwrap();
+        for p in det.detect(&db, 0, &[]).within.iter().filter(|p| p.object == window) {
+            least = least.min(p.distance);
+        }
+    }
+    let cmds = commands(&monitor);
+    let mut speed = 0.0f64;
+    for w in cmds.windows(2) {
+        let dt = (w[1].1.utime - w[0].1.utime) as f64 * 1e-6;
+        if dt <= 0.0 {
+            continue;
+        }
+        for ((a, b), v) in w[0].1.joint_position.iter().zip(&w[1].1.joint_position).zip(v_max) {
+            speed = speed.max((b - a).abs() / dt / v);
+        }
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let response =
+        (json["response_us"]["p50"].as_f64().unwrap(), json["response_us"]["p99"].as_f64().unwrap());
+    assert_eq!(json["bad_status"], 0, "{tag}: {json}");
+    if std::env::var_os("DRAKE_TRACE").is_some() {
+        eprintln!("{tag}: bridge {json}");
+        let sts = statuses(&monitor);
+        for (t, s) in sts.iter().filter(|(t, _)| *t >= t0).step_by(100) {
+            eprintln!(
+                "{:.2} q {:.3?} cmd {:.3?}",
+                t - t0,
+                &s.joint_position_measured[..4],
+                &s.joint_position_commanded[..4]
+            );
+        }
+    }
+    eprintln!(
+        "{tag}: least clearance to the window {:.2} cm, commanded joint speed {speed:.2} of the limit, {} commands, response p50 {:.1} µs p99 {:.1} µs",
+        least * 100.0,
+        cmds.len(),
+        response.0,
+        response.1
+    );
+    Push { least, speed, response }
+}
+
+#[test]
+fn against_drakes_own_iiwa_the_stand_off_is_kept_as_against_the_stand_in() {
+    let Some(python) = drake_python() else { return };
+    let v_max = drake_limits(&python);
+    // Our model's speed limits are Drake's (the check below uses Drake's).
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    for (i, v) in v_max.iter().enumerate() {
+        assert!((model.v_max[i] - v).abs() < 1e-5, "joint {i}: ours {} Drake's {v}", model.v_max[i]);
+    }
+    let q0 = model.home_q;
+    let drake_url = "udpm://239.255.76.67:18401?ttl=0";
+    let drake = push(drake_url, "drake-peer", &v_max, || drake_peer(&python, drake_url, &q0));
+    let sim_url = "udpm://239.255.76.67:18402?ttl=0";
+    let sim = push(sim_url, "sim-arm-iiwa", &v_max, || {
+        spawn(
+            "sim-arm",
+            &["--protocol", "drake-iiwa", "--arm", "iiwa14", "--lcm-url", sim_url, "--duration", "60"],
+        )
+    });
+    for (name, p) in [("Drake", &drake), ("sim-arm", &sim)] {
+        assert!(p.least >= 0.10 - 0.005, "{name}: clearance {:.2} cm", p.least * 100.0);
+        assert!(p.speed <= 1.0 + 1e-6, "{name}: a commanded joint at {:.3} of its limit", p.speed);
+        assert!(p.response.1 > 0.0);
+    }
+    assert!(
+        (drake.least - sim.least).abs() <= 0.01,
+        "Drake {:.2} cm, sim-arm {:.2} cm",
+        drake.least * 100.0,
+        sim.least * 100.0
+    );
+}
+
+#[test]
+fn a_restarted_drake_side_is_rejoined_without_a_jump() {
+    let Some(python) = drake_python() else { return };
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    let url = "udpm://239.255.76.67:18403?ttl=0";
+    let dir = tmp("drake-restart");
+    let stats = dir.join("bridge.json");
+    let monitor = Monitor::new(url);
+    let mut peer = drake_peer(&python, url, &model.home_q);
+    let mut br = bridge(url, &stats);
+    assert!(monitor.wait_for("IIWA_COMMAND", 20.0, |c| c.len() > 20), "the bridge never commanded");
+    // A slow sideways teleop throughout.
+    let script = dir.join("side.toml");
+    std::fs::write(&script, "[[segment]]\nrate = [0.0, 0.03, 0.0, 0.0, 0.0, 0.0, 0.0]\nduration = 6.0\n")
+        .unwrap();
+    let mut hc = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
+    let t = monitor.now() + 1.5;
+    monitor.wait_for("IIWA_STATUS", 10.0, |s| s.last().is_some_and(|m| m.t > t));
+    // Kill the Drake side; a new one 0.3 s later where the arm stood.
+    drop(peer);
+    let killed = monitor.now();
+    let last = statuses(&monitor).last().unwrap().1.joint_position_measured.clone();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let restarted = monitor.now();
+    peer = drake_peer(&python, url, &JointVector::from_iterator(last.iter().copied()));
+    // Servoing again: a status of the new stream echoes one of our commands.
+    let ours = |m: &Monitor| {
+        let cmds: Vec<Vec<f64>> =
+            commands(m).into_iter().filter(|(t, _)| *t > restarted).map(|(_, c)| c.joint_position).collect();
+        statuses(m)
+            .iter()
+            .filter(|(t, _)| *t > restarted)
+            .any(|(_, s)| cmds.contains(&s.joint_position_commanded))
+    };
+    assert!(
+        monitor.wait_for("IIWA_STATUS", 10.0, |_| ours(&monitor)),
+        "the bridge never commanded the restarted Drake side"
+    );
+    assert!(hc.0.wait().unwrap().success());
+    sigterm(&mut br);
+    sigterm(&mut peer);
+    let sts = statuses(&monitor);
+    let first_new = sts.iter().find(|(t, _)| *t > restarted).unwrap().0;
+    let cmds = commands(&monitor);
+    // Nothing in the driver's start guard of the new stream (0.25 s).
+    let early: Vec<f64> =
+        cmds.iter().map(|(t, _)| *t).filter(|t| *t > killed && *t < first_new + 0.25).collect();
+    assert!(
+        early.iter().all(|t| *t < restarted),
+        "commands within the new driver's start guard: {:?}",
+        early.iter().map(|t| t - first_new).collect::<Vec<_>>()
+    );
+    // The first command to the new stream starts where the arm stands.
+    let (tc, first) = cmds.iter().find(|(t, _)| *t > first_new).unwrap();
+    let (_, at) = sts.iter().rev().find(|(t, _)| t < tc).unwrap();
+    let jump = first
+        .joint_position
+        .iter()
+        .zip(&at.joint_position_measured)
+        .enumerate()
+        .map(|(i, (c, q))| (c - q).abs() / (model.v_max[i] * 0.005))
+        .fold(0.0, f64::max);
+    eprintln!(
+        "restart: first command {:.0} ms after the new stream's first status, {jump:.2} periods at the speed limit from the measured pose",
+        (tc - first_new) * 1e3
+    );
+    assert!(
+        tc - first_new >= 0.25,
+        "the first command came {:.0} ms into the start guard",
+        (tc - first_new) * 1e3
+    );
+    assert!(jump <= 2.0, "the first command is {jump:.2} periods at the speed limit from the arm");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(json["reseeds"].as_u64().unwrap() >= 1, "{json}");
+}
+
+/// Publish `payload` on `channel` at `url` from a socket of its own.
+fn publish(url: &str, channel: &str, payload: &[u8], seq: u32) {
+    let url = bridge::lcm::transport::LcmUrl::parse(url).unwrap();
+    let (socket, dest, _) = bridge::lcm::transport::std_socket(&url).unwrap();
+    let mut out = Vec::new();
+    bridge::lcm::datagram::build_short_into(seq, channel, payload, &mut out).unwrap();
+    socket.send_to(&out, dest).unwrap();
+}
+
+/// Without Drake: `sim-arm --protocol drake-iiwa` acts as the driver
+/// where it matters to the bridge: it aborts on a command within its start
+/// guard, and ignores a command whose `utime` is −1.
+#[test]
+fn the_stand_in_aborts_on_a_command_in_its_start_guard_as_the_driver_does() {
+    let url = "udpm://239.255.76.67:18404?ttl=0";
+    let monitor = Monitor::new(url);
+    let stats = tmp("iiwa-guard").join("arm.json");
+    let arm = Command::new(standoff_tests::binary("sim-arm"))
+        .args(["--protocol", "drake-iiwa", "--arm", "iiwa14", "--lcm-url", url, "--duration", "5"])
+        .args(["--stats-json", stats.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(monitor.wait_for("IIWA_STATUS", 10.0, |s| !s.is_empty()));
+    let q: Vec<f64> = controller::model::ArmModel::load("iiwa14").unwrap().home_q.iter().copied().collect();
+    let mut b = Vec::new();
+    IiwaCommand { utime: 1, joint_position: q, joint_torque: vec![] }.encode(&mut b);
+    publish(url, "IIWA_COMMAND", &b, 1);
+    let out = arm.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the stand-in took a command in its start guard: {err}");
+    assert!(err.contains("within 0.25 s") && err.contains("aborts"), "{err}");
+    // After the guard, a command with utime −1 is ignored, and counted.
+    let url = "udpm://239.255.76.67:18405?ttl=0";
+    let monitor = Monitor::new(url);
+    let mut arm = spawn(
+        "sim-arm",
+        &[
+            "--protocol",
+            "drake-iiwa",
+            "--arm",
+            "iiwa14",
+            "--lcm-url",
+            url,
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
+    );
+    assert!(monitor.wait_for("IIWA_STATUS", 10.0, |s| s.len() > 80), "no statuses");
+    let mut c = IiwaCommand::default();
+    c.decode_into(&b).unwrap();
+    c.utime = -1;
+    c.joint_position[0] += 0.01;
+    let mut b2 = Vec::new();
+    c.encode(&mut b2);
+    publish(url, "IIWA_COMMAND", &b2, 2);
+    let t = monitor.now() + 0.2;
+    monitor.wait_for("IIWA_STATUS", 5.0, |s| s.last().is_some_and(|m| m.t > t));
+    sigterm(&mut arm);
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["ignored_commands"], 1, "{json}");
+    assert_eq!(json["commands_accepted"], 0, "{json}");
+    let last = statuses(&monitor).last().unwrap().1.clone();
+    assert_eq!(last.joint_position_commanded[0], last.joint_position_measured[0]);
+}
