@@ -15,8 +15,8 @@ bridge's drake-iiwa adapter is proven against (tests/tests/drake_iiwa.rs).
 simulated in real time until --duration or SIGTERM. Prints one line,
 "ready", once the first status is out, and at exit a JSON line of what
 it did. --print-limits prints get_iiwa_max_joint_velocities() and exits;
---fk Q prints the URDF's tool position for joints Q (an oracle for our
-kinematics) and exits.
+--fk "Q;Q;..." prints the URDF's tool position for each set of joints
+(an oracle for our kinematics) and exits.
 """
 
 import argparse
@@ -81,7 +81,8 @@ def main():
         print(json.dumps(list(get_iiwa_max_joint_velocities())))
         return 0
     if a.fk:
-        print(json.dumps(fk(a.urdf, np.array([float(x) for x in a.fk.split(",")]))))
+        qs = [np.array([float(x) for x in q.split(",")]) for q in a.fk.split(";")]
+        print(json.dumps([fk(a.urdf, q) for q in qs]))
         return 0
     q0 = np.array([float(x) for x in a.q0.split(",")])
     assert q0.shape == (7,), "--q0 takes 7 joint angles"

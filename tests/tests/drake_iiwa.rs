@@ -215,6 +215,34 @@ fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) 
     Push { least, speed, response }
 }
 
+/// The shipped URDF is our iiwa14 model: Drake's forward kinematics of it
+/// (a second implementation) puts the tool where ours does.
+#[test]
+fn drakes_kinematics_of_the_shipped_urdf_is_ours() {
+    let Some(python) = drake_python() else { return };
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    let base = nalgebra::Isometry3::identity();
+    let qs: Vec<JointVector> = (0..6)
+        .map(|k| JointVector::from_fn(|i, _| (0.37 * (k * 7 + i) as f64).sin() * model.q_max[i] * 0.9))
+        .collect();
+    let arg = qs
+        .iter()
+        .map(|q| q.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join(";");
+    let script = workspace().join("tests/drake/iiwa_peer.py");
+    let out = Command::new(&python)
+        .args([script.to_str().unwrap(), "--urdf", &urdf(), "--fk", &arg])
+        .output()
+        .unwrap();
+    let theirs: Vec<[f64; 3]> = serde_json::from_slice(&out.stdout).unwrap();
+    for (q, t) in qs.iter().zip(&theirs) {
+        let ours = controller::kinematics::forward(&model, &base, q).t;
+        let d = (ours - controller::Vec3::from(*t)).norm();
+        assert!(d < 1e-9, "q {q:?}: ours {ours:?}, Drake's {t:?}");
+    }
+}
+
 #[test]
 fn against_drakes_own_iiwa_the_stand_off_is_kept_as_against_the_stand_in() {
     let Some(python) = drake_python() else { return };
