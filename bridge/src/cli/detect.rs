@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 #[derive(Debug, Args)]
 pub struct DetectArgs {
-    /// Scene: `rrc-lab`, `ranger`, or a path to a scene TOML file.
+    /// Scene: a shipped scene (`rrc-lab`, `rrc-cell`, `ranger`, `iiwa-table`, `panda-shelf`) or a path to a scene TOML file.
     #[arg(long)]
     pub scene: String,
     /// The active arm: its index in the scene (0, 1, …) or its name.

@@ -44,7 +44,7 @@ pub struct RunArgs {
     /// Publish the reports every N cycles (10: 40 Hz at 400 Hz).
     #[arg(long, default_value_t = 10)]
     pub report_every: u64,
-    /// Scene: `rrc-lab`, `ranger`, or a scene TOML file.
+    /// Scene: a shipped scene (`rrc-lab`, `rrc-cell`, `ranger`, `iiwa-table`, `panda-shelf`) or a scene TOML file.
     #[arg(long, default_value = "rrc-lab")]
     pub scene: String,
     /// The active arm: index or name in the scene.
