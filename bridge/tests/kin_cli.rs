@@ -113,6 +113,7 @@ fn bridge_run_refuses_unsafe_or_impossible_settings_before_it_starts() {
         (vec!["run", "--max-tool-turn-rate", "0"], "turn-rate limit"),
         (vec!["run", "--max-arm-angle-rate", "1e300"], "arm-angle rate limit"),
         (vec!["run", "--leash=-0.1"], "leash"),
+        (vec!["run", "--unit", "franka"], "known are standoff, drake-iiwa"),
     ] {
         let (code, out, err) = bridge(&args);
         assert_eq!(code, 2, "{args:?}: {out}{err}");

@@ -21,6 +21,7 @@
 //! base_xyz = [0, 0, 0.5]
 //! base_rpy = [0, -90, 0]
 //! q = [0, 30, 0, 70, 0, 40, 0]
+//! unit = "standoff"          # optional: its unit's protocol (standoff | drake-iiwa)
 //!
 //! [[object]]
 //! name = "window"
@@ -131,6 +132,8 @@ struct RawArm {
     #[serde(default)]
     base_rpy: [f64; 3],
     q: Option<Vec<f64>>,
+    /// The protocol of the arm's unit (`bridge run --unit`), if not the default.
+    unit: Option<String>,
     stand_off: Option<f64>,
 }
 
@@ -169,6 +172,10 @@ pub struct Scene {
     pub name: String,
     pub description: String,
     pub database: Database,
+    /// Per arm (in the database's order): the protocol its unit speaks, when
+    /// the scene says (`unit = "drake-iiwa"` in its `[[arm]]`); data for
+    /// the bridge, which knows the protocols.
+    pub units: Vec<Option<String>>,
 }
 
 impl Scene {
@@ -317,7 +324,8 @@ impl Loader<'_> {
             };
             db.override_list(&l.arm, seg, &l.objects).map_err(|e| self.err(&what, e))?;
         }
-        Ok(Scene { name: raw.name, description: raw.description, database: db })
+        let units = raw.arm.iter().map(|a| a.unit.clone()).collect();
+        Ok(Scene { name: raw.name, description: raw.description, database: db, units })
     }
 
     fn model(&self, name: &str) -> Result<ArmModel, crate::model::ModelError> {

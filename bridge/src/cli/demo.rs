@@ -103,7 +103,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
     let run_args = RunArgs {
         lcm_url: Some(url_text.clone()),
-        unit: "standoff".into(),
+        unit: Some("standoff".into()),
         status_channel: None,
         command_channel: None,
         teleop_channel: "STANDOFF_TELEOP".into(),

@@ -18,9 +18,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub lcm_url: Option<String>,
     /// The arm unit's protocol: `standoff` (sim-arm, an RRC unit) or
-    /// `drake-iiwa` (Drake's iiwa driver: `docs/real-arms.md`).
-    #[arg(long, default_value = "standoff", value_parser = unit_arg)]
-    pub unit: String,
+    /// `drake-iiwa` (Drake's iiwa driver: `docs/real-arms.md`); default:
+    /// the scene's `unit` for the arm, else standoff.
+    #[arg(long, value_parser = unit_arg)]
+    pub unit: Option<String>,
     /// Channel of the arm unit's status, the loop's clock (default:
     /// STANDOFF_STATUS, or IIWA_STATUS for drake-iiwa).
     #[arg(long)]
@@ -213,9 +214,23 @@ pub fn unit_arg(s: &str) -> Result<String, String> {
 }
 
 impl RunArgs {
+    /// The unit protocol: `--unit`, else the scene's for the arm, else standoff.
+    pub fn unit(&self, cycle: &Cycle) -> anyhow::Result<String> {
+        if let Some(u) = &self.unit {
+            return Ok(u.clone());
+        }
+        let scene = Scene::load(&self.scene)?;
+        match scene.units.get(cycle.config.arm).cloned().flatten() {
+            Some(u) => {
+                unit_arg(&u).map_err(|e| anyhow::anyhow!("{}: arm {}: {e}", self.scene, cycle.config.arm))
+            }
+            None => Ok("standoff".to_owned()),
+        }
+    }
+
     /// The status and command channels: as given, else the unit's defaults.
-    pub fn channels(&self) -> (String, String) {
-        let (s, c) = if self.unit == "drake-iiwa" {
+    pub fn channels(&self, unit: &str) -> (String, String) {
+        let (s, c) = if unit == "drake-iiwa" {
             ("IIWA_STATUS", "IIWA_COMMAND")
         } else {
             ("STANDOFF_STATUS", "STANDOFF_COMMAND")
@@ -326,7 +341,8 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
 }
 
 pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
-    let (status_channel, command_channel) = args.channels();
+    let unit = args.unit(cycle)?;
+    let (status_channel, command_channel) = args.channels(&unit);
     let mut other_arms = Vec::new();
     for f in &args.follow {
         let (name, channel) =
@@ -371,7 +387,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         url: LcmUrl::resolve(args.lcm_url.as_deref())?,
         status_channel,
         command_channel,
-        unit: args.unit.clone(),
+        unit,
         teleop_channel: args.teleop_channel.clone(),
         parameter_channel: args.parameter_channel.clone(),
         trajectory_channel: args.trajectory_channel.clone(),
@@ -431,10 +447,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         cycle.db.arms[cycle.config.arm].name,
         args.scene,
         cfg.status_channel,
-        args.unit,
+        cfg.unit,
         if args.no_avoidance { "off" } else { "on" }
     );
-    let unit = crate::protocol::by_name(&args.unit, &cycle.db.arms[cycle.config.arm].model)?;
+    let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
     eprintln!("bridge: {} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
     let stats = std::thread::Builder::new()
@@ -456,4 +472,49 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn args(a: &[&str]) -> RunArgs {
+        Cli::try_parse_from(std::iter::once("bridge").chain(a.iter().copied())).unwrap().run
+    }
+
+    #[test]
+    fn the_unit_comes_from_the_flag_else_the_scene_else_standoff() {
+        let dir = std::env::temp_dir().join(format!("standoff-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = controller::scene::builtin_text("iiwa-table").unwrap();
+        let with = dir.join("iiwa.toml");
+        std::fs::write(
+            &with,
+            text.replacen("model = \"iiwa14\"", "model = \"iiwa14\"\nunit = \"drake-iiwa\"", 1),
+        )
+        .unwrap();
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, text.replacen("model = \"iiwa14\"", "model = \"iiwa14\"\nunit = \"franka\"", 1))
+            .unwrap();
+        let unit = |a: &RunArgs| {
+            let cycle = cycle_from(a).unwrap();
+            a.unit(&cycle)
+        };
+        let scene = with.to_str().unwrap();
+        assert_eq!(unit(&args(&["--scene", scene])).unwrap(), "drake-iiwa");
+        assert_eq!(args(&["--scene", scene]).channels("drake-iiwa").0, "IIWA_STATUS");
+        assert_eq!(unit(&args(&["--scene", scene, "--unit", "standoff"])).unwrap(), "standoff");
+        assert_eq!(unit(&args(&["--scene", "iiwa-table"])).unwrap(), "standoff");
+        let e = unit(&args(&["--scene", bad.to_str().unwrap()])).unwrap_err().to_string();
+        assert!(e.contains("known are standoff, drake-iiwa"), "{e}");
+        assert!(Cli::try_parse_from(["bridge", "--unit", "franka"]).is_err());
+    }
 }
