@@ -1,4 +1,4 @@
-//! The paper's figures (shared/SPEC.md §9), as numbers, from the shipped
+//! The paper's figures (docs/method.md §9), as numbers, from the shipped
 //! scenarios. Each test measures the runs itself (from the recorded
 //! samples), independent of the expectations written in the scenario
 //! files; the last tests hold the files' own verdicts and the command line.
@@ -143,7 +143,7 @@ fn exp2_the_wrist_rotates_away_from_the_edge() {
 
 #[test]
 fn exp2_under_the_papers_zone_rule_the_edge_is_handed_between_zones_and_the_turn_cycles() {
-    // Why the default zone rule departs from SPEC §2 (docs/avoidance.md).
+    // Why the default zone rule departs from docs/method.md §2 (docs/avoidance.md).
     let mut spec = scenario::builtin("exp2").unwrap();
     spec.spec.avoidance.zone_rule = Some("paper".into());
     let (_, _, paper) = scenario::evaluate(&spec).unwrap();

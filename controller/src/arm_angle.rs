@@ -1,4 +1,4 @@
-//! The arm angle φ (SPEC §1) and its analytic 1×7 Jacobian.
+//! The arm angle φ (docs/method.md §1) and its analytic 1×7 Jacobian.
 //!
 //! With u = (W − S)/|W − S| and v̂ the user reference vector,
 //! v⊥ = v̂ − (v̂·u)u and e⊥ = (E − S) − ((E − S)·u)u, and

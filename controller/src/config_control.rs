@@ -1,4 +1,4 @@
-//! Configuration control (SPEC §1): joint angles from the 7 commanded task
+//! Configuration control (docs/method.md §1): joint angles from the 7 commanded task
 //! coordinates — tool position, tool rotation, arm angle.
 //!
 //! Each iteration solves the augmented system by damped least squares,

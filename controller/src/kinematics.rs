@@ -1,5 +1,5 @@
 //! Forward kinematics, the points S, E, W, T, the three segment capsules
-//! and the 6×7 pose Jacobian (SPEC §1).
+//! and the 6×7 pose Jacobian (docs/method.md §1).
 //!
 //! Product of exponentials in the space form:
 //! `Gᵢ(q) = e^[ξ₁]q₁ ⋯ e^[ξᵢ]qᵢ`, with `e^[ξ]θ = (R(ω, θ), (I − R)·c)` for a

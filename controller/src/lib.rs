@@ -1,12 +1,11 @@
 //! # controller — the pure mathematics of standoff
 //!
 //! Seraji & Bon's whole-arm collision avoidance for 7-DOF arms
-//! (`shared/SPEC.md` holds the corrected equations; section numbers below
-//! refer to it). This crate has no sockets, no async runtime and no
+//! (//! refer to it). This crate has no sockets, no async runtime and no
 //! allocation in the per-iteration path: every per-cycle type is a
 //! fixed-size `nalgebra` value.
 //!
-//! | module | what | SPEC |
+//! | module | what | method.md |
 //! |---|---|---|
 //! | [`model`] | arm models as data (TOML), DH / modified DH converted to product of exponentials | §1 |
 //! | [`so3`] | rotation helpers: Rodrigues, log map, roll/pitch/yaw | — |

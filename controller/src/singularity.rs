@@ -1,4 +1,4 @@
-//! Geometric singularity measures (SPEC §1: report singularities, never
+//! Geometric singularity measures (docs/method.md §1: report singularities, never
 //! divide by zero).
 //!
 //! Each measure is a sine in [0, 1]; 0 is exactly singular:

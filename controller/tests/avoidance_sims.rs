@@ -1,4 +1,4 @@
-//! The paper's Simulations 1 and 2 (SPEC §9) through the closed-loop
+//! The paper's Simulations 1 and 2 (docs/method.md §9) through the closed-loop
 //! harness, the reset rule's continuity, and an empirical check of the
 //! Popov result.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code

@@ -1,4 +1,4 @@
-//! The whole arm (SPEC §6): detection → avoidance → configuration control
+//! The whole arm (docs/method.md §6): detection → avoidance → configuration control
 //! on a real model, each zone's perturbation moving its point away.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 

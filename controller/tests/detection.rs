@@ -78,7 +78,7 @@ fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
     assert!((el.distance - (0.30 - 0.05 - m.radii.upper_arm)).abs() < 1e-9);
     assert!((el.s - 0.5).abs() < 1e-9);
     assert!((el.link_radius - m.radii.upper_arm).abs() < 1e-12);
-    // |Q − P| = d_m + d_t (SPEC §5), P on the sphere's surface.
+    // |Q − P| = d_m + d_t (docs/method.md §5), P on the sphere's surface.
     assert!(((el.q - el.p).norm() - (el.distance + el.link_radius)).abs() < 1e-9);
     assert!(((el.p - (q_elbow + y * 0.30)).norm() - 0.05).abs() < 1e-9);
     // The three spheres plus the arm's own upper arm (self, seen from the tool link).

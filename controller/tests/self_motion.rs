@@ -1,4 +1,4 @@
-//! Self-motion (SPEC §1): changing only φ through configuration control
+//! Self-motion (docs/method.md §1): changing only φ through configuration control
 //! leaves the tool pose fixed and moves E about the S–W axis.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code: a panic is a failed test; exact zeros are asserted on purpose
 

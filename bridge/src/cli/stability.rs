@@ -1,4 +1,4 @@
-//! `bridge stability`: the Popov analysis of the avoidance loop (SPEC §7),
+//! `bridge stability`: the Popov analysis of the avoidance loop (docs/method.md §7),
 //! and its plot in the manner of the paper's Figure 9.
 
 use anyhow::Context;

@@ -1,6 +1,6 @@
 //! The paper's simulations and experiments as canned scenarios (and the
 //! user's own, from a TOML file): run deterministically with avoidance off
-//! and on, summarised as JSON against the paper's figures (SPEC §9), and
+//! and on, summarised as JSON against the paper's figures (docs/method.md §9), and
 //! plotted in the manner of Figures 15–22.
 //!
 //! | module | what |

@@ -199,7 +199,7 @@ pub enum PlotKind {
 pub struct ScenarioFile {
     pub name: String,
     pub title: String,
-    /// The paper's figure for the whole scenario (SPEC §9).
+    /// The paper's figure for the whole scenario (docs/method.md §9).
     pub figure: String,
     #[serde(default)]
     pub kind: Kind,

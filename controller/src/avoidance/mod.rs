@@ -1,4 +1,4 @@
-//! The collision-avoidance controller (SPEC §3–6): one PI loop per zone,
+//! The collision-avoidance controller (docs/method.md §3–6): one PI loop per zone,
 //! perturbing the reference task coordinates so the virtual force of each
 //! zone's nearest obstacle is nullified.
 //!
@@ -13,9 +13,9 @@
 //! world x, y, z; 6 on the arm angle. K scales the nonlinear gain per
 //! coordinate (1 = the paper's; 0 switches a coordinate's avoidance off).
 //!
-//! **Frames (SPEC §4).** R⃗_f is a world-frame rotation vector, so the
+//! **Frames (docs/method.md §4).** R⃗_f is a world-frame rotation vector, so the
 //! command is `R_c = ΔR·R_r`; the tool tip T does not move. **Sign of the
-//! arm-angle intrusion (SPEC §5).** `e_m = sign((u × (Q − H))·(Q − P))·|e⃗|`
+//! arm-angle intrusion (docs/method.md §5).** `e_m = sign((u × (Q − H))·(Q − P))·|e⃗|`
 //! with u = unit(W − S) and H the foot of Q on S–W: positive e_m means that
 //! increasing φ moves Q away from P.
 //!
@@ -155,7 +155,7 @@ struct ZoneState {
     out: Vec3,
 }
 
-/// The whole-arm avoidance controller (SPEC §6).
+/// The whole-arm avoidance controller (docs/method.md §6).
 #[derive(Debug, Clone)]
 pub struct Avoidance {
     params: AvoidanceParams,

@@ -1,4 +1,4 @@
-//! The intrusion PI loop with its smoothing nonlinear gain (SPEC §3,
+//! The intrusion PI loop with its smoothing nonlinear gain (docs/method.md §3,
 //! eq. 1–3), shared by the three zones.
 //!
 //! - intrusion `e = d_r − d_m` (stand-off less measured distance); e ≤ 0 is

@@ -1,7 +1,7 @@
 //! A closed-loop simulation harness (no I/O, injected clock): the inner
-//! loop of each task coordinate is `G(s) = b/(s² + a·s + b)` (SPEC §7),
+//! loop of each task coordinate is `G(s) = b/(s² + a·s + b)` (docs/method.md §7),
 //! the avoidance controller closes the outer loop, and the paper's
-//! Simulations 1 and 2 (SPEC §9) are canned drivers over it.
+//! Simulations 1 and 2 (docs/method.md §9) are canned drivers over it.
 //!
 //! Time is a step counter times Δt: a run is a pure function of its
 //! configuration, so it replays bit-for-bit.
@@ -168,7 +168,7 @@ impl OutAndBack {
     }
 }
 
-/// Simulation 1 (SPEC §9): the tool's x driven at a bounding-box wall.
+/// Simulation 1 (docs/method.md §9): the tool's x driven at a bounding-box wall.
 ///
 /// The paper gives the wall (x = 107 cm), the safety boundary including the
 /// link radius (99.65 cm), the intrusion without avoidance (3.15 cm) and the
@@ -264,7 +264,7 @@ impl Sim1 {
     }
 }
 
-/// Simulation 2 (SPEC §9): an elbow obstacle limits the arm angle.
+/// Simulation 2 (docs/method.md §9): an elbow obstacle limits the arm angle.
 ///
 /// Geometry (ours, stated): S at the origin, W 1 m up the z axis, the elbow
 /// E on a circle of radius 0.4 m about S–W at height 0.5 m, φ measured from

@@ -1,5 +1,5 @@
 //! Absolute stability of the avoidance loop by the Popov criterion
-//! (SPEC §7, corrected).
+//! (docs/method.md §7, corrected).
 //!
 //! Inner loop per axis `G(s) = b/(s² + a·s + b)` (a = 2ξω, b = ω²), outer
 //! PI `K(s) = k_p + k_i/s`, in series with the nonlinear gain k ∈ [0, 1]:
@@ -98,7 +98,7 @@ impl Loop {
 }
 
 /// a from a measured settling time of the inner loop's step response:
-/// t_s ≈ 10/a (SPEC §7).
+/// t_s ≈ 10/a (docs/method.md §7).
 pub fn a_from_settling_time(t_s: f64) -> Result<f64, StabilityError> {
     if !(t_s.is_finite() && t_s > 0.0) {
         return Err(StabilityError::Positive { name: "settling-time", value: t_s });

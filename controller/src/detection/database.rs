@@ -22,11 +22,11 @@ pub enum FaceMethod {
     #[default]
     Exact,
     /// The paper's: only the distal end point, projected on the face plane,
-    /// the face ignored when the projection falls outside (SPEC §8).
+    /// the face ignored when the projection falls outside (docs/method.md §8).
     PaperEndpoint,
 }
 
-/// Which obstacles each zone sees (SPEC §2).
+/// Which obstacles each zone sees (docs/method.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ZoneRule {
     /// Each zone's nearest obstacle is the one nearest to that zone's part

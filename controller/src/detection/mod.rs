@@ -1,4 +1,4 @@
-//! Model-based obstacle detection (SPEC §8, §2): the collision detection
+//! Model-based obstacle detection (docs/method.md §8, §2): the collision detection
 //! database and the per-cycle query that finds, for the active arm, the
 //! single nearest obstacle in each of the three zones.
 //!
@@ -28,7 +28,7 @@
 //! the segments whose lists hold it: Q on the arm segment's centre line,
 //! P on the obstacle's surface, `d_m = |Q − P| − r_link` (surface to
 //! surface; bounding-box walls are signed: negative beyond the wall).
-//! Each zone watches a part of the arm (SPEC §2): the tool-tip zone the
+//! Each zone watches a part of the arm (docs/method.md §2): the tool-tip zone the
 //! last D of W–T, the wrist zone the rest of W–T, the elbow zone S–E and
 //! E–W. Under [`ZoneRule::Portions`] (default) each zone keeps the feature
 //! nearest to its own part, so one feature can be in two zones and a

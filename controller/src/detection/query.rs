@@ -12,7 +12,7 @@ use crate::geometry::sphere::segment_sphere;
 use crate::geometry::{Closest, LineSegment};
 use crate::kinematics::Segment;
 
-/// The paper's three obstacle zones (SPEC §2).
+/// The paper's three obstacle zones (docs/method.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Zone {
     /// Q on W–T within D of T: perturb the tool position.
@@ -52,7 +52,7 @@ pub struct Proximity {
     pub p: Vec3,
     /// Q: the nearest point on the arm segment's centre line (world).
     pub q: Vec3,
-    /// The radius of the arm segment (d_t of SPEC §5): |Q − P| = d_m + d_t.
+    /// The radius of the arm segment (d_t of docs/method.md §5): |Q − P| = d_m + d_t.
     pub link_radius: f64,
     /// The obstacle's stand-off distance d_r (m).
     pub stand_off: f64,
@@ -309,7 +309,7 @@ impl Detector {
     }
 }
 
-/// The parts of the arm each zone watches (SPEC §2): the upper arm and the
+/// The parts of the arm each zone watches (docs/method.md §2): the upper arm and the
 /// forearm (elbow zone), and the tool link W–T split at D from T into the
 /// wrist part and the tool-tip part (the whole tool link is tool tip when it
 /// is no longer than D). Each: (capsule index, centre-line piece, zone).

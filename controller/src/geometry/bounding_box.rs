@@ -1,4 +1,4 @@
-//! Link – hollow bounding box (SPEC §8): the arm works inside an
+//! Link – hollow bounding box (docs/method.md §8): the arm works inside an
 //! axis-aligned box of x, y, z limits; each of the six walls is an
 //! obstacle. For a segment, distance to a wall is linear along it, so the
 //! nearer end point is the nearest point: one subtraction per end point and

@@ -1,5 +1,5 @@
 //! Exact distance queries between the arm's capsules and obstacle
-//! primitives (SPEC §8), one query per module, all allocation-free.
+//! primitives (docs/method.md §8), one query per module, all allocation-free.
 //!
 //! Every query returns a [`Closest`] pair: the point on the first argument
 //! (an arm segment's centre line), the point on the obstacle, and the

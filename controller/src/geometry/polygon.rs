@@ -1,4 +1,4 @@
-//! Segment – convex planar polygon distance (SPEC §8, eq. 29–32).
+//! Segment – convex planar polygon distance (docs/method.md §8, eq. 29–32).
 //!
 //! A face is a convex planar polygon, vertices counter-clockwise seen from
 //! outside, so its unit normal n̂ points out. Precomputed at load: n̂ (the

@@ -1,4 +1,4 @@
-//! Point–segment and segment–segment distance (SPEC §8, eq. 22–28).
+//! Point–segment and segment–segment distance (docs/method.md §8, eq. 22–28).
 //!
 //! Segment–segment minimises the convex quadratic
 //! `f(s, t) = |P(s) − Q(t)|²` over the unit square, with
