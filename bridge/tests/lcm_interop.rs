@@ -168,6 +168,7 @@ impl Drop for Kill {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
+        // SAFETY: as above.
         unsafe {
             libc::kill(-pg, libc::SIGKILL);
         }

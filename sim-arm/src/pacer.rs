@@ -80,15 +80,42 @@ mod tests {
     use super::*;
 
     #[test]
-    fn it_keeps_the_average_period() {
+    fn each_wake_up_is_at_or_after_its_absolute_deadline_one_period_on() {
         let mut p = Pacer::new(Duration::from_micros(2500));
-        let (first, _) = p.wait();
-        let mut last = first;
+        let mut last = None;
         for _ in 0..40 {
-            last = p.wait().0;
+            let (d, late) = p.wait();
+            // An early return (a relative or no sleep) would be before d.
+            assert!(to_ns(&now()) >= d, "woke before the deadline");
+            assert!(late >= 0);
+            if let Some(l) = last
+                && p.overruns == 0
+            {
+                assert_eq!(d - l, 2_500_000, "deadlines one period apart");
+            }
+            last = Some(d);
         }
-        // Deadlines are exact multiples of the period apart, whatever the wake-up lateness.
-        assert_eq!((last - first) % 2_500_000, 0);
-        assert!(last - first >= 40 * 2_500_000);
+    }
+
+    #[test]
+    fn a_stall_is_one_overrun_and_skipped_periods_never_a_burst() {
+        let period = 10_000_000i128;
+        let mut p = Pacer::new(Duration::from_nanos(period as u64));
+        p.wait();
+        // The caller stalls for three and a half periods (or more, on a busy host).
+        std::thread::sleep(Duration::from_millis(35));
+        let called = to_ns(&now());
+        let (d, _) = p.wait();
+        // The two deadlines wholly inside the stall are skipped; the one of
+        // the period in progress is served, late.
+        assert_eq!(p.overruns, 1);
+        assert!(p.skipped >= 2, "skipped {}", p.skipped);
+        // Realigned: the deadline it slept to is the next one after the
+        // stall, not one of the missed ones …
+        assert!(d >= called - period && d <= called + period, "deadline {} ns from the call", d - called);
+        // … so the next wait sleeps a period instead of returning at once.
+        let (d2, _) = p.wait();
+        assert_eq!(d2 - d, period);
+        assert!(d2 > called && to_ns(&now()) >= d2);
     }
 }
