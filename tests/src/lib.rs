@@ -234,3 +234,9 @@ pub fn answer(
     let mut session = bridge::protocol::standoff::Session::default();
     session.answer(cycle, s, t).cloned()
 }
+
+/// Wait (at most `timeout` s) until a message is seen on `channel` at
+/// `url`: the process that publishes there has come up. Whether it did.
+pub fn wait_for_channel(url: &str, channel: &str, timeout: f64) -> bool {
+    Monitor::new(url).wait_for(channel, timeout, |s| !s.is_empty())
+}

@@ -28,7 +28,7 @@ fn run(port: u16, mode: Mode) -> serde_json::Value {
     let scene = scene(&dir);
     let stats = dir.join("stats.json");
     let _arm = spawn("sim-arm", &["--lcm-url", &url, "--duration", "10"]);
-    std::thread::sleep(Duration::from_millis(300));
+    assert!(standoff_tests::wait_for_channel(&url, "STANDOFF_STATUS", 10.0), "the unit never reported");
     let mut bridge_args = vec![
         "run",
         "--lcm-url",
@@ -46,7 +46,7 @@ fn run(port: u16, mode: Mode) -> serde_json::Value {
         Mode::GuardOnly => bridge_args.push("--no-avoidance"),
     }
     let mut bridge = spawn("bridge", &bridge_args);
-    std::thread::sleep(Duration::from_millis(500));
+    assert!(standoff_tests::wait_for_channel(&url, "STANDOFF_COMMAND", 10.0), "the bridge never commanded");
     let script = script(&dir, 7.0);
     let hc = Command::new(binary("hand-controller"))
         .args(["--lcm-url", &url, "--script", script.to_str().unwrap()])
@@ -99,9 +99,9 @@ fn killing_the_hand_controller_stops_the_motion() {
     let dir = tmp("kill");
     let url = "udpm://239.255.76.67:17963?ttl=0";
     let _arm = spawn("sim-arm", &["--lcm-url", url, "--duration", "8"]);
-    std::thread::sleep(Duration::from_millis(300));
+    assert!(standoff_tests::wait_for_channel(url, "STANDOFF_STATUS", 10.0), "the unit never reported");
     let _bridge = spawn("bridge", &["run", "--lcm-url", url, "--duration", "7.5"]);
-    std::thread::sleep(Duration::from_millis(500));
+    assert!(standoff_tests::wait_for_channel(url, "STANDOFF_COMMAND", 10.0), "the bridge never commanded");
     let script = script(&dir, 10.0);
     let mut hc = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
     let rt = tokio_rt();
@@ -249,7 +249,7 @@ fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
             "ARM1_COMMAND",
         ],
     );
-    std::thread::sleep(Duration::from_millis(300));
+    assert!(standoff_tests::wait_for_channel(url, "ARM1_STATUS", 10.0), "the unit never reported");
     let bridge = Command::new(binary("bridge"))
         .args([
             "run",

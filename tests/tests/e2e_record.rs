@@ -89,9 +89,15 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
     std::fs::write(&script, "[[segment]]\nrate = [0.02, 0.0, -0.05, 0.0, 0.0, 0.0, 0.0]\nduration = 6.0\n")
         .unwrap();
     let logger = Logger::start(url, &theirs);
-    std::thread::sleep(Duration::from_millis(600));
+    // lcm-logger has subscribed once it has made its file.
+    let up = Instant::now() + Duration::from_secs(10);
+    while !theirs.exists() && Instant::now() < up {
+        std::thread::yield_now();
+    }
+    assert!(theirs.exists(), "lcm-logger never started");
+    let monitor = standoff_tests::Monitor::new(url);
     let _arm = spawn("sim-arm", &["--lcm-url", url, "--duration", "10"]);
-    std::thread::sleep(Duration::from_millis(300));
+    assert!(monitor.wait_for("STANDOFF_STATUS", 10.0, |s| !s.is_empty()), "the unit never reported");
     let scene_arg = scene.to_str().unwrap();
     let bridge = Command::new(binary("bridge"))
         .args(["run", "--lcm-url", url, "--scene", scene_arg, "--duration", "8", "--record"])
@@ -102,11 +108,19 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    assert!(monitor.wait_for("STANDOFF_COMMAND", 10.0, |s| !s.is_empty()), "the bridge never commanded");
     let _hand = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
-    // Half-way, an operator raises the stand-off to 12 cm (the replay must
+    // Half-way, once the arm is in the stand-off (avoidance reports it
+    // applying), an operator raises the stand-off to 12 cm (the replay must
     // apply it at the same cycle).
-    std::thread::sleep(Duration::from_secs(3));
+    let applying = |m: &standoff_tests::Seen| {
+        let mut r = bridge::lcm::types::AvoidanceReport::default();
+        r.decode_into(&m.data).is_ok() && r.applying
+    };
+    assert!(
+        monitor.wait_for("STANDOFF_AVOIDANCE", 10.0, |s| s.iter().filter(|m| applying(m)).count() > 10),
+        "avoidance never acted"
+    );
     let (socket, dest, _) = std_socket(&LcmUrl::parse(url).unwrap()).unwrap();
     let cmd = ParameterCommand {
         sequence: 1,
