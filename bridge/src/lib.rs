@@ -2,19 +2,22 @@
 //!
 //! The binary `bridge` is a thin wrapper over [`fn@cli::run`]; each subcommand
 //! lives in its own module under [`cli`]. [`cycle`] is one servo cycle
-//! (pure), [`servo`] the loop on the wire, [`mod@unit`] the reference model of
-//! an arm unit behind the servo-level protocol (pure; `sim-arm` serves it on
-//! the wire, [`scenario`] runs it in process), [`mod@replay`] re-runs a
-//! recorded log through a fresh cycle.
+//! (pure), [`protocol`] the unit seam (one adapter per arm unit protocol),
+//! [`servo`] the loop on the wire, [`scenario`] the paper's runs in process
+//! (with `sim-arm`'s unit model), [`mod@replay`] re-runs a recorded log
+//! through a fresh cycle. The wire protocol is the `standoff-lcm` crate,
+//! the binaries' shared run-time helpers `standoff-runtime`.
 
 pub mod cli;
 pub mod cycle;
-pub mod lcm;
-pub mod parse;
 pub mod protocol;
 pub mod replay;
-pub mod rt;
 pub mod scenario;
 pub mod servo;
-pub mod trust;
-pub mod unit;
+
+/// The simulated arm unit (`sim-arm`'s library), which `bridge scenario` runs in process.
+pub use sim_arm::unit;
+/// The wire protocol (the `standoff-lcm` crate), by its old path.
+pub use standoff_lcm as lcm;
+pub use standoff_lcm::trust;
+pub use standoff_runtime::{parse, rt};

@@ -5,11 +5,11 @@
 //! released.
 
 use crate::pad::{PadState, rates};
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram;
-use bridge::lcm::transport::{LcmUrl, std_socket};
-use bridge::lcm::types::TeleopCommand;
 use gilrs::{Axis, Button, EventType, Gilrs};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram;
+use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::types::TeleopCommand;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Debug, thiserror::Error)]

@@ -28,7 +28,7 @@
 //! motion key replaces it; `x` stops at once. Where the terminal does report
 //! releases, a release stops at once.
 
-use bridge::lcm::types::{ParameterCommand, ParameterState, TeleopCommand};
+use standoff_lcm::types::{ParameterCommand, ParameterState, TeleopCommand};
 
 /// What a key asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -9,14 +9,14 @@
 
 use crate::keys::{Action, Effect, KeyTeleop, action};
 use crate::panel::{PanelState, render};
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram::{self, Reassembler};
-use bridge::lcm::transport::{LcmUrl, std_socket};
-use bridge::lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, TeleopCommand};
 use ratatui::crossterm::event::{
     self, Event, KeyCode, KeyEventKind, KeyModifiers, KeyboardEnhancementFlags, PopKeyboardEnhancementFlags,
     PushKeyboardEnhancementFlags,
 };
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram::{self, Reassembler};
+use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, TeleopCommand};
 use std::io::IsTerminal;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -78,13 +78,13 @@ fn receive(
         let t = epoch.elapsed().as_secs_f64();
         let mut s = lock(&state);
         let ok = if m.channel == det {
-            bridge::lcm::decode::<DetectionReport>(&m.data).map(|d| s.detection = Some((d, t))).is_ok()
+            standoff_lcm::decode::<DetectionReport>(&m.data).map(|d| s.detection = Some((d, t))).is_ok()
         } else if m.channel == av {
-            bridge::lcm::decode::<AvoidanceReport>(&m.data).map(|d| s.avoidance = Some((d, t))).is_ok()
+            standoff_lcm::decode::<AvoidanceReport>(&m.data).map(|d| s.avoidance = Some((d, t))).is_ok()
         } else if m.channel == tim {
-            bridge::lcm::decode::<LoopTiming>(&m.data).map(|d| s.timing = Some((d, t))).is_ok()
+            standoff_lcm::decode::<LoopTiming>(&m.data).map(|d| s.timing = Some((d, t))).is_ok()
         } else if m.channel == par {
-            match bridge::lcm::decode::<ParameterState>(&m.data) {
+            match standoff_lcm::decode::<ParameterState>(&m.data) {
                 Ok(p) => {
                     s.refusal = (!p.accepted).then(|| format!("refused: {}", p.reason));
                     s.parameters = Some((p, t));

@@ -1,12 +1,12 @@
 //! `hand-controller`: publishes scripted teleoperation as LCM `teleop_command_t`.
 
 use anyhow::Context;
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram;
-use bridge::lcm::transport::{LcmUrl, std_socket};
-use bridge::lcm::types::TeleopCommand;
 use clap::{Parser, ValueEnum};
 use hand_controller::profile::Profile;
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram;
+use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::types::TeleopCommand;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -40,7 +40,7 @@ struct Cli {
     #[arg(long, default_value_t = 0)]
     axis: usize,
     /// Commands per second.
-    #[arg(long, default_value_t = 50.0, value_parser = bridge::parse::command_rate_arg)]
+    #[arg(long, default_value_t = 50.0, value_parser = standoff_runtime::parse::command_rate_arg)]
     rate: f64,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
@@ -71,7 +71,7 @@ struct Cli {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
-    bridge::rt::finish("hand-controller", run(Cli::parse()))
+    standoff_runtime::rt::finish("hand-controller", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

@@ -8,12 +8,12 @@
 //! at the edge; everything on the wire is SI.
 
 use crate::keys::{AXES, KeyTeleop};
-use bridge::lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, Proximity};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph};
+use standoff_lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, Proximity};
 
 /// The panel's light.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -6,10 +6,10 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`mod@unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (it lives in `bridge::unit`, so `bridge scenario` can run it in process) |
+//! | [`mod@unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (`bridge scenario` runs it in process) |
 //! | [`pacer`] | absolute-deadline pacing on `clock_nanosleep` |
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
 
 pub mod pacer;
 pub mod server;
-pub use bridge::unit;
+pub mod unit;

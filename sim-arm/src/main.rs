@@ -20,7 +20,7 @@ struct Cli {
     #[arg(long, default_value = "rrc-k1207i")]
     arm: String,
     /// Start configuration, 7 joint angles (rad); default: the model's home pose.
-    #[arg(long, value_parser = bridge::parse::floats_arg::<7>, allow_hyphen_values = true)]
+    #[arg(long, value_parser = standoff_runtime::parse::floats_arg::<7>, allow_hyphen_values = true)]
     q0: Option<[f64; 7]>,
     /// The protocol: `standoff` (servo_status_t / servo_command_t) or
     /// `drake-iiwa` (lcmt_iiwa_status / lcmt_iiwa_command, as Drake's iiwa
@@ -28,7 +28,7 @@ struct Cli {
     #[arg(long, default_value = "standoff", value_parser = protocol_arg)]
     protocol: Protocol,
     /// Status rate (Hz; default 400 as RRC's servo-level interface, 200 for drake-iiwa).
-    #[arg(long, value_parser = bridge::parse::unit_rate_arg)]
+    #[arg(long, value_parser = standoff_runtime::parse::unit_rate_arg)]
     rate: Option<f64>,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
@@ -59,7 +59,7 @@ struct Cli {
     #[arg(long)]
     sweep: Option<String>,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long, value_parser = bridge::parse::seconds_arg)]
+    #[arg(long, value_parser = standoff_runtime::parse::seconds_arg)]
     duration: Option<f64>,
     /// Write the run's counters as JSON here at exit.
     #[arg(long)]
@@ -94,7 +94,7 @@ fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
-    bridge::rt::finish("sim-arm", run(Cli::parse()))
+    standoff_runtime::rt::finish("sim-arm", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -127,8 +127,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => None,
     };
     let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
-    let url = bridge::lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
-    let (stop, watcher) = bridge::rt::stop_on_signals();
+    let url = standoff_lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
+    let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
     eprintln!(
         "sim-arm: {} at {} Hz ({} protocol), status on {}, commands on {}{}",
         model.name,

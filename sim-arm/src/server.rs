@@ -9,13 +9,13 @@
 
 use crate::pacer::Pacer;
 use crate::unit::{ArmUnit, UnitParams};
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram::{self, DropCounts, Reassembler};
-use bridge::lcm::transport::{LcmUrl, sender, std_socket};
-use bridge::lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
-use bridge::trust::{Source, SourceLock};
 use controller::JointVector;
 use controller::model::ArmModel;
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram::{self, DropCounts, Reassembler};
+use standoff_lcm::transport::{LcmUrl, sender, std_socket};
+use standoff_lcm::trust::{Source, SourceLock};
+use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -253,7 +253,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         })?
     };
     if cfg.realtime {
-        bridge::rt::apply(85, "sim-arm");
+        standoff_runtime::rt::apply(85, "sim-arm");
     }
     let dt = 1.0 / cfg.rate_hz;
     let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);

@@ -1,9 +1,9 @@
 //! `sim-arm` as a user runs it: the real binary over real multicast.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::transport::{Lcm, LcmUrl};
-use bridge::lcm::types::{ServoCommand, ServoStatus};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::transport::{Lcm, LcmUrl};
+use standoff_lcm::types::{ServoCommand, ServoStatus};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -61,7 +61,7 @@ async fn next(lcm: &mut Lcm) -> ServoStatus {
         let m =
             tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.expect("status stream").unwrap();
         if m.channel == "STANDOFF_STATUS" {
-            return bridge::lcm::decode::<ServoStatus>(&m.data).unwrap();
+            return standoff_lcm::decode::<ServoStatus>(&m.data).unwrap();
         }
     }
 }

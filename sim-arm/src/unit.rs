@@ -28,9 +28,9 @@
 //! command never moves the arm. The watchdog: no valid command for
 //! `watchdog_periods` periods while SERVOING → hold and report it.
 
-use crate::lcm::types::{ServoCommand, ServoStatus};
 use controller::model::ArmModel;
 use controller::{JointVector, N_JOINTS};
+use standoff_lcm::types::{ServoCommand, ServoStatus};
 
 /// Tuning of the simulated unit.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -85,7 +85,9 @@ impl LcmUrl {
     }
 }
 
-/// A connected LCM endpoint: publish and receive whole messages.
+/// A connected LCM endpoint on tokio: publish and receive whole messages
+/// (feature `tokio`; the real-time loops use [`std_socket`]).
+#[cfg(feature = "tokio")]
 #[derive(Debug)]
 pub struct Lcm {
     socket: tokio::net::UdpSocket,
@@ -98,6 +100,7 @@ pub struct Lcm {
     pub recv_buf_granted: usize,
 }
 
+#[cfg(feature = "tokio")]
 impl Lcm {
     /// Open the socket of `url` (must run inside a tokio runtime).
     pub fn connect(url: &LcmUrl) -> Result<Self, TransportError> {

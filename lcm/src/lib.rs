@@ -1,3 +1,5 @@
+//! # standoff-lcm — standoff's wire protocol
+//!
 //! LCM, byte-exact with the real library: the codec, the message types,
 //! UDP transport and event logs. No maintained Rust LCM crate gets nested
 //! fingerprints right, so this is ours; every part is tested against the
@@ -12,6 +14,7 @@
 //! | [`transport`] | UDP multicast and unicast on tokio; URLs; subscriptions |
 //! | [`log`] | lcm-logger event logs: writer and reader |
 //! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |
+//! | [`trust`] | who may speak: one unit and one bridge locked by source, operator allow-lists |
 
 pub mod codec;
 pub mod contract;
@@ -19,6 +22,7 @@ pub mod datagram;
 pub mod log;
 pub mod schema;
 pub mod transport;
+pub mod trust;
 pub mod types;
 
 pub use codec::{DecodeError, LcmType, decode};

@@ -9,21 +9,18 @@ use std::sync::OnceLock;
 
 /// The `.lcm` sources, as shipped in `lcmtypes/`.
 pub const SOURCES: [(&str, &str); 12] = [
-    ("standoff_servo_command_t.lcm", include_str!("../../../lcmtypes/standoff_servo_command_t.lcm")),
-    ("standoff_servo_status_t.lcm", include_str!("../../../lcmtypes/standoff_servo_status_t.lcm")),
-    ("standoff_teleop_command_t.lcm", include_str!("../../../lcmtypes/standoff_teleop_command_t.lcm")),
-    ("standoff_proximity_t.lcm", include_str!("../../../lcmtypes/standoff_proximity_t.lcm")),
-    ("standoff_detection_report_t.lcm", include_str!("../../../lcmtypes/standoff_detection_report_t.lcm")),
-    ("standoff_avoidance_report_t.lcm", include_str!("../../../lcmtypes/standoff_avoidance_report_t.lcm")),
-    ("standoff_loop_timing_t.lcm", include_str!("../../../lcmtypes/standoff_loop_timing_t.lcm")),
-    ("standoff_parameter_command_t.lcm", include_str!("../../../lcmtypes/standoff_parameter_command_t.lcm")),
-    ("standoff_parameter_state_t.lcm", include_str!("../../../lcmtypes/standoff_parameter_state_t.lcm")),
-    (
-        "standoff_trajectory_command_t.lcm",
-        include_str!("../../../lcmtypes/standoff_trajectory_command_t.lcm"),
-    ),
-    ("drake_lcmt_iiwa_command.lcm", include_str!("../../../lcmtypes/drake_lcmt_iiwa_command.lcm")),
-    ("drake_lcmt_iiwa_status.lcm", include_str!("../../../lcmtypes/drake_lcmt_iiwa_status.lcm")),
+    ("standoff_servo_command_t.lcm", include_str!("../../lcmtypes/standoff_servo_command_t.lcm")),
+    ("standoff_servo_status_t.lcm", include_str!("../../lcmtypes/standoff_servo_status_t.lcm")),
+    ("standoff_teleop_command_t.lcm", include_str!("../../lcmtypes/standoff_teleop_command_t.lcm")),
+    ("standoff_proximity_t.lcm", include_str!("../../lcmtypes/standoff_proximity_t.lcm")),
+    ("standoff_detection_report_t.lcm", include_str!("../../lcmtypes/standoff_detection_report_t.lcm")),
+    ("standoff_avoidance_report_t.lcm", include_str!("../../lcmtypes/standoff_avoidance_report_t.lcm")),
+    ("standoff_loop_timing_t.lcm", include_str!("../../lcmtypes/standoff_loop_timing_t.lcm")),
+    ("standoff_parameter_command_t.lcm", include_str!("../../lcmtypes/standoff_parameter_command_t.lcm")),
+    ("standoff_parameter_state_t.lcm", include_str!("../../lcmtypes/standoff_parameter_state_t.lcm")),
+    ("standoff_trajectory_command_t.lcm", include_str!("../../lcmtypes/standoff_trajectory_command_t.lcm")),
+    ("drake_lcmt_iiwa_command.lcm", include_str!("../../lcmtypes/drake_lcmt_iiwa_command.lcm")),
+    ("drake_lcmt_iiwa_status.lcm", include_str!("../../lcmtypes/drake_lcmt_iiwa_status.lcm")),
 ];
 
 /// The registry of every shipped type.
