@@ -9,8 +9,9 @@
 //! other arms' statuses) through the same dispatch as the live loop, answers
 //! the statuses the recorded run answered (a recorded command names the
 //! status it answers by sequence number and time stamp; the others were
-//! skipped as stale), and compares each command it produces with the
-//! recorded one.
+//! skipped as stale) at the place of the recorded command in the log, after
+//! the inputs the live loop had drained before answering, and compares each
+//! command it produces with the recorded one.
 //!
 //! What it shows: a recorded session can be re-examined step by step in a
 //! debugger, and a change that alters the loop's behaviour shows up as the
@@ -88,6 +89,11 @@ fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<bool, ReplayError
 
 /// Replay the log at `path` through `cycle` (built with the recorded run's
 /// options), on `cfg`'s channels.
+///
+/// Each status is answered where the log holds its recorded command, not
+/// where the status came in: the live loop drains the socket before it
+/// answers the newest status, so the inputs that arrived meanwhile (written
+/// to the log before the command) were already applied when it answered.
 pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<ReplayOutcome, ReplayError> {
     let name = path.display().to_string();
     // Pass 1: the recorded commands, by the status they answer.
@@ -102,52 +108,70 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
     if recorded.is_empty() {
         return Err(ReplayError::NoCommands(name));
     }
-    // Pass 2: every input, in order, at its recorded time.
+    // Pass 2: every input, in order, at its recorded time; each answer at
+    // its recorded command.
     let mut out = ReplayOutcome::default();
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)
         .map_err(|e| ReplayError::Unit(e.to_string()))?;
     let mut inputs = Inputs::new(unit);
     let mut first_us = None;
     let mut bytes = Vec::with_capacity(2048);
+    // Recent valid statuses (key, status, time), waiting for their answer.
+    let mut waiting: std::collections::VecDeque<((i64, i64), crate::protocol::ArmStatus, f64)> =
+        std::collections::VecDeque::new();
+    let mut answered = std::collections::HashSet::new();
     out.truncated = each_event(path, |e| {
         out.events += 1;
         let t = (e.utime - *first_us.get_or_insert(e.utime)) as f64 * 1e-6;
+        if e.channel == cfg.command_channel {
+            if probe.decode_into(&e.data).is_err() {
+                return;
+            }
+            let key = (probe.status_sequence, probe.utime);
+            let Some(&(_, status, ts)) = waiting.iter().find(|(k, ..)| *k == key) else { return };
+            if !answered.insert(key) || recorded.get(&key) != Some(&e.data) {
+                return;
+            }
+            out.answered += 1;
+            let same = match cycle.on_status(&status, ts) {
+                Ok(cmd) => {
+                    let cmd = *cmd;
+                    inputs.unit.write(&status, &cmd, &mut bytes);
+                    if bytes == e.data {
+                        true
+                    } else {
+                        let d = cmd
+                            .position
+                            .iter()
+                            .zip(&probe.position)
+                            .map(|(a, b)| (a - b).abs())
+                            .fold(0.0, f64::max);
+                        out.max_joint_difference = out.max_joint_difference.max(d);
+                        false
+                    }
+                }
+                Err(_) => false,
+            };
+            if same {
+                out.identical += 1;
+            } else {
+                out.differing += 1;
+                out.first_difference.get_or_insert(key.0);
+            }
+            return;
+        }
         match inputs.apply(cfg, cycle, &e.channel, &e.data, t) {
             Applied::Status { valid: true } => {
                 out.statuses += 1;
                 let key = (inputs.status.sequence, inputs.status.utime.unwrap_or(0));
-                let Some(want) = recorded.get(&key) else {
+                if !recorded.contains_key(&key) {
                     out.unanswered += 1;
                     return;
-                };
-                out.answered += 1;
-                let same = match cycle.on_status(&inputs.status, t) {
-                    Ok(cmd) => {
-                        let cmd = *cmd;
-                        inputs.unit.write(&inputs.status, &cmd, &mut bytes);
-                        if bytes == *want {
-                            true
-                        } else {
-                            if probe.decode_into(want).is_ok() {
-                                let d = cmd
-                                    .position
-                                    .iter()
-                                    .zip(&probe.position)
-                                    .map(|(a, b)| (a - b).abs())
-                                    .fold(0.0, f64::max);
-                                out.max_joint_difference = out.max_joint_difference.max(d);
-                            }
-                            false
-                        }
-                    }
-                    Err(_) => false,
-                };
-                if same {
-                    out.identical += 1;
-                } else {
-                    out.differing += 1;
-                    out.first_difference.get_or_insert(key.0);
                 }
+                if waiting.len() == 64 {
+                    waiting.pop_front();
+                }
+                waiting.push_back((key, inputs.status, t));
             }
             Applied::Status { valid: false }
             | Applied::OtherArm { valid: false }
