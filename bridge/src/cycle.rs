@@ -727,6 +727,22 @@ impl Cycle {
         if !servoing {
             return Ok(self.hold(q));
         }
+        let (dt, teleop_dt) = self.timing(s.sequence, t, gap, steps, by_clock);
+        self.advance_trajectory(t, dt);
+        self.advance_teleop(t, teleop_dt, holding, unapplied);
+        self.command(q, dt, applied, unapplied, holding)
+    }
+
+    /// The unit's period and this cycle's Δt (for the joint step and for
+    /// the operator's rates), from the unit's clock where it has one.
+    fn timing(
+        &mut self,
+        sequence: i64,
+        t: f64,
+        gap: bool,
+        steps: Option<i64>,
+        by_clock: Option<(f64, f64)>,
+    ) -> (f64, f64) {
         // The period: from the unit's clock where it has one, else from
         // arrivals over many statuses (unbiased under jitter: the long-run
         // mean of the intervals, by sequence count). A cycle's Δt is the
@@ -734,7 +750,7 @@ impl Cycle {
         // numbering says passed), never an arrival interval, so jitter on
         // the link does not change the motion a cycle commands.
         if gap || steps.is_none() {
-            self.anchor = Some((t, s.sequence));
+            self.anchor = Some((t, sequence));
         }
         self.unit_clock = by_clock.is_some();
         match by_clock {
@@ -745,10 +761,10 @@ impl Cycle {
             }
             None => {
                 if let Some((t0, n0)) = self.anchor
-                    && s.sequence - n0 >= 20
+                    && sequence - n0 >= 20
                     && t > t0
                 {
-                    self.period = ((t - t0) / (s.sequence - n0) as f64).clamp(1e-4, 0.1);
+                    self.period = ((t - t0) / (sequence - n0) as f64).clamp(1e-4, 0.1);
                     self.period_samples += 1;
                 }
             }
@@ -766,6 +782,11 @@ impl Cycle {
             Some(e) if !gap => (e.min(2.0 * self.period), e.min(TELEOP_CATCH_UP * self.period)),
             _ => (self.period, self.period),
         };
+        (dt, teleop_dt)
+    }
+
+    /// A running trajectory moves the reference to its sample at `t`.
+    fn advance_trajectory(&mut self, t: f64, dt: f64) {
         // A trajectory drives the reference, unless teleop takes over below.
         // Near an obstacle it slows, as teleop brakes (`teleop_deceleration`):
         // its clock runs at the fraction of its speed that could stop at the
@@ -791,6 +812,13 @@ impl Cycle {
                 self.trajectory = None;
             }
         }
+    }
+
+    /// Teleop moves the reference by what `teleop_dt` of its rates (or its
+    /// pending increments) allow, shaped: nullified toward the tool tip's
+    /// obstacle, braked, leashed.
+    fn advance_teleop(&mut self, t: f64, teleop_dt: f64, holding: bool, unapplied: i64) {
+        let arm = self.config.arm;
         // Teleop into the reference. Not while the unit holds (READY): a
         // held arm would fall behind a moving command.
         let fresh = self.teleop_t.is_some_and(|tt| t - tt <= self.config.teleop_timeout);
@@ -874,6 +902,20 @@ impl Cycle {
             r.phi += phi;
             self.outcome.teleop_active = true;
         }
+    }
+
+    /// The joint command for the reference: avoidance perturbs it,
+    /// configuration control solves it, it is kept within reach of the
+    /// setpoint the unit applied, and the hard guard has the last word.
+    fn command(
+        &mut self,
+        q: JointVector,
+        dt: f64,
+        applied: Option<JointVector>,
+        unapplied: i64,
+        holding: bool,
+    ) -> Result<&JointCommand, Refused> {
+        let arm = self.config.arm;
         let a = &self.db.arms[arm];
         let points = ArmPoints::from(&a.pose);
         let Some(reference) = self.reference else {
