@@ -49,6 +49,8 @@ STEP = 0.001
 
 
 def plant_of(builder, urdf):
+    """The arm welded to the world, no gravity (position control is a
+    PidController around it, in main)."""
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=STEP)
     (model,) = Parser(plant).AddModels(urdf)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
@@ -88,7 +90,7 @@ def main():
     assert q0.shape == (7,), "--q0 takes 7 joint angles"
 
     builder = DiagramBuilder()
-    plant, model = plant_of_pd(builder, a.urdf)
+    plant, model = plant_of(builder, a.urdf)
     lcm = builder.AddSystem(LcmInterfaceSystem(DrakeLcm(a.lcm_url)))
     sub = builder.AddSystem(
         LcmSubscriberSystem.Make(channel=a.command_channel, lcm_type=lcmt_iiwa_command, lcm=lcm, use_cpp_serializer=True)
@@ -139,16 +141,6 @@ def main():
     q = plant.GetPositions(plant.GetMyContextFromRoot(ctx), model)
     print(json.dumps({"simulated_s": t, "realtime_rate": sim.get_actual_realtime_rate(), "q": list(q)}), flush=True)
     return 0
-
-
-def plant_of_pd(builder, urdf):
-    """The plant (position control is a PidController around it)."""
-    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=STEP)
-    (model,) = Parser(plant).AddModels(urdf)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    plant.Finalize()
-    return plant, model
 
 
 if __name__ == "__main__":
