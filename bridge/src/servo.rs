@@ -138,6 +138,8 @@ pub struct ServoStats {
     /// Cycles answered with silence: the unit must not be commanded now
     /// (the iiwa driver's start guard), or its HOLD is said by silence.
     pub unsent: u64,
+    /// What the unit's protocol adapter refused or changed, by cause.
+    pub unit: crate::protocol::AdapterCounts,
     /// Datagrams the socket refused to send; log entries not written.
     pub send_errors: u64,
     pub record_errors: u64,
@@ -415,6 +417,7 @@ pub fn run_with_clearances(
     }
     stats.foreign_status = lock.foreign;
     stats.relocks = lock.relocks;
+    stats.unit = inputs.unit.counts();
     stats.send_errors = io.stats.send_errors;
     stats.record_errors = io.stats.record_errors;
     stats.compute_us = pct(&compute);

@@ -349,6 +349,9 @@ fn a_restarted_drake_side_is_rejoined_without_a_jump() {
     assert!(jump <= 2.0, "the first command is {jump:.2} periods at the speed limit from the arm");
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert!(json["reseeds"].as_u64().unwrap() >= 1, "{json}");
+    // The adapter saw the new stream and kept quiet through both start guards.
+    assert!(json["unit"]["restarts"].as_u64().unwrap() >= 1, "{json}");
+    assert!(json["unit"]["start_quiet"].as_u64().unwrap() >= 2 * 55, "{json}");
 }
 
 /// Publish `payload` on `channel` at `url` from a socket of its own.

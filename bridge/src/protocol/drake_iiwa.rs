@@ -38,7 +38,9 @@
 //! the arm's speed limits over the periods it may span. A HOLD is sent as nothing: in position mode the driver has
 //! no command timeout and holds the last command it had.
 
-use super::{ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints};
+use super::{
+    AdapterCounts, ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints,
+};
 use crate::lcm::LcmType;
 use crate::lcm::types::{IiwaCommand, IiwaStatus};
 use controller::model::ArmModel;
@@ -61,21 +63,6 @@ pub const LIMIT_MARGIN: f64 = std::f64::consts::PI / 180.0;
 /// Our recent commands remembered, to know the one a status echoes.
 const RING: usize = 32;
 
-/// What the adapter refused or changed, by cause.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-pub struct IiwaCounts {
-    /// Statuses back in time (reordered or a restart being confirmed).
-    pub backwards: u64,
-    /// New streams after the first (driver restarts).
-    pub restarts: u64,
-    /// Cycles kept quiet in the driver's start guard.
-    pub start_quiet: u64,
-    /// Commands moved inside the joint limits' margin.
-    pub limit_clamped: u64,
-    /// Commands scaled back to the speed limits.
-    pub speed_scaled: u64,
-}
-
 /// The adapter.
 #[derive(Debug, Clone)]
 pub struct DrakeIiwa {
@@ -97,7 +84,7 @@ pub struct DrakeIiwa {
     echoed: Option<JointVector>,
     echoed_seq: Option<i64>,
     sent: [(i64, JointVector); RING],
-    pub counts: IiwaCounts,
+    pub counts: AdapterCounts,
 }
 
 impl DrakeIiwa {
@@ -121,7 +108,7 @@ impl DrakeIiwa {
             echoed: None,
             echoed_seq: None,
             sent: [(-1, JointVector::zeros()); RING],
-            counts: IiwaCounts::default(),
+            counts: AdapterCounts::default(),
         }
     }
 
@@ -222,6 +209,10 @@ impl UnitProtocol for DrakeIiwa {
             command_sequence: self.echoed_seq,
         };
         Ok(())
+    }
+
+    fn counts(&self) -> AdapterCounts {
+        self.counts
     }
 
     fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool {

@@ -130,6 +130,22 @@ pub enum StatusRefused {
     Repeated,
 }
 
+/// What an adapter refused or changed, by cause (`unit` in `bridge run
+/// --stats-json`; zero where the protocol has no such case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct AdapterCounts {
+    /// Statuses back in time (reordered, or a restart being confirmed).
+    pub backwards: u64,
+    /// New streams after the first (unit restarts the adapter saw).
+    pub restarts: u64,
+    /// Cycles kept quiet in the unit's start guard.
+    pub start_quiet: u64,
+    /// Commands moved inside the joint limits' margin.
+    pub limit_clamped: u64,
+    /// Commands scaled back to the speed limits.
+    pub speed_scaled: u64,
+}
+
 /// One arm unit protocol: the adapter between its wire messages and the
 /// cycle's typed values. Allocation-free after the first message.
 pub trait UnitProtocol: std::fmt::Debug + Send {
@@ -144,6 +160,10 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     /// first). `false`: send nothing this time (the unit must not be
     /// commanded now, or a HOLD is better said by silence).
     fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool;
+    /// What it refused or changed so far.
+    fn counts(&self) -> AdapterCounts {
+        AdapterCounts::default()
+    }
 }
 
 /// The unit protocols `--unit` knows.
