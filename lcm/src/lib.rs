@@ -11,7 +11,8 @@
 //! | [`codec`] | big-endian encoding, decode errors by reason |
 //! | [`types`] | standoff's messages and Drake's iiwa pair (`lcmtypes/`) |
 //! | [`datagram`] | LC02 / LC03 datagrams and fragment reassembly (pure) |
-//! | [`transport`] | UDP multicast and unicast on tokio; URLs; subscriptions |
+//! | [`transport`] | URLs, the kernel sockets they name, subscriptions; the async `Lcm` (feature `tokio`) |
+//! | [`socket`] | the one receive loop: a blocking, allocation-free `LcmSocket` on a `Link` (UDP, or a test's script) |
 //! | [`log`] | lcm-logger event logs: writer and reader |
 //! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |
 //! | [`trust`] | who may speak: one unit and one bridge locked by source, operator allow-lists |
@@ -21,6 +22,7 @@ pub mod contract;
 pub mod datagram;
 pub mod log;
 pub mod schema;
+pub mod socket;
 pub mod transport;
 pub mod trust;
 pub mod types;

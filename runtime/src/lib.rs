@@ -3,7 +3,9 @@
 //! | module | what |
 //! |---|---|
 //! | [`rt`] | SCHED_FIFO and locked memory on request, stop on SIGINT/SIGTERM, the one error exit |
+//! | [`clock`] | the loop's injected clock: the system's, or a manual one for tests |
 //! | [`parse`] | command-line value parsers (durations, rates, joint lists) |
 
+pub mod clock;
 pub mod parse;
 pub mod rt;

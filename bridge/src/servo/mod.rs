@@ -1,0 +1,180 @@
+//! The bridge's servo loop on the wire: one dedicated thread, paced by the
+//! arm unit's status packets (the unit is the clock), answering each status
+//! with a command at once. No async scheduler and no timer in the loop;
+//! short datagrams are handled in place and every buffer is reused, so the
+//! per-cycle path allocates nothing (tested with a counting allocator).
+//!
+//! Timing goes into HDR histograms: compute (status received → command
+//! encoded), response (status received → command sent), status period; a
+//! status whose sequence skips numbers counts the skipped ones as missed,
+//! and a compute longer than the last status period counts an overrun.
+//!
+//! A status is answered only once the socket is drained (no datagram
+//! waiting): after the bridge was held up, it answers
+//! the newest status, not each stale one in turn (which would send the unit
+//! a burst of old commands); the skipped ones count as `stale`.
+//!
+//! The loop runs on any [`crate::lcm::socket::Link`] and any
+//! [`standoff_runtime::clock::Clock`] ([`serve`]): [`run`] gives it the
+//! kernel's sockets and the system clock, the tests a scripted link and a
+//! manual clock (`bridge/tests/servo_loop.rs`).
+//!
+//! The cycle's clock is the loop's timeline of whole microseconds, the
+//! same stamps `--record` writes, so a recording replays to the same
+//! commands (`bridge replay`, [`crate::replay`]).
+
+mod inputs;
+mod record;
+mod reports;
+mod serve;
+
+pub(crate) use inputs::{Applied, Inputs};
+pub use serve::serve;
+
+use crate::cycle::Cycle;
+use crate::lcm::socket::LcmSocket;
+use crate::lcm::transport::LcmUrl;
+use crate::trust::AllowList;
+use standoff_runtime::clock::SystemClock;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+/// Channels and rates of a run.
+#[derive(Debug, Clone)]
+pub struct ServoConfig {
+    pub url: LcmUrl,
+    pub status_channel: String,
+    pub command_channel: String,
+    pub teleop_channel: String,
+    /// Operator parameter commands (answered on `PREFIX_PARAMETERS`).
+    pub parameter_channel: String,
+    /// Trajectory commands.
+    pub trajectory_channel: String,
+    /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`,
+    /// `PREFIX_PARAMETERS`.
+    pub report_prefix: String,
+    /// Publish reports every this many cycles.
+    pub report_every: u64,
+    pub duration: Option<Duration>,
+    pub record: Option<std::path::PathBuf>,
+    /// Other arms to follow: (status channel, arm index in the scene). Their
+    /// capsules move with their measured joints (moving obstacles).
+    pub other_arms: Vec<(String, usize)>,
+    /// Where teleop, trajectory and parameter commands are taken from.
+    pub allow: AllowList,
+    /// The arm unit's protocol (`crate::protocol::UNITS`).
+    pub unit: String,
+}
+
+/// The locked unit must be silent this long (s) before another source's
+/// statuses are taken (a restarted unit sends from a new port).
+pub const LOCK_SILENCE: f64 = 0.25;
+
+/// While a second status stream was seen within this (s), the bridge holds
+/// the arm (a fault of the link: it cannot tell which stream is the unit).
+pub const CONTESTED_HOLD: f64 = 0.1;
+
+/// Statuses not newer than the last one taken are dropped, until this many
+/// in a row (a unit whose count started over on the same port).
+pub const OLD_RUN_RESTART: u32 = 20;
+
+/// A sequence gap larger than this is not counted as missed statuses (a
+/// forged or restarted count).
+pub const MAX_MISSED_RUN: i64 = 1 << 20;
+
+/// Percentiles of one histogram (µs).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+/// What a run measured and counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct ServoStats {
+    pub cycles: u64,
+    pub missed: u64,
+    pub overruns: u64,
+    pub compute_us: Percentiles,
+    pub response_us: Percentiles,
+    pub period_us: Percentiles,
+    pub bad_status: u64,
+    pub bad_teleop: u64,
+    pub bad_datagrams: u64,
+    pub teleop_messages: u64,
+    /// Parameter commands that did not decode.
+    pub bad_parameters: u64,
+    /// Parameter commands that decoded but were refused (out of range).
+    pub parameters_refused: u64,
+    pub parameters_applied: u64,
+    pub bad_trajectory: u64,
+    pub trajectories_refused: u64,
+    pub trajectories_accepted: u64,
+    /// Messages on channels the bridge does not read (its own reports too).
+    pub other_messages: u64,
+    /// Statuses left unanswered because a newer one had come in by the time
+    /// the socket was drained (after the bridge was held up).
+    pub stale: u64,
+    /// Cycles that re-seeded from the measured pose (first status, a gap
+    /// longer than the status timeout, a unit fault or idle).
+    pub reseeds: u64,
+    pub min_clearance_m: Option<f64>,
+    /// Cycles in which the hard guard cut the commanded step.
+    pub guard_cycles: u64,
+    /// Cycles whose step started at or below a floor (only backing out allowed).
+    pub guard_inside: u64,
+    /// The least margin d − d_f the guard saw at a command (m).
+    pub guard_min_margin_m: Option<f64>,
+    /// Cycles whose teleop motion was dropped at the leash.
+    pub leashed: u64,
+    /// Statuses from a second source while the locked unit was alive (not
+    /// answered; the arm is held while they last), and how often the lock
+    /// moved to a new source after the unit fell silent.
+    pub foreign_status: u64,
+    pub relocks: u64,
+    /// Statuses not newer than the last one taken (duplicates, reordered).
+    pub old_status: u64,
+    /// Operator inputs from addresses not on the allow-list.
+    pub not_allowed: u64,
+    /// Cycles answered with silence: the unit must not be commanded now
+    /// (the iiwa driver's start guard), or its HOLD is said by silence.
+    pub unsent: u64,
+    /// What the unit's protocol adapter refused or changed, by cause.
+    pub unit: crate::protocol::AdapterCounts,
+    /// Datagrams the socket refused to send; log entries not written.
+    pub send_errors: u64,
+    pub record_errors: u64,
+}
+
+/// One object's record over a run, for the end-of-run report.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ObjectClearance {
+    pub name: String,
+    /// The least clearance d_m seen (m).
+    pub min_clearance_m: f64,
+    /// The largest intrusion e = d_r − d_m into its stand-off (m; ≤ 0 when
+    /// the stand-off was never entered), with the d_r in force each cycle.
+    pub max_intrusion_m: f64,
+}
+
+/// Per object within the detection threshold at some cycle.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Clearances(pub Vec<ObjectClearance>);
+
+/// Run on the kernel's sockets for `cfg.url` and the system clock until
+/// `stop` is set or the duration elapses.
+pub fn run(cfg: &ServoConfig, cycle: &mut Cycle, stop: &AtomicBool) -> anyhow::Result<ServoStats> {
+    run_with_clearances(cfg, cycle, stop).map(|(s, _)| s)
+}
+
+/// [`run`], also returning each object's least clearance.
+pub fn run_with_clearances(
+    cfg: &ServoConfig,
+    cycle: &mut Cycle,
+    stop: &AtomicBool,
+) -> anyhow::Result<(ServoStats, Clearances)> {
+    let mut socket = LcmSocket::open(&cfg.url)?;
+    serve(cfg, cycle, stop, &mut socket, &SystemClock::new())
+}

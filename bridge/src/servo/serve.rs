@@ -1,0 +1,384 @@
+//! The loop itself, on any [`Link`] and any [`Clock`]: receive and
+//! dispatch every datagram that came in, answer the newest status, report
+//! every `report_every` cycles.
+
+use super::inputs::{Applied, Inputs};
+use super::record::{Out, Recorder, Timeline};
+use super::reports::{parameter_state, pct, reports};
+use super::{
+    CONTESTED_HOLD, Clearances, LOCK_SILENCE, MAX_MISSED_RUN, OLD_RUN_RESTART, ObjectClearance, ServoConfig,
+    ServoStats,
+};
+use crate::cycle::Cycle;
+use crate::lcm::socket::{LcmSocket, Link};
+use crate::lcm::types::ParameterState;
+use crate::trust::{Source, SourceLock};
+use controller::detection::Category;
+use hdrhistogram::Histogram;
+use standoff_runtime::clock::Clock;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// How long the loop waits for a datagram before it looks at `stop` again.
+const IDLE_WAIT: Duration = Duration::from_millis(50);
+
+/// Run on `socket`, reading time from `clock`, until `stop` is set or
+/// `cfg.duration` of the clock's time has passed.
+pub fn serve<L: Link, C: Clock>(
+    cfg: &ServoConfig,
+    cycle: &mut Cycle,
+    stop: &AtomicBool,
+    socket: &mut LcmSocket<L>,
+    clock: &C,
+) -> anyhow::Result<(ServoStats, Clearances)> {
+    let mut lp = Loop::new(cfg, cycle, socket, clock)?;
+    while !stop.load(Ordering::Relaxed) && cfg.duration.is_none_or(|e| lp.clock.now() < e) {
+        if lp.receive(cycle) {
+            continue;
+        }
+        // Nothing waiting: every datagram that came in is handled, so
+        // answer the newest status (one command after a stall, never a
+        // burst), or wait for the next datagram.
+        match lp.pending.take() {
+            Some((at, t)) => lp.answer(cycle, at, t),
+            None => lp.socket.wait(IDLE_WAIT),
+        }
+    }
+    Ok(lp.finish(cycle))
+}
+
+fn new_hist() -> anyhow::Result<Histogram<u64>> {
+    Ok(Histogram::new_with_bounds(1, 60_000_000_000, 3)?)
+}
+
+fn ns(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
+}
+
+/// Timing histograms (ns): compute (status received → command encoded),
+/// response (→ command sent), status period.
+struct Hists {
+    compute: Histogram<u64>,
+    response: Histogram<u64>,
+    period: Histogram<u64>,
+}
+
+/// The loop's state between datagrams.
+struct Loop<'a, L: Link, C: Clock> {
+    cfg: &'a ServoConfig,
+    socket: &'a mut LcmSocket<L>,
+    clock: &'a C,
+    timeline: Timeline,
+    out: Out,
+    inputs: Inputs,
+    param_state: ParameterState,
+    param_channel: String,
+    report_channels: [String; 3],
+    payload: Vec<u8>,
+    hist: Hists,
+    stats: ServoStats,
+    /// The socket's send errors before the run (it may be reused).
+    send_errors_before: u64,
+    /// Messages that could not be framed (a bad channel name, too large).
+    unframed: u64,
+    /// The stamp of the first datagram: the cycle's time 0.
+    first_us: Option<i64>,
+    last_status_at: Option<Duration>,
+    last_period_ns: u64,
+    /// The sequence of the last status answered, or waiting to be.
+    newest_seq: Option<i64>,
+    newest_utime: i64,
+    old_run: u32,
+    last_answered: Option<i64>,
+    min_clear: f64,
+    guard_margin: f64,
+    /// Per object: (least clearance, largest intrusion).
+    per_object: Vec<(f64, f64)>,
+    lock: SourceLock,
+    /// The newest valid status not yet answered: (arrival, cycle time).
+    pending: Option<(Duration, f64)>,
+}
+
+impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
+    fn new(
+        cfg: &'a ServoConfig,
+        cycle: &Cycle,
+        socket: &'a mut LcmSocket<L>,
+        clock: &'a C,
+    ) -> anyhow::Result<Self> {
+        let rec = match &cfg.record {
+            Some(p) => Some(Recorder::create(p)?),
+            None => None,
+        };
+        let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
+        let prefix = &cfg.report_prefix;
+        Ok(Loop {
+            cfg,
+            send_errors_before: socket.send_errors,
+            unframed: 0,
+            socket,
+            clock,
+            timeline: Timeline::of(clock),
+            out: Out { rec, record_errors: 0 },
+            inputs: Inputs::new(unit),
+            param_state: ParameterState { command_sequence: -1, accepted: true, ..Default::default() },
+            param_channel: format!("{prefix}_PARAMETERS"),
+            report_channels: [
+                format!("{prefix}_DETECTION"),
+                format!("{prefix}_AVOIDANCE"),
+                format!("{prefix}_TIMING"),
+            ],
+            payload: Vec::with_capacity(2048),
+            hist: Hists { compute: new_hist()?, response: new_hist()?, period: new_hist()? },
+            stats: ServoStats::default(),
+            first_us: None,
+            last_status_at: None,
+            last_period_ns: u64::MAX,
+            newest_seq: None,
+            newest_utime: i64::MIN,
+            old_run: 0,
+            last_answered: None,
+            min_clear: f64::INFINITY,
+            guard_margin: f64::INFINITY,
+            per_object: vec![(f64::INFINITY, f64::NEG_INFINITY); cycle.db.objects.len()],
+            lock: SourceLock::new(LOCK_SILENCE),
+            pending: None,
+        })
+    }
+
+    fn stamp_now(&self) -> i64 {
+        self.timeline.stamp(self.clock.now())
+    }
+
+    /// Take in one message if one is waiting: record it, check who sent
+    /// it, hand it to the cycle. Whether there was one.
+    fn receive(&mut self, cycle: &mut Cycle) -> bool {
+        let Some(m) = self.socket.try_recv() else { return false };
+        let (at, from) = (self.clock.now(), m.from);
+        let ts = self.timeline.stamp(at);
+        self.out.incoming(ts, m.seq, m.channel, m.data);
+        let t = (ts - *self.first_us.get_or_insert(ts)) as f64 * 1e-6;
+        let cfg = self.cfg;
+        // Who sent it: one unit on the status channel, operator inputs
+        // from the allow-list only.
+        if m.channel == cfg.status_channel && self.lock.check(from, t) == Source::Foreign {
+            self.lock.foreign_seen(t);
+            return true;
+        }
+        let operator = m.channel == cfg.teleop_channel
+            || m.channel == cfg.parameter_channel
+            || m.channel == cfg.trajectory_channel;
+        if operator && !cfg.allow.allows(from.ip()) {
+            self.stats.not_allowed += 1;
+            return true;
+        }
+        let applied = self.inputs.apply(cfg, cycle, m.channel, m.data, t);
+        self.dispatch(cycle, applied, from, at, t);
+        true
+    }
+
+    /// Count what one input did; a status becomes the one to answer.
+    fn dispatch(&mut self, cycle: &Cycle, applied: Applied, from: SocketAddr, at: Duration, t: f64) {
+        let stats = &mut self.stats;
+        match applied {
+            Applied::Status { valid: true } => self.take_status(from, at, t),
+            Applied::Status { valid: false } | Applied::OtherArm { valid: false } => stats.bad_status += 1,
+            Applied::OtherArm { valid: true } => {}
+            Applied::Teleop { valid } => {
+                stats.teleop_messages += 1;
+                stats.bad_teleop += u64::from(!valid);
+            }
+            Applied::Parameters(None) => stats.bad_parameters += 1,
+            Applied::Parameters(Some(verdict)) => {
+                match &verdict {
+                    Ok(()) => stats.parameters_applied += 1,
+                    Err(_) => stats.parameters_refused += 1,
+                }
+                // Rare (an operator's key press): the answer may allocate.
+                self.param_state.command_sequence = self.inputs.parameters.sequence;
+                self.param_state.accepted = verdict.is_ok();
+                self.param_state.reason = verdict.err().map(|e| e.to_string()).unwrap_or_default();
+                self.publish_parameters(cycle);
+            }
+            Applied::Trajectory(verdict) => match verdict {
+                None => stats.bad_trajectory += 1,
+                Some(Ok(())) => stats.trajectories_accepted += 1,
+                Some(Err(_)) => stats.trajectories_refused += 1,
+            },
+            Applied::Other => stats.other_messages += 1,
+        }
+    }
+
+    /// A valid status of the unit: the one to answer next, unless it is
+    /// not newer than what was answered or waits (a duplicate, a reordered
+    /// datagram: its sequence and its time are both old). A unit whose
+    /// count starts over (a restart behind a relay keeping the port) has
+    /// an older sequence but a newer time, and is taken at once; without a
+    /// clock, after a few.
+    fn take_status(&mut self, from: SocketAddr, at: Duration, t: f64) {
+        self.lock.accept(from, t);
+        let s = self.inputs.status.sequence;
+        let u = self.inputs.status.utime.unwrap_or(i64::MIN);
+        let restarted = u > self.newest_utime && self.newest_utime > 0;
+        if self.newest_seq.is_some_and(|n| s <= n) && !restarted && self.old_run < OLD_RUN_RESTART {
+            self.old_run += 1;
+            self.stats.old_status += 1;
+            self.inputs.restore_previous_status();
+            return;
+        }
+        self.old_run = 0;
+        self.newest_seq = Some(s);
+        self.newest_utime = self.newest_utime.max(u);
+        if self.pending.is_some() {
+            self.stats.stale += 1;
+        }
+        self.pending = Some((at, t));
+    }
+
+    /// Answer the status that came in at `at` (cycle time `t`): the
+    /// command, its timing, then the cycle's record and the reports.
+    fn answer(&mut self, cycle: &mut Cycle, at: Duration, t: f64) {
+        if let Some(p) = self.last_status_at {
+            self.last_period_ns = ns(at.saturating_sub(p));
+            let _ = self.hist.period.record(self.last_period_ns);
+        }
+        self.last_status_at = Some(at);
+        let s = self.inputs.status.sequence;
+        if let Some(l) = self.last_answered
+            && let Some(d) = s.checked_sub(l)
+            && d > 1
+            && d <= MAX_MISSED_RUN
+        {
+            self.stats.missed += (d - 1) as u64;
+        }
+        self.last_answered = Some(s);
+        cycle.set_link_hold(self.lock.contested(t, CONTESTED_HOLD));
+        let Ok(cmd) = cycle.on_status(&self.inputs.status, t) else {
+            self.stats.bad_status += 1;
+            return;
+        };
+        let speak = self.inputs.unit.write(&self.inputs.status, cmd, &mut self.payload);
+        let computed = self.clock.now();
+        let seq = if speak {
+            match self.socket.publish(&self.cfg.command_channel, &self.payload) {
+                Ok(seq) => Some(seq),
+                Err(_) => {
+                    self.unframed += 1;
+                    None
+                }
+            }
+        } else {
+            self.stats.unsent += 1;
+            None
+        };
+        let sent = self.clock.now();
+        let c_ns = ns(computed.saturating_sub(at));
+        let _ = self.hist.compute.record(c_ns);
+        if let Some(seq) = seq {
+            let _ = self.hist.response.record(ns(sent.saturating_sub(at)));
+            self.out.outgoing(self.timeline.stamp(sent), seq, &self.cfg.command_channel, &self.payload);
+        }
+        // An overrun: the cycle took longer than the status period it is in.
+        if c_ns > self.last_period_ns {
+            self.stats.overruns += 1;
+        }
+        self.stats.cycles += 1;
+        self.tally(cycle);
+        if self.stats.cycles.is_multiple_of(self.cfg.report_every.max(1)) {
+            self.report(cycle);
+        }
+    }
+
+    /// The cycle's outcome into the run's counts and clearances.
+    fn tally(&mut self, cycle: &Cycle) {
+        let stats = &mut self.stats;
+        stats.reseeds += u64::from(cycle.outcome.reseeded);
+        let g = cycle.outcome.guard;
+        stats.guard_cycles += u64::from(g.acted);
+        stats.guard_inside += u64::from(g.inside);
+        stats.leashed += u64::from(cycle.outcome.leashed);
+        if g.margin.is_finite() {
+            self.guard_margin = self.guard_margin.min(g.margin);
+        }
+        for p in &cycle.detection().within {
+            if p.category != Category::SelfCollision {
+                self.min_clear = self.min_clear.min(p.distance);
+            }
+            let e = cycle.stand_off_for(p) - p.distance;
+            if let Some((d, i)) = self.per_object.get_mut(p.object) {
+                *d = d.min(p.distance);
+                *i = i.max(e);
+            }
+        }
+    }
+
+    /// The counts that live in the loop's parts, into `stats`.
+    fn gather(&mut self) {
+        self.stats.foreign_status = self.lock.foreign;
+        self.stats.relocks = self.lock.relocks;
+        self.stats.record_errors = self.out.record_errors;
+        self.stats.send_errors = self.unframed + (self.socket.send_errors - self.send_errors_before);
+    }
+
+    /// The decimated reports and the parameters in force.
+    fn report(&mut self, cycle: &Cycle) {
+        self.gather();
+        let h = [&self.hist.compute, &self.hist.response, &self.hist.period];
+        let msgs = reports(cycle, &self.stats, h, self.stamp_now());
+        for (i, bytes) in msgs.iter().enumerate() {
+            let channel = std::mem::take(&mut self.report_channels[i]);
+            self.publish(&channel, bytes);
+            self.report_channels[i] = channel;
+        }
+        self.publish_parameters(cycle);
+    }
+
+    fn publish_parameters(&mut self, cycle: &Cycle) {
+        let utime = self.stamp_now();
+        let bytes = parameter_state(cycle, &mut self.param_state, utime);
+        let channel = std::mem::take(&mut self.param_channel);
+        self.publish(&channel, &bytes);
+        self.param_channel = channel;
+    }
+
+    /// Send one report (fragmented if large) and record it.
+    fn publish(&mut self, channel: &str, bytes: &[u8]) {
+        match self.socket.publish(channel, bytes) {
+            Ok(seq) => {
+                let at = self.stamp_now();
+                self.out.outgoing(at, seq, channel, bytes);
+            }
+            Err(_) => self.unframed += 1,
+        }
+    }
+
+    /// The run's figures and each object's record.
+    fn finish(mut self, cycle: &Cycle) -> (ServoStats, Clearances) {
+        self.out.flush();
+        self.gather();
+        let stats = &mut self.stats;
+        stats.unit = self.inputs.unit.counts();
+        stats.compute_us = pct(&self.hist.compute);
+        stats.response_us = pct(&self.hist.response);
+        stats.period_us = pct(&self.hist.period);
+        stats.bad_datagrams = self.socket.counts().dropped();
+        stats.min_clearance_m = self.min_clear.is_finite().then_some(self.min_clear);
+        stats.guard_min_margin_m = self.guard_margin.is_finite().then_some(self.guard_margin);
+        let clear = Clearances(
+            cycle
+                .db
+                .objects
+                .iter()
+                .zip(&self.per_object)
+                .filter(|(_, (d, _))| d.is_finite())
+                .map(|(o, &(d, i))| ObjectClearance {
+                    name: o.name.clone(),
+                    min_clearance_m: d,
+                    max_intrusion_m: i,
+                })
+                .collect(),
+        );
+        (self.stats, clear)
+    }
+}
