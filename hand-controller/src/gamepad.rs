@@ -7,8 +7,8 @@
 use crate::pad::{PadState, rates};
 use gilrs::{Axis, Button, EventType, Gilrs};
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::datagram;
-use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::TeleopCommand;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -31,18 +31,16 @@ pub fn run(url: &LcmUrl, channel: &str, rate: f64, speed: f64) -> Result<(), Gam
     let mut gilrs = Gilrs::new().map_err(|e| GamepadError::Gilrs(e.to_string()))?;
     let Some((id, pad)) = gilrs.gamepads().next() else { return Err(GamepadError::NoPad) };
     eprintln!("hand-controller: reading {} (right bumper is the dead-man, Start quits)", pad.name());
-    let (socket, dest, _) = std_socket(url).map_err(|e| GamepadError::Lcm(e.to_string()))?;
+    let mut socket = LcmSocket::open(url).map_err(|e| GamepadError::Lcm(e.to_string()))?;
     let period = Duration::from_secs_f64(1.0 / rate);
     let mut linear = speed;
     let mut state = PadState::default();
-    let (mut bytes, mut out) = (Vec::new(), Vec::new());
+    let mut bytes = Vec::new();
     let mut seq = 0i64;
     let mut send = |c: &TeleopCommand| {
         bytes.clear();
         c.encode(&mut bytes);
-        if datagram::build_short_into(c.sequence as u32, channel, &bytes, &mut out).is_some() {
-            let _ = socket.send_to(&out, dest);
-        }
+        let _ = socket.publish(channel, &bytes);
     };
     let mut next = Instant::now();
     'run: loop {

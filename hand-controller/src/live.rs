@@ -14,11 +14,10 @@ use ratatui::crossterm::event::{
     PushKeyboardEnhancementFlags,
 };
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::datagram::{self, Reassembler};
-use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::socket::{LcmSocket, Udp};
+use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, TeleopCommand};
 use std::io::IsTerminal;
-use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -62,7 +61,7 @@ fn lock(m: &Mutex<PanelState>) -> MutexGuard<'_, PanelState> {
 
 /// Decode the bridge's reports into the panel state until `stop`.
 fn receive(
-    socket: UdpSocket,
+    mut socket: LcmSocket,
     prefix: String,
     state: Arc<Mutex<PanelState>>,
     epoch: Instant,
@@ -70,21 +69,18 @@ fn receive(
 ) {
     let ch = |s: &str| format!("{prefix}_{s}");
     let (det, av, tim, par) = (ch("DETECTION"), ch("AVOIDANCE"), ch("TIMING"), ch("PARAMETERS"));
-    let mut buf = vec![0u8; 65_536];
-    let mut re = Reassembler::default();
     while !stop.load(Ordering::Relaxed) {
-        let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
-        let Some(m) = re.push(from, &buf[..n]) else { continue };
+        let Some(m) = socket.recv(Duration::from_millis(50)) else { continue };
         let t = epoch.elapsed().as_secs_f64();
         let mut s = lock(&state);
         let ok = if m.channel == det {
-            standoff_lcm::decode::<DetectionReport>(&m.data).map(|d| s.detection = Some((d, t))).is_ok()
+            standoff_lcm::decode::<DetectionReport>(m.data).map(|d| s.detection = Some((d, t))).is_ok()
         } else if m.channel == av {
-            standoff_lcm::decode::<AvoidanceReport>(&m.data).map(|d| s.avoidance = Some((d, t))).is_ok()
+            standoff_lcm::decode::<AvoidanceReport>(m.data).map(|d| s.avoidance = Some((d, t))).is_ok()
         } else if m.channel == tim {
-            standoff_lcm::decode::<LoopTiming>(&m.data).map(|d| s.timing = Some((d, t))).is_ok()
+            standoff_lcm::decode::<LoopTiming>(m.data).map(|d| s.timing = Some((d, t))).is_ok()
         } else if m.channel == par {
-            match standoff_lcm::decode::<ParameterState>(&m.data) {
+            match standoff_lcm::decode::<ParameterState>(m.data) {
                 Ok(p) => {
                     s.refusal = (!p.accepted).then(|| format!("refused: {}", p.reason));
                     s.parameters = Some((p, t));
@@ -103,21 +99,17 @@ fn receive(
 }
 
 struct Publisher {
-    socket: UdpSocket,
-    dest: SocketAddr,
-    seq: u32,
+    socket: LcmSocket,
     bytes: Vec<u8>,
-    out: Vec<u8>,
 }
 
 impl Publisher {
+    /// Publish `m` (a refused send is counted by the socket; the next
+    /// period's command follows anyway).
     fn send<T: LcmType>(&mut self, channel: &str, m: &T) {
         self.bytes.clear();
         m.encode(&mut self.bytes);
-        self.seq = self.seq.wrapping_add(1);
-        if datagram::build_short_into(self.seq, channel, &self.bytes, &mut self.out).is_some() {
-            let _ = self.socket.send_to(&self.out, self.dest);
-        }
+        let _ = self.socket.publish(channel, &self.bytes);
     }
 }
 
@@ -126,9 +118,8 @@ pub fn run(cfg: &LiveConfig) -> Result<(), LiveError> {
     if !std::io::stdin().is_terminal() {
         return Err(LiveError::NotATerminal);
     }
-    let (socket, dest, _) = std_socket(&cfg.url).map_err(|e| LiveError::Lcm(e.to_string()))?;
-    let rx = socket.try_clone()?;
-    rx.set_read_timeout(Some(Duration::from_millis(50)))?;
+    let udp = Udp::open(&cfg.url).map_err(|e| LiveError::Lcm(e.to_string()))?;
+    let rx = LcmSocket::new(udp.try_clone()?);
     let state = Arc::new(Mutex::new(PanelState::default()));
     let stop = Arc::new(AtomicBool::new(false));
     let epoch = Instant::now();
@@ -138,7 +129,7 @@ pub fn run(cfg: &LiveConfig) -> Result<(), LiveError> {
             .name("panel-rx".into())
             .spawn(move || receive(rx, prefix, state, epoch, stop))?
     };
-    let mut publisher = Publisher { socket, dest, seq: 0, bytes: Vec::new(), out: Vec::new() };
+    let mut publisher = Publisher { socket: LcmSocket::new(udp), bytes: Vec::new() };
     let mut terminal = ratatui::init();
     // Key releases, where the terminal can report them (kitty protocol).
     let releases = matches!(ratatui::crossterm::terminal::supports_keyboard_enhancement(), Ok(true))

@@ -4,8 +4,8 @@ use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use hand_controller::profile::Profile;
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::datagram;
-use standoff_lcm::transport::{LcmUrl, std_socket};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::TeleopCommand;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -132,17 +132,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         return Ok(());
     }
     let url = LcmUrl::resolve(cli.lcm_url.as_deref())?;
-    let (socket, dest, _) = std_socket(&url)?;
+    let mut socket = LcmSocket::open(&url)?;
     let period = Duration::from_secs_f64(1.0 / cli.rate);
     let start = Instant::now();
     let mut seq = 0i64;
     let mut bytes = Vec::new();
-    let mut out = Vec::new();
-    let mut send = |c: &TeleopCommand, seq: i64| -> anyhow::Result<()> {
+    let mut send = |c: &TeleopCommand| -> anyhow::Result<()> {
         bytes.clear();
         c.encode(&mut bytes);
-        datagram::build_short_into(seq as u32, &cli.channel, &bytes, &mut out).context("channel name")?;
-        socket.send_to(&out, dest)?;
+        socket.publish(&cli.channel, &bytes).context("channel name")?;
+        anyhow::ensure!(socket.send_errors == 0, "the socket refused to send");
         Ok(())
     };
     loop {
@@ -159,7 +158,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             arm_angle: seg.rate[6],
             buttons: 0,
         };
-        send(&c, seq)?;
+        send(&c)?;
         let next = start + period * (seq as u32);
         if let Some(d) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
@@ -168,7 +167,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     // Release the dead-man a few times so the bridge holds at once.
     for _ in 0..3 {
         seq += 1;
-        send(&TeleopCommand { sequence: seq, enable: false, ..Default::default() }, seq)?;
+        send(&TeleopCommand { sequence: seq, enable: false, ..Default::default() })?;
     }
     println!("done: {seq} commands");
     Ok(())

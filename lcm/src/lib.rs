@@ -11,7 +11,7 @@
 //! | [`codec`] | big-endian encoding, decode errors by reason |
 //! | [`types`] | standoff's messages and Drake's iiwa pair (`lcmtypes/`) |
 //! | [`datagram`] | LC02 / LC03 datagrams and fragment reassembly (pure) |
-//! | [`transport`] | URLs, the kernel sockets they name, subscriptions; the async `Lcm` (feature `tokio`) |
+//! | [`transport`] | URLs, the kernel sockets they name, subscriptions |
 //! | [`socket`] | the one receive loop: a blocking, allocation-free `LcmSocket` on a `Link` (UDP, or a test's script) |
 //! | [`log`] | lcm-logger event logs: writer and reader |
 //! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |

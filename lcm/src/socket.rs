@@ -59,6 +59,18 @@ impl Udp {
         Ok(Udp { rx, tx, dest, recv_buf_granted: granted, recv_errors: 0 })
     }
 
+    /// The same sockets again, for a second thread: one thread receives,
+    /// the other publishes (from the same port, so a peer's lock holds).
+    pub fn try_clone(&self) -> std::io::Result<Self> {
+        Ok(Udp {
+            rx: self.rx.try_clone()?,
+            tx: self.tx.try_clone()?,
+            dest: self.dest,
+            recv_buf_granted: self.recv_buf_granted,
+            recv_errors: 0,
+        })
+    }
+
     /// The address datagrams are sent from (what a peer's lock sees).
     pub fn send_addr(&self) -> std::io::Result<SocketAddr> {
         self.tx.local_addr()
@@ -103,6 +115,13 @@ pub struct Received<'a> {
     pub from: SocketAddr,
     /// Its LCM sequence number when it came in one datagram.
     pub seq: Option<u32>,
+}
+
+impl Received<'_> {
+    /// A copy to keep (allocates; for tools and tests, not loops).
+    pub fn to_message(&self) -> datagram::Message {
+        datagram::Message { channel: self.channel.to_owned(), data: self.data.to_vec(), from: self.from }
+    }
 }
 
 /// Where the last message handed out lives.
@@ -187,6 +206,24 @@ impl<L: Link> LcmSocket<L> {
                 self.link.wait(timeout);
                 self.next()?
             }
+        };
+        self.view(last)
+    }
+
+    /// The next whole message within `timeout` of wall-clock time, waiting
+    /// as often as needed (for a real link: a scripted one moves its own
+    /// clock, not the wall's).
+    pub fn recv_within(&mut self, timeout: Duration) -> Option<Received<'_>> {
+        let end = std::time::Instant::now() + timeout;
+        let last = loop {
+            if let Some(l) = self.next() {
+                break l;
+            }
+            let now = std::time::Instant::now();
+            if now >= end {
+                return None;
+            }
+            self.link.wait(end - now);
         };
         self.view(last)
     }

@@ -1,12 +1,13 @@
-//! LCM over UDP on tokio: multicast (`udpm://GROUP:PORT?ttl=N&recv_buf_size=B`,
+//! LCM's UDP providers: multicast (`udpm://GROUP:PORT?ttl=N&recv_buf_size=B`,
 //! LCM's provider, shared with real LCM processes through SO_REUSEADDR)
 //! and plain unicast (`udp://BIND:PORT?peer=HOST:PORT`, for a
-//! point-to-point link to an arm unit).
+//! point-to-point link to an arm unit): URLs and the kernel sockets they
+//! name. Messages go through [`crate::socket::LcmSocket`].
 //!
 //! The URL comes from `--lcm-url`, else `LCM_DEFAULT_URL`, else LCM's
 //! default `udpm://239.255.76.67:7667?ttl=0`.
 
-use super::datagram::{self, DropCounts, Message, Reassembler, SendError};
+use super::datagram::SendError;
 use socket2::{Domain, Protocol, Socket, Type};
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 
@@ -82,70 +83,6 @@ impl LcmUrl {
             _ => return Err(bad("scheme must be udpm or udp")),
         };
         Ok(LcmUrl { kind, recv_buf_size })
-    }
-}
-
-/// A connected LCM endpoint on tokio: publish and receive whole messages
-/// (feature `tokio`; the real-time loops use [`std_socket`]).
-#[cfg(feature = "tokio")]
-#[derive(Debug)]
-pub struct Lcm {
-    socket: tokio::net::UdpSocket,
-    dest: SocketAddr,
-    seq: u32,
-    reassembler: Reassembler,
-    out: Vec<Vec<u8>>,
-    buf: Vec<u8>,
-    /// The receive buffer the kernel granted (bytes).
-    pub recv_buf_granted: usize,
-}
-
-#[cfg(feature = "tokio")]
-impl Lcm {
-    /// Open the socket of `url` (must run inside a tokio runtime).
-    pub fn connect(url: &LcmUrl) -> Result<Self, TransportError> {
-        let (socket, dest, granted) = std_socket(url)?;
-        socket.set_nonblocking(true)?;
-        let socket = tokio::net::UdpSocket::from_std(socket)?;
-        Ok(Lcm {
-            socket,
-            dest,
-            seq: 0,
-            reassembler: Reassembler::default(),
-            out: Vec::new(),
-            buf: vec![0; 65_536],
-            recv_buf_granted: granted,
-        })
-    }
-
-    /// The local address (a unicast link bound to port 0 learns its port here).
-    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
-        self.socket.local_addr()
-    }
-
-    /// Publish `payload` on `channel` (fragmented when large).
-    pub async fn publish(&mut self, channel: &str, payload: &[u8]) -> Result<(), TransportError> {
-        datagram::build(self.seq, channel, payload, &mut self.out)?;
-        self.seq = self.seq.wrapping_add(1);
-        for d in &self.out {
-            self.socket.send_to(d, self.dest).await?;
-        }
-        Ok(())
-    }
-
-    /// The next complete message (bad datagrams are counted and skipped).
-    pub async fn recv(&mut self) -> Result<Message, TransportError> {
-        loop {
-            let (n, from) = self.socket.recv_from(&mut self.buf).await?;
-            if let Some(m) = self.reassembler.push(from, &self.buf[..n]) {
-                return Ok(m);
-            }
-        }
-    }
-
-    /// Drops per reason so far.
-    pub fn counts(&self) -> DropCounts {
-        self.reassembler.counts
     }
 }
 

@@ -12,8 +12,9 @@ use crate::unit::{ArmUnit, UnitParams};
 use controller::JointVector;
 use controller::model::ArmModel;
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::datagram::{self, DropCounts, Reassembler};
-use standoff_lcm::transport::{LcmUrl, sender, std_socket};
+use standoff_lcm::datagram::DropCounts;
+use standoff_lcm::socket::{LcmSocket, Udp};
+use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::trust::{Source, SourceLock};
 use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -91,6 +92,8 @@ pub struct Stats {
     pub stale_commands: u64,
     /// iiwa commands with `utime` −1 (the driver's "no command"): ignored.
     pub ignored_commands: u64,
+    /// Status datagrams the socket refused to send.
+    pub send_errors: u64,
 }
 
 /// The locked bridge must be silent this long (s) before another source's
@@ -154,14 +157,11 @@ fn utime() -> i64 {
 /// Serve until `stop` is set or the duration elapses.
 pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     anyhow::ensure!(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0, "rate must be > 0 Hz");
-    let (socket, dest, _) = std_socket(&cfg.url)?;
-    let rx_socket = socket.try_clone()?;
-    // Statuses go out from a port of our own, which the bridge locks onto.
-    let socket = match sender(&cfg.url)? {
-        Some(tx) => tx,
-        None => socket,
-    };
-    rx_socket.set_read_timeout(Some(Duration::from_millis(50)))?;
+    // Statuses go out from a port of our own, which the bridge locks onto;
+    // the receiver thread has the same sockets.
+    let udp = Udp::open(&cfg.url)?;
+    let mut rx_socket = LcmSocket::new(udp.try_clone()?);
+    let mut socket = LcmSocket::new(udp);
     let inbox = Arc::new(Mutex::new(Inbox {
         queue: Queue::new(),
         bad_messages: 0,
@@ -183,8 +183,6 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         let stop = Arc::clone(&stop);
         let channel = cfg.command_channel.clone();
         std::thread::Builder::new().name("sim-arm-rx".into()).spawn(move || {
-            let mut buf = vec![0u8; 65_536];
-            let mut re = Reassembler::default();
             let mut cmd = ServoCommand::default();
             let mut iiwa = IiwaCommand::default();
             let mut iiwa_count: i64 = 0;
@@ -193,15 +191,17 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             let mut lock = SourceLock::new(LOCK_SILENCE);
             let epoch = std::time::Instant::now();
             while !stop.load(Ordering::Relaxed) {
-                let Ok((n, from)) = rx_socket.recv_from(&mut buf) else { continue };
+                let msg = rx_socket.recv(Duration::from_millis(50));
                 let t = epoch.elapsed().as_secs_f64();
-                let msg = re.push(from, &buf[..n]);
                 let mut ib = match inbox.lock() {
                     Ok(g) => g,
                     Err(p) => p.into_inner(),
                 };
-                ib.drops = re.counts;
-                let Some(m) = msg else { continue };
+                let Some(m) = msg else {
+                    ib.drops = rx_socket.counts();
+                    continue;
+                };
+                let from = m.from;
                 if m.channel != channel {
                     ib.other_channels += 1;
                     continue;
@@ -212,10 +212,10 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                     continue;
                 }
                 let decoded = match protocol {
-                    Protocol::Standoff => cmd.decode_into(&m.data).map(|()| true),
+                    Protocol::Standoff => cmd.decode_into(m.data).map(|()| true),
                     // The driver's command as a position command: numbered
                     // as received, clamped inside the limits as it does.
-                    Protocol::DrakeIiwa => iiwa.decode_into(&m.data).map(|()| {
+                    Protocol::DrakeIiwa => iiwa.decode_into(m.data).map(|()| {
                         if iiwa.utime == -1 {
                             ib.ignored += 1;
                             return false;
@@ -262,7 +262,6 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut status = ServoStatus::default();
     let mut iiwa_status = IiwaStatus::default();
     let mut bytes = Vec::with_capacity(1024);
-    let mut datagrams = Vec::new();
     let mut stats = Stats::default();
     let mut seq: i64 = 0;
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
@@ -323,10 +322,8 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             }
         }
         seq += 1;
-        if datagram::build(seq as u32, &cfg.status_channel, &bytes, &mut datagrams).is_ok() {
-            for d in &datagrams {
-                let _ = socket.send_to(d, dest);
-            }
+        if socket.publish(&cfg.status_channel, &bytes).is_err() {
+            stats.send_errors += 1;
         }
         stats.cycles += 1;
     }
@@ -348,6 +345,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.foreign_commands = ib.foreign_commands;
     stats.stale_commands = unit.counts.stale;
     stats.ignored_commands = ib.ignored;
+    stats.send_errors += socket.send_errors;
     Ok(stats)
 }
 

@@ -2,7 +2,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::transport::{Lcm, LcmUrl};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::{ServoCommand, ServoStatus};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -56,12 +57,11 @@ fn help_explains_every_option_and_bad_input_is_refused() {
     }
 }
 
-async fn next(lcm: &mut Lcm) -> ServoStatus {
+fn next(lcm: &mut LcmSocket) -> ServoStatus {
     loop {
-        let m =
-            tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.expect("status stream").unwrap();
+        let m = lcm.recv_within(Duration::from_secs(2)).expect("status stream");
         if m.channel == "STANDOFF_STATUS" {
-            return standoff_lcm::decode::<ServoStatus>(&m.data).unwrap();
+            return standoff_lcm::decode::<ServoStatus>(m.data).unwrap();
         }
     }
 }
@@ -78,17 +78,16 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    rt.block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
+    {
+        let mut lcm = LcmSocket::open(&LcmUrl::parse(url).unwrap()).unwrap();
         // 1. It is the clock: count statuses over one second.
-        let first = next(&mut lcm).await;
+        let first = next(&mut lcm);
         assert_eq!(first.state, ServoStatus::STATE_READY);
         let t0 = Instant::now();
         let mut n = 0;
         let mut last = first.clone();
         while t0.elapsed() < Duration::from_secs(1) {
-            let s = next(&mut lcm).await;
+            let s = next(&mut lcm);
             assert_eq!(s.sequence, last.sequence + 1, "a status went missing");
             last = s;
             n += 1;
@@ -96,9 +95,9 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
         // The rate itself is measured, not asserted (a loaded machine skips
         // periods, and the unit counts them): here only that it streams.
         assert!(n > 100, "{n} statuses in 1 s");
-    });
-    rt.block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap();
+    }
+    {
+        let mut lcm = LcmSocket::open(&LcmUrl::parse(url).unwrap()).unwrap();
         let mut status = ServoStatus::default();
         // 2. Commands answered per status: move joint 1 by 0.1 rad over 0.5 s.
         let mut q0: Vec<f64> = Vec::new();
@@ -110,11 +109,11 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
         // Until the refused jump shows as FAULT (bounded: a loaded machine reads
         // the queued statuses late, so wall-clock budgets here are generous).
         while start.elapsed() < Duration::from_secs(7) {
-            let m = tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.unwrap().unwrap();
+            let m = lcm.recv_within(Duration::from_secs(2)).unwrap();
             if m.channel != "STANDOFF_STATUS" {
                 continue;
             }
-            status.decode_into(&m.data).unwrap();
+            status.decode_into(m.data).unwrap();
             if q0.is_empty() {
                 q0 = status.position.clone();
                 seq0 = status.sequence;
@@ -132,10 +131,10 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
             }
             if t > 1.0 && !garbage_sent {
                 // 4. Garbage on the command channel and raw junk datagrams.
-                lcm.publish("STANDOFF_COMMAND", b"not an lcm message").await.unwrap();
+                lcm.publish("STANDOFF_COMMAND", b"not an lcm message").unwrap();
                 let mut wrong = ServoStatus::default().to_bytes();
                 wrong.truncate(12);
-                lcm.publish("STANDOFF_COMMAND", &wrong).await.unwrap();
+                lcm.publish("STANDOFF_COMMAND", &wrong).unwrap();
                 garbage_sent = true;
             }
             if status.state == ServoStatus::STATE_FAULT {
@@ -150,7 +149,7 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
                 velocity: vec![0.0; 7],
                 ..Default::default()
             };
-            lcm.publish("STANDOFF_COMMAND", &c.to_bytes()).await.unwrap();
+            lcm.publish("STANDOFF_COMMAND", &c.to_bytes()).unwrap();
         }
         assert!(jumped, "stopped before the jump: {}", status.message);
         assert_eq!(status.state, ServoStatus::STATE_FAULT, "{}", status.message);
@@ -162,7 +161,7 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
             status.position[0],
             q0[0] + 0.1
         );
-    });
+    }
     let ok = child.wait().unwrap();
     assert!(ok.success());
     let stats: serde_json::Value =

@@ -7,10 +7,10 @@
 
 pub mod proxy;
 
-use bridge::lcm::datagram::Reassembler;
-use bridge::lcm::transport::{LcmUrl, std_socket};
 use controller::model::ArmModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -124,21 +124,18 @@ pub struct Monitor {
 
 impl Monitor {
     pub fn new(url: &str) -> Self {
-        let (socket, _, _) = std_socket(&LcmUrl::parse(url).unwrap()).unwrap();
-        socket.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+        let mut socket = LcmSocket::open(&LcmUrl::parse(url).unwrap()).unwrap();
         let seen = Arc::new(Mutex::new(Vec::new()));
         let stop = Arc::new(AtomicBool::new(false));
         let start = Instant::now();
         let thread = {
             let (seen, stop) = (Arc::clone(&seen), Arc::clone(&stop));
             std::thread::spawn(move || {
-                let mut buf = vec![0u8; 65_536];
-                let mut re = Reassembler::default();
                 while !stop.load(Ordering::Relaxed) {
-                    let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
-                    if let Some(m) = re.push(from, &buf[..n]) {
+                    if let Some(m) = socket.recv(Duration::from_millis(20)) {
                         let t = start.elapsed().as_secs_f64();
-                        seen.lock().unwrap().push(Seen { t, channel: m.channel, data: m.data, from });
+                        let m = m.to_message();
+                        seen.lock().unwrap().push(Seen { t, channel: m.channel, data: m.data, from: m.from });
                     }
                 }
             })

@@ -10,12 +10,12 @@
 //! and release time) and a sending thread (it releases datagrams at their
 //! times from a queue), so a delayed datagram never holds up the receiver.
 
-use bridge::lcm::datagram::{self, Datagram};
-use bridge::lcm::transport::{LcmUrl, sender, std_socket};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use standoff_lcm::datagram::{self, Datagram};
+use standoff_lcm::socket::{Link, Udp};
+use standoff_lcm::transport::LcmUrl;
 use std::collections::BinaryHeap;
-use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -102,10 +102,10 @@ impl Proxy {
         for (from, to, channel, dir, seed) in
             [(&unit, &bridge, status, &up, seed), (&bridge, &unit, command, &down, seed ^ 0x5eed)]
         {
-            let (rx, _, _) = std_socket(from).unwrap();
-            rx.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
-            let (tx_sock, dest, _) = std_socket(to).unwrap();
-            let tx = sender(to).unwrap().unwrap_or(tx_sock);
+            // Datagrams as they are (the link, not whole messages): the
+            // proxy forwards bytes, impaired.
+            let rx = Udp::open(from).unwrap();
+            let tx = Udp::open(to).unwrap();
             let queue: Queue = Arc::new((Mutex::new(BinaryHeap::new()), Condvar::new()));
             threads.push(receive(
                 rx,
@@ -115,7 +115,7 @@ impl Proxy {
                 Arc::clone(&stop),
                 seed,
             ));
-            threads.push(release(tx, dest, queue, Arc::clone(&stop)));
+            threads.push(release(tx, queue, Arc::clone(&stop)));
         }
         Proxy { up, down, stop, threads }
     }
@@ -131,7 +131,7 @@ impl Drop for Proxy {
 }
 
 fn receive(
-    rx: UdpSocket,
+    mut rx: Udp,
     channel: String,
     dir: Arc<Direction>,
     queue: Queue,
@@ -144,7 +144,10 @@ fn receive(
         let mut last_release = Instant::now();
         let mut n = 0u64;
         while !stop.load(Ordering::Relaxed) {
-            let Ok((len, _from)) = rx.recv_from(&mut buf) else { continue };
+            let Some((len, _from)) = rx.try_recv(&mut buf) else {
+                rx.wait(Duration::from_millis(20));
+                continue;
+            };
             // Only the one channel, in one datagram (statuses and commands are short).
             let ours = matches!(datagram::parse(&buf[..len]), Ok(Datagram::Short { channel: c, .. }) if c == channel);
             if !ours {
@@ -183,12 +186,7 @@ fn receive(
     })
 }
 
-fn release(
-    tx: UdpSocket,
-    dest: SocketAddr,
-    queue: Queue,
-    stop: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<()> {
+fn release(mut tx: Udp, queue: Queue, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let (lock, cv) = &*queue;
         let mut q = lock.lock().unwrap();
@@ -197,7 +195,7 @@ fn release(
             match q.peek().map(|h| h.at) {
                 Some(at) if at <= now => {
                     let h = q.pop().unwrap();
-                    let _ = tx.send_to(&h.bytes, dest);
+                    let _ = tx.send(&h.bytes);
                 }
                 Some(at) => q = cv.wait_timeout(q, (at - now).min(Duration::from_millis(20))).unwrap().0,
                 None => q = cv.wait_timeout(q, Duration::from_millis(20)).unwrap().0,

@@ -355,12 +355,11 @@ fn a_restarted_drake_side_is_rejoined_without_a_jump() {
 }
 
 /// Publish `payload` on `channel` at `url` from a socket of its own.
-fn publish(url: &str, channel: &str, payload: &[u8], seq: u32) {
-    let url = bridge::lcm::transport::LcmUrl::parse(url).unwrap();
-    let (socket, dest, _) = bridge::lcm::transport::std_socket(&url).unwrap();
-    let mut out = Vec::new();
-    bridge::lcm::datagram::build_short_into(seq, channel, payload, &mut out).unwrap();
-    socket.send_to(&out, dest).unwrap();
+fn publish(url: &str, channel: &str, payload: &[u8]) {
+    let url = standoff_lcm::transport::LcmUrl::parse(url).unwrap();
+    let mut socket = standoff_lcm::socket::LcmSocket::open(&url).unwrap();
+    socket.publish(channel, payload).unwrap();
+    assert_eq!(socket.send_errors, 0);
 }
 
 /// Without Drake: `sim-arm --protocol drake-iiwa` acts as the driver
@@ -382,7 +381,7 @@ fn the_stand_in_aborts_on_a_command_in_its_start_guard_as_the_driver_does() {
     let q: Vec<f64> = controller::model::ArmModel::load("iiwa14").unwrap().home_q.iter().copied().collect();
     let mut b = Vec::new();
     IiwaCommand { utime: 1, joint_position: q, joint_torque: vec![] }.encode(&mut b);
-    publish(url, "IIWA_COMMAND", &b, 1);
+    publish(url, "IIWA_COMMAND", &b);
     let out = arm.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "the stand-in took a command in its start guard: {err}");
@@ -410,7 +409,7 @@ fn the_stand_in_aborts_on_a_command_in_its_start_guard_as_the_driver_does() {
     c.joint_position[0] += 0.01;
     let mut b2 = Vec::new();
     c.encode(&mut b2);
-    publish(url, "IIWA_COMMAND", &b2, 2);
+    publish(url, "IIWA_COMMAND", &b2);
     let t = monitor.now() + 0.2;
     monitor.wait_for("IIWA_STATUS", 5.0, |s| s.last().is_some_and(|m| m.t > t));
     sigterm(&mut arm);

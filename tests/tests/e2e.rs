@@ -2,7 +2,6 @@
 //! on loopback, each test on its own port.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::transport::{Lcm, LcmUrl};
 use bridge::lcm::types::ServoStatus;
 use controller::model::ArmModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
@@ -103,51 +102,48 @@ fn killing_the_hand_controller_stops_the_motion() {
     let _bridge = spawn("bridge", &["run", "--lcm-url", url, "--duration", "7.5"]);
     assert!(standoff_tests::wait_for_channel(url, "STANDOFF_COMMAND", 10.0), "the bridge never commanded");
     let script = script(&dir, 10.0);
+    let monitor = Monitor::new(url);
     let mut hc = spawn("hand-controller", &["--lcm-url", url, "--script", script.to_str().unwrap()]);
-    let rt = tokio_rt();
-    rt.block_on(async {
-        // A fresh socket per sample: one left open would queue old statuses.
-        let latest = || async { next_status(&mut Lcm::connect(&LcmUrl::parse(url).unwrap()).unwrap()).await };
-        let model = ArmModel::load("rrc-k1207i").unwrap();
-        let base = Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, 0.9),
-            UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
-        );
-        let tip = |s: &ServoStatus| {
-            let q = controller::JointVector::from_iterator(s.position.iter().copied());
-            controller::kinematics::forward(&model, &base, &q).t
-        };
-        tokio::time::sleep(Duration::from_millis(1500)).await;
-        let moving_a = tip(&latest().await);
-        tokio::time::sleep(Duration::from_millis(200)).await;
-        let moving_b = tip(&latest().await);
-        assert!((moving_a - moving_b).norm() > 0.005, "the arm should be moving under teleop");
-        let _ = hc.0.kill();
-        let killed = Instant::now();
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        let a = tip(&latest().await);
-        tokio::time::sleep(Duration::from_millis(700)).await;
-        let b = tip(&latest().await);
-        assert!(
-            (a - b).norm() < 0.001,
-            "still moving {:.4} m after the hand controller died ({:?} ago)",
-            (a - b).norm(),
-            killed.elapsed()
-        );
-    });
-}
-
-async fn next_status(lcm: &mut Lcm) -> ServoStatus {
-    loop {
-        let m = tokio::time::timeout(Duration::from_secs(2), lcm.recv()).await.unwrap().unwrap();
-        if m.channel == "STANDOFF_STATUS" {
-            return bridge::lcm::decode::<ServoStatus>(&m.data).unwrap();
-        }
-    }
-}
-
-fn tokio_rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
+    let model = ArmModel::load("rrc-k1207i").unwrap();
+    let base = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.9),
+        UnitQuaternion::from_euler_angles(0.0, -std::f64::consts::FRAC_PI_2, 0.0),
+    );
+    let tips = |seen: &[standoff_tests::Seen]| -> Vec<(f64, controller::Vec3)> {
+        seen.iter()
+            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
+            .filter(|(_, s)| s.position.len() == 7)
+            .map(|(t, s)| {
+                let q = controller::JointVector::from_iterator(s.position.iter().copied());
+                (t, controller::kinematics::forward(&model, &base, &q).t)
+            })
+            .collect()
+    };
+    // How far the tip went over the `window` s before the last status.
+    let moved = |seen: &[standoff_tests::Seen], window: f64| {
+        let t = tips(seen);
+        let Some(&(t1, p1)) = t.last() else { return 0.0 };
+        t.iter().find(|(t0, _)| *t0 >= t1 - window).map_or(0.0, |(_, p0)| (p1 - p0).norm())
+    };
+    assert!(
+        monitor.wait_for("STANDOFF_STATUS", 10.0, |s| moved(s, 0.2) > 0.005),
+        "the arm should be moving under teleop"
+    );
+    let _ = hc.0.kill();
+    let killed = monitor.now();
+    // Still: 0.7 s of statuses, from 0.3 s after the kill on, within 1 mm
+    // (the teleop timeout is 0.1 s). Without it the push goes on at 5 cm/s.
+    let still = |s: &[standoff_tests::Seen]| {
+        let t: Vec<_> = tips(s).into_iter().filter(|(t, _)| *t >= killed + 0.3).collect();
+        let (Some(first), Some(last)) = (t.first(), t.last()) else { return false };
+        last.0 - first.0 >= 0.7 && t.iter().all(|(_, p)| (p - first.1).norm() < 0.001)
+    };
+    assert!(
+        monitor.wait_for("STANDOFF_STATUS", 3.0, still),
+        "still moving {:.4} m over the last 0.7 s, {:.1} s after the hand controller died",
+        moved(&monitor.on("STANDOFF_STATUS"), 0.7),
+        monitor.now() - killed
+    );
 }
 
 /// `bridge demo` at 10 cm/s for 13 s on `port` with `extra` options: its

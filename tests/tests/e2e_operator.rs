@@ -6,13 +6,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram;
-use bridge::lcm::transport::{LcmUrl, std_socket};
 use bridge::lcm::types::{
     ParameterCommand, ParameterState, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand,
 };
 use controller::config_control::TaskTarget;
 use controller::{JointVector, Vec3};
+use standoff_lcm::socket::{LcmSocket, Link};
+use standoff_lcm::transport::LcmUrl;
 use standoff_tests::{Monitor, Seen, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
 use std::process::Command;
 use std::time::Duration;
@@ -236,22 +236,14 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
     );
 }
 
-/// Send `payload` on `channel` as an LCM datagram, or raw bytes when `channel` is empty.
-fn send(
-    socket: &std::net::UdpSocket,
-    dest: std::net::SocketAddr,
-    seq: &mut u32,
-    channel: &str,
-    payload: &[u8],
-) {
-    *seq += 1;
+/// Send `payload` on `channel` as an LCM message, or as one raw datagram
+/// when `channel` is empty.
+fn send(socket: &mut LcmSocket, channel: &str, payload: &[u8]) {
     if channel.is_empty() {
-        socket.send_to(payload, dest).unwrap();
-        return;
+        socket.link_mut().send(payload).unwrap();
+    } else {
+        socket.publish(channel, payload).unwrap();
     }
-    let mut out = Vec::new();
-    datagram::build_short_into(*seq, channel, payload, &mut out).unwrap();
-    socket.send_to(&out, dest).unwrap();
 }
 
 #[test]
@@ -267,8 +259,7 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let mut br = bridge_run(&u, &scene, 5, &bridge_stats);
     sleep(1.2);
     let before = monitor.now();
-    let (socket, dest, _) = std_socket(&LcmUrl::parse(&u).unwrap()).unwrap();
-    let mut seq = 0;
+    let mut socket = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
     let junk: &[u8] = b"\x00\x01not an lcm message at all";
     let teleop = TeleopCommand { enable: true, tool: [0.0, 0.0, -0.05, 0.0, 0.0, 0.0], ..Default::default() };
     let mut truncated = teleop.to_bytes();
@@ -294,14 +285,8 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let traj = |target: [f64; 7], speed| TrajectoryCommand { target, speed, ..Default::default() }.to_bytes();
     for _ in 0..2 {
         // Raw datagrams that are not LCM at all, and a fragment header lying about its size.
-        send(&socket, dest, &mut seq, "", junk);
-        send(
-            &socket,
-            dest,
-            &mut seq,
-            "",
-            b"LC03\x00\x00\x00\x01\xff\xff\xff\xff\x00\x00\x00\x00\x00\x05\x00\x02",
-        );
+        send(&mut socket, "", junk);
+        send(&mut socket, "", b"LC03\x00\x00\x00\x01\xff\xff\xff\xff\x00\x00\x00\x00\x00\x05\x00\x02");
         for ch in [
             "STANDOFF_STATUS",
             "STANDOFF_COMMAND",
@@ -309,42 +294,32 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
             "STANDOFF_PARAMETER_COMMAND",
             "STANDOFF_TRAJECTORY",
         ] {
-            send(&socket, dest, &mut seq, ch, junk);
-            send(&socket, dest, &mut seq, ch, &wrong_type);
-            send(&socket, dest, &mut seq, ch, &truncated);
+            send(&mut socket, ch, junk);
+            send(&mut socket, ch, &wrong_type);
+            send(&mut socket, ch, &truncated);
         }
         // Well-formed, with bad values.
-        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![f64::NAN; 7]));
-        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![9.0; 7]));
-        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &bad_status(vec![0.0; 3]));
-        send(&socket, dest, &mut seq, "STANDOFF_TELEOP", &nan_teleop.to_bytes());
-        send(&socket, dest, &mut seq, "STANDOFF_TELEOP", &inf_teleop.to_bytes());
+        send(&mut socket, "STANDOFF_STATUS", &bad_status(vec![f64::NAN; 7]));
+        send(&mut socket, "STANDOFF_STATUS", &bad_status(vec![9.0; 7]));
+        send(&mut socket, "STANDOFF_STATUS", &bad_status(vec![0.0; 3]));
+        send(&mut socket, "STANDOFF_TELEOP", &nan_teleop.to_bytes());
+        send(&mut socket, "STANDOFF_TELEOP", &inf_teleop.to_bytes());
         send(
-            &socket,
-            dest,
-            &mut seq,
+            &mut socket,
             "STANDOFF_PARAMETER_COMMAND",
             &param(ParameterCommand::SET_STAND_OFF, f64::NAN, 0.0),
         );
+        send(&mut socket, "STANDOFF_PARAMETER_COMMAND", &param(ParameterCommand::SET_STAND_OFF, 2.0, 0.0));
         send(
-            &socket,
-            dest,
-            &mut seq,
-            "STANDOFF_PARAMETER_COMMAND",
-            &param(ParameterCommand::SET_STAND_OFF, 2.0, 0.0),
-        );
-        send(
-            &socket,
-            dest,
-            &mut seq,
+            &mut socket,
             "STANDOFF_PARAMETER_COMMAND",
             &param(ParameterCommand::SET_THRESHOLD | ParameterCommand::SET_AVOIDANCE, 0.0, -1.0),
         );
-        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([f64::NAN; 7], 0.5));
-        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 0.0], 0.5));
-        send(&socket, dest, &mut seq, "STANDOFF_TRAJECTORY", &traj([0.0; 7], 7.0));
+        send(&mut socket, "STANDOFF_TRAJECTORY", &traj([f64::NAN; 7], 0.5));
+        send(&mut socket, "STANDOFF_TRAJECTORY", &traj([0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 0.0], 0.5));
+        send(&mut socket, "STANDOFF_TRAJECTORY", &traj([0.0; 7], 7.0));
         // The reports' channels are the bridge's own outputs: junk there is someone else's noise.
-        send(&socket, dest, &mut seq, "STANDOFF_DETECTION", junk);
+        send(&mut socket, "STANDOFF_DETECTION", junk);
         sleep(0.3);
     }
     sleep(1.5);
@@ -416,8 +391,7 @@ fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_comman
     let genuine =
         |m: &Seen| bridge::lcm::decode::<ServoStatus>(&m.data).ok().filter(|s| s.message != "forged");
     let last = monitor.on("STANDOFF_STATUS").iter().rev().find_map(genuine).unwrap();
-    let (socket, dest, _) = std_socket(&LcmUrl::parse(&u).unwrap()).unwrap();
-    let mut seq = 0;
+    let mut socket = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
     let mut forged = last.clone();
     forged.state = ServoStatus::STATE_READY;
     forged.message = "forged".into();
@@ -434,9 +408,9 @@ fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_comman
         if k == 100 {
             forged.state = ServoStatus::STATE_FAULT;
         }
-        send(&socket, dest, &mut seq, "STANDOFF_STATUS", &forged.to_bytes());
+        send(&mut socket, "STANDOFF_STATUS", &forged.to_bytes());
         jump.sequence = 1_000_000 + k;
-        send(&socket, dest, &mut seq, "STANDOFF_COMMAND", &jump.to_bytes());
+        send(&mut socket, "STANDOFF_COMMAND", &jump.to_bytes());
         sleep(0.0025);
     }
     let t1 = monitor.now();

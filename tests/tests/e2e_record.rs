@@ -6,10 +6,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram;
 use bridge::lcm::log::{Event, LogReader, LogWriter};
-use bridge::lcm::transport::{LcmUrl, std_socket};
 use bridge::lcm::types::{ParameterCommand, ServoCommand};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
 use standoff_tests::{binary, floor_scene, spawn, tmp, workspace};
 use std::collections::HashMap;
 use std::path::Path;
@@ -121,16 +121,14 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
         monitor.wait_for("STANDOFF_AVOIDANCE", 10.0, |s| s.iter().filter(|m| applying(m)).count() > 10),
         "avoidance never acted"
     );
-    let (socket, dest, _) = std_socket(&LcmUrl::parse(url).unwrap()).unwrap();
+    let mut socket = LcmSocket::open(&LcmUrl::parse(url).unwrap()).unwrap();
     let cmd = ParameterCommand {
         sequence: 1,
         set: ParameterCommand::SET_STAND_OFF,
         stand_off: 0.12,
         ..Default::default()
     };
-    let mut dgram = Vec::new();
-    datagram::build_short_into(1, "STANDOFF_PARAMETER_COMMAND", &cmd.to_bytes(), &mut dgram).unwrap();
-    socket.send_to(&dgram, dest).unwrap();
+    socket.publish("STANDOFF_PARAMETER_COMMAND", &cmd.to_bytes()).unwrap();
     let out = bridge.wait_with_output().unwrap();
     assert!(out.status.success());
     std::thread::sleep(Duration::from_millis(300));

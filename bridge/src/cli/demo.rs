@@ -11,7 +11,8 @@
 use super::run::{RunArgs, cycle_from, print_summary, servo_config};
 use crate::cycle::Cycle;
 use crate::lcm::codec::LcmType;
-use crate::lcm::transport::{Lcm, LcmUrl};
+use crate::lcm::socket::LcmSocket;
+use crate::lcm::transport::LcmUrl;
 use crate::lcm::types::AvoidanceReport;
 use crate::servo::run_with_clearances;
 use anyhow::Context;
@@ -160,6 +161,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         .spawn()
         .context("starting sim-arm")?);
     let cfg = servo_config(&run_args, &cycle)?;
+    // The bridge's own reports, for the start and the progress lines.
+    let mut lcm = LcmSocket::open(&LcmUrl::parse(&url_text)?)?;
     let stop = Arc::new(AtomicBool::new(false));
     let servo = {
         let stop = Arc::clone(&stop);
@@ -169,7 +172,13 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             r
         })?
     };
-    std::thread::sleep(Duration::from_millis(700));
+    // The operator starts once the bridge answers the unit (its first report).
+    let up = Instant::now();
+    while up.elapsed() < Duration::from_secs(10) && !stop.load(Ordering::Relaxed) {
+        if lcm.recv(Duration::from_millis(50)).is_some_and(|m| m.channel == "STANDOFF_TIMING") {
+            break;
+        }
+    }
     let hand = Kid(Command::new(sibling("hand-controller")?)
         .args([
             "--profile",
@@ -186,41 +195,19 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         .spawn()
         .context("starting hand-controller")?);
     // Progress, from the bridge's own reports over LCM.
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    let url = LcmUrl::parse(&url_text)?;
     let started = Instant::now();
-    rt.block_on(async {
-        let Ok(mut lcm) = Lcm::connect(&url) else { return };
-        let mut report = AvoidanceReport::default();
-        let mut last_print = Instant::now() - Duration::from_secs(1);
-        while !stop.load(Ordering::Relaxed) {
-            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(200), lcm.recv()).await else {
-                continue;
-            };
-            if m.channel != "STANDOFF_AVOIDANCE" || report.decode_into(&m.data).is_err() {
-                continue;
-            }
-            if last_print.elapsed() >= Duration::from_millis(500) {
-                last_print = Instant::now();
-                let r = &report.reference;
-                let c = &report.achieved;
-                let worst = report.intrusion.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x));
-                println!(
-                    "  t {:5.1} s  reference y {:6.1} z {:6.1} cm  achieved y {:6.1} z {:6.1} cm  {}",
-                    started.elapsed().as_secs_f64(),
-                    r[1] * 100.0,
-                    r[2] * 100.0,
-                    c[1] * 100.0,
-                    c[2] * 100.0,
-                    if report.applying {
-                        format!("avoiding (intrusion {:.2} cm)", worst.max(0.0) * 100.0)
-                    } else {
-                        "clear".into()
-                    }
-                );
-            }
+    let mut report = AvoidanceReport::default();
+    let mut last_print = Instant::now() - Duration::from_secs(1);
+    while !stop.load(Ordering::Relaxed) {
+        let Some(m) = lcm.recv(Duration::from_millis(200)) else { continue };
+        if m.channel != "STANDOFF_AVOIDANCE" || report.decode_into(m.data).is_err() {
+            continue;
         }
-    });
+        if last_print.elapsed() >= Duration::from_millis(500) {
+            last_print = Instant::now();
+            print_progress(started.elapsed().as_secs_f64(), &report);
+        }
+    }
     let (stats, clear) = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
     drop(hand);
     println!("done.");
@@ -244,6 +231,26 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One progress line: the reference and the achieved tool position, and
+/// whether avoidance is acting.
+fn print_progress(t: f64, report: &AvoidanceReport) {
+    let r = &report.reference;
+    let c = &report.achieved;
+    let worst = report.intrusion.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x));
+    println!(
+        "  t {t:5.1} s  reference y {:6.1} z {:6.1} cm  achieved y {:6.1} z {:6.1} cm  {}",
+        r[1] * 100.0,
+        r[2] * 100.0,
+        c[1] * 100.0,
+        c[2] * 100.0,
+        if report.applying {
+            format!("avoiding (intrusion {:.2} cm)", worst.max(0.0) * 100.0)
+        } else {
+            "clear".into()
+        }
+    );
 }
 
 /// The demo's start: Exp. 6's pose, the tool tip at the centre of the

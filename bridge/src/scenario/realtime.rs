@@ -9,8 +9,8 @@
 use super::Loaded;
 use super::run::{Run, Sample, setup};
 use super::spec::Kind;
-use crate::lcm::datagram::Reassembler;
-use crate::lcm::transport::{LcmUrl, std_socket};
+use crate::lcm::socket::LcmSocket;
+use crate::lcm::transport::LcmUrl;
 use crate::lcm::types::{AvoidanceReport, DetectionReport};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -98,6 +98,8 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     let total = spec.motion_time() + spec.settle;
     let q0s: Vec<String> = q0.iter().map(|x| format!("{x:e}")).collect();
     let s = |x: &str| x.to_owned();
+    let mut socket = LcmSocket::open(&LcmUrl::parse(url).map_err(|e| RealtimeError::Setup(e.to_string()))?)
+        .map_err(|e| RealtimeError::Setup(e.to_string()))?;
     let _arm = spawn(
         &bins.join("sim-arm"),
         &[
@@ -111,7 +113,8 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
             format!("{}", total + 4.0),
         ],
     )?;
-    std::thread::sleep(Duration::from_millis(300));
+    // The bridge starts once the unit streams.
+    wait_for(&mut socket, "STANDOFF_STATUS");
     let a = &spec.avoidance;
     let mut args = vec![
         s("run"),
@@ -155,29 +158,24 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     let exe = std::env::current_exe().map_err(io("finding the bridge binary"))?;
     let mut bridge = spawn(&exe, &args)?;
     // Record the reports while the hand controller plays the script.
-    let (socket, _, _) = std_socket(&LcmUrl::parse(url).map_err(|e| RealtimeError::Setup(e.to_string()))?)
-        .map_err(|e| RealtimeError::Setup(e.to_string()))?;
-    socket.set_read_timeout(Some(Duration::from_millis(50))).map_err(io("socket"))?;
-    std::thread::sleep(Duration::from_millis(700));
+    // The script starts once the bridge answers the unit (its first report).
+    wait_for(&mut socket, "STANDOFF_TIMING");
     let mut hc = spawn(
         &bins.join("hand-controller"),
         &[s("--lcm-url"), s(url), s("--script"), script.display().to_string(), s("--rate"), s("100")],
     )?;
     let start = Instant::now();
-    let mut re = Reassembler::default();
-    let mut buf = vec![0u8; 65_536];
     let mut det: HashMap<i64, DetectionReport> = HashMap::new();
     let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
     let mut t0: Option<i64> = None;
     while start.elapsed().as_secs_f64() < total + 1.0 {
-        let Ok((n, from)) = socket.recv_from(&mut buf) else { continue };
-        let Some(m) = re.push(from, &buf[..n]) else { continue };
+        let Some(m) = socket.recv(Duration::from_millis(50)) else { continue };
         if m.channel == "STANDOFF_DETECTION" {
-            if let Ok(d) = crate::lcm::decode::<DetectionReport>(&m.data) {
+            if let Ok(d) = crate::lcm::decode::<DetectionReport>(m.data) {
                 det.insert(d.cycle, d);
             }
         } else if m.channel == "STANDOFF_AVOIDANCE"
-            && let Ok(r) = crate::lcm::decode::<AvoidanceReport>(&m.data)
+            && let Ok(r) = crate::lcm::decode::<AvoidanceReport>(m.data)
             && let Some(d) = det.remove(&r.cycle)
         {
             let t = (r.utime - *t0.get_or_insert(r.utime)) as f64 * 1e-6;
@@ -221,6 +219,18 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
         return Err(RealtimeError::Silent(url.to_owned()));
     }
     Ok(run)
+}
+
+/// Wait (at most 10 s) for a message on `channel`: a process is up.
+/// The run goes on either way; a process that never came up shows as a
+/// run without samples.
+fn wait_for(socket: &mut LcmSocket, channel: &str) {
+    let up = Instant::now();
+    while up.elapsed() < Duration::from_secs(10) {
+        if socket.recv(Duration::from_millis(50)).is_some_and(|m| m.channel == channel) {
+            return;
+        }
+    }
 }
 
 /// Both runs of an arm scenario over the wire: (without, with avoidance).

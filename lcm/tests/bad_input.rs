@@ -3,10 +3,10 @@
 //! each refusal has a reason.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::{DecodeError, LcmType};
-use bridge::lcm::datagram::{self, DropReason, Reassembler};
-use bridge::lcm::types::*;
 use rand::{Rng, SeedableRng};
+use standoff_lcm::codec::{DecodeError, LcmType};
+use standoff_lcm::datagram::{self, DropReason, Reassembler};
+use standoff_lcm::types::*;
 
 fn samples() -> Vec<(&'static str, Vec<u8>)> {
     let status = ServoStatus {
@@ -40,7 +40,7 @@ fn samples() -> Vec<(&'static str, Vec<u8>)> {
 /// Decode as every type; return the results (never panicking is the point).
 fn decode_all(b: &[u8]) -> Vec<Result<(), DecodeError>> {
     fn d<T: LcmType + Default>(b: &[u8]) -> Result<(), DecodeError> {
-        bridge::lcm::decode::<T>(b).map(|_| ())
+        standoff_lcm::decode::<T>(b).map(|_| ())
     }
     vec![
         d::<ServoStatus>(b),
@@ -78,24 +78,24 @@ fn wrong_fingerprints_negative_and_huge_lengths_and_bad_strings_say_so() {
     let good = status.to_bytes();
     let mut fp = good.clone();
     fp[0] ^= 1;
-    assert!(matches!(bridge::lcm::decode::<ServoStatus>(&fp), Err(DecodeError::Fingerprint { .. })));
+    assert!(matches!(standoff_lcm::decode::<ServoStatus>(&fp), Err(DecodeError::Fingerprint { .. })));
     // num_joints sits after utime, sequence, command_sequence (24), state (1), faults (4): body offset 29.
     let at = 8 + 29;
     for (v, want) in [(-1i32, "negative"), (i32::MAX, "exceeds")] {
         let mut b = good.clone();
         b[at..at + 4].copy_from_slice(&v.to_be_bytes());
-        let e = bridge::lcm::decode::<ServoStatus>(&b).unwrap_err().to_string();
+        let e = standoff_lcm::decode::<ServoStatus>(&b).unwrap_err().to_string();
         assert!(e.contains(want), "{e}");
     }
     // The string: replace its NUL.
     let mut b = good.clone();
     let last = b.len() - 1;
     b[last] = b'x';
-    assert_eq!(bridge::lcm::decode::<ServoStatus>(&b), Err(DecodeError::StringWithoutNul));
+    assert_eq!(standoff_lcm::decode::<ServoStatus>(&b), Err(DecodeError::StringWithoutNul));
     // Trailing garbage.
     let mut b = good.clone();
     b.push(0);
-    assert_eq!(bridge::lcm::decode::<ServoStatus>(&b), Err(DecodeError::Trailing(1)));
+    assert_eq!(standoff_lcm::decode::<ServoStatus>(&b), Err(DecodeError::Trailing(1)));
 }
 
 #[test]
@@ -150,27 +150,27 @@ fn a_million_random_and_mutated_inputs_never_panic() {
 
 #[test]
 fn a_unicast_link_carries_messages_both_ways_including_fragments() {
-    use bridge::lcm::transport::{Lcm, LcmUrl};
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    rt.block_on(async {
-        // Bind both ends to fixed ports on loopback, each the other's peer.
-        let a_url = LcmUrl::parse("udp://127.0.0.1:17931?peer=127.0.0.1:17932").unwrap();
-        let b_url = LcmUrl::parse("udp://127.0.0.1:17932?peer=127.0.0.1:17931").unwrap();
-        let mut a = Lcm::connect(&a_url).unwrap();
-        let mut b = Lcm::connect(&b_url).unwrap();
-        let status = ServoStatus {
-            position: vec![0.25; 7],
-            velocity: vec![0.0; 7],
-            message: "unicast".into(),
-            ..Default::default()
-        };
-        a.publish("STATUS", &status.to_bytes()).await.unwrap();
-        let m = tokio::time::timeout(std::time::Duration::from_secs(2), b.recv()).await.unwrap().unwrap();
-        assert_eq!(m.channel, "STATUS");
-        assert_eq!(bridge::lcm::decode::<ServoStatus>(&m.data).unwrap(), status);
-        let big = vec![3u8; 150_000];
-        b.publish("BIG", &big).await.unwrap();
-        let m = tokio::time::timeout(std::time::Duration::from_secs(2), a.recv()).await.unwrap().unwrap();
-        assert_eq!((m.channel.as_str(), m.data.len()), ("BIG", 150_000));
-    });
+    use standoff_lcm::socket::LcmSocket;
+    use standoff_lcm::transport::LcmUrl;
+    use std::time::Duration;
+    // Bind both ends to fixed ports on loopback, each the other's peer.
+    let a_url = LcmUrl::parse("udp://127.0.0.1:17931?peer=127.0.0.1:17932").unwrap();
+    let b_url = LcmUrl::parse("udp://127.0.0.1:17932?peer=127.0.0.1:17931").unwrap();
+    let mut a = LcmSocket::open(&a_url).unwrap();
+    let mut b = LcmSocket::open(&b_url).unwrap();
+    let status = ServoStatus {
+        position: vec![0.25; 7],
+        velocity: vec![0.0; 7],
+        message: "unicast".into(),
+        ..Default::default()
+    };
+    a.publish("STATUS", &status.to_bytes()).unwrap();
+    let m = b.recv_within(Duration::from_secs(2)).unwrap();
+    assert_eq!(m.channel, "STATUS");
+    assert_eq!(standoff_lcm::decode::<ServoStatus>(m.data).unwrap(), status);
+    let big = vec![3u8; 150_000];
+    b.publish("BIG", &big).unwrap();
+    let m = a.recv_within(Duration::from_secs(2)).unwrap();
+    assert_eq!((m.channel, m.data.len()), ("BIG", 150_000));
+    assert_eq!((a.send_errors, b.send_errors), (0, 0));
 }

@@ -3,11 +3,12 @@
 //! Run: `cargo bench -p bridge --bench lcm`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // benchmark code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram::{self, Reassembler};
-use bridge::lcm::transport::{Lcm, LcmUrl};
-use bridge::lcm::types::ServoStatus;
 use criterion::{Criterion, criterion_group, criterion_main};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram::{self, Reassembler};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::ServoStatus;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -70,25 +71,17 @@ fn reassembly(c: &mut Criterion) {
 }
 
 fn round_trip(c: &mut Criterion) {
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let url = LcmUrl::parse("udpm://239.255.76.67:17890?ttl=0").unwrap();
-    let (mut a, mut b) = rt.block_on(async { (Lcm::connect(&url).unwrap(), Lcm::connect(&url).unwrap()) });
+    let (mut a, mut b) = (LcmSocket::open(&url).unwrap(), LcmSocket::open(&url).unwrap());
     let bytes = status().to_bytes();
-    // One message out from a, awaited at b (a also hears its own; b hears only a's).
-    let mut once = |rt: &tokio::runtime::Runtime| {
-        rt.block_on(async {
-            let t0 = Instant::now();
-            a.publish("RTT", &bytes).await.unwrap();
-            loop {
-                let m = tokio::time::timeout(Duration::from_secs(1), b.recv()).await.unwrap().unwrap();
-                if m.channel == "RTT" {
-                    break;
-                }
-            }
-            t0.elapsed()
-        })
+    // One message out from a, waited for at b (a also hears its own; b hears only a's).
+    let mut once = || {
+        let t0 = Instant::now();
+        a.publish("RTT", &bytes).unwrap();
+        while b.recv_within(Duration::from_secs(1)).expect("the message back").channel != "RTT" {}
+        t0.elapsed()
     };
-    let mut samples: Vec<Duration> = (0..20_000).map(|_| once(&rt)).collect();
+    let mut samples: Vec<Duration> = (0..20_000).map(|_| once()).collect();
     samples.sort();
     let p = |q: f64| samples[((samples.len() as f64 * q) as usize).min(samples.len() - 1)];
     eprintln!(
@@ -99,7 +92,7 @@ fn round_trip(c: &mut Criterion) {
         samples[samples.len() - 1]
     );
     c.bench_function("multicast loopback publish → receive (servo status)", |bch| {
-        bch.iter_custom(|n| (0..n).map(|_| once(&rt)).sum())
+        bch.iter_custom(|n| (0..n).map(|_| once()).sum())
     });
 }
 

@@ -1,14 +1,14 @@
 //! Every input the fuzzers once found a defect with (`fuzz/regressions/`,
 //! named after their target) runs through the same contract as the fuzz
-//! targets (`bridge::lcm::contract`), in the ordinary test suite: the
+//! targets (`standoff_lcm::contract`), in the ordinary test suite: the
 //! decoders and the reassembler stay fixed without a nightly toolchain.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::{DecodeError, Decoder, Encoder, LcmType};
-use bridge::lcm::contract;
-use bridge::lcm::datagram::Reassembler;
-use bridge::lcm::types::ServoStatus;
+use standoff_lcm::codec::{DecodeError, Decoder, Encoder, LcmType};
+use standoff_lcm::contract;
+use standoff_lcm::datagram::Reassembler;
+use standoff_lcm::types::ServoStatus;
 
 #[test]
 fn the_inputs_the_fuzzers_found_keep_the_decoders_contract() {

@@ -4,11 +4,12 @@
 //! first use (`tools/test` creates it up front).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::log::{LogReader, LogWriter};
-use bridge::lcm::transport::{Lcm, LcmUrl};
-use bridge::lcm::types::*;
 use serde_json::Value;
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::log::{LogReader, LogWriter};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::*;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -54,7 +55,7 @@ fn peer() -> &'static Peer {
 fn py(args: &[&str]) -> Command {
     let p = peer();
     let mut c = grouped(Command::new(&p.python));
-    c.arg(workspace().join("bridge/tests/lcm_peer/peer.py")).args(args).env("PYTHONPATH", &p.gen_dir);
+    c.arg(workspace().join("lcm/tests/lcm_peer/peer.py")).args(args).env("PYTHONPATH", &p.gen_dir);
     c
 }
 
@@ -75,7 +76,7 @@ fn tohex(b: &[u8]) -> String {
 /// Decode `data` as the named type and re-encode it.
 fn reencode(type_name: &str, data: &[u8]) -> Vec<u8> {
     fn go<T: LcmType + Default>(data: &[u8]) -> Vec<u8> {
-        bridge::lcm::decode::<T>(data).unwrap_or_else(|e| panic!("{}: {e}", T::NAME)).to_bytes()
+        standoff_lcm::decode::<T>(data).unwrap_or_else(|e| panic!("{}: {e}", T::NAME)).to_bytes()
     }
     match type_name {
         "standoff.servo_command_t" => go::<ServoCommand>(data),
@@ -131,11 +132,11 @@ fn python_encodings_decode_identically_and_re_encode_byte_for_byte() {
     }
     // Spot values against Python's own view.
     let status = samples.iter().find(|s| s["type"] == "standoff.servo_status_t").unwrap();
-    let ours: ServoStatus = bridge::lcm::decode(&hex(status["hex"].as_str().unwrap())).unwrap();
+    let ours: ServoStatus = standoff_lcm::decode(&hex(status["hex"].as_str().unwrap())).unwrap();
     assert_eq!(ours.message, status["value"]["message"].as_str().unwrap());
     assert_eq!(ours.command_sequence, -1);
     let det = samples.iter().find(|s| s["type"] == "standoff.detection_report_t").unwrap();
-    let ours: DetectionReport = bridge::lcm::decode(&hex(det["hex"].as_str().unwrap())).unwrap();
+    let ours: DetectionReport = standoff_lcm::decode(&hex(det["hex"].as_str().unwrap())).unwrap();
     assert!(ours.zone(1).is_none() && ours.zone(0).is_some());
     assert_eq!(ours.within.len(), 4);
     assert_eq!(ours.within[2].object, det["value"]["within"][2]["object"].as_str().unwrap());
@@ -144,10 +145,6 @@ fn python_encodings_decode_identically_and_re_encode_byte_for_byte() {
 /// A distinct multicast port per test (they run in parallel).
 fn url(port: u16) -> String {
     format!("udpm://239.255.76.67:{port}?ttl=0")
-}
-
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
 }
 
 /// A peer process in its own process group (LCM's `bin/` entry points are
@@ -185,30 +182,28 @@ fn grouped(mut c: Command) -> Command {
 #[test]
 fn python_publishes_and_rust_decodes_including_a_fragmented_message() {
     let u = url(17811);
-    let rt = runtime();
-    rt.block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
-        assert!(lcm.recv_buf_granted >= 2 * 1024 * 1024, "receive buffer {}", lcm.recv_buf_granted);
-        let _pub = Kill(py(&["publish", &u, "PY", "40"]).stdout(Stdio::null()).spawn().unwrap());
-        let mut seen = std::collections::HashMap::new();
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while seen.len() < fingerprints().len() + 1 && Instant::now() < deadline {
-            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(5), lcm.recv()).await else { break };
-            let Some(rest) = m.channel.strip_prefix("PY-") else { continue };
-            let (t, big) = match rest.strip_suffix("-big") {
-                Some(t) => (t.to_owned(), true),
-                None => (rest.to_owned(), false),
-            };
-            assert_eq!(reencode(&t, &m.data), m.data, "{t}");
-            if big {
-                assert!(m.data.len() > 65_536, "the big report must cross fragmented: {}", m.data.len());
-                let d: DetectionReport = bridge::lcm::decode(&m.data).unwrap();
-                assert_eq!(d.within.len(), 800);
-            }
-            seen.insert(m.channel.clone(), m.data.len());
+    let mut lcm = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
+    let granted = lcm.link().recv_buf_granted;
+    assert!(granted >= 2 * 1024 * 1024, "receive buffer {granted}");
+    let _pub = Kill(py(&["publish", &u, "PY", "40"]).stdout(Stdio::null()).spawn().unwrap());
+    let mut seen = std::collections::HashMap::new();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while seen.len() < fingerprints().len() + 1 && Instant::now() < deadline {
+        let Some(m) = lcm.recv_within(Duration::from_secs(5)) else { break };
+        let Some(rest) = m.channel.strip_prefix("PY-") else { continue };
+        let (t, big) = match rest.strip_suffix("-big") {
+            Some(t) => (t.to_owned(), true),
+            None => (rest.to_owned(), false),
+        };
+        assert_eq!(reencode(&t, m.data), m.data, "{t}");
+        if big {
+            assert!(m.data.len() > 65_536, "the big report must cross fragmented: {}", m.data.len());
+            let d: DetectionReport = standoff_lcm::decode(m.data).unwrap();
+            assert_eq!(d.within.len(), 800);
         }
-        assert_eq!(seen.len(), fingerprints().len() + 1, "received {seen:?}; drops {:?}", lcm.counts());
-    });
+        seen.insert(m.channel.to_owned(), m.data.len());
+    }
+    assert_eq!(seen.len(), fingerprints().len() + 1, "received {seen:?}; drops {:?}", lcm.counts());
 }
 
 #[test]
@@ -227,19 +222,19 @@ fn rust_publishes_and_python_decodes_including_a_fragmented_message() {
     big.within = (0..800)
         .map(|i| Proximity { object: format!("o{i}"), distance: i as f64, ..Default::default() })
         .collect();
-    let rt = runtime();
-    rt.block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
-        for _ in 0..4 {
-            for s in samples.as_array().unwrap() {
-                let t = s["type"].as_str().unwrap();
-                let bytes = reencode(t, &hex(s["hex"].as_str().unwrap()));
-                lcm.publish(&format!("RS-{t}"), &bytes).await.unwrap();
-            }
-            lcm.publish("RS-big", &big.to_bytes()).await.unwrap();
-            tokio::time::sleep(Duration::from_millis(50)).await;
+    let mut lcm = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
+    for _ in 0..4 {
+        for s in samples.as_array().unwrap() {
+            let t = s["type"].as_str().unwrap();
+            let bytes = reencode(t, &hex(s["hex"].as_str().unwrap()));
+            lcm.publish(&format!("RS-{t}"), &bytes).unwrap();
         }
-    });
+        lcm.publish("RS-big", &big.to_bytes()).unwrap();
+        // Rounds spaced (not a wait for anything): a burst of four big
+        // reports must not overrun the subscriber's receive buffer.
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(lcm.send_errors, 0);
     let got: Vec<Value> = lines.map_while(Result::ok).map(|l| serde_json::from_str(&l).unwrap()).collect();
     let mut kinds = std::collections::HashSet::new();
     for g in &got {
@@ -276,7 +271,6 @@ fn lcm_logger_records_our_traffic_and_our_reader_reads_it() {
         .spawn()
         .unwrap();
     let logger = Kill(logger);
-    std::thread::sleep(Duration::from_millis(800));
     let status = ServoStatus {
         utime: 1,
         sequence: 2,
@@ -285,24 +279,50 @@ fn lcm_logger_records_our_traffic_and_our_reader_reads_it() {
         message: "ok".into(),
         ..Default::default()
     };
-    runtime().block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
-        for i in 0..20 {
-            let mut s = status.clone();
-            s.sequence = i;
-            lcm.publish("LOGGED", &s.to_bytes()).await.unwrap();
-            tokio::time::sleep(Duration::from_millis(10)).await;
-        }
-    });
-    std::thread::sleep(Duration::from_millis(800));
+    let mut lcm = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
+    // The logger is listening once a probe shows in its file.
+    let listening = || logged(&file, "PROBE") > 0;
+    let deadline = Instant::now() + Duration::from_secs(15);
+    while !listening() && Instant::now() < deadline {
+        lcm.publish("PROBE", &status.to_bytes()).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(listening(), "lcm-logger never wrote a probe");
+    for i in 0..20 {
+        let mut s = status.clone();
+        s.sequence = i;
+        lcm.publish("LOGGED", &s.to_bytes()).unwrap();
+    }
+    // lcm-logger flushes its file when a message comes in 100 ms after
+    // the last flush: probes keep coming until all 20 are on disk.
+    let deadline = Instant::now() + Duration::from_secs(15);
+    while logged(&file, "LOGGED") < 20 && Instant::now() < deadline {
+        lcm.publish("PROBE", &status.to_bytes()).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
     drop(logger);
     let mut r = LogReader::new(std::fs::File::open(&file).unwrap());
     let mut seqs = Vec::new();
     while let Some(e) = r.next_event().unwrap() {
+        if e.channel == "PROBE" {
+            continue;
+        }
         assert_eq!(e.channel, "LOGGED");
-        seqs.push(bridge::lcm::decode::<ServoStatus>(&e.data).unwrap().sequence);
+        seqs.push(standoff_lcm::decode::<ServoStatus>(&e.data).unwrap().sequence);
     }
     assert_eq!(seqs, (0..20).collect::<Vec<_>>());
+}
+
+/// How many whole events on `channel` the log at `path` holds so far (a
+/// log being written may end in a partial event: counted up to it).
+fn logged(path: &std::path::Path, channel: &str) -> usize {
+    let Ok(f) = std::fs::File::open(path) else { return 0 };
+    let mut r = LogReader::new(f);
+    let mut n = 0;
+    while let Ok(Some(e)) = r.next_event() {
+        n += usize::from(e.channel == channel);
+    }
+    n
 }
 
 #[test]
@@ -364,26 +384,24 @@ fn lcm_logplayer_replays_a_log_into_our_subscriber() {
         w.write(base + i * 10_000, "PLAYED", &c.to_bytes()).unwrap();
     }
     w.flush().unwrap();
-    runtime().block_on(async {
-        let mut lcm = Lcm::connect(&LcmUrl::parse(&u).unwrap()).unwrap();
-        let _player = Kill(
-            grouped(Command::new(peer().bin.join("lcm-logplayer")))
-                .arg(format!("--lcm-url={u}"))
-                .arg(&file)
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap(),
-        );
-        let mut got = Vec::new();
-        while got.len() < 30 {
-            let Ok(Ok(m)) = tokio::time::timeout(Duration::from_secs(10), lcm.recv()).await else { break };
-            if m.channel == "PLAYED" {
-                got.push(bridge::lcm::decode::<ServoCommand>(&m.data).unwrap().sequence);
-            }
+    let mut lcm = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
+    let _player = Kill(
+        grouped(Command::new(peer().bin.join("lcm-logplayer")))
+            .arg(format!("--lcm-url={u}"))
+            .arg(&file)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut got = Vec::new();
+    while got.len() < 30 {
+        let Some(m) = lcm.recv_within(Duration::from_secs(10)) else { break };
+        if m.channel == "PLAYED" {
+            got.push(standoff_lcm::decode::<ServoCommand>(m.data).unwrap().sequence);
         }
-        assert_eq!(got, (0..30).collect::<Vec<_>>());
-    });
+    }
+    assert_eq!(got, (0..30).collect::<Vec<_>>());
 }
 
 fn tempdir(tag: &str) -> PathBuf {
