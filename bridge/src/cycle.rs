@@ -55,7 +55,6 @@
 //! obstacle lists were built for (raising it further would need new lists,
 //! which would allocate in the loop).
 
-use crate::lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
 use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitState};
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
@@ -64,6 +63,7 @@ use controller::guard::{Guard, GuardOutcome, GuardParams};
 use controller::kinematics::Capsule;
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
+use standoff_lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
 
 /// The most unit periods one cycle's teleop motion covers: skipped
 /// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).

@@ -14,10 +14,3 @@ pub mod protocol;
 pub mod replay;
 pub mod scenario;
 pub mod servo;
-
-/// The simulated arm unit (`sim-arm`'s library), which `bridge scenario` runs in process.
-pub use sim_arm::unit;
-/// The wire protocol (the `standoff-lcm` crate), by its old path.
-pub use standoff_lcm as lcm;
-pub use standoff_lcm::trust;
-pub use standoff_runtime::{parse, rt};

@@ -22,10 +22,10 @@
 //! gone.
 
 use crate::cycle::Cycle;
-use crate::lcm::codec::LcmType;
-use crate::lcm::log::{Event, LogError, LogReader};
-use crate::lcm::types::ServoCommand;
 use crate::servo::{Applied, Inputs, ServoConfig};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::log::{Event, LogError, LogReader};
+use standoff_lcm::types::ServoCommand;
 use std::collections::HashMap;
 use std::io::BufReader;
 use std::path::Path;

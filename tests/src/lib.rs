@@ -225,9 +225,9 @@ pub fn python_lcm(out: &str) -> (PathBuf, PathBuf) {
 /// standoff protocol's adapter), with the `servo_command_t` it sends.
 pub fn answer(
     cycle: &mut bridge::cycle::Cycle,
-    s: &bridge::lcm::types::ServoStatus,
+    s: &standoff_lcm::types::ServoStatus,
     t: f64,
-) -> Result<bridge::lcm::types::ServoCommand, bridge::cycle::Refused> {
+) -> Result<standoff_lcm::types::ServoCommand, bridge::cycle::Refused> {
     let mut session = bridge::protocol::standoff::Session::default();
     session.answer(cycle, s, t).cloned()
 }

@@ -5,11 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
-use bridge::lcm::types::{ServoStatus, TeleopCommand};
 use controller::Vec3;
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::detection::{Category, Database};
 use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::types::{ServoStatus, TeleopCommand};
 
 const DT: f64 = 0.0025;
 
@@ -174,8 +174,8 @@ fn tool(cycle: &Cycle, unit: &ArmUnit) -> controller::kinematics::ArmPose {
 }
 
 /// A trajectory command to `target` at half speed.
-fn goto(target: [f64; 7]) -> bridge::lcm::types::TrajectoryCommand {
-    use bridge::lcm::types::TrajectoryCommand;
+fn goto(target: [f64; 7]) -> standoff_lcm::types::TrajectoryCommand {
+    use standoff_lcm::types::TrajectoryCommand;
     TrajectoryCommand { mode: TrajectoryCommand::MODE_GOTO, target, speed: 0.5, ..Default::default() }
 }
 
@@ -220,7 +220,7 @@ fn a_trajectory_command_brings_tool_and_arm_angle_to_the_goal_and_teleop_cancels
 #[test]
 fn bad_trajectory_commands_are_refused_and_change_nothing() {
     use bridge::cycle::TrajectoryRefused;
-    use bridge::lcm::types::TrajectoryCommand;
+    use standoff_lcm::types::TrajectoryCommand;
     let (mut cycle, mut unit) = fresh(true);
     let early = TrajectoryCommand { speed: 1.0, ..Default::default() };
     assert_eq!(cycle.on_trajectory(&early, 0.0), Err(TrajectoryRefused::NoReference));
@@ -259,7 +259,7 @@ fn bad_trajectory_commands_are_refused_and_change_nothing() {
 #[test]
 fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothing() {
     use bridge::cycle::ParameterRefused;
-    use bridge::lcm::types::ParameterCommand;
+    use standoff_lcm::types::ParameterCommand;
     let (mut cycle, mut unit) = fresh(true);
     let down = TeleopCommand { enable: true, tool: [0.0, 0.0, -0.05, 0.0, 0.0, 0.0], ..Default::default() };
     // 7 s down at 5 cm/s: against the 10 cm stand-off.
@@ -317,7 +317,7 @@ fn raising_the_stand_off_on_line_moves_the_arm_back_and_bad_values_change_nothin
 
 #[test]
 fn late_statuses_resume_a_trajectory_and_a_unit_restart_cancels_it() {
-    use bridge::lcm::types::TrajectoryCommand;
+    use standoff_lcm::types::TrajectoryCommand;
     // (how the stream resumes, whether it is a restart)
     for (case, restart) in [("late", false), ("unanswered", false), ("restart", true)] {
         let (mut cycle, mut unit) = fresh(true);
@@ -447,7 +447,7 @@ fn a_holding_unit_far_from_the_last_command_is_started_again_from_its_pose() {
     // running trajectory is cancelled). Near the last command it is the
     // same unit holding: the trajectory goes on. Either way the reference
     // follows the held arm (nothing it did not do is made up later).
-    use bridge::lcm::types::TrajectoryCommand;
+    use standoff_lcm::types::TrajectoryCommand;
     for (offset, reseeded) in [(0.01, false), (0.2, true)] {
         let (mut cycle, mut unit) = fresh(true);
         run_for(&mut cycle, &mut unit, 0, 100, |_, _| {});

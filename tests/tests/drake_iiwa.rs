@@ -13,11 +13,11 @@
 //! sets it): then they fail.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::types::{IiwaCommand, IiwaStatus};
 use controller::JointVector;
 use controller::detection::Detector;
 use controller::scene::Scene;
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::types::{IiwaCommand, IiwaStatus};
 use standoff_tests::{Monitor, Proc, spawn, tmp, workspace};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};

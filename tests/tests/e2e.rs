@@ -2,9 +2,9 @@
 //! on loopback, each test on its own port.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::types::ServoStatus;
 use controller::model::ArmModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use standoff_lcm::types::ServoStatus;
 use standoff_tests::{Monitor, Proc, binary, floor_scene as scene, spawn, tmp};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -111,7 +111,7 @@ fn killing_the_hand_controller_stops_the_motion() {
     );
     let tips = |seen: &[standoff_tests::Seen]| -> Vec<(f64, controller::Vec3)> {
         seen.iter()
-            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
+            .filter_map(|m| standoff_lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
             .filter(|(_, s)| s.position.len() == 7)
             .map(|(t, s)| {
                 let q = controller::JointVector::from_iterator(s.position.iter().copied());
@@ -271,7 +271,7 @@ fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
         m.on("ARM1_STATUS")
             .iter()
             .filter_map(|s| {
-                let st: ServoStatus = bridge::lcm::decode(&s.data).ok()?;
+                let st: ServoStatus = standoff_lcm::decode(&s.data).ok()?;
                 Some((s.t, *st.position.get(1)?))
             })
             .collect()
@@ -291,7 +291,7 @@ fn a_second_arm_swept_by_its_own_unit_moves_in_the_bridges_detection() {
         .on("STANDOFF_DETECTION")
         .iter()
         .filter_map(|s| {
-            let d: bridge::lcm::types::DetectionReport = bridge::lcm::decode(&s.data).ok()?;
+            let d: standoff_lcm::types::DetectionReport = standoff_lcm::decode(&s.data).ok()?;
             let p = d.within.iter().find(|p| p.object == "arm1/links")?;
             let q = q2.iter().rev().find(|(t, _)| *t <= s.t)?.1;
             Some((q, p.distance))

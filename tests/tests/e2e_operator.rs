@@ -5,14 +5,14 @@
 //! own port; a [`Monitor`] records the wire.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::types::{
-    ParameterCommand, ParameterState, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand,
-};
 use controller::config_control::TaskTarget;
 use controller::{JointVector, Vec3};
+use standoff_lcm::codec::LcmType;
 use standoff_lcm::socket::{LcmSocket, Link};
 use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::{
+    ParameterCommand, ParameterState, ServoCommand, ServoStatus, TeleopCommand, TrajectoryCommand,
+};
 use standoff_tests::{Monitor, Seen, binary, floor_arm, floor_scene, python_lcm, spawn, tmp, workspace};
 use std::process::Command;
 use std::time::Duration;
@@ -22,7 +22,7 @@ fn url(port: u16) -> String {
 }
 
 fn statuses(m: &Monitor) -> Vec<(f64, ServoStatus)> {
-    m.on("STANDOFF_STATUS").iter().filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?))).collect()
+    m.on("STANDOFF_STATUS").iter().filter_map(|s| Some((s.t, standoff_lcm::decode(&s.data).ok()?))).collect()
 }
 
 /// The status command `c` answers: the one with its sequence number and
@@ -111,7 +111,7 @@ fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_
     let commands: Vec<(f64, ServoCommand)> = monitor
         .on("STANDOFF_COMMAND")
         .iter()
-        .filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?)))
+        .filter_map(|s| Some((s.t, standoff_lcm::decode(&s.data).ok()?)))
         .collect();
     assert!(st.len() > 2000 && commands.len() > 2000, "{} statuses, {} commands", st.len(), commands.len());
     let faults: Vec<_> = st.iter().filter(|(_, s)| s.state == ServoStatus::STATE_FAULT).collect();
@@ -334,7 +334,7 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     assert!(st.iter().all(|(_, s)| s.state != ServoStatus::STATE_FAULT), "the unit faulted");
     // The bridge refused the bad parameters: still avoiding, at d_r = 10 cm.
     let ps: Vec<ParameterState> =
-        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| standoff_lcm::decode(&s.data).ok()).collect();
     let last = ps.last().unwrap();
     assert!(last.avoidance_enabled && last.stand_off == 0.1 && last.detection_threshold == 0.4, "{last:?}");
     assert!(ps.iter().any(|p| !p.accepted && p.reason.contains("stand-off")), "no refusal was explained");
@@ -384,12 +384,12 @@ fn a_second_status_stream_is_a_fault_of_the_link_and_a_third_party_cannot_comman
         s.iter()
             .rev()
             .take(50)
-            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok())
+            .filter_map(|m| standoff_lcm::decode::<ServoStatus>(&m.data).ok())
             .any(|st| st.state == ServoStatus::STATE_SERVOING)
     };
     assert!(monitor.wait_for("STANDOFF_STATUS", 10.0, servoing), "the loop never servoed");
     let genuine =
-        |m: &Seen| bridge::lcm::decode::<ServoStatus>(&m.data).ok().filter(|s| s.message != "forged");
+        |m: &Seen| standoff_lcm::decode::<ServoStatus>(&m.data).ok().filter(|s| s.message != "forged");
     let last = monitor.on("STANDOFF_STATUS").iter().rev().find_map(genuine).unwrap();
     let mut socket = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
     let mut forged = last.clone();
@@ -487,7 +487,7 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     let teleop: Vec<(f64, TeleopCommand)> = monitor
         .on("STANDOFF_TELEOP")
         .iter()
-        .filter_map(|s| Some((s.t, bridge::lcm::decode(&s.data).ok()?)))
+        .filter_map(|s| Some((s.t, standoff_lcm::decode(&s.data).ok()?)))
         .collect();
     let moving = |c: &TeleopCommand| c.enable && c.tool[1] != 0.0;
     let first_move = teleop.iter().find(|(_, c)| moving(c)).expect("the panel never sent a motion").0;
@@ -511,7 +511,7 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     );
     assert!(d.x.abs() < 0.005 && d.z.abs() < 0.005, "moved off-axis: {d:?}");
     let ps: Vec<ParameterState> =
-        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+        monitor.on("STANDOFF_PARAMETERS").iter().filter_map(|s| standoff_lcm::decode(&s.data).ok()).collect();
     assert!(
         ps.iter().any(|p| p.command_sequence == 1 && p.accepted && (p.stand_off - 0.11).abs() < 1e-12),
         "{:?}",
@@ -535,7 +535,7 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     );
     // Quitting released the dead-man.
     let last_teleop: TeleopCommand =
-        bridge::lcm::decode(&monitor.on("STANDOFF_TELEOP").last().unwrap().data).unwrap();
+        standoff_lcm::decode(&monitor.on("STANDOFF_TELEOP").last().unwrap().data).unwrap();
     assert!(!last_teleop.enable);
 }
 
@@ -638,8 +638,8 @@ fn teleoperation_diagonally_into_a_surface_slides_along_it_at_the_stand_off() {
     let st = statuses(&monitor);
     let start = tip(&st.iter().find(|(t, _)| *t >= t0).unwrap().1);
     let end = tip(&st.last().unwrap().1);
-    let dets: Vec<bridge::lcm::types::DetectionReport> =
-        monitor.on("STANDOFF_DETECTION").iter().filter_map(|s| bridge::lcm::decode(&s.data).ok()).collect();
+    let dets: Vec<standoff_lcm::types::DetectionReport> =
+        monitor.on("STANDOFF_DETECTION").iter().filter_map(|s| standoff_lcm::decode(&s.data).ok()).collect();
     let least = dets
         .iter()
         .flat_map(|d| d.within.iter().filter(|p| p.object == "floor_box").map(|p| p.distance))

@@ -5,11 +5,11 @@
 //! give other commands. Real binaries over real multicast on loopback.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::log::{Event, LogReader, LogWriter};
-use bridge::lcm::types::{ParameterCommand, ServoCommand};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::log::{Event, LogReader, LogWriter};
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::{ParameterCommand, ServoCommand};
 use standoff_tests::{binary, floor_scene, spawn, tmp, workspace};
 use std::collections::HashMap;
 use std::path::Path;
@@ -114,7 +114,7 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
     // applying), an operator raises the stand-off to 12 cm (the replay must
     // apply it at the same cycle).
     let applying = |m: &standoff_tests::Seen| {
-        let mut r = bridge::lcm::types::AvoidanceReport::default();
+        let mut r = standoff_lcm::types::AvoidanceReport::default();
         r.decode_into(&m.data).is_ok() && r.applying
     };
     assert!(
@@ -145,7 +145,7 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
     let commands: Vec<&Event> = log.iter().filter(|e| e.channel == "STANDOFF_COMMAND").collect();
     let mut by_status = HashMap::new();
     for e in &commands {
-        let c: ServoCommand = bridge::lcm::decode(&e.data).unwrap();
+        let c: ServoCommand = standoff_lcm::decode(&e.data).unwrap();
         *by_status.entry((c.status_sequence, c.utime)).or_insert(0) += 1;
     }
     assert!(by_status.values().all(|&n| n == 1), "a status answered by more than one recorded command");
@@ -217,7 +217,7 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
         .iter()
         .filter(|e| e.channel == "STANDOFF_STATUS")
         .filter_map(|e| {
-            bridge::lcm::decode::<bridge::lcm::types::ServoStatus>(&e.data).ok().map(|s| (e.utime, s))
+            standoff_lcm::decode::<standoff_lcm::types::ServoStatus>(&e.data).ok().map(|s| (e.utime, s))
         })
         .find(|(_, s)| s.sequence == first)
         .map(|(t, _)| t)

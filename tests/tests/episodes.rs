@@ -15,13 +15,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
-use bridge::lcm::types::{ServoStatus, TeleopCommand, TrajectoryCommand};
 use controller::detection::Detector;
 use controller::scene::Scene;
 use controller::{JointVector, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::types::{ServoStatus, TeleopCommand, TrajectoryCommand};
 
 const DT: f64 = 0.0025;
 const EPISODES_CI: u64 = 1000;

@@ -9,10 +9,10 @@
 //! limit, no command refused, and servoing again soon after a blackout.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use bridge::lcm::types::ServoStatus;
 use controller::JointVector;
 use controller::detection::Detector;
 use controller::scene::Scene;
+use standoff_lcm::types::ServoStatus;
 use standoff_tests::proxy::{Impair, Proxy};
 use standoff_tests::{Monitor, floor_scene, spawn, tmp};
 use std::sync::atomic::Ordering;
@@ -107,7 +107,7 @@ fn statuses_of(monitor: &Monitor) -> Vec<(f64, ServoStatus)> {
     monitor
         .on("STANDOFF_STATUS")
         .iter()
-        .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
+        .filter_map(|m| standoff_lcm::decode::<ServoStatus>(&m.data).ok().map(|s| (m.t, s)))
         .collect()
 }
 
@@ -158,7 +158,7 @@ fn run(c: Case) {
             .iter()
             .rev()
             .take(20)
-            .filter_map(|m| bridge::lcm::decode::<ServoStatus>(&m.data).ok())
+            .filter_map(|m| standoff_lcm::decode::<ServoStatus>(&m.data).ok())
             .any(|s| servoing(&s))),
         "{}: the loop never servoed",
         c.name
@@ -267,7 +267,7 @@ fn run(c: Case) {
         && let Some(e) = cut_end
     {
         for m in monitor.on("STANDOFF_COMMAND").iter().filter(|m| m.t > e).take(5) {
-            let c = bridge::lcm::decode::<bridge::lcm::types::ServoCommand>(&m.data).unwrap();
+            let c = standoff_lcm::decode::<standoff_lcm::types::ServoCommand>(&m.data).unwrap();
             eprintln!(
                 "cmd t {:.3} seq {} mode {} answers {}",
                 m.t - e,
@@ -288,7 +288,7 @@ fn run(c: Case) {
     }
     let recovery = cut_end.map(|e| {
         let after = |m: &standoff_tests::Seen| {
-            m.t > e && bridge::lcm::decode::<ServoStatus>(&m.data).is_ok_and(|s| servoing(&s))
+            m.t > e && standoff_lcm::decode::<ServoStatus>(&m.data).is_ok_and(|s| servoing(&s))
         };
         monitor.wait_for("STANDOFF_STATUS", 5.0, |seen| seen.iter().any(after));
         statuses().iter().find(|(t, s)| *t > e && servoing(s)).map_or(f64::INFINITY, |(t, _)| t - e)

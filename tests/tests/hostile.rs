@@ -9,10 +9,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig, ParameterRefused, TrajectoryRefused};
-use bridge::lcm::types::{ParameterCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
 use controller::detection::{Database, Detector};
 use controller::scene::Scene;
 use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::types::{ParameterCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
 
 const DT: f64 = 0.0025;
 

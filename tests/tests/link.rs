@@ -8,12 +8,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
-use bridge::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
 use controller::detection::{Category, Database, Detector};
 use controller::{JointVector, N_JOINTS, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
 use std::collections::BTreeMap;
 
 const DT: f64 = 0.0025;

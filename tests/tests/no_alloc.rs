@@ -5,12 +5,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
-use bridge::lcm::codec::LcmType;
-use bridge::lcm::datagram;
-use bridge::lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
 use bridge::protocol::{ArmStatus, UnitProtocol, standoff::Standoff};
 use controller::scene::Scene;
 use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::datagram;
+use standoff_lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 

@@ -10,15 +10,15 @@
 
 use super::run::{RunArgs, cycle_from, print_summary, servo_config};
 use crate::cycle::Cycle;
-use crate::lcm::codec::LcmType;
-use crate::lcm::socket::LcmSocket;
-use crate::lcm::transport::LcmUrl;
-use crate::lcm::types::AvoidanceReport;
 use crate::servo::run_with_clearances;
 use anyhow::Context;
 use clap::Args;
 use controller::Vec3;
 use controller::config_control::{self, Params, TaskTarget};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::AvoidanceReport;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::sync::Arc;
@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// How long to run (s); default: the diamond's duration plus 3 s.
-    #[arg(long, value_parser = crate::parse::seconds_arg)]
+    #[arg(long, value_parser = standoff_runtime::parse::seconds_arg)]
     pub duration: Option<f64>,
     /// Write the run's summary as JSON (the `bridge run` keys plus min_clearance_m and max_intrusion_m per object).
     #[arg(long)]
@@ -98,7 +98,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         .lcm_url
         .clone()
         .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
-        .unwrap_or_else(|| crate::lcm::transport::DEFAULT_URL.to_owned());
+        .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
     let diamond_time = (2.0 * args.size + 4.0 * args.size * 2f64.sqrt()) / args.speed;
     let duration = args.duration.unwrap_or(diamond_time + 3.0);
     anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");

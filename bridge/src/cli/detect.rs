@@ -1,13 +1,13 @@
 //! `bridge detect`: one detection query on a scene, for users checking a
 //! scene file or a configuration.
 
-use crate::parse::floats_arg;
 use anyhow::Context;
 use clap::Args;
 use controller::JointVector;
 use controller::detection::{Detector, Proximity, Zone};
 use controller::scene::Scene;
 use serde_json::{Value, json};
+use standoff_runtime::parse::floats_arg;
 use std::process::ExitCode;
 
 #[derive(Debug, Args)]

@@ -1,7 +1,6 @@
 //! `bridge kin`: forward kinematics and configuration control of one arm
 //! model, for users checking a model file.
 
-use crate::parse::floats_arg;
 use anyhow::{Context, bail};
 use clap::Args;
 use controller::config_control::{self, Params, TaskTarget};
@@ -13,6 +12,7 @@ use controller::singularity::{
 use controller::{JointVector, Vec3, so3};
 use nalgebra::Isometry3;
 use serde_json::json;
+use standoff_runtime::parse::floats_arg;
 use std::process::ExitCode;
 
 #[derive(Debug, Args)]

@@ -1,12 +1,12 @@
 //! `bridge run`: the bridge in the servo loop of a real or simulated arm unit.
 
 use crate::cycle::{Cycle, CycleConfig};
-use crate::lcm::transport::LcmUrl;
 use crate::servo::{ServoConfig, ServoStats, run as serve};
 use anyhow::Context;
 use clap::Args;
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::scene::Scene;
+use standoff_lcm::transport::LcmUrl;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -90,7 +90,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long, value_parser = crate::parse::seconds_arg)]
+    #[arg(long, value_parser = standoff_runtime::parse::seconds_arg)]
     pub duration: Option<f64>,
     /// Record every message in and out as an LCM event log.
     #[arg(long)]
@@ -364,22 +364,22 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         ("--report-prefix (with _PARAMETERS)", &prefix_longest),
     ] {
         anyhow::ensure!(
-            !name.is_empty() && name.len() <= crate::lcm::datagram::MAX_CHANNEL && !name.contains('\0'),
+            !name.is_empty() && name.len() <= standoff_lcm::datagram::MAX_CHANNEL && !name.contains('\0'),
             "{flag} `{name}`: an LCM channel name is 1 to {} bytes without NUL",
-            crate::lcm::datagram::MAX_CHANNEL
+            standoff_lcm::datagram::MAX_CHANNEL
         );
     }
     for (c, _) in &other_arms {
         anyhow::ensure!(
-            c.len() <= crate::lcm::datagram::MAX_CHANNEL,
+            c.len() <= standoff_lcm::datagram::MAX_CHANNEL,
             "--follow channel `{c}` is longer than {} bytes",
-            crate::lcm::datagram::MAX_CHANNEL
+            standoff_lcm::datagram::MAX_CHANNEL
         );
     }
     let allow = if args.safety.allow_from.is_empty() {
-        crate::trust::AllowList::local()
+        standoff_lcm::trust::AllowList::local()
     } else {
-        crate::trust::AllowList::parse(&args.safety.allow_from).context("--allow-from")?
+        standoff_lcm::trust::AllowList::parse(&args.safety.allow_from).context("--allow-from")?
     };
     Ok(ServoConfig {
         allow,
@@ -441,7 +441,7 @@ pub fn print_summary(s: &ServoStats) {
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(args)?;
     let cfg = servo_config(args, &cycle)?;
-    let (stop, watcher) = crate::rt::stop_on_signals();
+    let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
     eprintln!(
         "bridge: serving arm {} of {} on {} (unit protocol {}, avoidance {})",
         cycle.db.arms[cycle.config.arm].name,
@@ -457,7 +457,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .name("bridge-servo".into())
         .spawn(move || {
             if realtime {
-                crate::rt::apply(80, "bridge");
+                standoff_runtime::rt::apply(80, "bridge");
             }
             let r = serve(&cfg, &mut cycle, &stop);
             stop.store(true, Ordering::Relaxed);

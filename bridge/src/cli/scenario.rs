@@ -98,7 +98,7 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
                 .lcm_url
                 .clone()
                 .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
-                .unwrap_or_else(|| crate::lcm::transport::DEFAULT_URL.to_owned());
+                .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
             let me = std::env::current_exe()?;
             let bins = me.parent().context("the bridge binary's folder")?;
             for b in ["sim-arm", "hand-controller"] {

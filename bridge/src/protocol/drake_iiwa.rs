@@ -41,10 +41,10 @@
 use super::{
     AdapterCounts, ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints,
 };
-use crate::lcm::LcmType;
-use crate::lcm::types::{IiwaCommand, IiwaStatus};
 use controller::model::ArmModel;
 use controller::{JointVector, N_JOINTS};
+use standoff_lcm::LcmType;
+use standoff_lcm::types::{IiwaCommand, IiwaStatus};
 
 /// The driver's status period (s; Drake's `kIiwaLcmStatusPeriod`).
 pub const STATUS_PERIOD: f64 = 0.005;

@@ -4,9 +4,9 @@
 //! needs: its clock, its numbering, its state and the command it applied.
 
 use super::{ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints};
-use crate::lcm::LcmType;
-use crate::lcm::types::{ServoCommand, ServoStatus};
 use controller::N_JOINTS;
+use standoff_lcm::LcmType;
+use standoff_lcm::types::{ServoCommand, ServoStatus};
 
 /// The adapter; its buffers are reused for every message.
 #[derive(Debug, Clone, Default)]

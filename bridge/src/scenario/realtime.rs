@@ -9,9 +9,9 @@
 use super::Loaded;
 use super::run::{Run, Sample, setup};
 use super::spec::Kind;
-use crate::lcm::socket::LcmSocket;
-use crate::lcm::transport::LcmUrl;
-use crate::lcm::types::{AvoidanceReport, DetectionReport};
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::types::{AvoidanceReport, DetectionReport};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -171,11 +171,11 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     while start.elapsed().as_secs_f64() < total + 1.0 {
         let Some(m) = socket.recv(Duration::from_millis(50)) else { continue };
         if m.channel == "STANDOFF_DETECTION" {
-            if let Ok(d) = crate::lcm::decode::<DetectionReport>(m.data) {
+            if let Ok(d) = standoff_lcm::decode::<DetectionReport>(m.data) {
                 det.insert(d.cycle, d);
             }
         } else if m.channel == "STANDOFF_AVOIDANCE"
-            && let Ok(r) = crate::lcm::decode::<AvoidanceReport>(m.data)
+            && let Ok(r) = standoff_lcm::decode::<AvoidanceReport>(m.data)
             && let Some(d) = det.remove(&r.cycle)
         {
             let t = (r.utime - *t0.get_or_insert(r.utime)) as f64 * 1e-6;

@@ -1,14 +1,12 @@
 //! Running a scenario deterministically: simulated time (an injected clock:
 //! cycle k is at t = k/rate), the bridge's own [`Cycle`] against the
-//! reference arm unit model ([`crate::unit::ArmUnit`]), teleop rates from
+//! reference arm unit model ([`sim_arm::unit::ArmUnit`]), teleop rates from
 //! the scenario's segments — no sockets, no wall clock, so a run is the
 //! same on every machine. `sim1` and `sim2` run the paper's single-
 //! coordinate simulations (`controller::avoidance::sim`).
 
 use super::spec::{Kind, ScenarioFile};
 use crate::cycle::{Cycle, CycleConfig};
-use crate::lcm::types::{ServoStatus, TeleopCommand};
-use crate::unit::{ArmUnit, UnitParams};
 use controller::avoidance::sim::{Sim1, Sim2, Trace};
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::config_control::{self, Params, TaskTarget};
@@ -16,6 +14,8 @@ use controller::detection::ZoneRule;
 use controller::guard::GuardParams;
 use controller::scene::Scene;
 use controller::{JointVector, Vec3, so3};
+use sim_arm::unit::{ArmUnit, UnitParams};
+use standoff_lcm::types::{ServoStatus, TeleopCommand};
 
 /// One cycle's record.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

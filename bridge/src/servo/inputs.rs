@@ -3,9 +3,9 @@
 
 use super::ServoConfig;
 use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
-use crate::lcm::codec::LcmType;
-use crate::lcm::types::{ParameterCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
 use crate::protocol::{ArmStatus, UnitProtocol};
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::types::{ParameterCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
 
 /// Decode buffers for the loop's inputs, reused for every message.
 #[derive(Debug)]

@@ -14,7 +14,7 @@
 //! the newest status, not each stale one in turn (which would send the unit
 //! a burst of old commands); the skipped ones count as `stale`.
 //!
-//! The loop runs on any [`crate::lcm::socket::Link`] and any
+//! The loop runs on any [`standoff_lcm::socket::Link`] and any
 //! [`standoff_runtime::clock::Clock`] ([`serve`]): [`run`] gives it the
 //! kernel's sockets and the system clock, the tests a scripted link and a
 //! manual clock (`bridge/tests/servo_loop.rs`).
@@ -32,9 +32,9 @@ pub(crate) use inputs::{Applied, Inputs};
 pub use serve::serve;
 
 use crate::cycle::Cycle;
-use crate::lcm::socket::LcmSocket;
-use crate::lcm::transport::LcmUrl;
-use crate::trust::AllowList;
+use standoff_lcm::socket::LcmSocket;
+use standoff_lcm::transport::LcmUrl;
+use standoff_lcm::trust::AllowList;
 use standoff_runtime::clock::SystemClock;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;

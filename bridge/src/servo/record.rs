@@ -1,6 +1,6 @@
 //! `--record`: the loop's event log, on the loop's timeline.
 
-use crate::lcm::log::LogWriter;
+use standoff_lcm::log::LogWriter;
 use standoff_runtime::clock::Clock;
 use std::io::BufWriter;
 use std::time::Duration;

@@ -3,10 +3,10 @@
 
 use super::{Percentiles, ServoStats};
 use crate::cycle::Cycle;
-use crate::lcm::codec::LcmType;
-use crate::lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, Proximity};
 use controller::detection::{Category, Zone};
 use hdrhistogram::Histogram;
+use standoff_lcm::codec::LcmType;
+use standoff_lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, Proximity};
 
 /// The parameters in force (and the verdict on the last command).
 pub(super) fn parameter_state(cycle: &Cycle, state: &mut ParameterState, utime: i64) -> Vec<u8> {

@@ -10,11 +10,11 @@ use super::{
     ServoStats,
 };
 use crate::cycle::Cycle;
-use crate::lcm::socket::{LcmSocket, Link};
-use crate::lcm::types::ParameterState;
-use crate::trust::{Source, SourceLock};
 use controller::detection::Category;
 use hdrhistogram::Histogram;
+use standoff_lcm::socket::{LcmSocket, Link};
+use standoff_lcm::trust::{Source, SourceLock};
+use standoff_lcm::types::ParameterState;
 use standoff_runtime::clock::Clock;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
