@@ -36,6 +36,9 @@ impl Encoder<'_> {
     pub fn i8(&mut self, v: i8) {
         self.buf.push(v as u8);
     }
+    pub fn u8(&mut self, v: u8) {
+        self.buf.push(v);
+    }
     pub fn i16(&mut self, v: i16) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
@@ -98,6 +101,9 @@ impl<'a> Decoder<'a> {
 
     pub fn i8(&mut self) -> Result<i8, DecodeError> {
         Ok(self.take::<1>()?[0] as i8)
+    }
+    pub fn u8(&mut self) -> Result<u8, DecodeError> {
+        Ok(self.take::<1>()?[0])
     }
     pub fn i16(&mut self) -> Result<i16, DecodeError> {
         Ok(i16::from_be_bytes(self.take()?))

@@ -5,7 +5,7 @@
 //! to the same value.
 
 use super::codec::LcmType;
-use super::types::*;
+use super::types::{COUNT, Visit, visit_all};
 
 /// `data` as a message of type `T`: if it decodes, its encoding decodes
 /// too and encodes to the same bytes; at the input's length only boolean
@@ -35,33 +35,31 @@ pub fn round_trip<T: LcmType + Default>(data: &[u8]) -> Result<(), String> {
 /// `data` as every message type, bare and behind each type's fingerprint
 /// (so that bodies get explored, not only fingerprint checks).
 pub fn every_type(data: &[u8]) -> Result<(), String> {
+    struct Fingerprints(Vec<u64>);
+    impl Visit for Fingerprints {
+        fn visit<T: LcmType + Default + Clone + PartialEq + std::fmt::Debug>(&mut self) {
+            self.0.push(T::fingerprint());
+        }
+    }
+    struct Each<'a>(&'a [u8], Result<(), String>);
+    impl Visit for Each<'_> {
+        fn visit<T: LcmType + Default + Clone + PartialEq + std::fmt::Debug>(&mut self) {
+            if self.1.is_ok() {
+                self.1 = round_trip::<T>(self.0);
+            }
+        }
+    }
+    let mut fps = Fingerprints(Vec::with_capacity(COUNT));
+    visit_all(&mut fps);
     let mut with_fp = Vec::with_capacity(data.len() + 8);
-    for fp in [
-        ServoStatus::fingerprint(),
-        ServoCommand::fingerprint(),
-        DetectionReport::fingerprint(),
-        TeleopCommand::fingerprint(),
-        IiwaStatus::fingerprint(),
-        ParameterCommand::fingerprint(),
-        ParameterState::fingerprint(),
-        TrajectoryCommand::fingerprint(),
-    ] {
+    for fp in fps.0 {
         with_fp.clear();
         with_fp.extend_from_slice(&fp.to_be_bytes());
         with_fp.extend_from_slice(data);
         for d in [data, &with_fp[..]] {
-            round_trip::<ServoStatus>(d)?;
-            round_trip::<ServoCommand>(d)?;
-            round_trip::<TeleopCommand>(d)?;
-            round_trip::<Proximity>(d)?;
-            round_trip::<DetectionReport>(d)?;
-            round_trip::<AvoidanceReport>(d)?;
-            round_trip::<LoopTiming>(d)?;
-            round_trip::<IiwaCommand>(d)?;
-            round_trip::<IiwaStatus>(d)?;
-            round_trip::<ParameterCommand>(d)?;
-            round_trip::<ParameterState>(d)?;
-            round_trip::<TrajectoryCommand>(d)?;
+            let mut each = Each(d, Ok(()));
+            visit_all(&mut each);
+            each.1?;
         }
     }
     Ok(())

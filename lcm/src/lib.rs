@@ -9,7 +9,7 @@
 //! |---|---|
 //! | [`schema`] | the `.lcm` language and lcm-gen's fingerprint algorithm |
 //! | [`codec`] | big-endian encoding, decode errors by reason |
-//! | [`types`] | standoff's messages and Drake's iiwa pair (`lcmtypes/`) |
+//! | [`types`] | standoff's messages and Drake's iiwa pair, generated from `lcmtypes/*.lcm` by `build.rs` (constants and fingerprints too) |
 //! | [`datagram`] | LC02 / LC03 datagrams and fragment reassembly (pure) |
 //! | [`transport`] | URLs, the kernel sockets they name, subscriptions |
 //! | [`socket`] | the one receive loop: a blocking, allocation-free `LcmSocket` on a `Link` (UDP, or a test's script) |

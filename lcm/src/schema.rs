@@ -35,12 +35,23 @@ pub struct Member {
     pub dims: Vec<Dim>,
 }
 
+/// A constant of a struct (`const int32_t A = 1, B = 2;`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Const {
+    pub type_name: String,
+    pub name: String,
+    /// The value as written.
+    pub value: String,
+}
+
 /// A parsed struct.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Struct {
     pub package: String,
     pub name: String,
     pub members: Vec<Member>,
+    /// Its constants (they do not enter the fingerprint).
+    pub consts: Vec<Const>,
 }
 
 impl Struct {
@@ -122,14 +133,28 @@ pub fn parse(src: &str, file: &str) -> Result<Vec<Struct>, SchemaError> {
                     return Err(err("expected `{`"));
                 }
                 let mut members = Vec::new();
+                let mut consts = Vec::new();
                 loop {
                     let tok = next(&mut i)?;
                     if tok == "}" {
                         break;
                     }
                     if tok == "const" {
-                        // Constants do not enter the hash: skip to `;`.
-                        while next(&mut i)? != ";" {}
+                        // `const TYPE NAME = VALUE (, NAME = VALUE)* ;`
+                        let type_name = next(&mut i)?;
+                        loop {
+                            let name = next(&mut i)?;
+                            if next(&mut i)? != "=" {
+                                return Err(err("expected `=` in a constant"));
+                            }
+                            let value = next(&mut i)?;
+                            consts.push(Const { type_name: type_name.clone(), name, value });
+                            match next(&mut i)?.as_str() {
+                                ";" => break,
+                                "," => continue,
+                                other => return Err(err(&format!("expected `;` or `,`, found `{other}`"))),
+                            }
+                        }
                         continue;
                     }
                     let type_name = tok;
@@ -157,7 +182,7 @@ pub fn parse(src: &str, file: &str) -> Result<Vec<Struct>, SchemaError> {
                         }
                     }
                 }
-                out.push(Struct { package: package.clone(), name, members });
+                out.push(Struct { package: package.clone(), name, members, consts });
             }
             other => return Err(err(&format!("unexpected `{other}`"))),
         }
@@ -268,6 +293,9 @@ mod tests {
         assert_eq!(m[1].dims, vec![Dim::Variable("n".into())]);
         assert_eq!(m[2].dims, vec![Dim::Fixed("3".into()), Dim::Variable("n".into())]);
         assert_eq!(m[3].type_name, "string");
+        let c = &s[0].consts;
+        assert_eq!(c.len(), 2);
+        assert_eq!((c[1].type_name.as_str(), c[1].name.as_str(), c[1].value.as_str()), ("int8_t", "L", "2"));
     }
 
     #[test]
@@ -275,5 +303,6 @@ mod tests {
         assert!(parse("struct t { int32_t n }", "x").is_err());
         assert!(parse("struct t { int32_t n[3; }", "x").is_err());
         assert!(parse("banana", "x").is_err());
+        assert!(parse("struct t { const int8_t K 1; }", "x").is_err());
     }
 }

@@ -7,6 +7,7 @@ use rand::{Rng, SeedableRng};
 use standoff_lcm::codec::{DecodeError, LcmType};
 use standoff_lcm::datagram::{self, DropReason, Reassembler};
 use standoff_lcm::types::*;
+use standoff_lcm::types::{Visit, visit_all};
 
 fn samples() -> Vec<(&'static str, Vec<u8>)> {
     let status = ServoStatus {
@@ -39,20 +40,16 @@ fn samples() -> Vec<(&'static str, Vec<u8>)> {
 
 /// Decode as every type; return the results (never panicking is the point).
 fn decode_all(b: &[u8]) -> Vec<Result<(), DecodeError>> {
-    fn d<T: LcmType + Default>(b: &[u8]) -> Result<(), DecodeError> {
-        standoff_lcm::decode::<T>(b).map(|_| ())
+    struct All<'a>(&'a [u8], Vec<Result<(), DecodeError>>);
+    impl Visit for All<'_> {
+        fn visit<T: LcmType + Default + Clone + PartialEq + std::fmt::Debug>(&mut self) {
+            self.1.push(standoff_lcm::decode::<T>(self.0).map(|_| ()));
+        }
     }
-    vec![
-        d::<ServoStatus>(b),
-        d::<ServoCommand>(b),
-        d::<TeleopCommand>(b),
-        d::<Proximity>(b),
-        d::<DetectionReport>(b),
-        d::<AvoidanceReport>(b),
-        d::<LoopTiming>(b),
-        d::<IiwaCommand>(b),
-        d::<IiwaStatus>(b),
-    ]
+    let mut all = All(b, Vec::new());
+    visit_all(&mut all);
+    assert_eq!(all.1.len(), standoff_lcm::types::COUNT);
+    all.1
 }
 
 #[test]

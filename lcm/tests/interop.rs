@@ -10,6 +10,7 @@ use standoff_lcm::log::{LogReader, LogWriter};
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::*;
+use standoff_lcm::types::{Visit, visit_all};
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -75,46 +76,43 @@ fn tohex(b: &[u8]) -> String {
 
 /// Decode `data` as the named type and re-encode it.
 fn reencode(type_name: &str, data: &[u8]) -> Vec<u8> {
-    fn go<T: LcmType + Default>(data: &[u8]) -> Vec<u8> {
-        standoff_lcm::decode::<T>(data).unwrap_or_else(|e| panic!("{}: {e}", T::NAME)).to_bytes()
+    struct Re<'a>(&'a str, &'a [u8], Option<Vec<u8>>);
+    impl Visit for Re<'_> {
+        fn visit<T: LcmType + Default + Clone + PartialEq + std::fmt::Debug>(&mut self) {
+            if T::NAME == self.0 {
+                let t = standoff_lcm::decode::<T>(self.1).unwrap_or_else(|e| panic!("{}: {e}", T::NAME));
+                self.2 = Some(t.to_bytes());
+            }
+        }
     }
-    match type_name {
-        "standoff.servo_command_t" => go::<ServoCommand>(data),
-        "standoff.servo_status_t" => go::<ServoStatus>(data),
-        "standoff.teleop_command_t" => go::<TeleopCommand>(data),
-        "standoff.proximity_t" => go::<Proximity>(data),
-        "standoff.detection_report_t" => go::<DetectionReport>(data),
-        "standoff.avoidance_report_t" => go::<AvoidanceReport>(data),
-        "standoff.loop_timing_t" => go::<LoopTiming>(data),
-        "standoff.parameter_command_t" => go::<ParameterCommand>(data),
-        "standoff.parameter_state_t" => go::<ParameterState>(data),
-        "standoff.trajectory_command_t" => go::<TrajectoryCommand>(data),
-        "drake.lcmt_iiwa_command" => go::<IiwaCommand>(data),
-        "drake.lcmt_iiwa_status" => go::<IiwaStatus>(data),
-        other => panic!("unknown type {other}"),
-    }
+    let mut re = Re(type_name, data, None);
+    visit_all(&mut re);
+    re.2.unwrap_or_else(|| panic!("unknown type {type_name}"))
 }
 
+/// Every generated type's name and fingerprint.
 fn fingerprints() -> Vec<(&'static str, u64)> {
-    vec![
-        (ServoCommand::NAME, ServoCommand::fingerprint()),
-        (ServoStatus::NAME, ServoStatus::fingerprint()),
-        (TeleopCommand::NAME, TeleopCommand::fingerprint()),
-        (Proximity::NAME, Proximity::fingerprint()),
-        (DetectionReport::NAME, DetectionReport::fingerprint()),
-        (AvoidanceReport::NAME, AvoidanceReport::fingerprint()),
-        (LoopTiming::NAME, LoopTiming::fingerprint()),
-        (ParameterCommand::NAME, ParameterCommand::fingerprint()),
-        (ParameterState::NAME, ParameterState::fingerprint()),
-        (TrajectoryCommand::NAME, TrajectoryCommand::fingerprint()),
-        (IiwaCommand::NAME, IiwaCommand::fingerprint()),
-        (IiwaStatus::NAME, IiwaStatus::fingerprint()),
-    ]
+    struct Fp(Vec<(&'static str, u64)>);
+    impl Visit for Fp {
+        fn visit<T: LcmType + Default + Clone + PartialEq + std::fmt::Debug>(&mut self) {
+            self.0.push((T::NAME, T::fingerprint()));
+        }
+    }
+    let mut fp = Fp(Vec::new());
+    visit_all(&mut fp);
+    fp.0
 }
 
 #[test]
 fn every_fingerprint_equals_lcm_gens() {
     let theirs: Value = serde_json::from_str(&py_out(&["fingerprints"])).unwrap();
+    // The same types (lcm-gen ran on every file of lcmtypes/)…
+    let mut their_names: Vec<&str> = theirs.as_object().unwrap().keys().map(String::as_str).collect();
+    let mut our_names: Vec<&str> = fingerprints().iter().map(|(n, _)| *n).collect();
+    their_names.sort_unstable();
+    our_names.sort_unstable();
+    assert_eq!(our_names, their_names);
+    // …with the same fingerprints.
     for (name, ours) in fingerprints() {
         assert_eq!(theirs[name].as_u64(), Some(ours), "{name}");
     }
