@@ -107,8 +107,20 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
         Constraint::Min(6),
     ])
     .split(f.area());
+    let boxed = |lines: Vec<Line<'static>>, title: &'static str| {
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title))
+    };
+    f.render_widget(boxed(proximity_lines(s, now), " proximity "), rows[0]);
+    f.render_widget(boxed(pose_lines(s), " tool pose and arm angle "), rows[1]);
+    let mut avoidance = vec![avoidance_line(s), parameters_line(s)];
+    avoidance.extend(guard_line(s));
+    f.render_widget(boxed(avoidance, " avoidance "), rows[2]);
+    f.render_widget(boxed(vec![teleop_line(s, keys, now)], " teleop "), rows[3]);
+    f.render_widget(boxed(loop_lines(s), " loop · keys "), rows[4]);
+}
 
-    // Proximity and the light.
+/// Proximity and the light: the nearest obstacle, its points, each zone's.
+fn proximity_lines(s: &PanelState, now: f64) -> Vec<Line<'static>> {
     let mut lines = Vec::new();
     match &s.detection {
         None => lines.push(Line::styled("waiting for detection reports…", Style::new().fg(Color::DarkGray))),
@@ -159,12 +171,11 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
             lines.push(Line::raw(z));
         }
     }
-    f.render_widget(
-        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" proximity ")),
-        rows[0],
-    );
+    lines
+}
 
-    // Pose.
+/// The reference, commanded and achieved task coordinates.
+fn pose_lines(s: &PanelState) -> Vec<Line<'static>> {
     let mut lines = vec![Line::styled(
         format!(
             "{:<10}{:>7}{:>7}{:>7}{:>7}{:>7}{:>7}{:>7}",
@@ -177,14 +188,11 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
         lines.push(pose_line("commanded", &a.commanded));
         lines.push(pose_line("achieved", &a.achieved));
     }
-    f.render_widget(
-        Paragraph::new(lines)
-            .block(Block::default().borders(Borders::ALL).title(" tool pose and arm angle ")),
-        rows[1],
-    );
+    lines
+}
 
-    // Avoidance and parameters.
-    let mut lines = Vec::new();
+/// Whether avoidance is on and acting, and each zone's intrusion.
+fn avoidance_line(s: &PanelState) -> Line<'static> {
     let mut l = Vec::new();
     match &s.avoidance {
         Some((a, _)) => {
@@ -209,7 +217,11 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
         }
         None => l.push(Span::raw("avoidance: no report yet")),
     }
-    lines.push(Line::from(l));
+    Line::from(l)
+}
+
+/// The parameters in force.
+fn parameters_line(s: &PanelState) -> Line<'static> {
     match &s.parameters {
         Some((p, _)) => {
             let mut l = vec![Span::raw(format!(
@@ -222,43 +234,44 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
                 let bold = Style::new().fg(Color::Red).add_modifier(Modifier::BOLD);
                 l.push(Span::styled("   REMOTE AVOIDANCE-OFF ALLOWED", bold));
             }
-            lines.push(Line::from(l));
+            Line::from(l)
         }
-        None => lines.push(Line::raw("parameters: waiting for the bridge")),
+        None => Line::raw("parameters: waiting for the bridge"),
     }
-    if let Some((a, _)) = &s.avoidance {
-        let bold = Modifier::BOLD;
-        let floor = s.parameters.as_ref().map_or(0.0, |(p, _)| p.floor);
-        let l = if !a.guard_enabled {
-            vec![Span::styled("hard guard OFF", Style::new().fg(Color::Red).add_modifier(bold))]
-        } else {
-            let (c, w) = if a.guard_acting {
-                (Color::Red, "hard guard ACTING — step cut")
-            } else {
-                (Color::Green, "hard guard on")
-            };
-            vec![
-                Span::styled(w, Style::new().fg(c).add_modifier(bold)),
-                Span::raw(format!(
-                    "   floor {:.1} cm   margin {}   cut in {} cycles",
-                    floor * 100.0,
-                    if a.guard_margin >= 0.0 || a.guard_acting {
-                        format!("{:.1} cm", a.guard_margin * 100.0)
-                    } else {
-                        "—".to_owned()
-                    },
-                    a.guard_cycles
-                )),
-            ]
-        };
-        lines.push(Line::from(l));
-    }
-    f.render_widget(
-        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" avoidance ")),
-        rows[2],
-    );
+}
 
-    // Teleop.
+/// The hard guard: off, on, or cutting steps, its floor and margin.
+fn guard_line(s: &PanelState) -> Option<Line<'static>> {
+    let (a, _) = s.avoidance.as_ref()?;
+    let bold = Modifier::BOLD;
+    let floor = s.parameters.as_ref().map_or(0.0, |(p, _)| p.floor);
+    let l = if !a.guard_enabled {
+        vec![Span::styled("hard guard OFF", Style::new().fg(Color::Red).add_modifier(bold))]
+    } else {
+        let (c, w) = if a.guard_acting {
+            (Color::Red, "hard guard ACTING — step cut")
+        } else {
+            (Color::Green, "hard guard on")
+        };
+        vec![
+            Span::styled(w, Style::new().fg(c).add_modifier(bold)),
+            Span::raw(format!(
+                "   floor {:.1} cm   margin {}   cut in {} cycles",
+                floor * 100.0,
+                if a.guard_margin >= 0.0 || a.guard_acting {
+                    format!("{:.1} cm", a.guard_margin * 100.0)
+                } else {
+                    "—".to_owned()
+                },
+                a.guard_cycles
+            )),
+        ]
+    };
+    Some(Line::from(l))
+}
+
+/// The dead-man, the motion and speed, and any refusal.
+fn teleop_line(s: &PanelState, keys: &KeyTeleop, now: f64) -> Line<'static> {
     let motion = match keys.motion(now) {
         Some((axis, sign)) if keys.enabled => format!("{}{}", if sign > 0.0 { "+" } else { "−" }, AXES[axis]),
         _ => "none".to_owned(),
@@ -280,12 +293,11 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
     if let Some(r) = s.refusal.as_ref().or(s.notice.as_ref()) {
         l.push(Span::styled(format!("   {r}"), Style::new().fg(Color::Red)));
     }
-    f.render_widget(
-        Paragraph::new(Line::from(l)).block(Block::default().borders(Borders::ALL).title(" teleop ")),
-        rows[3],
-    );
+    Line::from(l)
+}
 
-    // Loop and keys.
+/// The loop's counts and the keys.
+fn loop_lines(s: &PanelState) -> Vec<Line<'static>> {
     let mut lines = Vec::new();
     if let Some((t, _)) = &s.timing {
         lines.push(Line::raw(format!(
@@ -305,10 +317,7 @@ pub fn render(f: &mut Frame<'_>, s: &PanelState, keys: &KeyTeleop, now: f64) {
     ] {
         lines.push(Line::styled(h, Style::new().fg(Color::DarkGray)));
     }
-    f.render_widget(
-        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" loop · keys ")),
-        rows[4],
-    );
+    lines
 }
 
 #[cfg(test)]

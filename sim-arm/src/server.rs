@@ -13,7 +13,8 @@ use controller::JointVector;
 use controller::model::ArmModel;
 use standoff_lcm::codec::LcmType;
 use standoff_lcm::datagram::DropCounts;
-use standoff_lcm::socket::{LcmSocket, Udp};
+use standoff_lcm::datagram::SendError;
+use standoff_lcm::socket::{LcmSocket, Received, Udp};
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::trust::{Source, SourceLock};
 use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
@@ -160,7 +161,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     // Statuses go out from a port of our own, which the bridge locks onto;
     // the receiver thread has the same sockets.
     let udp = Udp::open(&cfg.url)?;
-    let mut rx_socket = LcmSocket::new(udp.try_clone()?);
+    let rx_socket = LcmSocket::new(udp.try_clone()?);
     let mut socket = LcmSocket::new(udp);
     let inbox = Arc::new(Mutex::new(Inbox {
         queue: Queue::new(),
@@ -173,85 +174,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         ignored: 0,
         guard_violation: false,
     }));
-    let protocol = cfg.protocol;
-    let (q_min, q_max) = {
-        let m = JointVector::repeat(std::f64::consts::PI / 180.0);
-        (cfg.model.q_min + m, cfg.model.q_max - m)
-    };
-    let rx = {
-        let inbox = Arc::clone(&inbox);
-        let stop = Arc::clone(&stop);
-        let channel = cfg.command_channel.clone();
-        std::thread::Builder::new().name("sim-arm-rx".into()).spawn(move || {
-            let mut cmd = ServoCommand::default();
-            let mut iiwa = IiwaCommand::default();
-            let mut iiwa_count: i64 = 0;
-            // One bridge: the first whose command decodes; another only once
-            // it has been silent (a restarted bridge sends from a new port).
-            let mut lock = SourceLock::new(LOCK_SILENCE);
-            let epoch = std::time::Instant::now();
-            while !stop.load(Ordering::Relaxed) {
-                let msg = rx_socket.recv(Duration::from_millis(50));
-                let t = epoch.elapsed().as_secs_f64();
-                let mut ib = match inbox.lock() {
-                    Ok(g) => g,
-                    Err(p) => p.into_inner(),
-                };
-                let Some(m) = msg else {
-                    ib.drops = rx_socket.counts();
-                    continue;
-                };
-                let from = m.from;
-                if m.channel != channel {
-                    ib.other_channels += 1;
-                    continue;
-                }
-                if lock.check(from, t) == Source::Foreign {
-                    lock.foreign_seen(t);
-                    ib.foreign_commands += 1;
-                    continue;
-                }
-                let decoded = match protocol {
-                    Protocol::Standoff => cmd.decode_into(m.data).map(|()| true),
-                    // The driver's command as a position command: numbered
-                    // as received, clamped inside the limits as it does.
-                    Protocol::DrakeIiwa => iiwa.decode_into(m.data).map(|()| {
-                        if iiwa.utime == -1 {
-                            ib.ignored += 1;
-                            return false;
-                        }
-                        if t < IIWA_START_GUARD {
-                            ib.guard_violation = true;
-                        }
-                        iiwa_count += 1;
-                        cmd.sequence = iiwa_count;
-                        cmd.utime = iiwa.utime;
-                        cmd.mode = ServoCommand::MODE_POSITION;
-                        cmd.position.clear();
-                        cmd.position.extend(iiwa.joint_position.iter().enumerate().map(|(i, x)| {
-                            if i < controller::N_JOINTS { x.clamp(q_min[i], q_max[i]) } else { *x }
-                        }));
-                        true
-                    }),
-                };
-                match decoded {
-                    Ok(false) => {}
-                    // Swap buffers with the inbox: no allocation per command.
-                    Ok(true) => {
-                        if lock.peer().is_some_and(|p| p != from) {
-                            // A new bridge: its numbering starts over.
-                            ib.new_peer = true;
-                        }
-                        lock.accept(from, t);
-                        if ib.queue.push_swap(&mut cmd) {
-                            ib.overflowed += 1;
-                        }
-                    }
-                    Err(_) => ib.bad_messages += 1,
-                }
-            }
-        })?
-    };
+    let rx = spawn_receiver(&cfg, rx_socket, Arc::clone(&inbox), Arc::clone(&stop))?;
     if cfg.realtime {
         standoff_runtime::rt::apply(85, "sim-arm");
     }
@@ -259,70 +182,32 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);
     let mut pending = Queue::new();
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
-    let mut status = ServoStatus::default();
-    let mut iiwa_status = IiwaStatus::default();
-    let mut bytes = Vec::with_capacity(1024);
+    let mut out = StatusOut::default();
     let mut stats = Stats::default();
-    let mut seq: i64 = 0;
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
         // Simulated time is periods served: a stall of this thread pauses
         // arm and unit together (docs/servo-protocol.md says why).
         let (_, late) = pacer.wait();
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
-        // Never wait on the receiver: if it holds the inbox right now, the
-        // commands are picked up next period. Taking them is a buffer swap.
-        match inbox.try_lock() {
-            Ok(mut ib) => {
-                if ib.guard_violation {
-                    stop.store(true, Ordering::Relaxed);
-                    drop(ib);
-                    let _ = rx.join();
-                    anyhow::bail!(
-                        "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
-                    );
-                }
-                std::mem::swap(&mut ib.queue, &mut pending);
-                if std::mem::take(&mut ib.new_peer) {
-                    unit.new_peer();
-                }
-            }
-            Err(std::sync::TryLockError::Poisoned(p)) => {
-                std::mem::swap(&mut p.into_inner().queue, &mut pending)
-            }
-            Err(std::sync::TryLockError::WouldBlock) => {}
+        if take_commands(&inbox, &mut pending, &mut unit).is_err() {
+            stop.store(true, Ordering::Relaxed);
+            let _ = rx.join();
+            anyhow::bail!(
+                "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
+            );
         }
-        if let Some(s) = cfg.sweep {
-            let t = stats.cycles as f64 * dt;
-            let mut sp = cfg.q0;
-            sp[s.joint] += s.amplitude * (std::f64::consts::TAU * t / s.period).sin();
-            let c = ServoCommand {
-                sequence: seq,
-                mode: ServoCommand::MODE_POSITION,
-                position: sp.iter().copied().collect(),
-                ..Default::default()
-            };
-            let _ = unit.command(&c, dt);
-        } else {
-            for c in &pending.slots[..pending.len] {
-                let _ = unit.command(c, dt);
+        match cfg.sweep {
+            Some(s) => sweep(&cfg, &mut unit, s, stats.cycles as f64 * dt, out.seq, dt),
+            None => {
+                for c in &pending.slots[..pending.len] {
+                    let _ = unit.command(c, dt);
+                }
             }
         }
         pending.len = 0;
         unit.step(dt);
-        bytes.clear();
-        match cfg.protocol {
-            Protocol::Standoff => {
-                unit.status(utime(), seq, &mut status);
-                status.encode(&mut bytes);
-            }
-            Protocol::DrakeIiwa => {
-                iiwa_status_into(&unit, utime(), &mut iiwa_status);
-                iiwa_status.encode(&mut bytes);
-            }
-        }
-        seq += 1;
-        if socket.publish(&cfg.status_channel, &bytes).is_err() {
+        if out.publish(&cfg, &unit, &mut socket).is_err() {
             stats.send_errors += 1;
         }
         stats.cycles += 1;
@@ -347,6 +232,184 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.ignored_commands = ib.ignored;
     stats.send_errors += socket.send_errors;
     Ok(stats)
+}
+
+/// The iiwa driver's start guard was violated: the run aborts.
+#[derive(Debug)]
+struct GuardViolated;
+
+/// The commands received since the last period (a buffer swap; never
+/// waiting on the receiver: if it holds the inbox right now, the commands
+/// are picked up next period).
+fn take_commands(inbox: &Mutex<Inbox>, pending: &mut Queue, unit: &mut ArmUnit) -> Result<(), GuardViolated> {
+    match inbox.try_lock() {
+        Ok(mut ib) => {
+            if ib.guard_violation {
+                return Err(GuardViolated);
+            }
+            std::mem::swap(&mut ib.queue, pending);
+            if std::mem::take(&mut ib.new_peer) {
+                unit.new_peer();
+            }
+        }
+        Err(std::sync::TryLockError::Poisoned(p)) => std::mem::swap(&mut p.into_inner().queue, pending),
+        Err(std::sync::TryLockError::WouldBlock) => {}
+    }
+    Ok(())
+}
+
+/// The scripted motion's setpoint at time `t` (commands are ignored).
+fn sweep(cfg: &Config, unit: &mut ArmUnit, s: Sweep, t: f64, seq: i64, dt: f64) {
+    let mut sp = cfg.q0;
+    sp[s.joint] += s.amplitude * (std::f64::consts::TAU * t / s.period).sin();
+    let c = ServoCommand {
+        sequence: seq,
+        mode: ServoCommand::MODE_POSITION,
+        position: sp.iter().copied().collect(),
+        ..Default::default()
+    };
+    let _ = unit.command(&c, dt);
+}
+
+/// The status message, its buffers reused, and its sequence number.
+#[derive(Default)]
+struct StatusOut {
+    status: ServoStatus,
+    iiwa: IiwaStatus,
+    bytes: Vec<u8>,
+    seq: i64,
+}
+
+impl StatusOut {
+    /// Publish the unit's status in the configured protocol.
+    fn publish(&mut self, cfg: &Config, unit: &ArmUnit, socket: &mut LcmSocket) -> Result<(), SendError> {
+        self.bytes.clear();
+        match cfg.protocol {
+            Protocol::Standoff => {
+                unit.status(utime(), self.seq, &mut self.status);
+                self.status.encode(&mut self.bytes);
+            }
+            Protocol::DrakeIiwa => {
+                iiwa_status_into(unit, utime(), &mut self.iiwa);
+                self.iiwa.encode(&mut self.bytes);
+            }
+        }
+        self.seq += 1;
+        socket.publish(&cfg.status_channel, &self.bytes).map(|_| ())
+    }
+}
+
+/// The receiver thread: commands from one bridge, decoded into the inbox.
+fn spawn_receiver(
+    cfg: &Config,
+    mut socket: LcmSocket,
+    inbox: Arc<Mutex<Inbox>>,
+    stop: Arc<AtomicBool>,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    let m = JointVector::repeat(std::f64::consts::PI / 180.0);
+    let mut rx = Receiver {
+        protocol: cfg.protocol,
+        channel: cfg.command_channel.clone(),
+        q_min: cfg.model.q_min + m,
+        q_max: cfg.model.q_max - m,
+        cmd: ServoCommand::default(),
+        iiwa: IiwaCommand::default(),
+        iiwa_count: 0,
+        // One bridge: the first whose command decodes; another only once
+        // it has been silent (a restarted bridge sends from a new port).
+        lock: SourceLock::new(LOCK_SILENCE),
+    };
+    std::thread::Builder::new().name("sim-arm-rx".into()).spawn(move || {
+        let epoch = std::time::Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            let msg = socket.recv(Duration::from_millis(50));
+            let t = epoch.elapsed().as_secs_f64();
+            let mut ib = match inbox.lock() {
+                Ok(g) => g,
+                Err(p) => p.into_inner(),
+            };
+            match msg {
+                Some(m) => rx.take(&m, t, &mut ib),
+                None => ib.drops = socket.counts(),
+            }
+        }
+    })
+}
+
+/// The receiver's decode buffers and its lock on one bridge.
+struct Receiver {
+    protocol: Protocol,
+    channel: String,
+    /// The limits less 1°, where the iiwa driver clamps its commands.
+    q_min: JointVector,
+    q_max: JointVector,
+    cmd: ServoCommand,
+    iiwa: IiwaCommand,
+    /// iiwa commands taken (their numbering).
+    iiwa_count: i64,
+    lock: SourceLock,
+}
+
+impl Receiver {
+    /// One message received at `t` (s since the receiver started).
+    fn take(&mut self, m: &Received<'_>, t: f64, ib: &mut Inbox) {
+        let from = m.from;
+        if m.channel != self.channel {
+            ib.other_channels += 1;
+            return;
+        }
+        if self.lock.check(from, t) == Source::Foreign {
+            self.lock.foreign_seen(t);
+            ib.foreign_commands += 1;
+            return;
+        }
+        let decoded = match self.protocol {
+            Protocol::Standoff => self.cmd.decode_into(m.data).map(|()| true),
+            Protocol::DrakeIiwa => self.iiwa.decode_into(m.data).map(|()| self.iiwa_as_command(t, ib)),
+        };
+        match decoded {
+            Ok(false) => {}
+            // Swap buffers with the inbox: no allocation per command.
+            Ok(true) => {
+                if self.lock.peer().is_some_and(|p| p != from) {
+                    // A new bridge: its numbering starts over.
+                    ib.new_peer = true;
+                }
+                self.lock.accept(from, t);
+                if ib.queue.push_swap(&mut self.cmd) {
+                    ib.overflowed += 1;
+                }
+            }
+            Err(_) => ib.bad_messages += 1,
+        }
+    }
+
+    /// The driver's command as a position command: numbered as received,
+    /// clamped inside the limits as it does; `false` if it is to be ignored.
+    fn iiwa_as_command(&mut self, t: f64, ib: &mut Inbox) -> bool {
+        if self.iiwa.utime == -1 {
+            ib.ignored += 1;
+            return false;
+        }
+        if t < IIWA_START_GUARD {
+            ib.guard_violation = true;
+        }
+        self.iiwa_count += 1;
+        let (lo, hi) = (self.q_min, self.q_max);
+        let c = &mut self.cmd;
+        c.sequence = self.iiwa_count;
+        c.utime = self.iiwa.utime;
+        c.mode = ServoCommand::MODE_POSITION;
+        c.position.clear();
+        c.position.extend(
+            self.iiwa
+                .joint_position
+                .iter()
+                .enumerate()
+                .map(|(i, x)| if i < controller::N_JOINTS { x.clamp(lo[i], hi[i]) } else { *x }),
+        );
+        true
+    }
 }
 
 /// The iiwa driver's status of the unit: measured and commanded positions,

@@ -232,128 +232,43 @@ impl Avoidance {
         pose: &ArmPoints,
         reference: &TaskTarget,
     ) -> Option<TaskTarget> {
-        let lp = self.params.loops;
-        let g = self.params.gains;
         let on = self.params.enabled && dt > 0.0 && dt.is_finite();
-        let ones = Vec3::repeat(1.0);
-        let d_r = self.params.stand_off;
-        let min_lever = self.params.min_lever;
         for (zi, zone) in Zone::ALL.into_iter().enumerate() {
             let prox = if on { zones.get(zone).copied() } else { None };
-            let state = &mut self.zones[zi];
-            let st = &mut self.status.zones[zi];
+            let (state, st) = (&mut self.zones[zi], &mut self.status.zones[zi]);
             st.present = prox.is_some();
             st.held = false;
             // The target output of this zone, before the rate limit; `None` = hold.
-            let target: Option<(Vec3, f64)> = match prox {
-                None => {
-                    // Clear (or avoidance off): decay and ramp the output to zero.
-                    let clear_dt = if dt > 0.0 && dt.is_finite() { dt } else { 0.0 };
-                    state.lp.integral *= (-clear_dt / lp.reset_tau).exp();
-                    state.lp.k = 0.0;
-                    state.lp.e = f64::NEG_INFINITY;
-                    state.lp.force = 0.0;
-                    st.intrusion = f64::NEG_INFINITY;
-                    st.gain = 0.0;
-                    st.spring = 0.0;
-                    st.damper = 0.0;
-                    st.force = 0.0;
-                    Some((Vec3::zeros(), lp.rate_limit))
-                }
+            let target = match prox {
+                None => Some(clear(state, st, dt, &self.params.loops)),
                 Some(p) => {
-                    let e = d_r.unwrap_or(p.stand_off) - p.distance;
-                    let qp = p.q - p.p;
-                    let ok = e.is_finite() && finite3(&p.p) && finite3(&p.q) && finite3(&pose.t);
-                    if !ok {
+                    let e = self.params.stand_off.unwrap_or(p.stand_off) - p.distance;
+                    let finite = e.is_finite() && finite3(&p.p) && finite3(&p.q) && finite3(&pose.t);
+                    let z = ZoneInput { dt, e, p: &p, pose, params: &self.params };
+                    if !finite {
                         None
                     } else {
-                        let n = qp.norm();
-                        let dir = if n > 0.0 { qp / n } else { Vec3::zeros() };
                         match zone {
-                            Zone::ToolTip => {
-                                let (kp, ki, kk) = (sub3(&g.kp, 0), sub3(&g.ki, 0), sub3(&g.k, 0));
-                                state.lp.update(dt, e, &dir, &kp, &ki, ki.amax(), &lp).map(|o| {
-                                    let spring = kk.component_mul(&o.spring);
-                                    let damper = kk.component_mul(&o.damper);
-                                    st.spring = spring.dot(&dir);
-                                    st.damper = damper.dot(&dir);
-                                    (spring + damper, lp.rate_limit)
-                                })
-                            }
-                            Zone::Wrist => {
-                                let r = p.q - pose.t;
-                                let rn = r.norm();
-                                if rn < min_lever {
-                                    None
-                                } else {
-                                    let (kp, ki, kk) = (sub3(&g.kp, 3), sub3(&g.ki, 3), sub3(&g.k, 3));
-                                    // The cap is on Q's displacement, as for the tool tip.
-                                    state.lp.update(dt, e, &dir, &ones, &ones, ki.amax(), &lp).map(|o| {
-                                        let lever = r / (rn * rn);
-                                        let spring =
-                                            kk.component_mul(&ki.component_mul(&lever.cross(&o.spring)));
-                                        let damper =
-                                            kk.component_mul(&kp.component_mul(&lever.cross(&o.damper)));
-                                        // As displacements of Q along e⃗: |R_f|·r.
-                                        st.spring = spring.norm() * rn;
-                                        st.damper = damper.norm() * rn;
-                                        (spring + damper, lp.rate_limit / rn)
-                                    })
-                                }
-                            }
-                            Zone::Elbow => {
-                                let (s, w) = (pose.s, pose.w);
-                                let sw = w - s;
-                                let swn = sw.norm();
-                                let u = if swn > 0.0 { sw / swn } else { Vec3::zeros() };
-                                let h = s + u * (p.q - s).dot(&u);
-                                let qh = p.q - h;
-                                let r = qh.norm();
-                                if r < min_lever || swn == 0.0 {
-                                    None
-                                } else {
-                                    let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
-                                    let d = Vec3::new(sign, 0.0, 0.0);
-                                    let one = Vec3::new(1.0, 0.0, 0.0);
-                                    state.lp.update(dt, e, &d, &one, &one, g.ki[6], &lp).map(|o| {
-                                        let spring = g.k[6] * g.ki[6] * o.spring.x;
-                                        let damper = g.k[6] * g.kp[6] * o.damper.x;
-                                        st.spring = spring;
-                                        st.damper = damper;
-                                        (Vec3::new((spring + damper) / r, 0.0, 0.0), lp.rate_limit / r)
-                                    })
-                                }
-                            }
+                            Zone::ToolTip => tool_tip(state, st, &z),
+                            Zone::Wrist => wrist(state, st, &z),
+                            Zone::Elbow => elbow(state, st, &z),
                         }
                     }
                 }
             };
             match target {
                 Some((t, limit)) => {
-                    let mut t = t;
-                    // Cap the perturbation's size (position: m; rotations: rad ≈ m/lever).
-                    let n = t.norm();
-                    let cap = if zi == 0 { lp.max_perturbation } else { std::f64::consts::FRAC_PI_2 };
-                    if n > cap {
-                        t *= cap / n;
-                    }
-                    let limit = if prox.is_none() && zi > 0 {
-                        // Ramping a rotation to zero with no lever arm at hand:
-                        // the rate limit over a 10 cm lever.
-                        lp.rate_limit / 0.1
-                    } else {
-                        limit
-                    };
-                    state.out = pi::rate_limit(&state.out, &t, limit);
-                    if let Some(_p) = prox {
-                        st.intrusion = state.lp.e;
-                        st.gain = state.lp.k;
-                        st.force = state.lp.force;
-                    }
+                    apply(state, st, zi, prox.is_some(), t, limit, &self.params.loops);
                 }
                 None => st.held = true,
             }
         }
+        self.compose(reference)
+    }
+
+    /// The zones' outputs applied to `reference` (docs/method.md §3–5):
+    /// position, rotation about T, arm angle.
+    fn compose(&mut self, reference: &TaskTarget) -> Option<TaskTarget> {
         let pert = Perturbation {
             position: self.zones[0].out,
             rotation: self.zones[1].out,
@@ -375,5 +290,141 @@ impl Avoidance {
             self.status.reference_held = true;
             self.last_command
         }
+    }
+}
+
+/// What one zone's update reads.
+struct ZoneInput<'a> {
+    dt: f64,
+    /// The intrusion e = d_r − d_m (m).
+    e: f64,
+    p: &'a crate::detection::Proximity,
+    pose: &'a ArmPoints,
+    params: &'a AvoidanceParams,
+}
+
+impl ZoneInput<'_> {
+    /// The unit direction P → Q (zero when they coincide), and Q − P.
+    fn direction(&self) -> (Vec3, Vec3) {
+        let qp = self.p.q - self.p.p;
+        let n = qp.norm();
+        (if n > 0.0 { qp / n } else { Vec3::zeros() }, qp)
+    }
+}
+
+/// A zone with nothing near (or avoidance off): the integral decays, the
+/// output ramps to zero at the rate limit.
+fn clear(state: &mut ZoneState, st: &mut ZoneStatus, dt: f64, lp: &LoopParams) -> (Vec3, f64) {
+    let clear_dt = if dt > 0.0 && dt.is_finite() { dt } else { 0.0 };
+    state.lp.integral *= (-clear_dt / lp.reset_tau).exp();
+    state.lp.k = 0.0;
+    state.lp.e = f64::NEG_INFINITY;
+    state.lp.force = 0.0;
+    st.intrusion = f64::NEG_INFINITY;
+    st.gain = 0.0;
+    st.spring = 0.0;
+    st.damper = 0.0;
+    st.force = 0.0;
+    (Vec3::zeros(), lp.rate_limit)
+}
+
+/// The tool-tip zone (eq. 1–3): the position perturbation
+/// x⃗_f = K·k(e)·(K_p ė⃗ + K_i ∫e⃗) along P → Q, and its rate limit (m/s).
+fn tool_tip(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Option<(Vec3, f64)> {
+    let (g, lp) = (&z.params.gains, &z.params.loops);
+    let (dir, _) = z.direction();
+    let (kp, ki, kk) = (sub3(&g.kp, 0), sub3(&g.ki, 0), sub3(&g.k, 0));
+    state.lp.update(z.dt, z.e, &dir, &kp, &ki, ki.amax(), lp).map(|o| {
+        let spring = kk.component_mul(&o.spring);
+        let damper = kk.component_mul(&o.damper);
+        st.spring = spring.dot(&dir);
+        st.damper = damper.dot(&dir);
+        (spring + damper, lp.rate_limit)
+    })
+}
+
+/// The wrist zone (eq. 4–9, eq. 7 corrected): the rotation vector
+/// R⃗_f = (r⃗/r²) × Q⃗_f about the tool tip T, r⃗ = Q − T; its rate limit is
+/// the position rate limit over the lever r (rad/s). Held with no lever.
+fn wrist(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Option<(Vec3, f64)> {
+    let (g, lp) = (&z.params.gains, &z.params.loops);
+    let (dir, _) = z.direction();
+    let r = z.p.q - z.pose.t;
+    let rn = r.norm();
+    if rn < z.params.min_lever {
+        return None;
+    }
+    let (kp, ki, kk) = (sub3(&g.kp, 3), sub3(&g.ki, 3), sub3(&g.k, 3));
+    let ones = Vec3::repeat(1.0);
+    // The cap is on Q's displacement, as for the tool tip.
+    state.lp.update(z.dt, z.e, &dir, &ones, &ones, ki.amax(), lp).map(|o| {
+        let lever = r / (rn * rn);
+        let spring = kk.component_mul(&ki.component_mul(&lever.cross(&o.spring)));
+        let damper = kk.component_mul(&kp.component_mul(&lever.cross(&o.damper)));
+        // As displacements of Q along e⃗: |R_f|·r.
+        st.spring = spring.norm() * rn;
+        st.damper = damper.norm() * rn;
+        (spring + damper, lp.rate_limit / rn)
+    })
+}
+
+/// The elbow zone (eq. 10–13): the arm-angle perturbation
+/// φ_f = (k/r)(k_p ė_m + k_i ∫e_m), r the distance of Q from the S–W
+/// line, e_m signed so that positive φ moves Q away from P
+/// (docs/method.md §5). Held with no lever or a degenerate S–W.
+fn elbow(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Option<(Vec3, f64)> {
+    let (g, lp) = (&z.params.gains, &z.params.loops);
+    let (_, qp) = z.direction();
+    let (s, w) = (z.pose.s, z.pose.w);
+    let sw = w - s;
+    let swn = sw.norm();
+    let u = if swn > 0.0 { sw / swn } else { Vec3::zeros() };
+    let h = s + u * (z.p.q - s).dot(&u);
+    let qh = z.p.q - h;
+    let r = qh.norm();
+    if r < z.params.min_lever || swn == 0.0 {
+        return None;
+    }
+    let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
+    let d = Vec3::new(sign, 0.0, 0.0);
+    let one = Vec3::new(1.0, 0.0, 0.0);
+    state.lp.update(z.dt, z.e, &d, &one, &one, g.ki[6], lp).map(|o| {
+        let spring = g.k[6] * g.ki[6] * o.spring.x;
+        let damper = g.k[6] * g.kp[6] * o.damper.x;
+        st.spring = spring;
+        st.damper = damper;
+        (Vec3::new((spring + damper) / r, 0.0, 0.0), lp.rate_limit / r)
+    })
+}
+
+/// Move zone `zi`'s output toward `t` (capped in size) at most `limit` per
+/// second, and report its loop's state if an obstacle is near.
+fn apply(
+    state: &mut ZoneState,
+    st: &mut ZoneStatus,
+    zi: usize,
+    near: bool,
+    mut t: Vec3,
+    limit: f64,
+    lp: &LoopParams,
+) {
+    // Cap the perturbation's size (position: m; rotations: rad ≈ m/lever).
+    let n = t.norm();
+    let cap = if zi == 0 { lp.max_perturbation } else { std::f64::consts::FRAC_PI_2 };
+    if n > cap {
+        t *= cap / n;
+    }
+    let limit = if !near && zi > 0 {
+        // Ramping a rotation to zero with no lever arm at hand: the rate
+        // limit over a 10 cm lever.
+        lp.rate_limit / 0.1
+    } else {
+        limit
+    };
+    state.out = pi::rate_limit(&state.out, &t, limit);
+    if near {
+        st.intrusion = state.lp.e;
+        st.gain = state.lp.k;
+        st.force = state.lp.force;
     }
 }

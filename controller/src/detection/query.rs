@@ -162,104 +162,24 @@ impl Detector {
         report.within.clear();
         report.rejected_sensors = 0;
         let a = &db.arms[arm];
-        let t = a.pose.t;
-        let threshold = db.threshold;
         let Some(lists) = db.lists.get(arm) else { return &self.report };
         let caps = a.pose.capsules(&a.model);
         let portions = portions(&caps, db.tool_zone);
         for &(f, mask) in &lists.features {
             let feat = &db.features[f as usize];
-            // Per zone, this feature's nearest approach to that zone's part
-            // of the arm: (d_m, pair, segment, extra radius).
-            let mut best: [Option<(f64, Closest, usize, f64)>; 3] = [None; 3];
-            for (k, seg, zone) in portions.iter().flatten() {
-                let (k, zi) = (*k, *zone as usize);
-                if mask & (1 << k) == 0 {
-                    continue;
-                }
-                // Only an answer nearer than the best so far can matter: for
-                // this zone under the portion rule, for any zone under the
-                // paper's.
-                let so_far = match db.zone_rule {
-                    ZoneRule::Portions => best[zi].map(|b| b.0),
-                    ZoneRule::NearestPoint => best.iter().flatten().map(|b| b.0).reduce(f64::min),
-                };
-                let limit = so_far.map_or(threshold, |b| b.min(threshold));
-                let Some((c, extra)) = nearest(
-                    db,
-                    db.face_method,
-                    &feat.shape,
-                    seg,
-                    caps[k].radius,
-                    limit,
-                    &feat.center,
-                    feat.radius,
-                    None,
-                ) else {
-                    continue;
-                };
-                let d = c.distance - caps[k].radius - extra;
-                if best[zi].is_none_or(|b| d < b.0) {
-                    best[zi] = Some((d, c, k, extra));
-                }
-            }
+            let mut best = nearest_per_zone(db, feat, mask, &caps, &portions);
             if db.zone_rule == ZoneRule::NearestPoint {
-                // The paper's rule: the feature belongs to the zone of its nearest point only.
-                let mut nearest_zone = None;
-                for (zi, b) in best.iter().enumerate() {
-                    if let Some(b) = b
-                        && nearest_zone.is_none_or(|(_, d)| b.0 < d)
-                    {
-                        nearest_zone = Some((zi, b.0));
-                    }
-                }
-                for (zi, b) in best.iter_mut().enumerate() {
-                    if nearest_zone.is_none_or(|(z, _)| z != zi) {
-                        *b = None;
-                    }
-                }
+                keep_nearest_zone(&mut best);
             }
-            let obj = &db.objects[feat.object];
             for (zi, b) in best.iter().enumerate() {
-                let Some((d, c, k, extra)) = *b else { continue };
-                if !(d <= threshold) {
+                let Some(b) = *b else { continue };
+                if !(b.0 <= db.threshold) {
                     continue;
                 }
-                let segment = Segment::ALL[k];
-                // P on the obstacle's surface: move out by the obstacle's own radius.
-                let mut p = c.on_obstacle;
-                if extra > 0.0 {
-                    let dir = c.on_segment - c.on_obstacle;
-                    let n = dir.norm();
-                    if n > 0.0 {
-                        p += dir * (extra.min(n) / n);
-                    }
-                }
-                let category = match obj.arm {
-                    Some(x) if x == arm => Category::SelfCollision,
-                    _ => obj.category,
-                };
-                // Where Q lies along the whole segment (a portion's own parameter differs).
-                let (a0, b0) = (caps[k].a, caps[k].b);
-                let ab = b0 - a0;
-                let len2 = ab.norm_squared();
-                let s = if len2 > 0.0 { ((c.on_segment - a0).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
-                let prox = Proximity {
-                    object: feat.object,
-                    feature: f as usize,
-                    category,
-                    segment,
-                    s,
-                    distance: d,
-                    p,
-                    q: c.on_segment,
-                    link_radius: caps[k].radius,
-                    stand_off: obj.stand_off,
-                    zone: Zone::ALL[zi],
-                };
+                let prox = proximity_of(db, arm, f as usize, &caps, Zone::ALL[zi], b);
                 report.zones.offer(prox);
                 let slot = &mut self.per_object[feat.object];
-                if slot.is_none_or(|b| d < b.distance) {
+                if slot.is_none_or(|s| prox.distance < s.distance) {
                     *slot = Some(prox);
                 }
             }
@@ -267,45 +187,167 @@ impl Detector {
         for p in self.per_object.iter().flatten() {
             report.within.push(*p);
         }
-        for (i, r) in sensors.iter().enumerate() {
-            let ok = r.distance.is_finite()
-                && r.s.is_finite()
-                && (0.0..=1.0).contains(&r.s)
-                && r.stand_off.is_finite()
-                && r.direction.iter().all(|x| x.is_finite())
-                && (r.direction.norm() - 1.0).abs() < 1e-6;
-            if !ok || report.within.len() == report.within.capacity() {
-                report.rejected_sensors += 1;
-                continue;
-            }
-            if !(r.distance <= threshold) {
-                continue;
-            }
-            let k = Segment::ALL.iter().position(|s| *s == r.segment).unwrap_or(0);
-            let cap = &caps[k];
-            let q = cap.a + (cap.b - cap.a) * r.s;
-            let zone = match r.segment {
-                Segment::Tool if (q - t).norm() <= db.tool_zone => Zone::ToolTip,
-                Segment::Tool => Zone::Wrist,
-                _ => Zone::Elbow,
-            };
-            let prox = Proximity {
-                object: usize::MAX,
-                feature: i,
-                category: Category::Sensor,
-                segment: r.segment,
-                s: r.s,
-                distance: r.distance,
-                p: q - r.direction * (r.distance + cap.radius),
-                q,
-                link_radius: cap.radius,
-                stand_off: r.stand_off,
-                zone,
-            };
-            report.zones.offer(prox);
-            report.within.push(prox);
-        }
+        add_sensors(report, sensors, &caps, a.pose.t, db);
         &self.report
+    }
+}
+
+/// One feature's nearest approach to one zone's part of the arm:
+/// (d_m, the closest pair, capsule index, the feature's extra radius).
+type Best = (f64, Closest, usize, f64);
+
+/// Per zone, feature `feat`'s nearest approach to the zone's part of the
+/// arm (only the capsules in `mask`; docs/method.md §2).
+fn nearest_per_zone(
+    db: &Database,
+    feat: &super::Feature,
+    mask: u8,
+    caps: &[crate::kinematics::Capsule; 3],
+    portions: &[Option<(usize, LineSegment, Zone)>; 4],
+) -> [Option<Best>; 3] {
+    let mut best: [Option<Best>; 3] = [None; 3];
+    for (k, seg, zone) in portions.iter().flatten() {
+        let (k, zi) = (*k, *zone as usize);
+        if mask & (1 << k) == 0 {
+            continue;
+        }
+        // Only an answer nearer than the best so far can matter: for this
+        // zone under the portion rule, for any zone under the paper's.
+        let so_far = match db.zone_rule {
+            ZoneRule::Portions => best[zi].map(|b| b.0),
+            ZoneRule::NearestPoint => best.iter().flatten().map(|b| b.0).reduce(f64::min),
+        };
+        let limit = so_far.map_or(db.threshold, |b| b.min(db.threshold));
+        let Some((c, extra)) = nearest(
+            db,
+            db.face_method,
+            &feat.shape,
+            seg,
+            caps[k].radius,
+            limit,
+            &feat.center,
+            feat.radius,
+            None,
+        ) else {
+            continue;
+        };
+        let d = c.distance - caps[k].radius - extra;
+        if best[zi].is_none_or(|b| d < b.0) {
+            best[zi] = Some((d, c, k, extra));
+        }
+    }
+    best
+}
+
+/// The paper's rule: a feature belongs to the zone of its nearest point only.
+fn keep_nearest_zone(best: &mut [Option<Best>; 3]) {
+    let mut nearest_zone = None;
+    for (zi, b) in best.iter().enumerate() {
+        if let Some(b) = b
+            && nearest_zone.is_none_or(|(_, d)| b.0 < d)
+        {
+            nearest_zone = Some((zi, b.0));
+        }
+    }
+    for (zi, b) in best.iter_mut().enumerate() {
+        if nearest_zone.is_none_or(|(z, _)| z != zi) {
+            *b = None;
+        }
+    }
+}
+
+/// The proximity of feature `f` to arm `arm` in `zone`: P on the
+/// obstacle's surface, Q on the link's centre line, s along the link.
+fn proximity_of(
+    db: &Database,
+    arm: usize,
+    f: usize,
+    caps: &[crate::kinematics::Capsule; 3],
+    zone: Zone,
+    (d, c, k, extra): Best,
+) -> Proximity {
+    let feat = &db.features[f];
+    let obj = &db.objects[feat.object];
+    // P on the obstacle's surface: move out by the obstacle's own radius.
+    let mut p = c.on_obstacle;
+    if extra > 0.0 {
+        let dir = c.on_segment - c.on_obstacle;
+        let n = dir.norm();
+        if n > 0.0 {
+            p += dir * (extra.min(n) / n);
+        }
+    }
+    let category = match obj.arm {
+        Some(x) if x == arm => Category::SelfCollision,
+        _ => obj.category,
+    };
+    // Where Q lies along the whole segment (a portion's own parameter differs).
+    let (a0, b0) = (caps[k].a, caps[k].b);
+    let ab = b0 - a0;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 { ((c.on_segment - a0).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    Proximity {
+        object: feat.object,
+        feature: f,
+        category,
+        segment: Segment::ALL[k],
+        s,
+        distance: d,
+        p,
+        q: c.on_segment,
+        link_radius: caps[k].radius,
+        stand_off: obj.stand_off,
+        zone,
+    }
+}
+
+/// External sensor readings into the report: checked (a bad one is
+/// counted and left out), placed on their segment, zoned like the arm's
+/// points (tool tip within D of T).
+fn add_sensors(
+    report: &mut DetectionReport,
+    sensors: &[SensorReading],
+    caps: &[crate::kinematics::Capsule; 3],
+    t: Vec3,
+    db: &Database,
+) {
+    for (i, r) in sensors.iter().enumerate() {
+        let ok = r.distance.is_finite()
+            && r.s.is_finite()
+            && (0.0..=1.0).contains(&r.s)
+            && r.stand_off.is_finite()
+            && r.direction.iter().all(|x| x.is_finite())
+            && (r.direction.norm() - 1.0).abs() < 1e-6;
+        if !ok || report.within.len() == report.within.capacity() {
+            report.rejected_sensors += 1;
+            continue;
+        }
+        if !(r.distance <= db.threshold) {
+            continue;
+        }
+        let k = Segment::ALL.iter().position(|s| *s == r.segment).unwrap_or(0);
+        let cap = &caps[k];
+        let q = cap.a + (cap.b - cap.a) * r.s;
+        let zone = match r.segment {
+            Segment::Tool if (q - t).norm() <= db.tool_zone => Zone::ToolTip,
+            Segment::Tool => Zone::Wrist,
+            _ => Zone::Elbow,
+        };
+        let prox = Proximity {
+            object: usize::MAX,
+            feature: i,
+            category: Category::Sensor,
+            segment: r.segment,
+            s: r.s,
+            distance: r.distance,
+            p: q - r.direction * (r.distance + cap.radius),
+            q,
+            link_radius: cap.radius,
+            stand_off: r.stand_off,
+            zone,
+        };
+        report.zones.offer(prox);
+        report.within.push(prox);
     }
 }
 
