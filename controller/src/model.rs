@@ -301,145 +301,15 @@ impl Builder<'_> {
         if raw.home.len() != N_JOINTS {
             return Err(self.err("home", format!("expected {N_JOINTS} values, found {}", raw.home.len())));
         }
-        let lu = raw.length_unit.to_m();
-        let au = raw.angle_unit.to_rad();
-
-        // Zero-configuration joint axes and points, base frame, metres.
-        let mut axes = [Vec3::zeros(); N_JOINTS];
-        let mut points = [Vec3::zeros(); N_JOINTS];
-        let tool_offset = self.vec3("tool.offset", raw.tool.offset)? * lu;
-        let tool_rpy = self.vec3("tool.rpy", raw.tool.rpy)? * au;
-        let tool_rot = so3::from_rpy(tool_rpy.x, tool_rpy.y, tool_rpy.z);
-        let tool_home: Isometry3<f64>;
-        match raw.convention {
-            Convention::Poe => {
-                let mut at = Vec3::zeros();
-                for (i, j) in raw.joint.iter().enumerate() {
-                    let name = format!("joint[{}]", i + 1);
-                    let Some(axis) = j.axis else {
-                        return Err(
-                            self.err(format!("{name}.axis"), "missing (required by convention `poe`)")
-                        );
-                    };
-                    let axis = self.vec3(&format!("{name}.axis"), axis)?;
-                    let n = axis.norm();
-                    if (n - 1.0).abs() > 1e-9 {
-                        return Err(
-                            self.err(format!("{name}.axis"), format!("must be a unit vector, has norm {n}"))
-                        );
-                    }
-                    let off = self.vec3(
-                        &format!("{name}.offset"),
-                        j.offset.ok_or_else(|| {
-                            self.err(format!("{name}.offset"), "missing (required by convention `poe`)")
-                        })?,
-                    )?;
-                    at += off * lu;
-                    axes[i] = axis;
-                    points[i] = at;
-                }
-                tool_home = isometry(&tool_rot, &(at + tool_offset));
-            }
-            Convention::Dh | Convention::Mdh => {
-                // Chain the DH transforms at q = 0 to find each joint's axis.
-                let mut frame = Isometry3::identity();
-                for (i, j) in raw.joint.iter().enumerate() {
-                    if j.axis.is_some() || j.offset.is_some() {
-                        return Err(self.err(
-                            format!("joint[{}]", i + 1),
-                            "`axis`/`offset` belong to convention `poe`; DH joints take a, d, alpha, theta",
-                        ));
-                    }
-                    let a = self.joint_field(i, "a", j.a)? * lu;
-                    let d = self.joint_field(i, "d", j.d)? * lu;
-                    let alpha = self.joint_field(i, "alpha", j.alpha)? * au;
-                    let theta = self.finite(&format!("joint[{}].theta", i + 1), j.theta)? * au;
-                    let rz = |t: f64| rot(&so3::rodrigues(&Vec3::z(), t));
-                    let rx = |t: f64| rot(&so3::rodrigues(&Vec3::x(), t));
-                    let tz = |t: f64| trans(&Vec3::new(0.0, 0.0, t));
-                    let tx = |t: f64| trans(&Vec3::new(t, 0.0, 0.0));
-                    if raw.convention == Convention::Dh {
-                        // Standard DH: joint i turns about z_{i−1};
-                        // T_i = Rz(θ)·Tz(d)·Tx(a)·Rx(α).
-                        axes[i] = frame.rotation * Vec3::z();
-                        points[i] = frame.translation.vector;
-                        frame = frame * rz(theta) * tz(d) * tx(a) * rx(alpha);
-                    } else {
-                        // Modified DH (Craig): T_i = Rx(α_{i−1})·Tx(a_{i−1})·Rz(θ)·Tz(d);
-                        // joint i turns about z_i.
-                        frame = frame * rx(alpha) * tx(a);
-                        axes[i] = frame.rotation * Vec3::z();
-                        points[i] = frame.translation.vector;
-                        frame = frame * rz(theta) * tz(d);
-                    }
-                }
-                tool_home = frame * isometry(&tool_rot, &tool_offset);
-            }
-        }
-
-        // Limits.
-        let mut q_min = JointVector::zeros();
-        let mut q_max = JointVector::zeros();
-        let mut v_max = JointVector::zeros();
-        for (i, j) in raw.joint.iter().enumerate() {
-            let name = format!("joint[{}]", i + 1);
-            q_min[i] = self.finite(&format!("{name}.min"), j.min)? * au;
-            q_max[i] = self.finite(&format!("{name}.max"), j.max)? * au;
-            v_max[i] = self.finite(&format!("{name}.max_velocity"), j.max_velocity)? * au;
-            if q_min[i] > q_max[i] {
-                return Err(self
-                    .err(format!("{name}.min"), format!("min ({}) is greater than max ({})", j.min, j.max)));
-            }
-            if v_max[i] <= 0.0 {
-                return Err(self.err(format!("{name}.max_velocity"), "must be > 0"));
-            }
-        }
-
-        let mut home_q = JointVector::zeros();
-        for (i, h) in raw.home.iter().enumerate() {
-            home_q[i] = self.finite(&format!("home[{i}]"), *h)? * au;
-            if home_q[i] < q_min[i] || home_q[i] > q_max[i] {
-                return Err(
-                    self.err(format!("home[{i}]"), format!("{} lies outside joint {}'s limits", h, i + 1))
-                );
-            }
-        }
-
+        let (axes, points, tool_home) = self.chain()?;
+        let (q_min, q_max, v_max) = self.limits()?;
+        let home_q = self.home(&q_min, &q_max)?;
         let seg = &raw.segments;
-        let radius = |field: &str, r: f64| -> Result<f64, ModelError> {
-            let r = self.finite(&format!("segments.{field}"), r)?;
-            if r < 0.0 {
-                return Err(self.err(format!("segments.{field}"), "must be ≥ 0"));
-            }
-            Ok(r * lu)
-        };
-        let radii = SegmentRadii {
-            upper_arm: radius("upper_arm_radius", seg.upper_arm_radius)?,
-            forearm: radius("forearm_radius", seg.forearm_radius)?,
-            tool: radius("tool_radius", seg.tool_radius)?,
-        };
-
-        let point = |field: &str, def: RawPointDef| -> Result<LinkPoint, ModelError> {
-            let field = format!("points.{field}");
-            let ok = |k: usize| (1..=N_JOINTS).contains(&k);
-            if !ok(def.axis) || !ok(def.nearest_to) || def.axis.abs_diff(def.nearest_to) != 1 {
-                return Err(self.err(
-                    field,
-                    format!(
-                        "axis {} and nearest_to {} must be consecutive joint numbers in 1..=7",
-                        def.axis, def.nearest_to
-                    ),
-                ));
-            }
-            let (k, j) = (def.axis - 1, def.nearest_to - 1);
-            let home = nearest_point_on_line(&points[k], &axes[k], &points[j], &axes[j])
-                .ok_or_else(|| self.err(&field, "the two axes are parallel at q = 0"))?;
-            Ok(LinkPoint { link: k, home })
-        };
+        let radii = self.radii()?;
+        let point = |field: &str, def: RawPointDef| self.link_point(field, def, &axes, &points);
         let shoulder = point("S", raw.points.S)?;
         let elbow = point("E", raw.points.E)?;
         let wrist = point("W", raw.points.W)?;
-
         let v = self.vec3("arm_angle_reference", raw.arm_angle_reference)?;
         let Some(v) = so3::unit(&v) else {
             return Err(self.err("arm_angle_reference", "must be a non-zero vector"));
@@ -464,7 +334,179 @@ impl Builder<'_> {
             arm_angle_reference: v.into_inner(),
         })
     }
+
+    /// Zero-configuration joint axes and points, and the tool frame at
+    /// home, in the base frame (m), by the model's convention.
+    fn chain(&self) -> Result<Chain, ModelError> {
+        let raw = self.raw;
+        let (lu, au) = (raw.length_unit.to_m(), raw.angle_unit.to_rad());
+        let tool_offset = self.vec3("tool.offset", raw.tool.offset)? * lu;
+        let tool_rpy = self.vec3("tool.rpy", raw.tool.rpy)? * au;
+        let tool_rot = so3::from_rpy(tool_rpy.x, tool_rpy.y, tool_rpy.z);
+        match raw.convention {
+            Convention::Poe => self.poe_chain(&tool_rot, tool_offset),
+            Convention::Dh | Convention::Mdh => self.dh_chain(&tool_rot, tool_offset),
+        }
+    }
+
+    /// Product of exponentials: each joint's unit axis and its offset from the last.
+    fn poe_chain(&self, tool_rot: &Matrix3<f64>, tool_offset: Vec3) -> Result<Chain, ModelError> {
+        let raw = self.raw;
+        let lu = raw.length_unit.to_m();
+        let mut axes = [Vec3::zeros(); N_JOINTS];
+        let mut points = [Vec3::zeros(); N_JOINTS];
+        let mut at = Vec3::zeros();
+        for (i, j) in raw.joint.iter().enumerate() {
+            let name = format!("joint[{}]", i + 1);
+            let Some(axis) = j.axis else {
+                return Err(self.err(format!("{name}.axis"), "missing (required by convention `poe`)"));
+            };
+            let axis = self.vec3(&format!("{name}.axis"), axis)?;
+            let n = axis.norm();
+            if (n - 1.0).abs() > 1e-9 {
+                return Err(self.err(format!("{name}.axis"), format!("must be a unit vector, has norm {n}")));
+            }
+            let off = self.vec3(
+                &format!("{name}.offset"),
+                j.offset.ok_or_else(|| {
+                    self.err(format!("{name}.offset"), "missing (required by convention `poe`)")
+                })?,
+            )?;
+            at += off * lu;
+            axes[i] = axis;
+            points[i] = at;
+        }
+        Ok((axes, points, isometry(tool_rot, &(at + tool_offset))))
+    }
+
+    /// Standard or modified DH: the transforms chained at q = 0 give each joint's axis.
+    fn dh_chain(&self, tool_rot: &Matrix3<f64>, tool_offset: Vec3) -> Result<Chain, ModelError> {
+        let raw = self.raw;
+        let (lu, au) = (raw.length_unit.to_m(), raw.angle_unit.to_rad());
+        let mut axes = [Vec3::zeros(); N_JOINTS];
+        let mut points = [Vec3::zeros(); N_JOINTS];
+        // Chain the DH transforms at q = 0 to find each joint's axis.
+        let mut frame = Isometry3::identity();
+        for (i, j) in raw.joint.iter().enumerate() {
+            if j.axis.is_some() || j.offset.is_some() {
+                return Err(self.err(
+                    format!("joint[{}]", i + 1),
+                    "`axis`/`offset` belong to convention `poe`; DH joints take a, d, alpha, theta",
+                ));
+            }
+            let a = self.joint_field(i, "a", j.a)? * lu;
+            let d = self.joint_field(i, "d", j.d)? * lu;
+            let alpha = self.joint_field(i, "alpha", j.alpha)? * au;
+            let theta = self.finite(&format!("joint[{}].theta", i + 1), j.theta)? * au;
+            let rz = |t: f64| rot(&so3::rodrigues(&Vec3::z(), t));
+            let rx = |t: f64| rot(&so3::rodrigues(&Vec3::x(), t));
+            let tz = |t: f64| trans(&Vec3::new(0.0, 0.0, t));
+            let tx = |t: f64| trans(&Vec3::new(t, 0.0, 0.0));
+            if raw.convention == Convention::Dh {
+                // Standard DH: joint i turns about z_{i−1};
+                // T_i = Rz(θ)·Tz(d)·Tx(a)·Rx(α).
+                axes[i] = frame.rotation * Vec3::z();
+                points[i] = frame.translation.vector;
+                frame = frame * rz(theta) * tz(d) * tx(a) * rx(alpha);
+            } else {
+                // Modified DH (Craig): T_i = Rx(α_{i−1})·Tx(a_{i−1})·Rz(θ)·Tz(d);
+                // joint i turns about z_i.
+                frame = frame * rx(alpha) * tx(a);
+                axes[i] = frame.rotation * Vec3::z();
+                points[i] = frame.translation.vector;
+                frame = frame * rz(theta) * tz(d);
+            }
+        }
+        Ok((axes, points, frame * isometry(tool_rot, &tool_offset)))
+    }
+
+    /// Joint limits and speed limits (rad, rad/s).
+    fn limits(&self) -> Result<(JointVector, JointVector, JointVector), ModelError> {
+        let raw = self.raw;
+        let au = raw.angle_unit.to_rad();
+        let mut q_min = JointVector::zeros();
+        let mut q_max = JointVector::zeros();
+        let mut v_max = JointVector::zeros();
+        for (i, j) in raw.joint.iter().enumerate() {
+            let name = format!("joint[{}]", i + 1);
+            q_min[i] = self.finite(&format!("{name}.min"), j.min)? * au;
+            q_max[i] = self.finite(&format!("{name}.max"), j.max)? * au;
+            v_max[i] = self.finite(&format!("{name}.max_velocity"), j.max_velocity)? * au;
+            if q_min[i] > q_max[i] {
+                return Err(self
+                    .err(format!("{name}.min"), format!("min ({}) is greater than max ({})", j.min, j.max)));
+            }
+            if v_max[i] <= 0.0 {
+                return Err(self.err(format!("{name}.max_velocity"), "must be > 0"));
+            }
+        }
+        Ok((q_min, q_max, v_max))
+    }
+
+    /// The home configuration, inside the limits.
+    fn home(&self, q_min: &JointVector, q_max: &JointVector) -> Result<JointVector, ModelError> {
+        let raw = self.raw;
+        let au = raw.angle_unit.to_rad();
+        let mut home_q = JointVector::zeros();
+        for (i, h) in raw.home.iter().enumerate() {
+            home_q[i] = self.finite(&format!("home[{i}]"), *h)? * au;
+            if home_q[i] < q_min[i] || home_q[i] > q_max[i] {
+                return Err(
+                    self.err(format!("home[{i}]"), format!("{} lies outside joint {}'s limits", h, i + 1))
+                );
+            }
+        }
+        Ok(home_q)
+    }
+
+    /// The segments' capsule radii (m).
+    fn radii(&self) -> Result<SegmentRadii, ModelError> {
+        let seg = &self.raw.segments;
+        let lu = self.raw.length_unit.to_m();
+        let radius = |field: &str, r: f64| -> Result<f64, ModelError> {
+            let r = self.finite(&format!("segments.{field}"), r)?;
+            if r < 0.0 {
+                return Err(self.err(format!("segments.{field}"), "must be ≥ 0"));
+            }
+            Ok(r * lu)
+        };
+        Ok(SegmentRadii {
+            upper_arm: radius("upper_arm_radius", seg.upper_arm_radius)?,
+            forearm: radius("forearm_radius", seg.forearm_radius)?,
+            tool: radius("tool_radius", seg.tool_radius)?,
+        })
+    }
+
+    /// S, E or W: the point of axis `def.axis` nearest the next (or last)
+    /// axis at q = 0, carried by that joint's link.
+    fn link_point(
+        &self,
+        field: &str,
+        def: RawPointDef,
+        axes: &[Vec3; N_JOINTS],
+        points: &[Vec3; N_JOINTS],
+    ) -> Result<LinkPoint, ModelError> {
+        let field = format!("points.{field}");
+        let ok = |k: usize| (1..=N_JOINTS).contains(&k);
+        if !ok(def.axis) || !ok(def.nearest_to) || def.axis.abs_diff(def.nearest_to) != 1 {
+            return Err(self.err(
+                field,
+                format!(
+                    "axis {} and nearest_to {} must be consecutive joint numbers in 1..=7",
+                    def.axis, def.nearest_to
+                ),
+            ));
+        }
+        let (k, j) = (def.axis - 1, def.nearest_to - 1);
+        let home = nearest_point_on_line(&points[k], &axes[k], &points[j], &axes[j])
+            .ok_or_else(|| self.err(&field, "the two axes are parallel at q = 0"))?;
+        Ok(LinkPoint { link: k, home })
+    }
 }
+
+/// A chain at q = 0: each joint's axis and a point on it, and the tool
+/// frame (base frame, m).
+type Chain = ([Vec3; N_JOINTS], [Vec3; N_JOINTS], Isometry3<f64>);
 
 fn isometry(r: &Matrix3<f64>, t: &Vec3) -> Isometry3<f64> {
     Isometry3::from_parts(
