@@ -8,20 +8,38 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
     #[error("message ends early (needed {needed} more bytes at offset {at})")]
-    Truncated { at: usize, needed: usize },
+    /// The message ends before a value.
+    Truncated {
+        /// Where the value starts (bytes).
+        at: usize,
+        /// How many more bytes it needs.
+        needed: usize,
+    },
     #[error("fingerprint {found:#018x} is not this type's {expected:#018x}")]
-    Fingerprint { expected: u64, found: u64 },
+    /// Another type's message (or garbage).
+    Fingerprint {
+        /// This type's fingerprint.
+        expected: u64,
+        /// The message's first 8 bytes.
+        found: u64,
+    },
     #[error("negative length {0}")]
+    /// A length member below zero.
     NegativeLength(i64),
     #[error("length {0} exceeds what the message can hold")]
+    /// A length member that claims more elements than the bytes left can hold.
     LengthTooLarge(i64),
     #[error("string without its closing NUL")]
+    /// A string whose length is 0 or whose last byte is not NUL.
     StringWithoutNul,
     #[error("string is not UTF-8")]
+    /// A string that is not UTF-8.
     StringNotUtf8,
     #[error("{0} trailing bytes after the message")]
+    /// Bytes left over after the message.
     Trailing(usize),
     #[error("arrays that share a length member disagree")]
+    /// Arrays that share a length member disagree on it.
     LengthMismatch,
 }
 
@@ -29,42 +47,54 @@ pub enum DecodeError {
 /// has grown to a message's size).
 #[derive(Debug)]
 pub struct Encoder<'a> {
+    /// The buffer values are appended to.
     pub buf: &'a mut Vec<u8>,
 }
 
 impl Encoder<'_> {
+    /// An `int8_t`.
     pub fn i8(&mut self, v: i8) {
         self.buf.push(v as u8);
     }
+    /// A `byte`.
     pub fn u8(&mut self, v: u8) {
         self.buf.push(v);
     }
+    /// An `int16_t`, big-endian.
     pub fn i16(&mut self, v: i16) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// An `int32_t`, big-endian.
     pub fn i32(&mut self, v: i32) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// An `int64_t`, big-endian.
     pub fn i64(&mut self, v: i64) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// A fingerprint (64 bits, big-endian).
     pub fn u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// A `float`, big-endian IEEE 754.
     pub fn f32(&mut self, v: f32) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// A `double`, big-endian IEEE 754.
     pub fn f64(&mut self, v: f64) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// A `boolean`: one byte, 0 or 1.
     pub fn bool(&mut self, v: bool) {
         self.buf.push(v as u8);
     }
+    /// Doubles in order (an array; its length is written elsewhere).
     pub fn f64s(&mut self, v: &[f64]) {
         for x in v {
             self.f64(*x);
         }
     }
+    /// A `string`: int32 length counting the NUL, the bytes, the NUL.
     pub fn string(&mut self, s: &str) {
         self.i32((s.len() + 1) as i32);
         self.buf.extend_from_slice(s.as_bytes());
@@ -80,10 +110,12 @@ pub struct Decoder<'a> {
 }
 
 impl<'a> Decoder<'a> {
+    /// Read `data` from its start.
     pub fn new(data: &'a [u8]) -> Self {
         Decoder { data, pos: 0 }
     }
 
+    /// Bytes not read yet.
     pub fn remaining(&self) -> usize {
         self.data.len() - self.pos
     }
@@ -99,27 +131,35 @@ impl<'a> Decoder<'a> {
         Ok(out)
     }
 
+    /// An `int8_t`.
     pub fn i8(&mut self) -> Result<i8, DecodeError> {
         Ok(self.take::<1>()?[0] as i8)
     }
+    /// A `byte`.
     pub fn u8(&mut self) -> Result<u8, DecodeError> {
         Ok(self.take::<1>()?[0])
     }
+    /// An `int16_t`.
     pub fn i16(&mut self) -> Result<i16, DecodeError> {
         Ok(i16::from_be_bytes(self.take()?))
     }
+    /// An `int32_t`.
     pub fn i32(&mut self) -> Result<i32, DecodeError> {
         Ok(i32::from_be_bytes(self.take()?))
     }
+    /// An `int64_t`.
     pub fn i64(&mut self) -> Result<i64, DecodeError> {
         Ok(i64::from_be_bytes(self.take()?))
     }
+    /// A fingerprint.
     pub fn u64(&mut self) -> Result<u64, DecodeError> {
         Ok(u64::from_be_bytes(self.take()?))
     }
+    /// A `float`.
     pub fn f32(&mut self) -> Result<f32, DecodeError> {
         Ok(f32::from_be_bytes(self.take()?))
     }
+    /// A `double`.
     pub fn f64(&mut self) -> Result<f64, DecodeError> {
         Ok(f64::from_be_bytes(self.take()?))
     }
@@ -151,6 +191,7 @@ impl<'a> Decoder<'a> {
         Ok(())
     }
 
+    /// A fixed array of `N` doubles.
     pub fn f64_array<const N: usize>(&mut self) -> Result<[f64; N], DecodeError> {
         let mut a = [0.0; N];
         for x in &mut a {

@@ -13,12 +13,15 @@
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 
+/// The first 4 bytes of a short datagram (a whole message), "LC02".
 pub const MAGIC_SHORT: u32 = 0x4c43_3032; // "LC02"
+/// The first 4 bytes of a fragment of a large message, "LC03".
 pub const MAGIC_FRAGMENT: u32 = 0x4c43_3033; // "LC03"
 /// Largest channel + NUL + payload sent as one short datagram.
 pub const SHORT_MAX: usize = 65_499;
 /// Largest payload of a fragment (after its 20-byte header).
 pub const FRAGMENT_MAX_PAYLOAD: usize = 65_487;
+/// The longest channel name LCM allows (bytes).
 pub const MAX_CHANNEL: usize = 63;
 /// Largest message we reassemble (LCM's own sender never exceeds this order).
 pub const MAX_MESSAGE: usize = 64 * 1024 * 1024;
@@ -27,33 +30,46 @@ pub const MAX_MESSAGE: usize = 64 * 1024 * 1024;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum DropReason {
     #[error("datagram too short for its header")]
+    /// Shorter than its header.
     Truncated,
     #[error("unknown magic")]
+    /// Neither LC02 nor LC03.
     BadMagic,
     #[error("channel without NUL, longer than 63 bytes or not UTF-8")]
+    /// A channel name too long, without its NUL, or not UTF-8.
     BadChannel,
     #[error("fragment fields out of range")]
+    /// A fragment whose index, offset or size does not fit its message.
     FragmentOutOfRange,
     #[error("fragment inconsistent with earlier ones of its message")]
+    /// A fragment that disagrees with the others of its message.
     FragmentInconsistent,
     #[error("partial message discarded as stale")]
+    /// A partial message given up (a newer one from its sender, or too old).
     Stale,
 }
 
 /// Drops per reason, and what got through.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DropCounts {
+    /// Datagrams shorter than their header.
     pub truncated: u64,
+    /// Datagrams that are not LCM.
     pub bad_magic: u64,
+    /// Bad channel names.
     pub bad_channel: u64,
+    /// Fragments outside their message.
     pub fragment_out_of_range: u64,
+    /// Fragments that disagree with their message.
     pub fragment_inconsistent: u64,
+    /// Partial messages given up.
     pub stale: u64,
     /// Complete messages delivered.
     pub messages: u64,
 }
 
 impl DropCounts {
+    /// Count one drop for `r`.
     pub fn count(&mut self, r: DropReason) {
         match r {
             DropReason::Truncated => self.truncated += 1,
@@ -65,6 +81,7 @@ impl DropCounts {
         }
     }
 
+    /// All drops.
     pub fn dropped(&self) -> u64 {
         self.truncated
             + self.bad_magic
@@ -78,18 +95,30 @@ impl DropCounts {
 /// A parsed datagram, borrowing the receive buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Datagram<'a> {
+    /// A whole message (LC02).
     Short {
+        /// The sender's message number.
         seq: u32,
+        /// The channel.
         channel: &'a str,
+        /// The message.
         payload: &'a [u8],
     },
+    /// One piece of a large message (LC03).
     Fragment {
+        /// The sender's message number.
         seq: u32,
+        /// The whole message's size (bytes).
         msg_size: u32,
+        /// Where this piece goes in it.
         offset: u32,
+        /// This piece's number, from 0.
         index: u16,
+        /// How many pieces the message has.
         count: u16,
+        /// The channel (in the first piece only).
         channel: Option<&'a str>,
+        /// This piece's bytes.
         data: &'a [u8],
     },
 }
@@ -151,8 +180,10 @@ pub fn parse(b: &[u8]) -> Result<Datagram<'_>, DropReason> {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SendError {
     #[error("channel `{0}` is longer than 63 bytes or holds a NUL")]
+    /// The channel name cannot be sent.
     BadChannel(String),
     #[error("message of {0} bytes is too large for LCM's fragment count")]
+    /// More fragments than LCM can number.
     TooLarge(usize),
 }
 
@@ -240,8 +271,11 @@ struct Partial {
 /// A complete message.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Message {
+    /// The channel.
     pub channel: String,
+    /// The message.
     pub data: Vec<u8>,
+    /// Its sender.
     pub from: SocketAddr,
 }
 
@@ -253,6 +287,7 @@ pub struct Message {
 pub struct Reassembler {
     partials: VecDeque<Partial>,
     clock: u64,
+    /// Datagrams dropped, by reason.
     pub counts: DropCounts,
 }
 

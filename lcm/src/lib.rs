@@ -17,6 +17,10 @@
 //! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |
 //! | [`trust`] | who may speak: one unit and one bridge locked by source, operator allow-lists |
 
+// The wire and run-time crates document every public item (issue 14);
+// the others are to follow.
+#![deny(missing_docs)]
+
 pub mod codec;
 pub mod contract;
 pub mod datagram;

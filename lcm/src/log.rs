@@ -7,14 +7,19 @@
 
 use std::io::{self, Read, Write};
 
+/// The word each event of a log starts with.
 pub const SYNC: u32 = 0xEDA1_DA01;
 
 /// One logged event.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Event {
+    /// The event's number in the log.
     pub number: i64,
+    /// When it was received (µs since the Unix epoch).
     pub utime: i64,
+    /// Its channel.
     pub channel: String,
+    /// The message.
     pub data: Vec<u8>,
 }
 
@@ -22,14 +27,26 @@ pub struct Event {
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
     #[error("log I/O: {0}")]
+    /// Reading failed.
     Io(#[from] io::Error),
     #[error("event {number}: bad lengths (channel {channel}, data {data})")]
-    BadLengths { number: i64, channel: i32, data: i32 },
+    /// An event whose channel or data length is negative or absurd.
+    BadLengths {
+        /// The event's number.
+        number: i64,
+        /// Its channel length.
+        channel: i32,
+        /// Its data length.
+        data: i32,
+    },
     #[error("event {0}: channel is not UTF-8")]
+    /// An event whose channel is not UTF-8 (its number).
     BadChannel(i64),
     #[error("log ends inside an event")]
+    /// The log ends inside an event.
     Truncated,
     #[error("no event sync word in {0} bytes: not an LCM log")]
+    /// No sync word where an event should start (the offset).
     NoSync(u64),
 }
 
@@ -41,10 +58,12 @@ pub struct LogWriter<W: Write> {
 }
 
 impl<W: Write> LogWriter<W> {
+    /// A log written to `out`, numbering events from 0.
     pub fn new(out: W) -> Self {
         LogWriter { out, next: 0 }
     }
 
+    /// Append one event.
     pub fn write(&mut self, utime: i64, channel: &str, data: &[u8]) -> io::Result<()> {
         let mut head = [0u8; 28];
         head[0..4].copy_from_slice(&SYNC.to_be_bytes());
@@ -59,10 +78,12 @@ impl<W: Write> LogWriter<W> {
         Ok(())
     }
 
+    /// Flush what was written.
     pub fn flush(&mut self) -> io::Result<()> {
         self.out.flush()
     }
 
+    /// The writer back.
     pub fn into_inner(self) -> W {
         self.out
     }
@@ -89,6 +110,7 @@ const MAX_DATA: i32 = 64 * 1024 * 1024;
 pub const MAX_SYNC_SEARCH: u64 = 64 * 1024 * 1024;
 
 impl<R: Read> LogReader<R> {
+    /// Read the log in `input` from its start.
     pub fn new(input: R) -> Self {
         LogReader { input, skipped: 0, corrupt: 0 }
     }

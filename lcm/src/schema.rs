@@ -23,22 +23,29 @@ pub const PRIMITIVES: [&str; 9] =
 /// One dimension of an array member.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Dim {
+    /// A size written as a number.
     Fixed(String),
+    /// A size given by a member (its name).
     Variable(String),
 }
 
 /// A struct member.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Member {
+    /// Its type as written (`double`, `proximity_t`).
     pub type_name: String,
+    /// Its name.
     pub name: String,
+    /// Its array dimensions (none for a scalar).
     pub dims: Vec<Dim>,
 }
 
 /// A constant of a struct (`const int32_t A = 1, B = 2;`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Const {
+    /// Its type as written.
     pub type_name: String,
+    /// Its name.
     pub name: String,
     /// The value as written.
     pub value: String,
@@ -47,8 +54,11 @@ pub struct Const {
 /// A parsed struct.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Struct {
+    /// The package (`standoff`, `drake`).
     pub package: String,
+    /// The struct's name.
     pub name: String,
+    /// Its members in order.
     pub members: Vec<Member>,
     /// Its constants (they do not enter the fingerprint).
     pub consts: Vec<Const>,
@@ -65,8 +75,10 @@ impl Struct {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SchemaError {
     #[error("{0}: parse error: {1}")]
+    /// A source that does not parse: the file and why.
     Parse(String, String),
     #[error("unknown type `{0}`")]
+    /// A member of a type no source defines.
     UnknownType(String),
 }
 
@@ -239,6 +251,7 @@ impl Registry {
         Ok(())
     }
 
+    /// The struct named `package.name`.
     pub fn get(&self, full_name: &str) -> Option<&Struct> {
         self.structs.get(full_name)
     }

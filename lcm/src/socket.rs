@@ -110,8 +110,11 @@ impl Link for Udp {
 /// One received message, borrowed from the socket until its next call.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Received<'a> {
+    /// The channel.
     pub channel: &'a str,
+    /// The message.
     pub data: &'a [u8],
+    /// Its sender.
     pub from: SocketAddr,
     /// Its LCM sequence number when it came in one datagram.
     pub seq: Option<u32>,

@@ -11,6 +11,7 @@ use super::datagram::SendError;
 use socket2::{Domain, Protocol, Socket, Type};
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 
+/// LCM's default provider: multicast on the host (ttl 0).
 pub const DEFAULT_URL: &str = "udpm://239.255.76.67:7667?ttl=0";
 /// Receive buffer asked for by default: fragmented bursts need room.
 pub const DEFAULT_RECV_BUF: usize = 2 * 1024 * 1024;
@@ -18,24 +19,49 @@ pub const DEFAULT_RECV_BUF: usize = 2 * 1024 * 1024;
 /// A parsed provider URL.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LcmUrl {
+    /// Multicast or unicast, and where.
     pub kind: Kind,
+    /// The receive buffer to ask for (bytes).
     pub recv_buf_size: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
+/// Which provider.
 pub enum Kind {
-    Multicast { group: Ipv4Addr, port: u16, ttl: u32 },
-    Unicast { bind: SocketAddr, peer: SocketAddr },
+    /// `udpm://GROUP:PORT?ttl=N`.
+    Multicast {
+        /// The group.
+        group: Ipv4Addr,
+        /// The port.
+        port: u16,
+        /// Hops a datagram may take (0: this host only).
+        ttl: u32,
+    },
+    /// `udp://BIND:PORT?peer=HOST:PORT`.
+    Unicast {
+        /// Where to receive.
+        bind: SocketAddr,
+        /// Where to send.
+        peer: SocketAddr,
+    },
 }
 
 /// Why a URL or a socket failed.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
     #[error("LCM URL `{url}`: {reason}")]
-    Url { url: String, reason: String },
+    /// A URL that does not parse.
+    Url {
+        /// The URL.
+        url: String,
+        /// Why.
+        reason: String,
+    },
     #[error("socket: {0}")]
+    /// A socket call failed.
     Io(#[from] std::io::Error),
     #[error(transparent)]
+    /// A message that cannot be sent.
     Send(#[from] SendError),
 }
 
@@ -47,6 +73,7 @@ impl LcmUrl {
         Self::parse(&url)
     }
 
+    /// Parse `udpm://…` or `udp://…`.
     pub fn parse(url: &str) -> Result<Self, TransportError> {
         let bad = |reason: &str| TransportError::Url { url: url.to_owned(), reason: reason.to_owned() };
         let (scheme, rest) = url.split_once("://").ok_or_else(|| bad("expected udpm://… or udp://…"))?;
@@ -122,7 +149,9 @@ pub fn std_socket(url: &LcmUrl) -> Result<(std::net::UdpSocket, SocketAddr, usiz
 /// expressions matched against the whole channel name.
 #[derive(Debug, Clone)]
 pub enum Subscription {
+    /// One channel by name.
     Exact(String),
+    /// Channels whose whole name matches.
     Regex(regex::Regex),
 }
 
@@ -132,6 +161,7 @@ impl Subscription {
         Ok(Subscription::Regex(regex::Regex::new(&format!("^(?:{pattern})$"))?))
     }
 
+    /// Whether `channel` is subscribed.
     pub fn matches(&self, channel: &str) -> bool {
         match self {
             Subscription::Exact(c) => c == channel,

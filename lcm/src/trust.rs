@@ -34,10 +34,12 @@ pub struct SourceLock {
     foreign_at: f64,
     /// Datagrams from foreign sources, and how often the lock moved.
     pub foreign: u64,
+    /// How often the lock moved to a new source.
     pub relocks: u64,
 }
 
 impl SourceLock {
+    /// A lock that moves after `silence` seconds without the locked source.
     pub fn new(silence: f64) -> Self {
         SourceLock {
             locked: None,
@@ -89,6 +91,7 @@ impl SourceLock {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum TrustError {
     #[error("`{0}` is not an address, ADDRESS/BITS, `local` or `any`")]
+    /// An allow-list entry that is not an address or a CIDR block.
     Entry(String),
 }
 
@@ -149,6 +152,7 @@ impl AllowList {
         Ok(list)
     }
 
+    /// Whether `ip` may send operator inputs.
     pub fn allows(&self, ip: IpAddr) -> bool {
         self.any || self.nets.iter().any(|&(net, bits)| within(ip, net, bits))
     }

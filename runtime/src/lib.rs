@@ -6,6 +6,10 @@
 //! | [`clock`] | the loop's injected clock: the system's, or a manual one for tests |
 //! | [`parse`] | command-line value parsers (durations, rates, joint lists) |
 
+// The wire and run-time crates document every public item (issue 14);
+// the others are to follow.
+#![deny(missing_docs)]
+
 pub mod clock;
 pub mod parse;
 pub mod rt;

@@ -4,10 +4,18 @@
 #[derive(Debug, thiserror::Error)]
 pub enum ParseError {
     #[error("expected {expected} comma-separated numbers, found {found}")]
-    Count { expected: usize, found: usize },
+    /// The wrong number of values.
+    Count {
+        /// How many were wanted.
+        expected: usize,
+        /// How many were given.
+        found: usize,
+    },
     #[error("`{0}` is not a number")]
+    /// A value that is not a number.
     NotNumber(String),
     #[error("`{0}` is not finite")]
+    /// A value that is NaN or infinite.
     NotFinite(String),
 }
 
