@@ -43,6 +43,9 @@ pub enum DecodeError {
     LengthMismatch,
 }
 
+/// The longest string an LCM message carries (its length counts the NUL).
+const MAX_STRING: usize = i32::MAX as usize - 1;
+
 /// Appends LCM-encoded values to a buffer (reused: no allocation once it
 /// has grown to a message's size).
 #[derive(Debug)]
@@ -95,9 +98,17 @@ impl Encoder<'_> {
         }
     }
     /// A `string`: int32 length counting the NUL, the bytes, the NUL.
+    ///
+    /// A string longer than the int32 length can count (2 GiB) is cut to
+    /// the longest that fits, at a character boundary, so the message
+    /// stays one a decoder reads.
     pub fn string(&mut self, s: &str) {
-        self.i32((s.len() + 1) as i32);
-        self.buf.extend_from_slice(s.as_bytes());
+        let mut n = s.len().min(MAX_STRING);
+        while !s.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.i32(i32::try_from(n + 1).unwrap_or(i32::MAX));
+        self.buf.extend_from_slice(&s.as_bytes()[..n]);
         self.buf.push(0);
     }
 }

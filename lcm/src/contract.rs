@@ -71,7 +71,7 @@ pub fn every_type(data: &[u8]) -> Result<(), String> {
 pub fn datagrams(data: &[u8], r: &mut super::datagram::Reassembler) -> Result<(), String> {
     let _ = super::datagram::parse(data);
     for (i, chunk) in data.split(|b| *b == 0xFE).enumerate() {
-        let from = std::net::SocketAddr::from(([127, 0, 0, 1], 1 + (i % 2) as u16));
+        let from = std::net::SocketAddr::from(([127, 0, 0, 1], 1 + u16::from(i % 2 == 1)));
         if let Some(m) = r.push(from, chunk)
             && m.channel.len() > 63
         {

@@ -225,20 +225,22 @@ pub fn build(seq: u32, channel: &str, payload: &[u8], out: &mut Vec<Vec<u8>>) ->
     }
     let total = ch + payload.len();
     let count = total.div_ceil(FRAGMENT_MAX_PAYLOAD);
-    if count > u16::MAX as usize || payload.len() > u32::MAX as usize {
-        return Err(SendError::TooLarge(payload.len()));
-    }
+    let too_large = || SendError::TooLarge(payload.len());
+    let count16 = u16::try_from(count).map_err(|_| too_large())?;
+    let size32 = u32::try_from(payload.len()).map_err(|_| too_large())?;
     let mut offset = 0usize;
-    for index in 0..count {
+    for index in 0..count16 {
         let room = if index == 0 { FRAGMENT_MAX_PAYLOAD - ch } else { FRAGMENT_MAX_PAYLOAD };
+        // Within the message, whose size fits 32 bits.
+        let offset32 = u32::try_from(offset).map_err(|_| too_large())?;
         let n = room.min(payload.len() - offset);
         let mut d = Vec::with_capacity(20 + FRAGMENT_MAX_PAYLOAD);
         d.extend_from_slice(&MAGIC_FRAGMENT.to_be_bytes());
         d.extend_from_slice(&seq.to_be_bytes());
-        d.extend_from_slice(&(payload.len() as u32).to_be_bytes());
-        d.extend_from_slice(&(offset as u32).to_be_bytes());
-        d.extend_from_slice(&(index as u16).to_be_bytes());
-        d.extend_from_slice(&(count as u16).to_be_bytes());
+        d.extend_from_slice(&size32.to_be_bytes());
+        d.extend_from_slice(&offset32.to_be_bytes());
+        d.extend_from_slice(&index.to_be_bytes());
+        d.extend_from_slice(&count16.to_be_bytes());
         if index == 0 {
             d.extend_from_slice(channel.as_bytes());
             d.push(0);

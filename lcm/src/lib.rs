@@ -20,6 +20,9 @@
 // The wire and run-time crates document every public item (issue 14);
 // the others are to follow.
 #![deny(missing_docs)]
+// Lengths on the wire: a cast that could truncate one would corrupt a
+// message, so every narrowing is checked.
+#![deny(clippy::cast_possible_truncation)]
 
 pub mod codec;
 pub mod contract;

@@ -63,14 +63,20 @@ impl<W: Write> LogWriter<W> {
         LogWriter { out, next: 0 }
     }
 
-    /// Append one event.
+    /// Append one event (refused, as `InvalidInput`, if the channel or the
+    /// data is longer than a log's 32-bit length fields hold).
     pub fn write(&mut self, utime: i64, channel: &str, data: &[u8]) -> io::Result<()> {
+        let len = |n: usize| {
+            i32::try_from(n)
+                .map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "too long for an LCM log event"))
+        };
+        let (channel_len, data_len) = (len(channel.len())?, len(data.len())?);
         let mut head = [0u8; 28];
         head[0..4].copy_from_slice(&SYNC.to_be_bytes());
         head[4..12].copy_from_slice(&self.next.to_be_bytes());
         head[12..20].copy_from_slice(&utime.to_be_bytes());
-        head[20..24].copy_from_slice(&(channel.len() as i32).to_be_bytes());
-        head[24..28].copy_from_slice(&(data.len() as i32).to_be_bytes());
+        head[20..24].copy_from_slice(&channel_len.to_be_bytes());
+        head[24..28].copy_from_slice(&data_len.to_be_bytes());
         self.out.write_all(&head)?;
         self.out.write_all(channel.as_bytes())?;
         self.out.write_all(data)?;

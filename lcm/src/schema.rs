@@ -208,7 +208,8 @@ fn step(v: i64, c: i8) -> i64 {
 }
 
 fn step_str(mut v: i64, s: &str) -> i64 {
-    v = step(v, s.len() as u8 as i8);
+    // lcm-gen hashes the length's low byte only.
+    v = step(v, s.len().to_le_bytes()[0] as i8);
     for b in s.bytes() {
         v = step(v, b as i8);
     }
@@ -223,7 +224,7 @@ pub fn base_hash(s: &Struct) -> i64 {
         if PRIMITIVES.contains(&m.type_name.as_str()) {
             v = step_str(v, &m.type_name);
         }
-        v = step(v, m.dims.len() as u8 as i8);
+        v = step(v, m.dims.len().to_le_bytes()[0] as i8);
         for d in &m.dims {
             let (mode, size) = match d {
                 Dim::Fixed(s) => (0, s),
