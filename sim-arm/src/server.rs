@@ -328,10 +328,10 @@ fn spawn_receiver(
                 Ok(g) => g,
                 Err(p) => p.into_inner(),
             };
-            match msg {
-                Some(m) => rx.take(&m, t, &mut ib),
-                None => ib.drops = socket.counts(),
+            if let Some(m) = msg {
+                rx.take(&m, t, &mut ib);
             }
+            ib.drops = socket.counts();
         }
     })
 }

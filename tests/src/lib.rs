@@ -163,6 +163,12 @@ impl Monitor {
         }
     }
 
+    /// Wait (at most `timeout` s) until `n` messages came in on `channel`
+    /// after monitor time `since`; whether they did.
+    pub fn wait_count(&self, channel: &str, since: f64, n: usize, timeout: f64) -> bool {
+        self.wait_for(channel, timeout, |s| s.iter().filter(|m| m.t > since).count() >= n)
+    }
+
     /// Everything seen so far on `channel`, in order.
     pub fn on(&self, channel: &str) -> Vec<Seen> {
         self.seen.lock().unwrap().iter().filter(|s| s.channel == channel).cloned().collect()

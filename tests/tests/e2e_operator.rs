@@ -59,8 +59,25 @@ fn bridge_run(
     spawn("bridge", &all)
 }
 
+/// A scripted wait that is part of the stimulus (an outage's length, the
+/// pace of a forged stream), not a wait for something to happen.
 fn sleep(s: f64) {
     std::thread::sleep(Duration::from_secs_f64(s));
+}
+
+/// Wait until a process publishes on `channel` (it is up), at most 10 s.
+fn up(monitor: &Monitor, channel: &str) {
+    assert!(monitor.wait_count(channel, monitor.now(), 1, 10.0), "nothing on {channel} within 10 s");
+}
+
+/// Wait until the unit has sent `n` more statuses (n periods of 2.5 ms on
+/// the unit's clock, however slow the host).
+fn periods(monitor: &Monitor, n: usize) {
+    let timeout = 10.0 + n as f64 * 0.01;
+    assert!(
+        monitor.wait_count("STANDOFF_STATUS", monitor.now(), n, timeout),
+        "fewer than {n} statuses in {timeout} s"
+    );
 }
 
 /// A slow back-and-forth along y for `secs` (keeps the arm moving, far from the floor).
@@ -83,27 +100,27 @@ fn killing_and_restarting_the_arm_unit_then_the_bridge_never_jumps_and_needs_no_
     let scene = scene.to_str().unwrap();
     let monitor = Monitor::new(&u);
     let mut arm = spawn("sim-arm", &["--lcm-url", &u]);
-    sleep(0.3);
+    up(&monitor, "STANDOFF_STATUS");
     let mut bridge = spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene]);
-    sleep(0.5);
+    up(&monitor, "STANDOFF_COMMAND");
     let script = sway(&dir, 14.0);
     let _hc = spawn("hand-controller", &["--lcm-url", &u, "--script", script.to_str().unwrap()]);
-    sleep(2.5);
+    periods(&monitor, 1000);
     // The arm unit dies and comes back (from its home pose, as a restarted
     // simulator does); nobody touches the bridge.
     let _ = arm.0.kill();
     let _ = arm.0.wait();
     let arm_killed = monitor.now();
-    sleep(0.5);
+    sleep(0.5); // the outage
     arm = spawn("sim-arm", &["--lcm-url", &u]);
-    sleep(3.0);
+    periods(&monitor, 1200);
     // The bridge dies and comes back; nobody touches the arm unit.
     let _ = bridge.0.kill();
     let _ = bridge.0.wait();
     let bridge_killed = monitor.now();
-    sleep(0.5);
+    sleep(0.5); // the outage
     let _bridge = spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene]);
-    sleep(4.0);
+    periods(&monitor, 1600);
     let end = monitor.now();
     drop(arm);
 
@@ -192,10 +209,10 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
     let goal = home.t + Vec3::new(0.05, 0.06, 0.0);
     let monitor = Monitor::new(&u);
     let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "13"]);
-    sleep(0.3);
+    up(&monitor, "STANDOFF_STATUS");
     let stats = dir.join("bridge.json");
     let mut bridge = bridge_run(&u, &scene, 10, &stats);
-    sleep(0.7);
+    up(&monitor, "STANDOFF_COMMAND");
     let args: Vec<String> = [0.02, 2.0, goal.x, goal.y, goal.z, rpy[0], rpy[1], rpy[2], home_task.phi]
         .iter()
         .map(|x| x.to_string())
@@ -210,7 +227,7 @@ fn a_python_lcm_node_teleoperates_the_arm_and_sends_it_a_trajectory() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let t_traj = monitor.now();
-    sleep(5.0);
+    periods(&monitor, 2000);
     let st = statuses(&monitor);
     let z_max = st
         .iter()
@@ -255,9 +272,9 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
     let monitor = Monitor::new(&u);
     let mut arm =
         spawn("sim-arm", &["--lcm-url", &u, "--duration", "6", "--stats-json", arm_stats.to_str().unwrap()]);
-    sleep(0.3);
+    up(&monitor, "STANDOFF_STATUS");
     let mut br = bridge_run(&u, &scene, 5, &bridge_stats);
-    sleep(1.2);
+    up(&monitor, "STANDOFF_COMMAND");
     let before = monitor.now();
     let mut socket = LcmSocket::open(&LcmUrl::parse(&u).unwrap()).unwrap();
     let junk: &[u8] = b"\x00\x01not an lcm message at all";
@@ -322,7 +339,7 @@ fn bad_packets_on_every_channel_are_counted_and_change_nothing() {
         send(&mut socket, "STANDOFF_DETECTION", junk);
         sleep(0.3);
     }
-    sleep(1.5);
+    periods(&monitor, 600);
     let after = monitor.now();
     assert!(br.0.wait().unwrap().success());
     assert!(arm.0.wait().unwrap().success());
@@ -455,10 +472,10 @@ fn the_keyboard_panel_in_a_terminal_moves_the_arm_and_changes_the_stand_off() {
     let screen = dir.join("screen.txt");
     let monitor = Monitor::new(&u);
     let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "12"]);
-    sleep(0.3);
+    up(&monitor, "STANDOFF_STATUS");
     let _bridge =
         spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene.to_str().unwrap(), "--duration", "11"]);
-    sleep(0.5);
+    up(&monitor, "STANDOFF_COMMAND");
     // Enable at 1.5 s, +y ('a', auto-repeating every 0.1 s) from 2.0 to 3.5 s, stop,
     // raise the stand-off by 1 cm, quit once the panel shows the bridge's answer
     // (on a loaded machine the answer may take longer than a fixed delay).
@@ -624,17 +641,17 @@ fn teleoperation_diagonally_into_a_surface_slides_along_it_at_the_stand_off() {
     .unwrap();
     let monitor = Monitor::new(&u);
     let _arm = spawn("sim-arm", &["--lcm-url", &u, "--duration", "11"]);
-    sleep(0.3);
+    up(&monitor, "STANDOFF_STATUS");
     let _bridge =
         spawn("bridge", &["run", "--lcm-url", &u, "--scene", scene.to_str().unwrap(), "--duration", "10"]);
-    sleep(0.5);
+    up(&monitor, "STANDOFF_COMMAND");
     let t0 = monitor.now();
     let out = Command::new(binary("hand-controller"))
         .args(["--lcm-url", &u, "--script", script.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(out.status.success());
-    sleep(0.5);
+    periods(&monitor, 200);
     let st = statuses(&monitor);
     let start = tip(&st.iter().find(|(t, _)| *t >= t0).unwrap().1);
     let end = tip(&st.last().unwrap().1);
