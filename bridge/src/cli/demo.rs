@@ -77,6 +77,44 @@ impl Drop for Kid {
     }
 }
 
+/// Start the sibling binary `name` with `args`, its output discarded.
+fn spawn_child(name: &str, args: &[&str]) -> anyhow::Result<Kid> {
+    Ok(Kid(Command::new(sibling(name)?)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {name}"))?))
+}
+
+/// Wait (at most 10 s, or until the loop stops) for the bridge's first timing report.
+fn wait_for_report(lcm: &mut LcmSocket, stop: &AtomicBool) {
+    let up = Instant::now();
+    while up.elapsed() < Duration::from_secs(10) && !stop.load(Ordering::Relaxed) {
+        if lcm.recv(Duration::from_millis(50)).is_some_and(|m| m.channel == "STANDOFF_TIMING") {
+            return;
+        }
+    }
+}
+
+/// Progress lines from the bridge's own reports over LCM, twice a second,
+/// until the loop stops.
+fn progress(lcm: &mut LcmSocket, stop: &AtomicBool) {
+    let started = Instant::now();
+    let mut report = AvoidanceReport::default();
+    let mut last_print = Instant::now() - Duration::from_secs(1);
+    while !stop.load(Ordering::Relaxed) {
+        let Some(m) = lcm.recv(Duration::from_millis(200)) else { continue };
+        if m.channel != "STANDOFF_AVOIDANCE" || report.decode_into(m.data).is_err() {
+            continue;
+        }
+        if last_print.elapsed() >= Duration::from_millis(500) {
+            last_print = Instant::now();
+            print_progress(started.elapsed().as_secs_f64(), &report);
+        }
+    }
+}
+
 fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     let me = std::env::current_exe().context("locating this executable")?;
     let p = me.with_file_name(name);
@@ -89,21 +127,11 @@ fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     Ok(p)
 }
 
-pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(
-        args.size > 0.0 && args.size < 0.3 && args.speed > 0.0 && args.speed <= 0.2,
-        "--size must be in (0, 0.3) m and --speed in (0, 0.2] m/s"
-    );
-    let url_text = args
-        .lcm_url
-        .clone()
-        .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
-        .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
-    let diamond_time = (2.0 * args.size + 4.0 * args.size * 2f64.sqrt()) / args.speed;
-    let duration = args.duration.unwrap_or(diamond_time + 3.0);
-    anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
-    let run_args = RunArgs {
-        lcm_url: Some(url_text.clone()),
+/// The `bridge run` settings the demo runs with: the shipped channels,
+/// Exp. 6's gains, reports every 10 cycles.
+fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
+    RunArgs {
+        lcm_url: Some(url_text.to_owned()),
         unit: Some("standoff".into()),
         status_channel: None,
         command_channel: None,
@@ -131,7 +159,23 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         realtime: false,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
-    };
+    }
+}
+
+pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.size > 0.0 && args.size < 0.3 && args.speed > 0.0 && args.speed <= 0.2,
+        "--size must be in (0, 0.3) m and --speed in (0, 0.2] m/s"
+    );
+    let url_text = args
+        .lcm_url
+        .clone()
+        .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
+        .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
+    let diamond_time = (2.0 * args.size + 4.0 * args.size * 2f64.sqrt()) / args.speed;
+    let duration = args.duration.unwrap_or(diamond_time + 3.0);
+    anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
+    let run_args = demo_run_args(args, &url_text, duration);
     let mut cycle = cycle_from(&run_args)?;
     let q0 = start_pose(&cycle)?;
     let arm = cycle.config.arm;
@@ -145,8 +189,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         if args.no_avoidance { "OFF" } else { "on" }
     );
     println!("  LCM on {url_text} — any LCM tool on this host sees the traffic (lcm-spy, lcm-logger)");
-    let _arm = Kid(Command::new(sibling("sim-arm")?)
-        .args([
+    let _arm = spawn_child(
+        "sim-arm",
+        &[
             "--arm",
             &model,
             "--q0",
@@ -155,11 +200,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             &url_text,
             "--duration",
             &format!("{}", duration + 1.5),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .context("starting sim-arm")?);
+        ],
+    )?;
     let cfg = servo_config(&run_args, &cycle)?;
     // The bridge's own reports, for the start and the progress lines.
     let mut lcm = LcmSocket::open(&LcmUrl::parse(&url_text)?)?;
@@ -173,53 +215,36 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         })?
     };
     // The operator starts once the bridge answers the unit (its first report).
-    let up = Instant::now();
-    while up.elapsed() < Duration::from_secs(10) && !stop.load(Ordering::Relaxed) {
-        if lcm.recv(Duration::from_millis(50)).is_some_and(|m| m.channel == "STANDOFF_TIMING") {
-            break;
-        }
-    }
-    let hand = Kid(Command::new(sibling("hand-controller")?)
-        .args([
-            "--profile",
-            "diamond",
-            "--size",
-            &args.size.to_string(),
-            "--speed",
-            &args.speed.to_string(),
-            "--lcm-url",
-            &url_text,
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .context("starting hand-controller")?);
-    // Progress, from the bridge's own reports over LCM.
-    let started = Instant::now();
-    let mut report = AvoidanceReport::default();
-    let mut last_print = Instant::now() - Duration::from_secs(1);
-    while !stop.load(Ordering::Relaxed) {
-        let Some(m) = lcm.recv(Duration::from_millis(200)) else { continue };
-        if m.channel != "STANDOFF_AVOIDANCE" || report.decode_into(m.data).is_err() {
-            continue;
-        }
-        if last_print.elapsed() >= Duration::from_millis(500) {
-            last_print = Instant::now();
-            print_progress(started.elapsed().as_secs_f64(), &report);
-        }
-    }
+    wait_for_report(&mut lcm, &stop);
+    let (size, speed) = (args.size.to_string(), args.speed.to_string());
+    let hand = spawn_child(
+        "hand-controller",
+        &["--profile", "diamond", "--size", &size, "--speed", &speed, "--lcm-url", &url_text],
+    )?;
+    progress(&mut lcm, &stop);
     let (stats, clear) = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
     drop(hand);
     println!("done.");
     print_summary(&stats);
+    summarize(&stats, &clear, args.stats_json.as_deref())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Per object, the least clearance and the largest intrusion; and the
+/// `--stats-json` document.
+fn summarize(
+    stats: &crate::servo::ServoStats,
+    clear: &crate::servo::Clearances,
+    stats_json: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
     println!("per object: least clearance d_m, largest intrusion d_r − d_m into its stand-off:");
     for o in &clear.0 {
         let (d, e) = (o.min_clearance_m * 100.0, o.max_intrusion_m * 100.0);
         let note = if e > 0.0 { "" } else { "  (stand-off never entered)" };
         println!("  {:<16} {d:6.2} cm   {:5.2} cm{note}", o.name, e.max(0.0));
     }
-    if let Some(p) = &args.stats_json {
-        let mut doc = serde_json::to_value(stats)?;
+    if let Some(p) = stats_json {
+        let mut doc = serde_json::to_value(*stats)?;
         let map = |f: fn(&crate::servo::ObjectClearance) -> f64| -> serde_json::Value {
             serde_json::Value::Object(
                 clear.0.iter().map(|o| (o.name.clone(), serde_json::json!(f(o)))).collect(),
@@ -230,7 +255,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         std::fs::write(p, serde_json::to_string_pretty(&doc)?)
             .with_context(|| format!("writing {}", p.display()))?;
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// One progress line: the reference and the achieved tool position, and

@@ -8,7 +8,7 @@
 
 use super::Loaded;
 use super::run::{Run, Sample, setup};
-use super::spec::Kind;
+use super::spec::{Kind, ScenarioFile};
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::{AvoidanceReport, DetectionReport};
@@ -115,6 +115,51 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     )?;
     // The bridge starts once the unit streams.
     wait_for(&mut socket, "STANDOFF_STATUS");
+    let mut args = bridge_args(spec, url, &scene, &arm.name, avoidance, total);
+    let stats = dir.join(if avoidance { "bridge-on.json" } else { "bridge-off.json" });
+    args.extend([s("--stats-json"), stats.display().to_string()]);
+    let exe = std::env::current_exe().map_err(io("finding the bridge binary"))?;
+    let mut bridge = spawn(&exe, &args)?;
+    // The script starts once the bridge answers the unit (its first report);
+    // the reports are recorded while the hand controller plays it.
+    wait_for(&mut socket, "STANDOFF_TIMING");
+    let mut hc = spawn(
+        &bins.join("hand-controller"),
+        &[s("--lcm-url"), s(url), s("--script"), script.display().to_string(), s("--rate"), s("100")],
+    )?;
+    let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
+    record(&mut socket, &mut run, spec, total);
+    let _ = hc.0.wait();
+    let _ = bridge.0.wait();
+    if let Ok(text) = std::fs::read_to_string(&stats)
+        && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
+    {
+        eprintln!(
+            "  avoidance {}: the bridge ran {} cycles, {} missed, {} re-syncs; response p99 {} µs",
+            if avoidance { "on" } else { "off" },
+            v["cycles"],
+            v["missed"],
+            v["reseeds"],
+            v["response_us"]["p99"]
+        );
+    }
+    if run.samples.is_empty() {
+        return Err(RealtimeError::Silent(url.to_owned()));
+    }
+    Ok(run)
+}
+
+/// `bridge run`'s arguments for `spec` (avoidance and the guard both off
+/// for the run without avoidance, as in process).
+fn bridge_args(
+    spec: &ScenarioFile,
+    url: &str,
+    scene: &Path,
+    arm: &str,
+    avoidance: bool,
+    total: f64,
+) -> Vec<String> {
+    let s = |x: &str| x.to_owned();
     let a = &spec.avoidance;
     let mut args = vec![
         s("run"),
@@ -123,7 +168,7 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
         s("--scene"),
         scene.display().to_string(),
         s("--arm"),
-        arm.name.clone(),
+        arm.to_owned(),
         s("--kp"),
         spec.gains.kp.to_string(),
         s("--ki"),
@@ -153,20 +198,14 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
     if !spec.nullify_teleop {
         args.push(s("--no-nullify"));
     }
-    let stats = dir.join(if avoidance { "bridge-on.json" } else { "bridge-off.json" });
-    args.extend([s("--stats-json"), stats.display().to_string()]);
-    let exe = std::env::current_exe().map_err(io("finding the bridge binary"))?;
-    let mut bridge = spawn(&exe, &args)?;
-    // Record the reports while the hand controller plays the script.
-    // The script starts once the bridge answers the unit (its first report).
-    wait_for(&mut socket, "STANDOFF_TIMING");
-    let mut hc = spawn(
-        &bins.join("hand-controller"),
-        &[s("--lcm-url"), s(url), s("--script"), script.display().to_string(), s("--rate"), s("100")],
-    )?;
+    args
+}
+
+/// The bridge's reports, paired by cycle (detection with avoidance), into
+/// `run`'s samples until the run's time (plus a second) is over.
+fn record(socket: &mut LcmSocket, run: &mut Run, spec: &ScenarioFile, total: f64) {
     let start = Instant::now();
     let mut det: HashMap<i64, DetectionReport> = HashMap::new();
-    let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
     let mut t0: Option<i64> = None;
     while start.elapsed().as_secs_f64() < total + 1.0 {
         let Some(m) = socket.recv(Duration::from_millis(50)) else { continue };
@@ -201,24 +240,6 @@ fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Resul
             });
         }
     }
-    let _ = hc.0.wait();
-    let _ = bridge.0.wait();
-    if let Ok(text) = std::fs::read_to_string(&stats)
-        && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
-    {
-        eprintln!(
-            "  avoidance {}: the bridge ran {} cycles, {} missed, {} re-syncs; response p99 {} µs",
-            if avoidance { "on" } else { "off" },
-            v["cycles"],
-            v["missed"],
-            v["reseeds"],
-            v["response_us"]["p99"]
-        );
-    }
-    if run.samples.is_empty() {
-        return Err(RealtimeError::Silent(url.to_owned()));
-    }
-    Ok(run)
 }
 
 /// Wait (at most 10 s) for a message on `channel`: a process is up.
