@@ -293,6 +293,73 @@ fn dls(step: &Step, model: &ArmModel, p: &Params) -> (JointVector, f64, f64) {
     (j.transpose() * y, lambda2, sigma)
 }
 
+/// The box every iterate stays in: the joint limits, narrowed to what the
+/// joints' speed limits reach in `dt`, and which bound each side is.
+struct Bounds {
+    lo: JointVector,
+    hi: JointVector,
+    lo_is_speed: [bool; N_JOINTS],
+    hi_is_speed: [bool; N_JOINTS],
+}
+
+impl Bounds {
+    fn new(model: &ArmModel, q_start: &JointVector, dt: Option<f64>) -> Self {
+        let mut b = Bounds {
+            lo: model.q_min,
+            hi: model.q_max,
+            lo_is_speed: [false; N_JOINTS],
+            hi_is_speed: [false; N_JOINTS],
+        };
+        if let Some(dt) = dt {
+            for i in 0..N_JOINTS {
+                let reach = model.v_max[i] * dt;
+                if q_start[i] - reach > b.lo[i] {
+                    b.lo[i] = q_start[i] - reach;
+                    b.lo_is_speed[i] = true;
+                }
+                if q_start[i] + reach < b.hi[i] {
+                    b.hi[i] = q_start[i] + reach;
+                    b.hi_is_speed[i] = true;
+                }
+            }
+        }
+        b
+    }
+
+    /// Hold joints pressed against a bound, and the scale that keeps the
+    /// rest of step `dq` from `q` inside the box; which limit bound is
+    /// said in `out`.
+    fn fit(&self, q: &JointVector, dq: &mut JointVector, out: &mut Outcome) -> f64 {
+        let (lo, hi) = (&self.lo, &self.hi);
+        let mut scale: f64 = 1.0;
+        let mut binding: Option<(usize, bool)> = None;
+        for i in 0..N_JOINTS {
+            if dq[i] > 0.0 && q[i] >= hi[i] {
+                dq[i] = 0.0;
+                if self.hi_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
+            } else if dq[i] < 0.0 && q[i] <= lo[i] {
+                dq[i] = 0.0;
+                if self.lo_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
+            }
+        }
+        for i in 0..N_JOINTS {
+            let room = if dq[i] > 0.0 { hi[i] - q[i] } else { lo[i] - q[i] };
+            if dq[i] != 0.0 {
+                let s = room / dq[i];
+                if s < scale {
+                    scale = s.max(0.0);
+                    binding = Some((i, dq[i] > 0.0));
+                }
+            }
+        }
+        if let Some((i, up)) = binding {
+            let speed = if up { self.hi_is_speed[i] } else { self.lo_is_speed[i] };
+            if speed { out.velocity_limited = true } else { out.position_limited = true }
+        }
+        scale
+    }
+}
+
 /// Configuration control from `q_start` toward `target`, within the
 /// iteration budget of `params`. Never returns non-finite joints: a
 /// non-finite target or start leaves `q_start` unchanged (not converged).
@@ -319,24 +386,8 @@ pub fn solve(
     if !target.is_finite() || !q_start.iter().all(|x| x.is_finite()) || !v.iter().all(|x| x.is_finite()) {
         return out;
     }
-    // The box every iterate stays in, and which bound each side is.
-    let mut lo = model.q_min;
-    let mut hi = model.q_max;
-    let mut lo_is_speed = [false; N_JOINTS];
-    let mut hi_is_speed = [false; N_JOINTS];
-    if let Some(dt) = params.dt {
-        for i in 0..N_JOINTS {
-            let reach = model.v_max[i] * dt;
-            if q_start[i] - reach > lo[i] {
-                lo[i] = q_start[i] - reach;
-                lo_is_speed[i] = true;
-            }
-            if q_start[i] + reach < hi[i] {
-                hi[i] = q_start[i] + reach;
-                hi_is_speed[i] = true;
-            }
-        }
-    }
+    let bounds = Bounds::new(model, q_start, params.dt);
+    let (lo, hi) = (bounds.lo, bounds.hi);
     let mut q = *q_start;
     for i in 0..N_JOINTS {
         q[i] = q[i].clamp(lo[i].min(hi[i]), hi[i].max(lo[i]));
@@ -360,32 +411,7 @@ pub fn solve(
         if big > params.max_step_joint {
             dq *= params.max_step_joint / big;
         }
-        // Hold joints pressed against a bound; scale the rest into the box.
-        let mut scale: f64 = 1.0;
-        let mut binding: Option<(usize, bool)> = None;
-        for i in 0..N_JOINTS {
-            if dq[i] > 0.0 && q[i] >= hi[i] {
-                dq[i] = 0.0;
-                if hi_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
-            } else if dq[i] < 0.0 && q[i] <= lo[i] {
-                dq[i] = 0.0;
-                if lo_is_speed[i] { out.velocity_limited = true } else { out.position_limited = true }
-            }
-        }
-        for i in 0..N_JOINTS {
-            let room = if dq[i] > 0.0 { hi[i] - q[i] } else { lo[i] - q[i] };
-            if dq[i] != 0.0 {
-                let s = room / dq[i];
-                if s < scale {
-                    scale = s.max(0.0);
-                    binding = Some((i, dq[i] > 0.0));
-                }
-            }
-        }
-        if let Some((i, up)) = binding {
-            let speed = if up { hi_is_speed[i] } else { lo_is_speed[i] };
-            if speed { out.velocity_limited = true } else { out.position_limited = true }
-        }
+        let scale = bounds.fit(&q, &mut dq, &mut out);
         q += dq * scale;
         for i in 0..N_JOINTS {
             q[i] = q[i].clamp(lo[i], hi[i]);

@@ -316,52 +316,75 @@ impl Guard {
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
         let moving = self.params.obstacle_speed * dt;
         let e = self.params.servo_error;
-        // Fast path: far enough from everything that no step of this size
-        // matters. The swept bounds from the measured pose to the last
-        // command, and from that to the new one, cover every point.
         let a = &db.arms[self.arm];
         let start = forward(&a.model, &a.base, q_from);
         let full = self.swept_capsules(&start, &dq);
-        if let Some(near) = nearest {
-            let near = near.min(db.threshold);
-            let lag = max3(&self.swept_capsules(&a.pose, &(q_from - a.pose.q)));
-            let sweep = max3(&full);
-            let lower = near - self.max_floor - e - moving - 2.0 * (lag + sweep);
-            if lower >= 0.0 && sweep <= dt * (2.0 * self.params.stop_deceleration * lower).sqrt() {
-                self.outcome.margin = lower;
-                self.last = None;
-                return *q_to;
-            }
+        if let Some(lower) = self.far_from_everything(db, q_from, &full, nearest, moving, dt) {
+            self.outcome.margin = lower;
+            self.last = None;
+            return *q_to;
         }
         let m0 = match self.last {
             Some((q, m)) if q == *q_from => m,
             _ => self.margins_at(db, &start),
         };
         self.outcome.inside = worst(&m0, moving) - e < 0.0;
-        let try_scale = |guard: &mut Guard, alpha: f64| -> Option<(JointVector, Margins, f64)> {
-            let q = q_from + dq * alpha;
-            let pose = forward(&a.model, &a.base, &q);
-            let m1 = guard.margins_at(db, &pose);
-            // δ for the scaled step: the same sums with every |Δq| scaled.
-            let delta = if alpha == 1.0 { full } else { guard.swept_capsules(&start, &(dq * alpha)) };
-            guard.passes(&m0, &m1, &delta, moving, dt).map(|least| (q, m1, least))
-        };
-        if let Some((q, m1, least)) = try_scale(self, 1.0) {
+        let trial = Trial { db, q_from, dq, start, full, m0, moving, dt };
+        if let Some((q, m1, least)) = trial.at(self, 1.0) {
             self.outcome.margin = least;
             self.last = Some((q, m1));
             return q;
         }
         self.outcome.acted = true;
-        // The largest passing α: first its power of two (a hostile step may
-        // be hundreds of times what may be taken), then bisection below it.
-        let mut best: Option<(JointVector, Margins, f64)> = None;
+        let (best, scale) = self.largest_scale(&trial);
+        self.outcome.scale = scale;
+        match best {
+            Some((q, m1, least)) => {
+                self.outcome.margin = least;
+                self.last = Some((q, m1));
+                q
+            }
+            None => {
+                self.outcome.margin = worst(&m0, moving) - e;
+                self.last = Some((*q_from, m0));
+                *q_from
+            }
+        }
+    }
+
+    /// The fast path: far enough from everything that no step of this size
+    /// matters (the swept bounds from the measured pose to the last
+    /// command, and from that to the new one, cover every point). The
+    /// margin's lower bound if so.
+    fn far_from_everything(
+        &self,
+        db: &Database,
+        q_from: &JointVector,
+        full: &[f64; 3],
+        nearest: Option<f64>,
+        moving: f64,
+        dt: f64,
+    ) -> Option<f64> {
+        let a = &db.arms[self.arm];
+        let near = nearest?.min(db.threshold);
+        let lag = max3(&self.swept_capsules(&a.pose, &(q_from - a.pose.q)));
+        let sweep = max3(full);
+        let lower = near - self.max_floor - self.params.servo_error - moving - 2.0 * (lag + sweep);
+        (lower >= 0.0 && sweep <= dt * (2.0 * self.params.stop_deceleration * lower).sqrt()).then_some(lower)
+    }
+
+    /// The largest passing fraction α of the step: first its power of two
+    /// (a hostile step may be hundreds of times what may be taken), then
+    /// bisection below it. The configuration it reaches (if any α passes)
+    /// and α (0 if none).
+    fn largest_scale(&mut self, trial: &Trial<'_>) -> (Option<Passed>, f64) {
+        let mut best: Option<Passed> = None;
         let (mut lo, mut hi) = (0.0, 1.0);
         let (mut k_lo, mut k_hi) = (0i32, MAX_HALVINGS);
         let halvings = self.params.bisections / 2;
         for _ in 0..halvings {
             let k = (k_lo + k_hi + 1) / 2;
-            let alpha = (0.5f64).powi(k);
-            match try_scale(self, alpha) {
+            match trial.at(self, (0.5f64).powi(k)) {
                 Some(found) => {
                     k_hi = k;
                     best = Some(found);
@@ -378,7 +401,7 @@ impl Guard {
         }
         for _ in halvings..self.params.bisections {
             let mid = 0.5 * (lo + hi);
-            match try_scale(self, mid) {
+            match trial.at(self, mid) {
                 Some(found) => {
                     lo = mid;
                     best = Some(found);
@@ -386,19 +409,7 @@ impl Guard {
                 None => hi = mid,
             }
         }
-        self.outcome.scale = lo;
-        match best {
-            Some((q, m1, least)) => {
-                self.outcome.margin = least;
-                self.last = Some((q, m1));
-                q
-            }
-            None => {
-                self.outcome.margin = worst(&m0, moving) - e;
-                self.last = Some((*q_from, m0));
-                *q_from
-            }
-        }
+        (best, lo)
     }
 
     /// Whether a step with end margins `m0`, `m1` and swept bounds `delta`
@@ -435,6 +446,38 @@ impl Guard {
             least = least.min(during);
         }
         Some(least)
+    }
+}
+
+/// A fraction of the step that keeps every floor: the configuration, its
+/// margins, and the least margin bound over the step.
+type Passed = (JointVector, Margins, f64);
+
+/// One step under test: from `q_from` by fractions of `dq`.
+struct Trial<'a> {
+    db: &'a Database,
+    q_from: &'a JointVector,
+    dq: JointVector,
+    /// The pose at `q_from`, and the swept bounds of the whole step.
+    start: ArmPose,
+    full: [f64; 3],
+    /// The margins at `q_from`.
+    m0: Margins,
+    moving: f64,
+    dt: f64,
+}
+
+impl Trial<'_> {
+    /// Whether the fraction `alpha` of the step keeps every floor.
+    fn at(&self, guard: &mut Guard, alpha: f64) -> Option<Passed> {
+        let a = &self.db.arms[guard.arm];
+        let q = self.q_from + self.dq * alpha;
+        let pose = forward(&a.model, &a.base, &q);
+        let m1 = guard.margins_at(self.db, &pose);
+        // δ for the scaled step: the same sums with every |Δq| scaled.
+        let delta =
+            if alpha == 1.0 { self.full } else { guard.swept_capsules(&self.start, &(self.dq * alpha)) };
+        guard.passes(&self.m0, &m1, &delta, self.moving, self.dt).map(|least| (q, m1, least))
     }
 }
 
