@@ -253,32 +253,49 @@ impl ScenarioFile {
     pub fn parse(text: &str, file: &str) -> Result<Self, SpecError> {
         let err = |message: String| SpecError { file: file.to_owned(), message };
         let s: ScenarioFile = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_owned()))?;
-        if s.name.trim().is_empty() || s.name.contains(['/', '\\']) {
-            return Err(err(format!("name: `{}` must be a non-empty file-name-safe word", s.name)));
+        s.check_header()
+            .and_then(|()| s.check_start())
+            .and_then(|()| s.check_gains())
+            .and_then(|()| s.check_segments())
+            .and_then(|()| s.check_expects())
+            .and_then(|()| s.check_plots())
+            .map_err(err)?;
+        Ok(s)
+    }
+
+    /// Name, rate, settle time, and what an arm scenario needs.
+    fn check_header(&self) -> Result<(), String> {
+        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
+            return Err(format!("name: `{}` must be a non-empty file-name-safe word", self.name));
         }
-        if !(s.rate_hz.is_finite() && (10.0..=10_000.0).contains(&s.rate_hz)) {
-            return Err(err(format!("rate_hz: {} must be in [10, 10000]", s.rate_hz)));
+        if !(self.rate_hz.is_finite() && (10.0..=10_000.0).contains(&self.rate_hz)) {
+            return Err(format!("rate_hz: {} must be in [10, 10000]", self.rate_hz));
         }
-        if !(s.settle.is_finite() && s.settle >= 0.0) {
-            return Err(err(format!("settle: {} must be ≥ 0", s.settle)));
+        if !(self.settle.is_finite() && self.settle >= 0.0) {
+            return Err(format!("settle: {} must be ≥ 0", self.settle));
         }
-        if s.kind == Kind::Arm {
-            if s.scene.is_none() {
-                return Err(err("scene: required for an arm scenario".into()));
+        if self.kind == Kind::Arm {
+            if self.scene.is_none() {
+                return Err("scene: required for an arm scenario".into());
             }
-            if s.start.is_none() {
-                return Err(err("start: required for an arm scenario ([start] position, rpy_deg)".into()));
+            if self.start.is_none() {
+                return Err("start: required for an arm scenario ([start] position, rpy_deg)".into());
             }
-            if s.segments.is_empty() {
-                return Err(err("segment: an arm scenario needs at least one [[segment]]".into()));
+            if self.segments.is_empty() {
+                return Err("segment: an arm scenario needs at least one [[segment]]".into());
             }
         }
-        if let Some(st) = &s.start {
+        Ok(())
+    }
+
+    /// The start: a pose or joints, finite.
+    fn check_start(&self) -> Result<(), String> {
+        if let Some(st) = &self.start {
             let pose = st.position.is_some() && st.rpy_deg.is_some();
             if pose == st.q_deg.is_some() || (!pose && (st.position.is_some() || st.rpy_deg.is_some())) {
-                return Err(err(
-                    "start: give either position and rpy_deg (and optionally phi_deg), or q_deg".into(),
-                ));
+                return Err(
+                    "start: give either position and rpy_deg (and optionally phi_deg), or q_deg".into()
+                );
             }
             let all = st
                 .position
@@ -287,15 +304,20 @@ impl ScenarioFile {
                 .chain(st.rpy_deg.iter().flatten())
                 .chain(st.q_deg.iter().flatten());
             if !(all.copied().all(finite) && st.phi_deg.is_none_or(finite)) {
-                return Err(err("start: position, rpy_deg, phi_deg and q_deg must be finite".into()));
+                return Err("start: position, rpy_deg, phi_deg and q_deg must be finite".into());
             }
         }
-        for (name, g) in [("gains.kp", s.gains.kp), ("gains.ki", s.gains.ki)] {
+        Ok(())
+    }
+
+    /// The loop gains and the avoidance settings.
+    fn check_gains(&self) -> Result<(), String> {
+        for (name, g) in [("gains.kp", self.gains.kp), ("gains.ki", self.gains.ki)] {
             if !(g.is_finite() && g >= 0.0) {
-                return Err(err(format!("{name}: {g} must be finite and ≥ 0")));
+                return Err(format!("{name}: {g} must be finite and ≥ 0"));
             }
         }
-        let a = &s.avoidance;
+        let a = &self.avoidance;
         for (name, v) in [
             ("avoidance.stand_off", a.stand_off),
             ("avoidance.d_k", a.d_k),
@@ -306,38 +328,44 @@ impl ScenarioFile {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0)
             {
-                return Err(err(format!("{name}: {v} must be finite and > 0")));
+                return Err(format!("{name}: {v} must be finite and > 0"));
             }
         }
         if let Some(r) = &a.zone_rule
             && !matches!(r.as_str(), "portions" | "paper")
         {
-            return Err(err(format!("avoidance.zone_rule: `{r}` is not one of portions, paper")));
+            return Err(format!("avoidance.zone_rule: `{r}` is not one of portions, paper"));
         }
-        for (i, seg) in s.segments.iter().enumerate() {
+        Ok(())
+    }
+
+    /// Each segment's duration and rates, within the bridge's limits.
+    fn check_segments(&self) -> Result<(), String> {
+        for (i, seg) in self.segments.iter().enumerate() {
             if !(seg.duration.is_finite() && seg.duration > 0.0 && seg.duration <= 600.0) {
-                return Err(err(format!(
-                    "segment {}: duration {} must be in (0, 600] s",
-                    i + 1,
-                    seg.duration
-                )));
+                return Err(format!("segment {}: duration {} must be in (0, 600] s", i + 1, seg.duration));
             }
             if !seg.rate.iter().all(|x| finite(*x)) {
-                return Err(err(format!("segment {}: rate must be finite", i + 1)));
+                return Err(format!("segment {}: rate must be finite", i + 1));
             }
             let (v, w) = (
                 (seg.rate[0].powi(2) + seg.rate[1].powi(2) + seg.rate[2].powi(2)).sqrt(),
                 (seg.rate[3].powi(2) + seg.rate[4].powi(2) + seg.rate[5].powi(2)).sqrt(),
             );
             if v > 0.25 || w > 1.0 || seg.rate[6].abs() > 1.0 {
-                return Err(err(format!(
+                return Err(format!(
                     "segment {}: rate beyond the bridge's limits (0.25 m/s, 1 rad/s)",
                     i + 1
-                )));
+                ));
             }
         }
-        for (i, e) in s.expects.iter().enumerate() {
-            let at = |m: &str| err(format!("expect {}: {m}", i + 1));
+        Ok(())
+    }
+
+    /// Each check: a bound, and what its metric needs.
+    fn check_expects(&self) -> Result<(), String> {
+        for (i, e) in self.expects.iter().enumerate() {
+            let at = |m: &str| format!("expect {}: {m}", i + 1);
             if e.min.is_none() && e.max.is_none() {
                 return Err(at("give min, max or both"));
             }
@@ -353,14 +381,19 @@ impl ScenarioFile {
                 None if needs_coord => return Err(at("this metric needs `coordinate` (0–6)")),
                 _ => {}
             }
-            if e.metric == Metric::MinClearance && e.object.is_none() && s.kind == Kind::Arm {
+            if e.metric == Metric::MinClearance && e.object.is_none() && self.kind == Kind::Arm {
                 return Err(at("min_clearance needs `object`"));
             }
             if e.metric == Metric::SettledIntrusion && e.after.is_none() {
                 return Err(at("settled_intrusion needs `after` (s)"));
             }
         }
-        for (i, p) in s.plots.iter().enumerate() {
+        Ok(())
+    }
+
+    /// Each plot's plane and coordinates.
+    fn check_plots(&self) -> Result<(), String> {
+        for (i, p) in self.plots.iter().enumerate() {
             if p.kind == PlotKind::Path {
                 let ok = p.plane.as_deref().is_some_and(|pl| {
                     pl.len() == 2
@@ -368,16 +401,16 @@ impl ScenarioFile {
                         && pl.as_bytes()[0] != pl.as_bytes()[1]
                 });
                 if !ok {
-                    return Err(err(format!("plot {}: plane must be two of x, y, z, e.g. \"yz\"", i + 1)));
+                    return Err(format!("plot {}: plane must be two of x, y, z, e.g. \"yz\"", i + 1));
                 }
             }
             if let Some(cs) = &p.coordinates
                 && cs.iter().any(|c| *c > 6)
             {
-                return Err(err(format!("plot {}: coordinates must be 0–6", i + 1)));
+                return Err(format!("plot {}: coordinates must be 0–6", i + 1));
             }
         }
-        Ok(s)
+        Ok(())
     }
 
     /// The extra objects and arms as scene TOML.
