@@ -55,7 +55,41 @@ pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
         None => model.arm_angle_reference,
     };
     let base = Isometry3::identity();
-    let (q, solve) = if let Some(q) = args.q {
+    let (q, solve) = joints(args, &model, &base, &v)?;
+    let pose = forward(&model, &base, &q);
+    let angle = pose.arm_angle(&v);
+    let flags = SingularityMeasures::of(&pose, &angle).flags(REPORT_THRESHOLD);
+    let mut singular: Vec<&str> = flags.names().collect();
+    let sigma = augmented_sigma_min(&pose, &model, &v);
+    if !(sigma >= AUGMENTED_REPORT_THRESHOLD) {
+        singular.push("augmented_jacobian");
+    }
+    let reached = solve.is_none_or(|o| o.residual.max() < REACHED);
+    let found = Found { model: &model, pose: &pose, angle: &angle, q: &q, solve, singular, sigma };
+    if args.json {
+        print_json(&found, reached)?;
+    } else {
+        print_text(&found);
+    }
+    if !reached {
+        eprintln!(
+            "unreachable: configuration control ended with residual {:.3e} (> {REACHED:e}); printed the best q found",
+            solve.map_or(0.0, |o| o.residual.max())
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The joints to report: `--q` as given, or `--pose`/`--phi` solved by
+/// configuration control from `--start` (home by default).
+fn joints(
+    args: &KinArgs,
+    model: &ArmModel,
+    base: &Isometry3<f64>,
+    v: &Vec3,
+) -> anyhow::Result<(JointVector, Option<config_control::Outcome>)> {
+    Ok(if let Some(q) = args.q {
         let q = JointVector::from(q);
         model.check_joints(&q).context("--q")?;
         (q, None)
@@ -76,88 +110,93 @@ pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
             rotation: so3::from_rpy(p[3], p[4], p[5]),
             phi,
         };
-        let params = Params { max_iterations: args.iterations, reference: v, ..Params::for_model(&model) };
-        let out = config_control::solve(&model, &base, &start, &target, &params);
+        let params = Params { max_iterations: args.iterations, reference: *v, ..Params::for_model(model) };
+        let out = config_control::solve(model, base, &start, &target, &params);
         (out.q, Some(out))
-    };
-    let pose = forward(&model, &base, &q);
-    let angle = pose.arm_angle(&v);
-    let flags = SingularityMeasures::of(&pose, &angle).flags(REPORT_THRESHOLD);
-    let mut singular: Vec<&str> = flags.names().collect();
-    let sigma = augmented_sigma_min(&pose, &model, &v);
-    if !(sigma >= AUGMENTED_REPORT_THRESHOLD) {
-        singular.push("augmented_jacobian");
-    }
+    })
+}
+
+/// What `bridge kin` found, for printing.
+struct Found<'a> {
+    model: &'a ArmModel,
+    pose: &'a controller::kinematics::ArmPose,
+    angle: &'a controller::arm_angle::ArmAngle,
+    q: &'a JointVector,
+    solve: Option<config_control::Outcome>,
+    singular: Vec<&'static str>,
+    sigma: f64,
+}
+
+/// `--json`: one document.
+fn print_json(f: &Found<'_>, reached: bool) -> anyhow::Result<()> {
+    let (model, pose, angle, q, solve, singular, sigma) =
+        (f.model, f.pose, f.angle, f.q, f.solve, &f.singular, f.sigma);
     let r = pose.rotation();
     let rpy = so3::to_rpy(&r);
-    let reached = solve.is_none_or(|o| o.residual.max() < REACHED);
-    if args.json {
-        let v3 = |x: &Vec3| json!([x.x, x.y, x.z]);
-        let mut doc = json!({
-            "arm": model.name,
-            "S": v3(&pose.s), "E": v3(&pose.e), "W": v3(&pose.w), "T": v3(&pose.t),
-            "R": [[r[(0,0)], r[(0,1)], r[(0,2)]], [r[(1,0)], r[(1,1)], r[(1,2)]], [r[(2,0)], r[(2,1)], r[(2,2)]]],
-            "rpy": rpy,
-            "phi": if angle.defined { json!(angle.phi) } else { json!(null) },
-            "q": q.as_slice(),
-            "residual": solve.map(|o| o.residual.max()),
-            "singular": singular,
-            "sigma_min": sigma,
-        });
-        if let Some(o) = solve {
-            doc["reached"] = json!(reached);
-            doc["iterations"] = json!(o.iterations);
-            doc["residual_position_m"] = json!(o.residual.position);
-            doc["residual_orientation_rad"] = json!(o.residual.orientation);
-            doc["residual_arm_angle_rad"] = json!(o.residual.arm_angle);
-            doc["position_limited"] = json!(o.position_limited);
-            doc["damped"] = json!(o.damping > 0.0);
-        }
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+    let v3 = |x: &Vec3| json!([x.x, x.y, x.z]);
+    let mut doc = json!({
+        "arm": model.name,
+        "S": v3(&pose.s), "E": v3(&pose.e), "W": v3(&pose.w), "T": v3(&pose.t),
+        "R": [[r[(0,0)], r[(0,1)], r[(0,2)]], [r[(1,0)], r[(1,1)], r[(1,2)]], [r[(2,0)], r[(2,1)], r[(2,2)]]],
+        "rpy": rpy,
+        "phi": if angle.defined { json!(angle.phi) } else { json!(null) },
+        "q": q.as_slice(),
+        "residual": solve.map(|o| o.residual.max()),
+        "singular": singular,
+        "sigma_min": sigma,
+    });
+    if let Some(o) = solve {
+        doc["reached"] = json!(reached);
+        doc["iterations"] = json!(o.iterations);
+        doc["residual_position_m"] = json!(o.residual.position);
+        doc["residual_orientation_rad"] = json!(o.residual.orientation);
+        doc["residual_arm_angle_rad"] = json!(o.residual.arm_angle);
+        doc["position_limited"] = json!(o.position_limited);
+        doc["damped"] = json!(o.damping > 0.0);
+    }
+    println!("{}", serde_json::to_string_pretty(&doc)?);
+    Ok(())
+}
+
+/// The plain report.
+fn print_text(f: &Found<'_>) {
+    let (model, pose, angle, q, solve, singular) = (f.model, f.pose, f.angle, f.q, f.solve, &f.singular);
+    let r = pose.rotation();
+    let rpy = so3::to_rpy(&r);
+    let p = |name: &str, x: &Vec3| println!("{name} = [{:9.5}, {:9.5}, {:9.5}] m", x.x, x.y, x.z);
+    println!("arm {} ({})", model.name, model.description);
+    p("S", &pose.s);
+    p("E", &pose.e);
+    p("W", &pose.w);
+    p("T", &pose.t);
+    for i in 0..3 {
+        println!("R{} = [{:9.5}, {:9.5}, {:9.5}]", i + 1, r[(i, 0)], r[(i, 1)], r[(i, 2)]);
+    }
+    println!(
+        "roll/pitch/yaw = [{:.5}, {:.5}, {:.5}] rad  ({:.2}°, {:.2}°, {:.2}°)",
+        rpy[0],
+        rpy[1],
+        rpy[2],
+        rpy[0].to_degrees(),
+        rpy[1].to_degrees(),
+        rpy[2].to_degrees()
+    );
+    if angle.defined {
+        println!("phi = {:.6} rad ({:.3}°)", angle.phi, angle.phi.to_degrees());
     } else {
-        let p = |name: &str, x: &Vec3| println!("{name} = [{:9.5}, {:9.5}, {:9.5}] m", x.x, x.y, x.z);
-        println!("arm {} ({})", model.name, model.description);
-        p("S", &pose.s);
-        p("E", &pose.e);
-        p("W", &pose.w);
-        p("T", &pose.t);
-        for i in 0..3 {
-            println!("R{} = [{:9.5}, {:9.5}, {:9.5}]", i + 1, r[(i, 0)], r[(i, 1)], r[(i, 2)]);
-        }
+        println!("phi = undefined (singular)");
+    }
+    println!("q = {:?}", q.as_slice());
+    if let Some(o) = solve {
         println!(
-            "roll/pitch/yaw = [{:.5}, {:.5}, {:.5}] rad  ({:.2}°, {:.2}°, {:.2}°)",
-            rpy[0],
-            rpy[1],
-            rpy[2],
-            rpy[0].to_degrees(),
-            rpy[1].to_degrees(),
-            rpy[2].to_degrees()
+            "residual: position {:.3e} m, orientation {:.3e} rad, arm angle {:.3e} rad after {} iterations{}{}",
+            o.residual.position,
+            o.residual.orientation,
+            o.residual.arm_angle,
+            o.iterations,
+            if o.position_limited { "; a joint limit held it back" } else { "" },
+            if o.damping > 0.0 { "; damped near a singularity" } else { "" },
         );
-        if angle.defined {
-            println!("phi = {:.6} rad ({:.3}°)", angle.phi, angle.phi.to_degrees());
-        } else {
-            println!("phi = undefined (singular)");
-        }
-        println!("q = {:?}", q.as_slice());
-        if let Some(o) = solve {
-            println!(
-                "residual: position {:.3e} m, orientation {:.3e} rad, arm angle {:.3e} rad after {} iterations{}{}",
-                o.residual.position,
-                o.residual.orientation,
-                o.residual.arm_angle,
-                o.iterations,
-                if o.position_limited { "; a joint limit held it back" } else { "" },
-                if o.damping > 0.0 { "; damped near a singularity" } else { "" },
-            );
-        }
-        println!("singular: {}", if singular.is_empty() { "none".to_owned() } else { singular.join(", ") });
     }
-    if !reached {
-        eprintln!(
-            "unreachable: configuration control ended with residual {:.3e} (> {REACHED:e}); printed the best q found",
-            solve.map_or(0.0, |o| o.residual.max())
-        );
-        return Ok(ExitCode::from(1));
-    }
-    Ok(ExitCode::SUCCESS)
+    println!("singular: {}", if singular.is_empty() { "none".to_owned() } else { singular.join(", ") });
 }
