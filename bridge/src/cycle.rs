@@ -653,30 +653,8 @@ impl Cycle {
         // that spans when its `utime` is plausible (0.1–100 ms a period).
         let steps =
             self.last_sequence.and_then(|n| s.sequence.checked_sub(n)).filter(|d| (1..=1 << 20).contains(d));
-        let by_clock = match (self.last_utime, s.utime, steps) {
-            (Some(u0), Some(u), Some(d)) if u > u0 => {
-                let e = (u - u0) as f64 * 1e-6;
-                let per = e / d as f64;
-                (1e-4..=0.1).contains(&per).then_some((e, per))
-            }
-            _ => None,
-        };
-        // The same unit, numbering on: after a gap or a hold it is
-        // re-synced, not re-seeded (below). Numbering on means one more than
-        // the last status answered, or as many more as the unit can have
-        // sent since (statuses a stalled bridge left unanswered — it answers
-        // the newest); a restarted unit counts from 0 again. Holding, the
-        // unit must also hold near our last command: a pose far from it is
-        // not one to go on from, whoever the unit is.
-        let follows_on = match (self.last_sequence, self.last_status_t) {
-            (Some(n), Some(p)) => s.sequence.checked_sub(n).is_some_and(|d| {
-                let sent = ((t - p) / self.period).max(0.0);
-                d >= 1 && (d as f64) <= 2.0 * sent + 2.0
-            }),
-            _ => false,
-        };
-        let follows_on =
-            follows_on && (s.state != UnitState::Ready || (q - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE);
+        let by_clock = self.unit_time(s, steps);
+        let follows_on = self.follows_on(s, t);
         self.last_status_t = Some(t);
         self.last_sequence = Some(s.sequence);
         self.last_utime = s.utime;
@@ -698,30 +676,7 @@ impl Cycle {
         // measured pose.
         let holding = s.state == UnitState::Ready;
         if gap || !servoing || holding {
-            if follows_on && servoing && self.reference.is_some() {
-                // The same unit, merely late or holding: keep the reference,
-                // the avoidance state and a running trajectory (re-planned
-                // from the reference, so it does not leap ahead by the gap).
-                // Still SERVOING, the unit's setpoint is our last command, so
-                // the joint command goes on from there; holding (READY), its
-                // setpoint is the measured pose, so it restarts from that.
-                if holding {
-                    self.q_cmd = q;
-                    self.resync_reference();
-                }
-                self.outcome.reseeded = true;
-                // A trajectory does not run on while the unit holds or the
-                // statuses stall: it goes on from where the reference is.
-                if (gap || holding)
-                    && let Some(run) = self.trajectory
-                {
-                    let _ = self.plan(run.goal, t);
-                }
-            } else {
-                // A first status, a restart (numbering does not follow on),
-                // IDLE or FAULT: start again from the measured pose.
-                self.reseed(&q);
-            }
+            self.resync(&q, t, gap, follows_on && servoing, holding);
         }
         self.detector.detect(&self.db, arm, &[]);
         if !servoing {
@@ -731,6 +686,67 @@ impl Cycle {
         self.advance_trajectory(t, dt);
         self.advance_teleop(t, teleop_dt, holding, unapplied);
         self.command(q, dt, applied, unapplied, holding)
+    }
+
+    /// The unit time that the statuses taken since the last one span, and
+    /// its period, when its `utime` is plausible (0.1–100 ms a period):
+    /// time from the unit's clock, not from arrivals (`docs/servo-protocol.md`
+    /// § Time).
+    fn unit_time(&self, s: &ArmStatus, steps: Option<i64>) -> Option<(f64, f64)> {
+        match (self.last_utime, s.utime, steps) {
+            (Some(u0), Some(u), Some(d)) if u > u0 => {
+                let e = (u - u0) as f64 * 1e-6;
+                let per = e / d as f64;
+                (1e-4..=0.1).contains(&per).then_some((e, per))
+            }
+            _ => None,
+        }
+    }
+
+    /// The same unit, numbering on: after a gap or a hold it is re-synced,
+    /// not re-seeded. Numbering on means one more than the last status
+    /// answered, or as many more as the unit can have sent since (statuses
+    /// a stalled bridge left unanswered — it answers the newest); a
+    /// restarted unit counts from 0 again. Holding, the unit must also hold
+    /// near our last command: a pose far from it is not one to go on from,
+    /// whoever the unit is.
+    fn follows_on(&self, s: &ArmStatus, t: f64) -> bool {
+        let numbering_on = match (self.last_sequence, self.last_status_t) {
+            (Some(n), Some(p)) => s.sequence.checked_sub(n).is_some_and(|d| {
+                let sent = ((t - p) / self.period).max(0.0);
+                d >= 1 && (d as f64) <= 2.0 * sent + 2.0
+            }),
+            _ => false,
+        };
+        numbering_on
+            && (s.state != UnitState::Ready || (s.position - self.q_cmd).amax() < RESYNC_POSE_TOLERANCE)
+    }
+
+    /// After a gap, a hold or a stop: the same unit (`same`), merely late or
+    /// holding, keeps the reference, the avoidance state and a running
+    /// trajectory (re-planned from the reference, so it does not leap ahead
+    /// by the gap). Still SERVOING, the unit's setpoint is our last command,
+    /// so the joint command goes on from there; holding (READY), its
+    /// setpoint is the measured pose, so it restarts from that. Anything
+    /// else (a first status, a restart, IDLE or FAULT) starts again from
+    /// the measured pose `q`.
+    fn resync(&mut self, q: &JointVector, t: f64, gap: bool, same: bool, holding: bool) {
+        if !(same && self.reference.is_some()) {
+            self.reseed(q);
+            return;
+        }
+        if holding {
+            self.q_cmd = *q;
+            self.resync_reference();
+        }
+        self.outcome.reseeded = true;
+        // A trajectory does not run on while the unit holds or the statuses
+        // stall: it goes on from where the reference is.
+        if (gap || holding)
+            && let Some(run) = self.trajectory
+        {
+            let _ = self.plan(run.goal, t);
+        }
     }
 
     /// The unit's period and this cycle's Δt (for the joint step and for
