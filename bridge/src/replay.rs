@@ -96,82 +96,125 @@ fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<bool, ReplayError
 /// to the log before the command) were already applied when it answered.
 pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<ReplayOutcome, ReplayError> {
     let name = path.display().to_string();
-    // Pass 1: the recorded commands, by the status they answer.
-    let mut recorded: HashMap<(i64, i64), Vec<u8>> = HashMap::new();
-    let mut probe = ServoCommand::default();
-    each_event(path, |e| {
-        if e.channel == cfg.command_channel && probe.decode_into(&e.data).is_ok() {
-            // A status is answered once; keep the first command naming it.
-            recorded.entry((probe.status_sequence, probe.utime)).or_insert(e.data);
-        }
-    })?;
+    let recorded = recorded_commands(path, cfg)?;
     if recorded.is_empty() {
         return Err(ReplayError::NoCommands(name));
     }
     // Pass 2: every input, in order, at its recorded time; each answer at
     // its recorded command.
-    let mut out = ReplayOutcome::default();
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)
         .map_err(|e| ReplayError::Unit(e.to_string()))?;
-    let mut inputs = Inputs::new(unit);
+    let mut r = Replayer {
+        cfg,
+        recorded,
+        out: ReplayOutcome::default(),
+        inputs: Inputs::new(unit),
+        probe: ServoCommand::default(),
+        bytes: Vec::with_capacity(2048),
+        waiting: std::collections::VecDeque::new(),
+        answered: std::collections::HashSet::new(),
+    };
     let mut first_us = None;
-    let mut bytes = Vec::with_capacity(2048);
-    // Recent valid statuses (key, status, time), waiting for their answer.
-    let mut waiting: std::collections::VecDeque<((i64, i64), crate::protocol::ArmStatus, f64)> =
-        std::collections::VecDeque::new();
-    let mut answered = std::collections::HashSet::new();
-    out.truncated = each_event(path, |e| {
-        out.events += 1;
+    let truncated = each_event(path, |e| {
+        r.out.events += 1;
         let t = (e.utime - *first_us.get_or_insert(e.utime)) as f64 * 1e-6;
         if e.channel == cfg.command_channel {
-            if probe.decode_into(&e.data).is_err() {
-                return;
-            }
-            let key = (probe.status_sequence, probe.utime);
-            let Some(&(_, status, ts)) = waiting.iter().find(|(k, ..)| *k == key) else { return };
-            if !answered.insert(key) || recorded.get(&key) != Some(&e.data) {
-                return;
-            }
-            out.answered += 1;
-            let same = match cycle.on_status(&status, ts) {
-                Ok(cmd) => {
-                    let cmd = *cmd;
-                    inputs.unit.write(&status, &cmd, &mut bytes);
-                    if bytes == e.data {
-                        true
-                    } else {
-                        let d = cmd
-                            .position
-                            .iter()
-                            .zip(&probe.position)
-                            .map(|(a, b)| (a - b).abs())
-                            .fold(0.0, f64::max);
-                        out.max_joint_difference = out.max_joint_difference.max(d);
-                        false
-                    }
-                }
-                Err(_) => false,
-            };
-            if same {
-                out.identical += 1;
-            } else {
-                out.differing += 1;
-                out.first_difference.get_or_insert(key.0);
-            }
+            r.on_command(cycle, &e.data);
+        } else {
+            r.on_input(cycle, &e, t);
+        }
+    })?;
+    r.out.truncated = truncated;
+    if r.out.events == 0 {
+        return Err(ReplayError::Empty(name));
+    }
+    Ok(r.out)
+}
+
+/// A status's key: its sequence number and unit time, as a command names it.
+type Key = (i64, i64);
+
+/// Pass 1: the recorded commands, by the status they answer (a status is
+/// answered once; the first command naming it is kept).
+fn recorded_commands(path: &Path, cfg: &ServoConfig) -> Result<HashMap<Key, Vec<u8>>, ReplayError> {
+    let mut recorded: HashMap<Key, Vec<u8>> = HashMap::new();
+    let mut probe = ServoCommand::default();
+    each_event(path, |e| {
+        if e.channel == cfg.command_channel && probe.decode_into(&e.data).is_ok() {
+            recorded.entry((probe.status_sequence, probe.utime)).or_insert(e.data);
+        }
+    })?;
+    Ok(recorded)
+}
+
+/// Pass 2's state.
+struct Replayer<'a> {
+    cfg: &'a ServoConfig,
+    recorded: HashMap<Key, Vec<u8>>,
+    out: ReplayOutcome,
+    inputs: Inputs,
+    probe: ServoCommand,
+    bytes: Vec<u8>,
+    /// Recent valid statuses (key, status, time), waiting for their answer.
+    waiting: std::collections::VecDeque<(Key, crate::protocol::ArmStatus, f64)>,
+    answered: std::collections::HashSet<Key>,
+}
+
+impl Replayer<'_> {
+    /// A recorded command: answer the status it names, here, and compare.
+    fn on_command(&mut self, cycle: &mut Cycle, data: &[u8]) {
+        if self.probe.decode_into(data).is_err() {
             return;
         }
-        match inputs.apply(cfg, cycle, &e.channel, &e.data, t) {
+        let key = (self.probe.status_sequence, self.probe.utime);
+        let Some(&(_, status, ts)) = self.waiting.iter().find(|(k, ..)| *k == key) else { return };
+        if !self.answered.insert(key) || self.recorded.get(&key).map(Vec::as_slice) != Some(data) {
+            return;
+        }
+        let out = &mut self.out;
+        out.answered += 1;
+        let same = match cycle.on_status(&status, ts) {
+            Ok(cmd) => {
+                let cmd = *cmd;
+                self.inputs.unit.write(&status, &cmd, &mut self.bytes);
+                if self.bytes == data {
+                    true
+                } else {
+                    let d = cmd
+                        .position
+                        .iter()
+                        .zip(&self.probe.position)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    out.max_joint_difference = out.max_joint_difference.max(d);
+                    false
+                }
+            }
+            Err(_) => false,
+        };
+        if same {
+            out.identical += 1;
+        } else {
+            out.differing += 1;
+            out.first_difference.get_or_insert(key.0);
+        }
+    }
+
+    /// Any other input, through the live loop's dispatch.
+    fn on_input(&mut self, cycle: &mut Cycle, e: &Event, t: f64) {
+        let out = &mut self.out;
+        match self.inputs.apply(self.cfg, cycle, &e.channel, &e.data, t) {
             Applied::Status { valid: true } => {
                 out.statuses += 1;
-                let key = (inputs.status.sequence, inputs.status.utime.unwrap_or(0));
-                if !recorded.contains_key(&key) {
+                let key = (self.inputs.status.sequence, self.inputs.status.utime.unwrap_or(0));
+                if !self.recorded.contains_key(&key) {
                     out.unanswered += 1;
                     return;
                 }
-                if waiting.len() == 64 {
-                    waiting.pop_front();
+                if self.waiting.len() == 64 {
+                    self.waiting.pop_front();
                 }
-                waiting.push_back((key, inputs.status, t));
+                self.waiting.push_back((key, self.inputs.status, t));
             }
             Applied::Status { valid: false }
             | Applied::OtherArm { valid: false }
@@ -184,9 +227,5 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
             | Applied::Trajectory(Some(Ok(())))
             | Applied::Other => {}
         }
-    })?;
-    if out.events == 0 {
-        return Err(ReplayError::Empty(name));
     }
-    Ok(out)
 }
