@@ -317,36 +317,7 @@ impl Reassembler {
                 Some(Message { channel: channel.to_owned(), data: payload.to_vec(), from })
             }
             Datagram::Fragment { seq, msg_size, offset, index, count, channel, data } => {
-                // Expire old partials.
-                let clock = self.clock;
-                let before = self.partials.len();
-                self.partials.retain(|p| {
-                    clock - p.age <= STALE_AFTER && !(p.from == from && p.seq != seq && p.seq < seq)
-                });
-                self.counts.stale += (before - self.partials.len()) as u64;
-                let pos = self.partials.iter().position(|p| p.from == from && p.seq == seq);
-                let i = match pos {
-                    Some(i) => i,
-                    None => {
-                        if self.partials.len() >= MAX_PARTIALS {
-                            self.partials.pop_front();
-                            self.counts.stale += 1;
-                        }
-                        self.partials.push_back(Partial {
-                            from,
-                            seq,
-                            channel: None,
-                            size: msg_size as usize,
-                            pieces: Vec::new(),
-                            held: 0,
-                            count,
-                            seen: vec![false; count as usize],
-                            received: 0,
-                            age: clock,
-                        });
-                        self.partials.len() - 1
-                    }
-                };
+                let i = self.partial(from, seq, msg_size, count);
                 let p = &mut self.partials[i];
                 if p.count != count || p.size != msg_size as usize || p.seen[index as usize] {
                     self.counts.fragment_inconsistent += 1;
@@ -357,7 +328,7 @@ impl Reassembler {
                 }
                 p.seen[index as usize] = true;
                 p.received += 1;
-                p.age = clock;
+                p.age = self.clock;
                 if let Some(c) = channel {
                     p.channel = Some(c.to_owned());
                 }
@@ -365,36 +336,78 @@ impl Reassembler {
                 p.held += data.len();
                 if p.received == p.count {
                     let p = self.partials.remove(i)?;
-                    // Every byte of the message, once.
-                    if p.held != p.size {
-                        self.counts.fragment_inconsistent += 1;
-                        return None;
-                    }
-                    let mut whole = vec![0u8; p.size];
-                    for (at, bytes) in &p.pieces {
-                        whole[*at..*at + bytes.len()].copy_from_slice(bytes);
-                    }
-                    match p.channel {
-                        Some(channel) => {
-                            self.counts.messages += 1;
-                            Some(Message { channel, data: whole, from })
-                        }
-                        None => {
-                            self.counts.fragment_inconsistent += 1;
-                            None
-                        }
-                    }
+                    self.complete(p)
                 } else {
-                    // The memory cap over every partial message: oldest first.
-                    let mut total: usize = self.partials.iter().map(|p| p.held).sum();
-                    while total > MAX_HELD_BYTES && self.partials.len() > 1 {
-                        if let Some(old) = self.partials.pop_front() {
-                            total -= old.held;
-                            self.counts.stale += 1;
-                        }
-                    }
+                    self.cap_memory();
                     None
                 }
+            }
+        }
+    }
+
+    /// The index of the partial message `seq` from `from`, started if new:
+    /// old partials expire first (untouched too long, or older than this
+    /// one from the same sender), and the oldest goes when too many are
+    /// in flight.
+    fn partial(&mut self, from: SocketAddr, seq: u32, msg_size: u32, count: u16) -> usize {
+        let clock = self.clock;
+        let before = self.partials.len();
+        self.partials
+            .retain(|p| clock - p.age <= STALE_AFTER && !(p.from == from && p.seq != seq && p.seq < seq));
+        self.counts.stale += (before - self.partials.len()) as u64;
+        if let Some(i) = self.partials.iter().position(|p| p.from == from && p.seq == seq) {
+            return i;
+        }
+        if self.partials.len() >= MAX_PARTIALS {
+            self.partials.pop_front();
+            self.counts.stale += 1;
+        }
+        self.partials.push_back(Partial {
+            from,
+            seq,
+            channel: None,
+            size: msg_size as usize,
+            pieces: Vec::new(),
+            held: 0,
+            count,
+            seen: vec![false; count as usize],
+            received: 0,
+            age: clock,
+        });
+        self.partials.len() - 1
+    }
+
+    /// A partial message with every fragment in: the message, if its
+    /// pieces cover it exactly and the first named its channel.
+    fn complete(&mut self, p: Partial) -> Option<Message> {
+        // Every byte of the message, once.
+        if p.held != p.size {
+            self.counts.fragment_inconsistent += 1;
+            return None;
+        }
+        let mut whole = vec![0u8; p.size];
+        for (at, bytes) in &p.pieces {
+            whole[*at..*at + bytes.len()].copy_from_slice(bytes);
+        }
+        match p.channel {
+            Some(channel) => {
+                self.counts.messages += 1;
+                Some(Message { channel, data: whole, from: p.from })
+            }
+            None => {
+                self.counts.fragment_inconsistent += 1;
+                None
+            }
+        }
+    }
+
+    /// The memory cap over every partial message: oldest first.
+    fn cap_memory(&mut self) {
+        let mut total: usize = self.partials.iter().map(|p| p.held).sum();
+        while total > MAX_HELD_BYTES && self.partials.len() > 1 {
+            if let Some(old) = self.partials.pop_front() {
+                total -= old.held;
+                self.counts.stale += 1;
             }
         }
     }
