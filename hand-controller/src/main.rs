@@ -74,63 +74,32 @@ fn main() -> std::process::ExitCode {
     standoff_runtime::rt::finish("hand-controller", run(Cli::parse()))
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+/// The keyboard mode (the panel in this terminal).
+fn keyboard(cli: &Cli) -> anyhow::Result<()> {
     anyhow::ensure!(
-        cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 1000.0,
-        "--rate must be in (0, 1000] Hz"
+        cli.key_hold.is_finite() && (0.05..=2.0).contains(&cli.key_hold),
+        "--key-hold must be in [0.05, 2] s"
     );
-    if cli.gamepad {
-        return gamepad(&cli);
-    }
-    if cli.keyboard {
-        anyhow::ensure!(
-            cli.key_hold.is_finite() && (0.05..=2.0).contains(&cli.key_hold),
-            "--key-hold must be in [0.05, 2] s"
-        );
-        anyhow::ensure!(
-            cli.speed.is_finite() && cli.speed > 0.0 && cli.speed <= 0.2,
-            "--speed must be in (0, 0.2] m/s"
-        );
-        let cfg = hand_controller::live::LiveConfig {
-            url: LcmUrl::resolve(cli.lcm_url.as_deref())?,
-            teleop_channel: cli.channel.clone(),
-            parameter_channel: cli.parameter_channel.clone(),
-            report_prefix: cli.report_prefix.clone(),
-            rate: cli.rate,
-            speed: cli.speed,
-            hold: cli.key_hold,
-        };
-        hand_controller::live::run(&cfg)?;
-        return Ok(());
-    }
-    let profile = match &cli.script {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            Profile::from_toml(&text, &p.display().to_string())?
-        }
-        None => match cli.profile {
-            Kind::Diamond => Profile::diamond(cli.size, cli.speed)?,
-            Kind::Sweep => Profile::sweep(cli.axis, cli.size, cli.speed)?,
-        },
+    anyhow::ensure!(
+        cli.speed.is_finite() && cli.speed > 0.0 && cli.speed <= 0.2,
+        "--speed must be in (0, 0.2] m/s"
+    );
+    let cfg = hand_controller::live::LiveConfig {
+        url: LcmUrl::resolve(cli.lcm_url.as_deref())?,
+        teleop_channel: cli.channel.clone(),
+        parameter_channel: cli.parameter_channel.clone(),
+        report_prefix: cli.report_prefix.clone(),
+        rate: cli.rate,
+        speed: cli.speed,
+        hold: cli.key_hold,
     };
-    for (i, s) in profile.segments.iter().enumerate() {
-        println!(
-            "segment {i}: rate {:?} for {:.2} s{}",
-            s.rate,
-            s.duration,
-            if s.enable { "" } else { " (released)" }
-        );
-    }
-    println!(
-        "{} segments, {:.1} s at {} Hz on {}",
-        profile.segments.len(),
-        profile.duration(),
-        cli.rate,
-        cli.channel
-    );
-    if cli.dry_run {
-        return Ok(());
-    }
+    hand_controller::live::run(&cfg)?;
+    Ok(())
+}
+
+/// Play `profile` as teleop commands at the configured rate, then release
+/// the dead-man.
+fn play(cli: &Cli, profile: &Profile) -> anyhow::Result<()> {
     let url = LcmUrl::resolve(cli.lcm_url.as_deref())?;
     let mut socket = LcmSocket::open(&url)?;
     let period = Duration::from_secs_f64(1.0 / cli.rate);
@@ -171,6 +140,48 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     println!("done: {seq} commands");
     Ok(())
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        cli.rate.is_finite() && cli.rate > 0.0 && cli.rate <= 1000.0,
+        "--rate must be in (0, 1000] Hz"
+    );
+    if cli.gamepad {
+        return gamepad(&cli);
+    }
+    if cli.keyboard {
+        return keyboard(&cli);
+    }
+    let profile = match &cli.script {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Profile::from_toml(&text, &p.display().to_string())?
+        }
+        None => match cli.profile {
+            Kind::Diamond => Profile::diamond(cli.size, cli.speed)?,
+            Kind::Sweep => Profile::sweep(cli.axis, cli.size, cli.speed)?,
+        },
+    };
+    for (i, s) in profile.segments.iter().enumerate() {
+        println!(
+            "segment {i}: rate {:?} for {:.2} s{}",
+            s.rate,
+            s.duration,
+            if s.enable { "" } else { " (released)" }
+        );
+    }
+    println!(
+        "{} segments, {:.1} s at {} Hz on {}",
+        profile.segments.len(),
+        profile.duration(),
+        cli.rate,
+        cli.channel
+    );
+    if cli.dry_run {
+        return Ok(());
+    }
+    play(&cli, &profile)
 }
 
 #[cfg(feature = "gamepad")]
