@@ -345,69 +345,9 @@ impl Loader<'_> {
         if let Some(i) = verts.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
             return Err(format!("vertex {i} is not finite"));
         }
-        let vertex = |i: usize| {
-            verts.get(i).copied().ok_or_else(|| {
-                format!("vertex index {i} is out of range (there are {} vertices)", verts.len())
-            })
-        };
-        let num = |what: &str, x: Option<f64>| -> Result<f64, String> {
-            match x {
-                Some(x) if x.is_finite() && x >= 0.0 => Ok(x * lu),
-                Some(x) => Err(format!("{what} must be a finite number ≥ 0, found {x}")),
-                None => Err(format!("kind `{}` needs `{what}`", o.kind)),
-            }
-        };
-        let point = |what: &str, x: Option<[f64; 3]>| -> Result<Vec3, String> {
-            let x = x.ok_or_else(|| format!("kind `{}` needs `{what}`", o.kind))?;
-            if x.iter().all(|v| v.is_finite()) {
-                Ok(Vec3::new(x[0], x[1], x[2]) * lu)
-            } else {
-                Err(format!("{what} is not finite"))
-            }
-        };
         match o.kind.as_str() {
-            "edges" => {
-                if o.edges.is_empty() {
-                    return Err("kind `edges` needs `edges`".into());
-                }
-                let radius = match o.radius {
-                    None => 0.0,
-                    r => num("radius", r)?,
-                };
-                o.edges
-                    .iter()
-                    .enumerate()
-                    .map(|(k, [i, j])| {
-                        let (a, b) = (vertex(*i)?, vertex(*j)?);
-                        if i == j || (a - b).norm() < 1e-9 {
-                            return Err(format!("edge {k} ({i}–{j}) is degenerate (zero length)"));
-                        }
-                        Ok(FeatureShape::Edge { segment: LineSegment::new(a, b), radius })
-                    })
-                    .collect()
-            }
-            "faces" => {
-                if o.faces.is_empty() {
-                    return Err("kind `faces` needs `faces`".into());
-                }
-                let centroid = verts.iter().sum::<Vec3>() / verts.len().max(1) as f64;
-                o.faces
-                    .iter()
-                    .enumerate()
-                    .map(|(k, idx)| {
-                        let vs = idx.iter().map(|&i| vertex(i)).collect::<Result<Vec<_>, _>>()?;
-                        let poly = ConvexPolygon::new(vs).map_err(|e| format!("face {k}: {e}"))?;
-                        // Faces of one object wind counter-clockwise seen from outside:
-                        // their normals point away from the object's vertex centroid.
-                        if o.faces.len() > 1 && poly.plane_distance(&centroid) > 1e-9 {
-                            return Err(format!(
-                                "face {k} is wound clockwise seen from outside (its normal points inward)"
-                            ));
-                        }
-                        Ok(FeatureShape::Face(poly))
-                    })
-                    .collect()
-            }
+            "edges" => edges(o, &verts, lu),
+            "faces" => faces(o, &verts),
             "polyhedron" => Ok(vec![FeatureShape::Polyhedron(
                 ConvexPolyhedron::new(&verts, &o.faces).map_err(|e| e.to_string())?,
             )]),
@@ -415,11 +355,11 @@ impl Loader<'_> {
                 TriangleMesh::new(&verts, &o.triangles).map_err(|e| e.to_string())?,
             )]),
             "sphere" => Ok(vec![FeatureShape::Sphere(Sphere {
-                center: point("center", o.center)?,
-                radius: num("radius", o.radius)?,
+                center: point(o, "center", o.center, lu)?,
+                radius: length(o, "radius", o.radius, lu)?,
             })]),
             "box" => {
-                let half = point("half_extents", o.half_extents)?;
+                let half = point(o, "half_extents", o.half_extents, lu)?;
                 if half.iter().any(|h| *h <= 0.0) {
                     return Err("half_extents must all be > 0".into());
                 }
@@ -428,7 +368,7 @@ impl Loader<'_> {
                 }
                 let r = Vec3::new(o.rpy[0], o.rpy[1], o.rpy[2]) * au;
                 Ok(vec![FeatureShape::Box(Obb {
-                    center: point("center", o.center)?,
+                    center: point(o, "center", o.center, lu)?,
                     rotation: so3::from_rpy(r.x, r.y, r.z),
                     half,
                 })])
@@ -436,4 +376,76 @@ impl Loader<'_> {
             other => Err(format!("kind `{other}` is not one of edges, faces, polyhedron, mesh, sphere, box")),
         }
     }
+}
+
+/// Vertex `i` of an object.
+fn vertex(verts: &[Vec3], i: usize) -> Result<Vec3, String> {
+    verts
+        .get(i)
+        .copied()
+        .ok_or_else(|| format!("vertex index {i} is out of range (there are {} vertices)", verts.len()))
+}
+
+/// A length field (`radius`): finite and ≥ 0, in metres.
+fn length(o: &RawObject, what: &str, x: Option<f64>, lu: f64) -> Result<f64, String> {
+    match x {
+        Some(x) if x.is_finite() && x >= 0.0 => Ok(x * lu),
+        Some(x) => Err(format!("{what} must be a finite number ≥ 0, found {x}")),
+        None => Err(format!("kind `{}` needs `{what}`", o.kind)),
+    }
+}
+
+/// A point field (`center`), finite, in metres.
+fn point(o: &RawObject, what: &str, x: Option<[f64; 3]>, lu: f64) -> Result<Vec3, String> {
+    let x = x.ok_or_else(|| format!("kind `{}` needs `{what}`", o.kind))?;
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(Vec3::new(x[0], x[1], x[2]) * lu)
+    } else {
+        Err(format!("{what} is not finite"))
+    }
+}
+
+/// `kind = "edges"`: bars between vertices, each of non-zero length.
+fn edges(o: &RawObject, verts: &[Vec3], lu: f64) -> Result<Vec<FeatureShape>, String> {
+    if o.edges.is_empty() {
+        return Err("kind `edges` needs `edges`".into());
+    }
+    let radius = match o.radius {
+        None => 0.0,
+        r => length(o, "radius", r, lu)?,
+    };
+    o.edges
+        .iter()
+        .enumerate()
+        .map(|(k, [i, j])| {
+            let (a, b) = (vertex(verts, *i)?, vertex(verts, *j)?);
+            if i == j || (a - b).norm() < 1e-9 {
+                return Err(format!("edge {k} ({i}–{j}) is degenerate (zero length)"));
+            }
+            Ok(FeatureShape::Edge { segment: LineSegment::new(a, b), radius })
+        })
+        .collect()
+}
+
+/// `kind = "faces"`: convex polygons, wound counter-clockwise seen from
+/// outside (their normals point away from the object's vertex centroid).
+fn faces(o: &RawObject, verts: &[Vec3]) -> Result<Vec<FeatureShape>, String> {
+    if o.faces.is_empty() {
+        return Err("kind `faces` needs `faces`".into());
+    }
+    let centroid = verts.iter().sum::<Vec3>() / verts.len().max(1) as f64;
+    o.faces
+        .iter()
+        .enumerate()
+        .map(|(k, idx)| {
+            let vs = idx.iter().map(|&i| vertex(verts, i)).collect::<Result<Vec<_>, _>>()?;
+            let poly = ConvexPolygon::new(vs).map_err(|e| format!("face {k}: {e}"))?;
+            if o.faces.len() > 1 && poly.plane_distance(&centroid) > 1e-9 {
+                return Err(format!(
+                    "face {k} is wound clockwise seen from outside (its normal points inward)"
+                ));
+            }
+            Ok(FeatureShape::Face(poly))
+        })
+        .collect()
 }
