@@ -270,29 +270,7 @@ impl Loader<'_> {
         };
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
         for a in &raw.arm {
-            let what = format!("arm `{}`", a.name);
-            let model = self.model(&a.model).map_err(|e| self.err(&what, e))?;
-            self.finite(&format!("{what}: base_xyz"), &a.base_xyz)?;
-            self.finite(&format!("{what}: base_rpy"), &a.base_rpy)?;
-            let r = v3(a.base_rpy) * au;
-            let base = Isometry3::from_parts(
-                Translation3::from(v3(a.base_xyz) * lu),
-                UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(so3::from_rpy(
-                    r.x, r.y, r.z,
-                ))),
-            );
-            let q = match &a.q {
-                None => model.home_q,
-                Some(q) if q.len() == 7 => {
-                    self.finite(&format!("{what}: q"), q)?;
-                    JointVector::from_iterator(q.iter().map(|x| x * au))
-                }
-                Some(q) => {
-                    return Err(self.err(&what, format!("q: expected 7 joint angles, found {}", q.len())));
-                }
-            };
-            db.add_arm(&a.name, model, base, q, a.stand_off.map(|d| d * lu))
-                .map_err(|e| self.err(&what, e))?;
+            self.add_arm(&mut db, a, lu, au)?;
         }
         for o in &raw.object {
             let what = format!("object `{}`", o.name);
@@ -326,6 +304,34 @@ impl Loader<'_> {
         }
         let units = raw.arm.iter().map(|a| a.unit.clone()).collect();
         Ok(Scene { name: raw.name, description: raw.description, database: db, units })
+    }
+
+    /// One `[[arm]]`: its model, base pose and joints (home by default).
+    fn add_arm(&self, db: &mut Database, a: &RawArm, lu: f64, au: f64) -> Result<(), SceneError> {
+        let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
+        let what = format!("arm `{}`", a.name);
+        let model = self.model(&a.model).map_err(|e| self.err(&what, e))?;
+        self.finite(&format!("{what}: base_xyz"), &a.base_xyz)?;
+        self.finite(&format!("{what}: base_rpy"), &a.base_rpy)?;
+        let r = v3(a.base_rpy) * au;
+        let base = Isometry3::from_parts(
+            Translation3::from(v3(a.base_xyz) * lu),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(so3::from_rpy(
+                r.x, r.y, r.z,
+            ))),
+        );
+        let q = match &a.q {
+            None => model.home_q,
+            Some(q) if q.len() == 7 => {
+                self.finite(&format!("{what}: q"), q)?;
+                JointVector::from_iterator(q.iter().map(|x| x * au))
+            }
+            Some(q) => {
+                return Err(self.err(&what, format!("q: expected 7 joint angles, found {}", q.len())));
+            }
+        };
+        db.add_arm(&a.name, model, base, q, a.stand_off.map(|d| d * lu)).map_err(|e| self.err(&what, e))?;
+        Ok(())
     }
 
     fn model(&self, name: &str) -> Result<ArmModel, crate::model::ModelError> {
