@@ -1,7 +1,10 @@
 //! The per-cycle path allocates nothing: a counting global allocator
 //! watches 2 000 cycles of status decode → FK → detection → avoidance →
 //! configuration control → command encode → datagram build, after warm-up,
-//! on the rrc-lab scene with teleop driving the arm toward obstacles.
+//! on the rrc-lab scene with teleop driving the arm toward obstacles; and
+//! 2 000 cycles of the servo loop itself (`bridge::servo::serve`: receive,
+//! dispatch, answer, timing), on a link that plays the simulated unit and
+//! a manual clock. Only the thread under test is counted.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
@@ -12,17 +15,51 @@ use standoff_lcm::codec::LcmType;
 use standoff_lcm::datagram;
 use standoff_lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::Ordering;
 
 struct Counting;
-static ON: AtomicBool = AtomicBool::new(false);
-static COUNT: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    /// Whether this thread's allocations are counted, and how many were
+    /// (const-initialised: using them never allocates). Per thread, so the
+    /// tests of this file can run in parallel.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNTED: Cell<u64> = const { Cell::new(0) };
+}
+
+/// This thread's count, named as the old global counter was.
+struct Count;
+impl Count {
+    fn load(&self, _: Ordering) -> u64 {
+        COUNTED.with(Cell::get)
+    }
+    fn store(&self, n: u64, _: Ordering) {
+        COUNTED.with(|c| c.set(n));
+    }
+    fn bump(&self) {
+        COUNTED.with(|c| c.set(c.get() + 1));
+    }
+}
+static COUNT: Count = Count;
+
+/// The per-thread switch, named as the old global one was.
+struct On;
+impl On {
+    fn store(&self, on: bool, _: Ordering) {
+        COUNTING.with(|c| c.set(on));
+    }
+    fn load(&self, _: Ordering) -> bool {
+        COUNTING.with(Cell::get)
+    }
+}
+static ON: On = On;
 
 // SAFETY: forwards to the system allocator; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
+            COUNT.bump();
         }
         // SAFETY: same contract as ours.
         unsafe { System.alloc(l) }
@@ -33,7 +70,7 @@ unsafe impl GlobalAlloc for Counting {
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
+            COUNT.bump();
         }
         // SAFETY: same contract as ours.
         unsafe { System.realloc(p, l, n) }
@@ -121,4 +158,147 @@ fn two_thousand_cycles_allocate_nothing() {
     assert_eq!(COUNT.load(Ordering::Relaxed), before + 1);
     assert!(cycle.detection().within.len() <= cycle.db.objects.len());
     assert_eq!(n, 0, "{n} allocations in 2 000 cycles of the bridge's per-cycle path");
+}
+
+mod serve_loop {
+    use super::{COUNT, ON};
+    use bridge::cycle::{Cycle, CycleConfig};
+    use bridge::servo::{ServoConfig, serve};
+    use controller::scene::Scene;
+    use sim_arm::unit::{ArmUnit, UnitParams};
+    use standoff_lcm::codec::LcmType;
+    use standoff_lcm::datagram::{self, Datagram};
+    use standoff_lcm::socket::{LcmSocket, Link};
+    use standoff_lcm::transport::LcmUrl;
+    use standoff_lcm::types::{ServoCommand, ServoStatus, TeleopCommand};
+    use standoff_runtime::clock::{Clock, ManualClock};
+    use std::net::SocketAddr;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    const PERIOD: Duration = Duration::from_micros(2500);
+    /// Statuses counted: the 500th to the 2 500th.
+    const WINDOW: (i64, i64) = (500, 2500);
+
+    /// The simulated unit behind a link that allocates nothing itself once
+    /// warm; the unit's own work is not counted (the switch is off inside).
+    struct Quiet {
+        clock: ManualClock,
+        unit: ArmUnit,
+        status: ServoStatus,
+        cmd: ServoCommand,
+        wire: Vec<u8>,
+        dgram: Vec<u8>,
+        teleop: Vec<u8>,
+        next_at: Duration,
+        seq: i64,
+        teleop_due: bool,
+        unit_addr: SocketAddr,
+        operator_addr: SocketAddr,
+    }
+
+    impl Quiet {
+        fn counting(&self) -> bool {
+            (WINDOW.0..WINDOW.1).contains(&self.seq)
+        }
+    }
+
+    impl Link for Quiet {
+        fn try_recv(&mut self, buf: &mut [u8]) -> Option<(usize, SocketAddr)> {
+            ON.store(false, Ordering::Relaxed);
+            let got = if self.teleop_due {
+                self.teleop_due = false;
+                buf[..self.teleop.len()].copy_from_slice(&self.teleop);
+                Some((self.teleop.len(), self.operator_addr))
+            } else if self.clock.now() >= self.next_at {
+                self.unit.step(PERIOD.as_secs_f64());
+                let utime = i64::try_from(self.next_at.as_micros()).unwrap_or(0);
+                self.unit.status(utime, self.seq, &mut self.status);
+                self.wire.clear();
+                self.status.encode(&mut self.wire);
+                datagram::build_short_into(self.seq as u32, "STATUS", &self.wire, &mut self.dgram).unwrap();
+                buf[..self.dgram.len()].copy_from_slice(&self.dgram);
+                self.seq += 1;
+                self.next_at += PERIOD;
+                self.teleop_due = self.seq % 8 == 0;
+                Some((self.dgram.len(), self.unit_addr))
+            } else {
+                None
+            };
+            ON.store(self.counting(), Ordering::Relaxed);
+            got
+        }
+
+        fn wait(&mut self, timeout: Duration) {
+            ON.store(false, Ordering::Relaxed);
+            let now = self.clock.now();
+            self.clock.advance_to(self.next_at.min(now + timeout));
+            ON.store(self.counting(), Ordering::Relaxed);
+        }
+
+        fn send(&mut self, d: &[u8]) -> std::io::Result<()> {
+            ON.store(false, Ordering::Relaxed);
+            if let Ok(Datagram::Short { channel: "COMMAND", payload, .. }) = datagram::parse(d)
+                && self.cmd.decode_into(payload).is_ok()
+            {
+                let _ = self.unit.command(&self.cmd, PERIOD.as_secs_f64());
+            }
+            ON.store(self.counting(), Ordering::Relaxed);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn two_thousand_cycles_of_the_servo_loop_allocate_nothing() {
+        let db = Scene::load("rrc-lab").unwrap().database;
+        let unit = ArmUnit::new(db.arms[0].model.clone(), db.arms[0].pose.q, UnitParams::default());
+        let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
+        let teleop = TeleopCommand {
+            enable: true,
+            tool: [0.03, 0.02, -0.04, 0.0, 0.0, 0.1],
+            arm_angle: 0.05,
+            ..Default::default()
+        };
+        let mut teleop_dgram = Vec::new();
+        datagram::build_short_into(0, "TELEOP", &teleop.to_bytes(), &mut teleop_dgram).unwrap();
+        let clock = ManualClock::new();
+        let link = Quiet {
+            clock: clock.clone(),
+            unit,
+            status: ServoStatus::default(),
+            cmd: ServoCommand::default(),
+            wire: Vec::with_capacity(1024),
+            dgram: Vec::with_capacity(1024),
+            teleop: teleop_dgram,
+            next_at: PERIOD,
+            seq: 0,
+            teleop_due: false,
+            unit_addr: "127.0.0.1:7001".parse().unwrap(),
+            operator_addr: "127.0.0.1:7002".parse().unwrap(),
+        };
+        let mut socket = LcmSocket::new(link);
+        let cfg = ServoConfig {
+            url: LcmUrl::parse("udpm://239.255.76.67:7667?ttl=0").unwrap(),
+            status_channel: "STATUS".into(),
+            command_channel: "COMMAND".into(),
+            teleop_channel: "TELEOP".into(),
+            parameter_channel: "PARAMS".into(),
+            trajectory_channel: "TRAJECTORY".into(),
+            report_prefix: "R".into(),
+            // Reports are decimated and allocate by design: none in the window.
+            report_every: 1_000_000,
+            duration: Some(PERIOD * 2600),
+            record: None,
+            other_arms: Vec::new(),
+            allow: standoff_lcm::trust::AllowList::local(),
+            unit: "standoff".into(),
+        };
+        let before = COUNT.load(Ordering::Relaxed);
+        let (stats, _) = serve(&cfg, &mut cycle, &AtomicBool::new(false), &mut socket, &clock).unwrap();
+        ON.store(false, Ordering::Relaxed);
+        let n = COUNT.load(Ordering::Relaxed) - before;
+        assert!(stats.cycles >= 2590, "{stats:?}");
+        assert!(stats.teleop_messages > 300 && stats.bad_teleop == 0, "{stats:?}");
+        assert_eq!(n, 0, "{n} allocations in 2 000 cycles of the servo loop");
+    }
 }
