@@ -12,12 +12,16 @@ use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::TeleopCommand;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+/// Why the gamepad mode stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum GamepadError {
+    /// gilrs failed.
     #[error("gamepad: {0}")]
     Gilrs(String),
+    /// No pad is connected.
     #[error("no gamepad connected")]
     NoPad,
+    /// The LCM socket failed.
     #[error("lcm: {0}")]
     Lcm(String),
 }

@@ -35,18 +35,26 @@ use standoff_lcm::types::{ParameterCommand, ParameterState, TeleopCommand};
 pub enum Action {
     /// Move along task coordinate `axis` (0–6) in direction `sign` (±1).
     Move {
+        /// The task coordinate: x, y, z, roll, pitch, yaw, arm angle.
         axis: usize,
+        /// +1 or −1.
         sign: f64,
     },
+    /// Stop the motion at once.
     Stop,
+    /// Press or release the dead-man.
     ToggleEnable,
+    /// Speed up by a quarter.
     Faster,
+    /// Slow down by a fifth.
     Slower,
     /// Change the stand-off by this much (m).
     StandOff(f64),
     /// Change the detection threshold by this much (m).
     Threshold(f64),
+    /// Ask the bridge to turn avoidance off or on.
     ToggleAvoidance,
+    /// Leave (releasing the dead-man).
     Quit,
 }
 
@@ -89,9 +97,11 @@ pub const AXES: [&str; 7] = ["x", "y", "z", "roll", "pitch", "yaw", "arm angle"]
 pub struct KeyTeleop {
     /// Linear speed (m/s) and angular speed (rad/s) of a motion key.
     pub linear: f64,
+    /// The angular speed (rad/s).
     pub angular: f64,
     /// Seconds a motion lasts after its key's last press or repeat.
     pub hold: f64,
+    /// Whether the dead-man is pressed.
     pub enabled: bool,
     /// The motion in progress: axis, sign, time of the last press.
     motion: Option<(usize, f64, f64)>,
@@ -101,20 +111,24 @@ pub struct KeyTeleop {
 
 /// Speeds are kept within these bounds (m/s; rad/s is 4× that).
 pub const MIN_LINEAR: f64 = 0.005;
+/// The fastest a motion key moves the tool (m/s).
 pub const MAX_LINEAR: f64 = 0.2;
 
 /// What an action led to, beyond the teleop state.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
+    /// Nothing beyond the teleop state.
     None,
     /// Send this parameter command to the bridge.
     Parameters(ParameterCommand),
     /// A parameter key before the bridge said what is in force.
     NoParameterState,
+    /// The operator quits.
     Quit,
 }
 
 impl KeyTeleop {
+    /// Released, at `linear` m/s (clamped to the bounds), motions lasting `hold` s.
     pub fn new(linear: f64, hold: f64) -> Self {
         let linear = linear.clamp(MIN_LINEAR, MAX_LINEAR);
         KeyTeleop {

@@ -10,6 +10,8 @@
 //! gamepad to rates; `gamepad` (feature `gamepad`, needs libudev) reads one
 //! through gilrs.
 
+#![deny(missing_docs)]
+
 #[cfg(feature = "gamepad")]
 pub mod gamepad;
 pub mod keys;

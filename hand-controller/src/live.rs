@@ -25,8 +25,11 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 /// Settings of the live mode.
 #[derive(Debug, Clone)]
 pub struct LiveConfig {
+    /// Where to speak (an LCM URL).
     pub url: LcmUrl,
+    /// Teleop commands go out here.
     pub teleop_channel: String,
+    /// Parameter commands go out here.
     pub parameter_channel: String,
     /// The bridge's report prefix (`STANDOFF`).
     pub report_prefix: String,
@@ -38,12 +41,16 @@ pub struct LiveConfig {
     pub hold: f64,
 }
 
+/// Why the keyboard mode stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
+    /// stdin is not a terminal.
     #[error("the keyboard mode needs an interactive terminal (stdin is not one)")]
     NotATerminal,
+    /// The terminal failed.
     #[error("terminal: {0}")]
     Terminal(#[from] std::io::Error),
+    /// The LCM socket failed.
     #[error("lcm: {0}")]
     Lcm(String),
 }

@@ -22,16 +22,27 @@
 /// triggers in [0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PadState {
+    /// Left stick, left positive.
     pub left_x: f64,
+    /// Left stick, up positive.
     pub left_y: f64,
+    /// Right stick, left positive.
     pub right_x: f64,
+    /// Right stick, up positive.
     pub right_y: f64,
+    /// Left analogue trigger.
     pub left_trigger: f64,
+    /// Right analogue trigger.
     pub right_trigger: f64,
+    /// D-pad up.
     pub dpad_up: bool,
+    /// D-pad down.
     pub dpad_down: bool,
+    /// D-pad left.
     pub dpad_left: bool,
+    /// D-pad right.
     pub dpad_right: bool,
+    /// The dead-man button (right bumper).
     pub dead_man: bool,
 }
 

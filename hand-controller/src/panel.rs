@@ -27,6 +27,7 @@ pub enum Light {
 }
 
 impl Light {
+    /// The light for a detection report.
     pub fn of(d: &DetectionReport) -> Light {
         match nearest(d) {
             None => Light::Clear,
@@ -52,14 +53,19 @@ pub fn nearest(d: &DetectionReport) -> Option<&Proximity> {
 /// Everything the panel shows, with the time (s) each part last arrived.
 #[derive(Debug, Clone, Default)]
 pub struct PanelState {
+    /// The last detection report.
     pub detection: Option<(DetectionReport, f64)>,
+    /// The last avoidance report.
     pub avoidance: Option<(AvoidanceReport, f64)>,
+    /// The last timing report.
     pub timing: Option<(LoopTiming, f64)>,
+    /// The parameters in force, as last reported.
     pub parameters: Option<(ParameterState, f64)>,
     /// The bridge's verdict on our last parameter command, when refused.
     pub refusal: Option<String>,
     /// A line for the operator (e.g. "waiting for the bridge").
     pub notice: Option<String>,
+    /// Reports received.
     pub messages: u64,
     /// Reports that did not decode.
     pub bad_messages: u64,

@@ -17,8 +17,11 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Segment {
+    /// Tool x, y, z (m/s), roll, pitch, yaw rates (rad/s), arm angle rate (rad/s).
     pub rate: [f64; 7],
+    /// How long (s).
     pub duration: f64,
+    /// The dead-man (default pressed).
     #[serde(default = "yes")]
     pub enable: bool,
 }
@@ -36,10 +39,25 @@ struct Script {
 /// Why a profile is refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
+    /// The file is not a profile.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file.
+        file: String,
+        /// Why.
+        message: String,
+    },
+    /// A segment is out of range.
     #[error("{file}: segment {index}: {reason}")]
-    Segment { file: String, index: usize, reason: String },
+    Segment {
+        /// The file.
+        file: String,
+        /// The segment, from 1.
+        index: usize,
+        /// Why.
+        reason: String,
+    },
+    /// A built-in profile's settings are out of range.
     #[error("{0}")]
     Bad(String),
 }
@@ -47,6 +65,7 @@ pub enum ProfileError {
 /// A profile: segments in order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
+    /// The segments.
     pub segments: Vec<Segment>,
 }
 
@@ -113,6 +132,7 @@ impl Profile {
         Self::checked(vec![out, back], "sweep")
     }
 
+    /// The whole profile's length (s).
     pub fn duration(&self) -> f64 {
         self.segments.iter().map(|s| s.duration).sum()
     }

@@ -10,6 +10,8 @@
 //! | [`pacer`] | absolute-deadline pacing on `clock_nanosleep` |
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
 
+#![deny(missing_docs)]
+
 pub mod pacer;
 pub mod server;
 pub mod unit;

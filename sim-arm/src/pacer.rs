@@ -37,6 +37,7 @@ pub struct Pacer {
 }
 
 impl Pacer {
+    /// A pacer whose first deadline is one period from now.
     pub fn new(period: Duration) -> Self {
         let p = period.as_nanos() as i128;
         Pacer { period_ns: p.max(1), next_ns: to_ns(&now()) + p.max(1), overruns: 0, skipped: 0 }

@@ -26,8 +26,11 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 /// its start with `period` seconds; commands are ignored (a moving obstacle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sweep {
+    /// The joint (0-based).
     pub joint: usize,
+    /// Half the swing (rad).
     pub amplitude: f64,
+    /// One swing (s).
     pub period: f64,
 }
 
@@ -50,31 +53,49 @@ pub enum Protocol {
 /// The iiwa driver aborts on a command this soon (s) after its first status.
 pub const IIWA_START_GUARD: f64 = 0.25;
 
+/// How the unit runs.
 #[derive(Debug, Clone)]
 pub struct Config {
+    /// Where to speak (an LCM URL).
     pub url: LcmUrl,
+    /// The arm the unit drives.
     pub model: ArmModel,
+    /// The joints at the start (rad).
     pub q0: JointVector,
+    /// Statuses per second (400 for the RRC unit, 200 for the iiwa driver).
     pub rate_hz: f64,
+    /// The servo, watchdog and jump check.
     pub params: UnitParams,
+    /// The channel statuses go out on.
     pub status_channel: String,
+    /// The channel commands come in on.
     pub command_channel: String,
+    /// Stop after this long (else on a signal).
     pub duration: Option<Duration>,
+    /// A scripted motion instead of commands (a moving obstacle).
     pub sweep: Option<Sweep>,
     /// SCHED_FIFO and locked memory for the servo thread (opt-in).
     pub realtime: bool,
+    /// The protocol spoken.
     pub protocol: Protocol,
 }
 
 /// What a run counted.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Stats {
+    /// Periods served (one status each).
     pub cycles: u64,
+    /// Wake-ups after their deadline.
     pub overruns: u64,
+    /// Periods skipped after an overrun (never served in a burst).
     pub skipped_periods: u64,
+    /// The latest wake-up (µs after its deadline).
     pub max_late_us: f64,
+    /// Commands taken.
     pub commands_accepted: u64,
+    /// Commands refused (jumps, limits, bad values, not accepting).
     pub commands_refused: u64,
+    /// Times the watchdog held the arm.
     pub watchdog_trips: u64,
     /// Command messages that did not decode (wrong fingerprint, truncated, …).
     pub bad_messages: u64,

@@ -37,6 +37,7 @@ use standoff_lcm::types::{ServoCommand, ServoStatus};
 pub struct UnitParams {
     /// ω (rad/s) and ζ of each joint's servo.
     pub omega: f64,
+    /// The servo's damping ratio ζ.
     pub zeta: f64,
     /// Periods without a valid command before the watchdog holds.
     pub watchdog_periods: u32,
@@ -65,13 +66,18 @@ impl Default for UnitParams {
 /// The unit's state (the values of `servo_status_t.state`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UnitState {
+    /// Brakes on; a HOLD makes it READY.
     Idle,
+    /// Holding where it stands, taking commands.
     Ready,
+    /// Tracking commands.
     Servoing,
+    /// A command was refused: holding until a HOLD acknowledges it.
     Fault,
 }
 
 impl UnitState {
+    /// The state as `servo_status_t.state` carries it.
     pub fn code(self) -> i8 {
         match self {
             UnitState::Idle => ServoStatus::STATE_IDLE,
@@ -85,27 +91,53 @@ impl UnitState {
 /// Why a command was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum Refusal {
+    /// Not seven joints.
     #[error("expected {N_JOINTS} joints, got {0}")]
     JointCount(usize),
+    /// A NaN or infinite setpoint (the joint, from 1).
     #[error("joint {0}: setpoint is not finite")]
     NotFinite(usize),
+    /// A setpoint outside the joint's limits.
     #[error("joint {joint}: setpoint {value:.4} rad is outside the limits")]
-    Limit { joint: usize, value: f64 },
+    Limit {
+        /// The joint, from 1.
+        joint: usize,
+        /// The setpoint (rad).
+        value: f64,
+    },
+    /// A setpoint further from the last accepted one than the speed limit allows.
     #[error("joint {joint}: setpoint jumps {jump:.4} rad, more than {allowed:.4} rad allows")]
-    Jump { joint: usize, jump: f64, allowed: f64 },
+    Jump {
+        /// The joint, from 1.
+        joint: usize,
+        /// How far it jumps (rad).
+        jump: f64,
+        /// How far it may (rad).
+        allowed: f64,
+    },
+    /// IDLE or FAULT: only a HOLD is taken.
     #[error("unit is {0:?}: position commands are not accepted")]
     NotAccepting(UnitState),
+    /// A command not newer than the last one taken (dropped, not refused).
     #[error(
         "command {sequence} is not newer than {last}, the last one taken (a duplicate or reordered datagram): dropped"
     )]
-    Stale { sequence: i64, last: i64 },
+    Stale {
+        /// Its sequence number.
+        sequence: i64,
+        /// The last one taken.
+        last: i64,
+    },
 }
 
 /// Counters a user can read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct UnitCounts {
+    /// Commands taken.
     pub accepted: u64,
+    /// Commands refused.
     pub refused: u64,
+    /// Times the watchdog held the arm.
     pub watchdog_trips: u64,
     /// Commands not newer than the last one taken (dropped, not refused).
     pub stale: u64,
@@ -116,23 +148,30 @@ pub struct UnitCounts {
 pub struct ArmUnit {
     model: ArmModel,
     params: UnitParams,
+    /// Its state.
     pub state: UnitState,
+    /// The measured joints (rad).
     pub q: JointVector,
+    /// The joint velocities (rad/s).
     pub qd: JointVector,
     setpoint: JointVector,
     /// The last setpoint accepted from a command (the jump check's base).
     accepted: JointVector,
     /// Faults reported in the status (bits of `FAULT_*`).
     pub faults: i32,
+    /// The sequence of the last command applied (what the status echoes).
     pub last_command: i64,
     since_command: u32,
+    /// What the status says in words.
     pub message: String,
+    /// Its counters.
     pub counts: UnitCounts,
     /// The sequence of the last command taken from the current peer.
     peer_last: Option<i64>,
 }
 
 impl ArmUnit {
+    /// A unit at `q0`, READY (or IDLE if `params.start_idle`).
     pub fn new(model: ArmModel, q0: JointVector, params: UnitParams) -> Self {
         ArmUnit {
             model,
@@ -151,6 +190,7 @@ impl ArmUnit {
         }
     }
 
+    /// The arm it drives.
     pub fn model(&self) -> &ArmModel {
         &self.model
     }
