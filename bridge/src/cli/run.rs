@@ -287,6 +287,36 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
     if args.threshold.is_some() || args.list_threshold.is_some() {
         db.build_lists();
     }
+    let avoidance = avoidance_params(args)?;
+    if let (Some(d), t) = (avoidance.stand_off, db.threshold) {
+        anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
+    }
+    anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
+    let mut cycle = Cycle::new(
+        db,
+        CycleConfig {
+            arm,
+            avoidance,
+            iterations: args.iterations,
+            nullify_teleop: !args.no_nullify,
+            guard: args.safety.guard()?,
+            allow_remote_avoidance_off: args.safety.allow_remote_avoidance_off,
+            max_linear_rate: args.safety.max_tool_speed,
+            max_angular_rate: args.safety.max_tool_turn_rate,
+            max_arm_angle_rate: args.safety.max_arm_angle_rate,
+            leash: args.safety.leash,
+            ..CycleConfig::default()
+        },
+    )?;
+    // The lists cover `--list-threshold`; detection uses the threshold.
+    cycle.db.threshold = threshold;
+    Ok(cycle)
+}
+
+/// The avoidance settings of `bridge run`'s options, with gains that must
+/// keep the outer loop Popov-stable (eqs. 19–21) unless the operator says
+/// otherwise.
+fn avoidance_params(args: &RunArgs) -> anyhow::Result<AvoidanceParams> {
     let mut avoidance = AvoidanceParams {
         gains: Gains::uniform(positive("--kp", args.kp)?, positive("--ki", args.ki)?),
         enabled: !args.no_avoidance,
@@ -315,29 +345,7 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
         args.kp,
         args.ki
     );
-    if let (Some(d), t) = (avoidance.stand_off, db.threshold) {
-        anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
-    }
-    anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
-    let mut cycle = Cycle::new(
-        db,
-        CycleConfig {
-            arm,
-            avoidance,
-            iterations: args.iterations,
-            nullify_teleop: !args.no_nullify,
-            guard: args.safety.guard()?,
-            allow_remote_avoidance_off: args.safety.allow_remote_avoidance_off,
-            max_linear_rate: args.safety.max_tool_speed,
-            max_angular_rate: args.safety.max_tool_turn_rate,
-            max_arm_angle_rate: args.safety.max_arm_angle_rate,
-            leash: args.safety.leash,
-            ..CycleConfig::default()
-        },
-    )?;
-    // The lists cover `--list-threshold`; detection uses the threshold.
-    cycle.db.threshold = threshold;
-    Ok(cycle)
+    Ok(avoidance)
 }
 
 pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
