@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::Args;
 use controller::JointVector;
-use controller::detection::{Detector, Proximity, Zone};
+use controller::detection::{Database, DetectionReport, Detector, Proximity, Zone};
 use controller::scene::Scene;
 use serde_json::{Value, json};
 use standoff_runtime::parse::floats_arg;
@@ -54,10 +54,24 @@ pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
     }
     let mut detector = Detector::new(&db);
     let report = detector.detect(&db, arm, &[]);
-    let name = |p: &Proximity| db.objects.get(p.object).map_or("sensor".to_owned(), |o| o.name.clone());
+    if args.json {
+        print_json(&scene.name, &db, arm, report)?;
+    } else {
+        print_text(&scene.name, &db, arm, report);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The name of what a proximity is to.
+fn name(db: &Database, p: &Proximity) -> String {
+    db.objects.get(p.object).map_or("sensor".to_owned(), |o| o.name.clone())
+}
+
+/// `--json`: the zones' nearest and everything within the threshold.
+fn print_json(scene: &str, db: &Database, arm: usize, report: &DetectionReport) -> anyhow::Result<()> {
     let entry = |p: &Proximity| -> Value {
         json!({
-            "object": name(p),
+            "object": name(db, p),
             "category": p.category.name(),
             "distance": p.distance,
             "p": [p.p.x, p.p.y, p.p.z],
@@ -68,51 +82,53 @@ pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
             "stand_off": p.stand_off,
         })
     };
-    if args.json {
-        let zone = |z: Zone| report.zones.get(z).map_or(Value::Null, entry);
-        let doc = json!({
-            "scene": scene.name,
-            "arm": db.arms[arm].name,
-            "detection_threshold": db.threshold,
-            "zones": { "tool_tip": zone(Zone::ToolTip), "wrist": zone(Zone::Wrist), "elbow": zone(Zone::Elbow) },
-            "within_threshold": report.within.iter().map(entry).collect::<Vec<_>>(),
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "scene {} — arm {} — detection threshold {:.1} cm, D = {:.1} cm",
-            scene.name,
-            db.arms[arm].name,
-            db.threshold * 100.0,
-            db.tool_zone * 100.0
-        );
-        for z in Zone::ALL {
-            match report.zones.get(z) {
-                Some(p) => println!(
-                    "{:>8}: {:<22} {:<26} {:7.2} cm  (on {} at s = {:.2}; P = [{:.3}, {:.3}, {:.3}] m)",
-                    z.name(),
-                    name(p),
-                    p.category.name(),
-                    p.distance * 100.0,
-                    p.segment.name(),
-                    p.s,
-                    p.p.x,
-                    p.p.y,
-                    p.p.z
-                ),
-                None => println!("{:>8}: clear", z.name()),
-            }
-        }
-        println!("within the threshold: {}", report.within.len());
-        for p in &report.within {
-            println!(
-                "  {:<22} {:7.2} cm  ({}, {})",
+    let zone = |z: Zone| report.zones.get(z).map_or(Value::Null, entry);
+    let doc = json!({
+        "scene": scene,
+        "arm": db.arms[arm].name,
+        "detection_threshold": db.threshold,
+        "zones": { "tool_tip": zone(Zone::ToolTip), "wrist": zone(Zone::Wrist), "elbow": zone(Zone::Elbow) },
+        "within_threshold": report.within.iter().map(entry).collect::<Vec<_>>(),
+    });
+    println!("{}", serde_json::to_string_pretty(&doc)?);
+    Ok(())
+}
+
+/// The plain report.
+fn print_text(scene: &str, db: &Database, arm: usize, report: &DetectionReport) {
+    let name = |p: &Proximity| name(db, p);
+    println!(
+        "scene {} — arm {} — detection threshold {:.1} cm, D = {:.1} cm",
+        scene,
+        db.arms[arm].name,
+        db.threshold * 100.0,
+        db.tool_zone * 100.0
+    );
+    for z in Zone::ALL {
+        match report.zones.get(z) {
+            Some(p) => println!(
+                "{:>8}: {:<22} {:<26} {:7.2} cm  (on {} at s = {:.2}; P = [{:.3}, {:.3}, {:.3}] m)",
+                z.name(),
                 name(p),
+                p.category.name(),
                 p.distance * 100.0,
-                p.zone.name(),
-                p.category.name()
-            );
+                p.segment.name(),
+                p.s,
+                p.p.x,
+                p.p.y,
+                p.p.z
+            ),
+            None => println!("{:>8}: clear", z.name()),
         }
     }
-    Ok(ExitCode::SUCCESS)
+    println!("within the threshold: {}", report.within.len());
+    for p in &report.within {
+        println!(
+            "  {:<22} {:7.2} cm  ({}, {})",
+            name(p),
+            p.distance * 100.0,
+            p.zone.name(),
+            p.category.name()
+        );
+    }
 }
