@@ -128,12 +128,35 @@ pub fn setup(
     if let Some(g) = a.max_local_gain {
         params.loops.max_local_gain = g;
     }
-    // Start pose: solved from the home pose.
-    let st = spec.start.as_ref().ok_or_else(|| RunError::Start("missing".into()))?;
+    let q0 = start_pose(spec, &db.arms[arm])?;
     let inst = &db.arms[arm];
+    let model = inst.model.clone();
+    db.set_joints(arm, &q0).map_err(|e| RunError::Start(e.to_string()))?;
+    // Without avoidance the guard is off too: the run shows what the
+    // paper's arm would do without the method, not the guard stopping it.
+    let guard = GuardParams { enabled: avoidance, ..GuardParams::default() };
+    let config = CycleConfig {
+        arm,
+        avoidance: params,
+        nullify_teleop: spec.nullify_teleop,
+        guard,
+        ..CycleConfig::default()
+    };
+    let cycle = Cycle::new(db, config).map_err(|e| RunError::Avoidance(e.to_string()))?;
+    let unit = ArmUnit::new(model, q0, UnitParams::default());
+    Ok((cycle, unit, q0))
+}
+
+/// The scenario's start: its joints, or its pose solved by configuration
+/// control from the home pose (refused if out of reach).
+fn start_pose(
+    spec: &ScenarioFile,
+    inst: &controller::detection::ArmInstance,
+) -> Result<JointVector, RunError> {
+    let st = spec.start.as_ref().ok_or_else(|| RunError::Start("missing".into()))?;
     let v = inst.base.rotation * inst.model.arm_angle_reference;
     let home = controller::kinematics::forward(&inst.model, &inst.base, &inst.model.home_q);
-    let q0 = match (st.q_deg, st.position, st.rpy_deg) {
+    Ok(match (st.q_deg, st.position, st.rpy_deg) {
         (Some(q), _, _) => JointVector::from_iterator(q.iter().map(|d| d.to_radians())),
         (None, Some(position), Some(rpy)) => {
             let r = rpy.map(f64::to_radians);
@@ -158,22 +181,7 @@ pub fn setup(
             solved.q
         }
         _ => return Err(RunError::Start("give position and rpy_deg, or q_deg".into())),
-    };
-    let model = inst.model.clone();
-    db.set_joints(arm, &q0).map_err(|e| RunError::Start(e.to_string()))?;
-    // Without avoidance the guard is off too: the run shows what the
-    // paper's arm would do without the method, not the guard stopping it.
-    let guard = GuardParams { enabled: avoidance, ..GuardParams::default() };
-    let config = CycleConfig {
-        arm,
-        avoidance: params,
-        nullify_teleop: spec.nullify_teleop,
-        guard,
-        ..CycleConfig::default()
-    };
-    let cycle = Cycle::new(db, config).map_err(|e| RunError::Avoidance(e.to_string()))?;
-    let unit = ArmUnit::new(model, q0, UnitParams::default());
-    Ok((cycle, unit, q0))
+    })
 }
 
 /// Run an arm scenario with avoidance on or off.
