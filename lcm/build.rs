@@ -100,19 +100,10 @@ fn prim_rust(t: &str) -> Option<&'static str> {
     })
 }
 
-/// The codec method for a primitive (`e.i64(…)`, `d.i64()`).
+/// The codec method for a primitive (`e.i64(…)`, `d.i64()`): the Rust
+/// type's name, `string` for strings.
 fn method(t: &str) -> &'static str {
-    match t {
-        "int8_t" => "i8",
-        "int16_t" => "i16",
-        "int32_t" => "i32",
-        "int64_t" => "i64",
-        "byte" => "u8",
-        "float" => "f32",
-        "double" => "f64",
-        "boolean" => "bool",
-        _ => "string",
-    }
+    prim_rust(t).filter(|r| *r != "String").unwrap_or("string")
 }
 
 /// Doc comments from the `.lcm` text: the `//` lines right above a
