@@ -84,6 +84,7 @@ pub struct DrakeIiwa {
     echoed: Option<JointVector>,
     echoed_seq: Option<i64>,
     sent: [(i64, JointVector); RING],
+    /// What this adapter refused or changed, by cause.
     pub counts: AdapterCounts,
 }
 

@@ -52,6 +52,7 @@ pub struct ArmStatus {
     /// The unit's numbering of its statuses: one more per status period
     /// (given, or derived by the adapter).
     pub sequence: i64,
+    /// What the unit is doing.
     pub state: UnitState,
     /// Measured joint positions (rad).
     pub position: JointVector,
@@ -90,10 +91,15 @@ pub enum Source {
 /// What a unit protocol provides, item by item.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Provides {
+    /// The unit's clock (`ArmStatus::utime`).
     pub clock: Source,
+    /// The status numbering.
     pub sequence: Source,
+    /// The unit's state.
     pub state: Source,
+    /// Which of our commands the unit applied.
     pub applied: Source,
+    /// Joint velocities.
     pub velocity: Source,
 }
 
@@ -118,14 +124,19 @@ impl std::fmt::Display for Provides {
 /// Why a status was refused (counted by the loop; nothing is answered).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum StatusRefused {
+    /// Not a status of this protocol.
     #[error("status does not decode")]
     Decode,
+    /// Not seven joints.
     #[error("status has {0} joints, the arm has 7")]
     JointCount(usize),
+    /// A NaN or infinite joint (from 1).
     #[error("status joint {0} is not finite")]
     NotFinite(usize),
+    /// Older than the last status taken (a single one; a run of them is a restart).
     #[error("status time went backwards")]
     Backwards,
+    /// The same time as the last one (a duplicate).
     #[error("status repeats the last one's time")]
     Repeated,
 }

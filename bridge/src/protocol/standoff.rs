@@ -83,7 +83,9 @@ impl UnitProtocol for Standoff {
 /// first status.
 #[derive(Debug, Clone, Default)]
 pub struct Session {
+    /// The last status, as the cycle sees it.
     pub status: ArmStatus,
+    /// The last command, as the unit receives it.
     pub command: ServoCommand,
 }
 

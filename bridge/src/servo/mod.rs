@@ -42,9 +42,13 @@ use std::time::Duration;
 /// Channels and rates of a run.
 #[derive(Debug, Clone)]
 pub struct ServoConfig {
+    /// Where to speak (an LCM URL).
     pub url: LcmUrl,
+    /// The unit's statuses come in here.
     pub status_channel: String,
+    /// Commands to the unit go out here.
     pub command_channel: String,
+    /// Teleop commands from the operator.
     pub teleop_channel: String,
     /// Operator parameter commands (answered on `PREFIX_PARAMETERS`).
     pub parameter_channel: String,
@@ -55,7 +59,9 @@ pub struct ServoConfig {
     pub report_prefix: String,
     /// Publish reports every this many cycles.
     pub report_every: u64,
+    /// Stop after this long of the loop's clock (else when `stop` is set).
     pub duration: Option<Duration>,
+    /// `--record`: the event log to write.
     pub record: Option<std::path::PathBuf>,
     /// Other arms to follow: (status channel, arm index in the scene). Their
     /// capsules move with their measured joints (moving obstacles).
@@ -85,32 +91,52 @@ pub const MAX_MISSED_RUN: i64 = 1 << 20;
 /// Percentiles of one histogram (µs).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Percentiles {
+    /// The median.
     pub p50: f64,
+    /// The 99th percentile.
     pub p99: f64,
+    /// The 99.9th percentile.
     pub p999: f64,
+    /// The largest.
     pub max: f64,
 }
 
 /// What a run measured and counted.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct ServoStats {
+    /// Statuses answered (a command or, where the unit wants it, silence).
     pub cycles: u64,
+    /// Statuses the unit numbered but the loop never answered (lost on the
+    /// way, or skipped as stale).
     pub missed: u64,
+    /// Cycles whose compute took longer than the status period they were in.
     pub overruns: u64,
+    /// Status received → command encoded (µs).
     pub compute_us: Percentiles,
+    /// Status received → command sent (µs).
     pub response_us: Percentiles,
+    /// Between statuses taken (µs).
     pub period_us: Percentiles,
+    /// Statuses that did not decode or were refused (bad joints), and
+    /// other arms' statuses likewise.
     pub bad_status: u64,
+    /// Teleop commands that did not decode or were refused.
     pub bad_teleop: u64,
+    /// Datagrams dropped by the socket, all reasons.
     pub bad_datagrams: u64,
+    /// Teleop commands received (from the allow-list).
     pub teleop_messages: u64,
     /// Parameter commands that did not decode.
     pub bad_parameters: u64,
     /// Parameter commands that decoded but were refused (out of range).
     pub parameters_refused: u64,
+    /// Parameter commands applied.
     pub parameters_applied: u64,
+    /// Trajectory commands that did not decode.
     pub bad_trajectory: u64,
+    /// Trajectory commands refused (unreachable, out of range).
     pub trajectories_refused: u64,
+    /// Trajectory commands taken.
     pub trajectories_accepted: u64,
     /// Messages on channels the bridge does not read (its own reports too).
     pub other_messages: u64,
@@ -120,6 +146,8 @@ pub struct ServoStats {
     /// Cycles that re-seeded from the measured pose (first status, a gap
     /// longer than the status timeout, a unit fault or idle).
     pub reseeds: u64,
+    /// The least clearance to anything but the arm itself (m), if
+    /// anything came within the detection threshold.
     pub min_clearance_m: Option<f64>,
     /// Cycles in which the hard guard cut the commanded step.
     pub guard_cycles: u64,
@@ -133,6 +161,7 @@ pub struct ServoStats {
     /// answered; the arm is held while they last), and how often the lock
     /// moved to a new source after the unit fell silent.
     pub foreign_status: u64,
+    /// See `foreign_status`.
     pub relocks: u64,
     /// Statuses not newer than the last one taken (duplicates, reordered).
     pub old_status: u64,
@@ -145,12 +174,14 @@ pub struct ServoStats {
     pub unit: crate::protocol::AdapterCounts,
     /// Datagrams the socket refused to send; log entries not written.
     pub send_errors: u64,
+    /// See `send_errors`.
     pub record_errors: u64,
 }
 
 /// One object's record over a run, for the end-of-run report.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ObjectClearance {
+    /// The object.
     pub name: String,
     /// The least clearance d_m seen (m).
     pub min_clearance_m: f64,
