@@ -96,14 +96,18 @@ pub const STAND_OFF_ABOVE_FLOOR: f64 = 0.01;
 pub struct CycleConfig {
     /// The active arm (index into the database's arms).
     pub arm: usize,
+    /// The avoidance controller's gains and loops (docs/method.md §6).
     pub avoidance: AvoidanceParams,
     /// Configuration-control iterations per cycle.
     pub iterations: usize,
+    /// A teleop command older than this (s) moves nothing (the dead-man).
     pub teleop_timeout: f64,
+    /// A gap between statuses longer than this (s) re-syncs the cycle.
     pub status_timeout: f64,
     /// Largest teleop rates accepted (m/s, rad/s); larger ones are clamped.
     /// Increments are fed into the reference no faster than these either.
     pub max_linear_rate: f64,
+    /// See `max_linear_rate`.
     pub max_angular_rate: f64,
     /// Largest arm-angle rate (rad/s): the elbow swings on a circle of up
     /// to the upper arm's length, so this is kept below the tool's.
@@ -153,12 +157,22 @@ impl Default for CycleConfig {
 /// Why a cycle could not be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CycleError {
+    /// The avoidance settings are refused.
     #[error("avoidance: {0}")]
     Avoidance(#[from] controller::avoidance::AvoidanceError),
+    /// The guard's settings are refused.
     #[error("guard: {0}")]
     Guard(#[from] controller::guard::GuardError),
+    /// An operator limit out of its range.
     #[error("{name} must be finite and in {range}, got {value}")]
-    Limit { name: &'static str, value: f64, range: &'static str },
+    Limit {
+        /// Which limit.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        range: &'static str,
+    },
 }
 
 impl CycleConfig {
@@ -187,12 +201,16 @@ impl CycleConfig {
 /// Why a message was refused (counted by the caller).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum Refused {
+    /// The unit's adapter refused the status.
     #[error("{0}")]
     Status(StatusRefused),
+    /// A joint (from 1) the arm cannot be at.
     #[error("status joint {0} is not finite or outside its limits")]
     BadJoint(usize),
+    /// A NaN or infinite rate or increment.
     #[error("teleop command has non-finite values")]
     BadTeleop,
+    /// An unknown teleop mode.
     #[error("teleop mode {0} is neither rate (0) nor increment (1)")]
     TeleopMode(i8),
 }
@@ -200,41 +218,81 @@ pub enum Refused {
 /// Why a parameter command was refused (nothing of it was applied).
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ParameterRefused {
+    /// No known bit of `set` is on.
     #[error("nothing to set (set = {0:#x})")]
     NothingToSet(i32),
+    /// A stand-off that is not a positive length.
     #[error("stand-off {0} m must be finite and > 0")]
     StandOff(f64),
+    /// A stand-off too near the hard floor.
     #[error(
         "stand-off {stand_off} m is below {min} m: 1 cm above the hard floor {floor} m (the floors are set at start)"
     )]
-    StandOffNearFloor { stand_off: f64, min: f64, floor: f64 },
+    StandOffNearFloor {
+        /// The stand-off asked for (m).
+        stand_off: f64,
+        /// The least allowed (m).
+        min: f64,
+        /// The largest floor (m).
+        floor: f64,
+    },
+    /// Avoidance off from the wire, not allowed at start.
     #[error(
         "turning avoidance off over the wire is refused (start the bridge with --allow-remote-avoidance-off)"
     )]
     AvoidanceOff,
+    /// A threshold that is not a positive length.
     #[error("detection threshold {0} m must be finite and > 0")]
     Threshold(f64),
+    /// A threshold beyond what the obstacle lists cover.
     #[error("detection threshold {threshold} m is above {max} m, what the obstacle lists were built for")]
-    ThresholdAboveLists { threshold: f64, max: f64 },
+    ThresholdAboveLists {
+        /// The threshold asked for (m).
+        threshold: f64,
+        /// What the lists were built for (m).
+        max: f64,
+    },
+    /// A stand-off the detection would never see entered.
     #[error("stand-off {stand_off} m is beyond the detection threshold {threshold} m")]
-    StandOffBeyondThreshold { stand_off: f64, threshold: f64 },
+    StandOffBeyondThreshold {
+        /// The stand-off (m).
+        stand_off: f64,
+        /// The threshold (m).
+        threshold: f64,
+    },
 }
 
 /// Why a trajectory command was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrajectoryRefused {
+    /// Neither GOTO nor STOP.
     #[error("unknown trajectory mode {0}")]
     Mode(i8),
+    /// A NaN or infinite target coordinate (0–6).
     #[error("target coordinate {0} is not finite")]
     NotFinite(usize),
+    /// A speed fraction out of (0, 1].
     #[error("speed {0} must be in (0, 1]")]
     Speed(f64),
+    /// A target the arm cannot reach.
     #[error("target is {distance:.3} m from the shoulder, beyond the arm's reach {reach:.3} m")]
-    OutOfReach { distance: f64, reach: f64 },
+    OutOfReach {
+        /// Its distance from the shoulder (m).
+        distance: f64,
+        /// The arm's reach (m).
+        reach: f64,
+    },
+    /// No status yet: nothing to plan from.
     #[error("no reference yet (no arm status received)")]
     NoReference,
+    /// A path through an obstacle's hard floor.
     #[error("the tool's straight path to the target passes {depth:.3} m inside the hard floor of `{object}`")]
-    IntoObstacle { object: String, depth: f64 },
+    IntoObstacle {
+        /// The obstacle.
+        object: String,
+        /// How far inside its floor (m).
+        depth: f64,
+    },
 }
 
 /// A trajectory's goal, kept so the profile can be re-planned.
@@ -275,7 +333,9 @@ pub struct CycleOutcome {
 /// The bridge's per-cycle state.
 #[derive(Debug)]
 pub struct Cycle {
+    /// The settings it runs with.
     pub config: CycleConfig,
+    /// The arms and obstacles (the active arm at the last status).
     pub db: Database,
     detector: Detector,
     avoidance: Avoidance,
@@ -308,6 +368,7 @@ pub struct Cycle {
     period_samples: u32,
     /// The threshold the obstacle lists were built for (m).
     max_threshold: f64,
+    /// What the last cycle did.
     pub outcome: CycleOutcome,
     /// The last cycle's reference and commanded task coordinates.
     outcome_last: Option<(TaskTarget, TaskTarget)>,
@@ -331,6 +392,7 @@ fn cap(v: Vec3, max: f64) -> Vec3 {
 }
 
 impl Cycle {
+    /// A cycle on `db` (validated settings; nothing commanded before the first status).
     pub fn new(db: Database, config: CycleConfig) -> Result<Self, CycleError> {
         config.validate()?;
         let detector = Detector::new(&db);
@@ -538,14 +600,17 @@ impl Cycle {
         }
     }
 
+    /// The last detection.
     pub fn detection(&self) -> &DetectionReport {
         self.detector.report()
     }
 
+    /// The avoidance controller.
     pub fn avoidance(&self) -> &Avoidance {
         &self.avoidance
     }
 
+    /// The avoidance controller, to change its parameters.
     pub fn avoidance_mut(&mut self) -> &mut Avoidance {
         &mut self.avoidance
     }
