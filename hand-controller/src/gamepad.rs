@@ -10,7 +10,8 @@ use standoff_lcm::codec::LcmType;
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::TeleopCommand;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use standoff_runtime::clock::utime;
+use std::time::{Duration, Instant};
 
 /// Why the gamepad mode stopped.
 #[derive(Debug, thiserror::Error)]
@@ -24,10 +25,6 @@ pub enum GamepadError {
     /// The LCM socket failed.
     #[error("lcm: {0}")]
     Lcm(String),
-}
-
-fn utime() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
 }
 
 /// Publish the first pad's rates on `channel` until Start is pressed or the pad goes away.

@@ -17,10 +17,11 @@ use standoff_lcm::codec::LcmType;
 use standoff_lcm::socket::{LcmSocket, Udp};
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::{AvoidanceReport, DetectionReport, LoopTiming, ParameterState, TeleopCommand};
+use standoff_runtime::clock::utime;
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 /// Settings of the live mode.
 #[derive(Debug, Clone)]
@@ -53,10 +54,6 @@ pub enum LiveError {
     /// The LCM socket failed.
     #[error("lcm: {0}")]
     Lcm(String),
-}
-
-fn utime() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
 }
 
 fn lock(m: &Mutex<PanelState>) -> MutexGuard<'_, PanelState> {

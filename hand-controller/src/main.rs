@@ -7,7 +7,7 @@ use standoff_lcm::codec::LcmType;
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::TeleopCommand;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Kind {
@@ -117,7 +117,7 @@ fn play(cli: &Cli, profile: &Profile) -> anyhow::Result<()> {
         let t = start.elapsed().as_secs_f64();
         let Some(seg) = profile.at(t) else { break };
         seq += 1;
-        let utime = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64);
+        let utime = standoff_runtime::clock::utime();
         let c = TeleopCommand {
             utime,
             sequence: seq,

@@ -70,16 +70,6 @@ impl Udp {
             recv_errors: 0,
         })
     }
-
-    /// The address datagrams are sent from (what a peer's lock sees).
-    pub fn send_addr(&self) -> std::io::Result<SocketAddr> {
-        self.tx.local_addr()
-    }
-
-    /// The address datagrams are received on.
-    pub fn recv_addr(&self) -> std::io::Result<SocketAddr> {
-        self.rx.local_addr()
-    }
 }
 
 impl Link for Udp {

@@ -18,9 +18,10 @@ use standoff_lcm::socket::{LcmSocket, Received, Udp};
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::trust::{Source, SourceLock};
 use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
+use standoff_runtime::clock::utime;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 /// A scripted motion: joint `joint` (0-based) swings ±`amplitude` rad about
 /// its start with `period` seconds; commands are ignored (a moving obstacle).
@@ -170,10 +171,6 @@ struct Inbox {
     ignored: u64,
     /// An iiwa command came within the driver's start guard.
     guard_violation: bool,
-}
-
-fn utime() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64)
 }
 
 /// Serve until `stop` is set or the duration elapses.
