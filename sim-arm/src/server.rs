@@ -200,7 +200,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut unit = ArmUnit::new(cfg.model.clone(), cfg.q0, cfg.params);
     let mut pending = Queue::new();
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
-    let mut out = StatusOut { start_us: utime(), ..StatusOut::default() };
+    let mut out = StatusOut::default();
     let mut stats = Stats::default();
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
@@ -289,39 +289,26 @@ fn sweep(cfg: &Config, unit: &mut ArmUnit, s: Sweep, t: f64, seq: i64, dt: f64) 
     let _ = unit.command(&c, dt);
 }
 
-/// The status message, its buffers reused, its sequence number, and the
-/// unit's clock.
+/// The status message, its buffers reused, and its sequence number.
 #[derive(Default)]
 struct StatusOut {
     status: ServoStatus,
     iiwa: IiwaStatus,
     bytes: Vec<u8>,
     seq: i64,
-    /// The wall-clock time at the start (µs since the Unix epoch).
-    start_us: i64,
 }
 
 impl StatusOut {
-    /// The unit's clock: the start plus the periods served. Simulated time
-    /// is periods served (a stall of the servo thread pauses arm and unit
-    /// together), so the clock the statuses carry pauses with them: a
-    /// bridge that times its steps by the unit's clock then never takes a
-    /// stall of the simulator for time the arm moved in.
-    fn utime(&self, cfg: &Config) -> i64 {
-        self.start_us + (self.seq as f64 * 1e6 / cfg.rate_hz).round() as i64
-    }
-
     /// Publish the unit's status in the configured protocol.
     fn publish(&mut self, cfg: &Config, unit: &ArmUnit, socket: &mut LcmSocket) -> Result<(), SendError> {
         self.bytes.clear();
-        let utime = self.utime(cfg);
         match cfg.protocol {
             Protocol::Standoff => {
-                unit.status(utime, self.seq, &mut self.status);
+                unit.status(utime(), self.seq, &mut self.status);
                 self.status.encode(&mut self.bytes);
             }
             Protocol::DrakeIiwa => {
-                iiwa_status_into(unit, utime, &mut self.iiwa);
+                iiwa_status_into(unit, utime(), &mut self.iiwa);
                 self.iiwa.encode(&mut self.bytes);
             }
         }
