@@ -129,6 +129,7 @@ pub struct Residual {
 }
 
 impl Residual {
+    /// The largest of the three (m and rad mixed: a convergence test, not a distance).
     pub fn max(&self) -> f64 {
         self.position.max(self.orientation).max(self.arm_angle)
     }
@@ -137,9 +138,13 @@ impl Residual {
 /// What configuration control achieved and what held it back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
+    /// The joints reached (rad).
     pub q: JointVector,
+    /// What is left of the task error there.
     pub residual: Residual,
+    /// Iterations taken.
     pub iterations: usize,
+    /// Whether the residual fell below the tolerance.
     pub converged: bool,
     /// A joint position limit stopped a step.
     pub position_limited: bool,

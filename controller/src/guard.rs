@@ -98,23 +98,43 @@ impl Default for GuardParams {
 /// Why guard settings were refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum GuardError {
+    /// A floor fraction outside (0, 1).
     #[error("floor fraction {0} must lie in (0, 1)")]
     FloorFraction(f64),
+    /// A minimum floor below [`MIN_FLOOR`] or not finite.
     #[error("minimum floor {0} m must be finite and at least {MIN_FLOOR} m")]
     MinFloor(f64),
+    /// A named parameter that must be ≥ 0 is not.
     #[error("`{0}` must be finite and ≥ 0")]
     Negative(&'static str),
+    /// A stop deceleration that is not a finite number > 0.
     #[error("stop deceleration {0} m/s² must be finite and > 0")]
     Deceleration(f64),
+    /// A detection threshold that leaves no room above the floors.
     #[error("the detection threshold {threshold} m leaves less than 1 cm above the largest floor {floor} m")]
-    Horizon { threshold: f64, floor: f64 },
+    Horizon {
+        /// The detection threshold (m).
+        threshold: f64,
+        /// The largest floor (m).
+        floor: f64,
+    },
+    /// An arm index the database does not have.
     #[error("arm {0} is not in the database")]
     Arm(usize),
+    /// An object whose floor is not below its stand-off.
     #[error("object `{object}`: floor {floor} m is not below its stand-off {stand_off} m")]
-    FloorAboveStandOff { object: usize, floor: f64, stand_off: f64 },
+    FloorAboveStandOff {
+        /// The object (index into the database).
+        object: usize,
+        /// Its floor (m).
+        floor: f64,
+        /// Its stand-off d_r (m).
+        stand_off: f64,
+    },
 }
 
 impl GuardParams {
+    /// Check every field; the first bad one is the error.
     pub fn validate(&self) -> Result<(), GuardError> {
         if !(self.floor_fraction > 0.0 && self.floor_fraction < 1.0) {
             return Err(GuardError::FloorFraction(self.floor_fraction));
@@ -178,6 +198,7 @@ pub struct Guard {
     /// The last accepted configuration and its margins (reused as the next
     /// step's start when the next step starts there).
     last: Option<(JointVector, Margins)>,
+    /// What the last step did.
     pub outcome: GuardOutcome,
 }
 
@@ -237,6 +258,7 @@ impl Guard {
         })
     }
 
+    /// The settings in force.
     pub fn params(&self) -> &GuardParams {
         &self.params
     }

@@ -19,8 +19,11 @@ use nalgebra::{Isometry3, Matrix3, SMatrix, Translation3, Unit, UnitQuaternion};
 /// A capsule: the segment a–b swept by a sphere of `radius` (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Capsule {
+    /// One end of the axis (world, m).
     pub a: Vec3,
+    /// The other end.
     pub b: Vec3,
+    /// The radius (m).
     pub radius: f64,
 }
 
@@ -36,8 +39,10 @@ pub enum Segment {
 }
 
 impl Segment {
+    /// The three segments, proximal first.
     pub const ALL: [Segment; 3] = [Segment::UpperArm, Segment::Forearm, Segment::Tool];
 
+    /// The segment's name in reports.
     pub fn name(self) -> &'static str {
         match self {
             Segment::UpperArm => "upper_arm",
@@ -51,6 +56,7 @@ impl Segment {
 /// `Copy` data: computing it allocates nothing.
 #[derive(Debug, Clone, Copy)]
 pub struct ArmPose {
+    /// The joints (rad).
     pub q: JointVector,
     /// `link[i]` = base · Gᵢ: the world displacement of link i from its
     /// q = 0 place (`link[0]` is the base pose). Maps a link-i point's
@@ -60,10 +66,13 @@ pub struct ArmPose {
     pub axes: [Vec3; N_JOINTS],
     /// A point ĉᵢ on each joint axis, world frame.
     pub axis_points: [Vec3; N_JOINTS],
-    /// Shoulder, elbow, wrist centres and tool tip (world, m).
+    /// The shoulder S; this and the next three are world points (m).
     pub s: Vec3,
+    /// The elbow E.
     pub e: Vec3,
+    /// The wrist W.
     pub w: Vec3,
+    /// The tool tip T.
     pub t: Vec3,
     /// The tool frame (world); its rotation is the tool orientation R.
     pub tool: Isometry3<f64>,

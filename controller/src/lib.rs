@@ -1,7 +1,7 @@
 //! # controller — the pure mathematics of standoff
 //!
 //! Seraji & Bon's whole-arm collision avoidance for 7-DOF arms
-//! (//! refer to it). This crate has no sockets, no async runtime and no
+//! (the equations, in our words and numbering, are in `docs/method.md`). This crate has no sockets, no async runtime and no
 //! allocation in the per-iteration path: every per-cycle type is a
 //! fixed-size `nalgebra` value.
 //!
@@ -21,6 +21,8 @@
 //!
 //! Units are SI throughout: metres, radians, seconds. Model files may be
 //! written in inches or degrees; they are converted once, at load.
+
+#![deny(missing_docs)]
 
 pub mod arm_angle;
 pub mod avoidance;

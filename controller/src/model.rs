@@ -32,16 +32,34 @@ use std::path::Path;
 /// one is at fault, the field.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
+    /// The file could not be read.
     #[error("{file}: cannot read: {source}")]
     Io {
+        /// The file's path.
         file: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is not valid TOML or does not match the model's schema.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file's path.
+        file: String,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A field has a value the model cannot use.
     #[error("{file}: field `{field}`: {reason}")]
-    Invalid { file: String, field: String, reason: String },
+    Invalid {
+        /// The file's path.
+        file: String,
+        /// The field's name.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A name that is neither a built-in model nor a file.
     #[error(
         "unknown arm model `{0}`: use one of {names} or a path to a model file",
         names = BUILTIN_NAMES.join(", ")
@@ -82,7 +100,9 @@ pub struct LinkPoint {
 /// An arm model in the internal form: product of exponentials, base frame, SI.
 #[derive(Debug, Clone)]
 pub struct ArmModel {
+    /// The model's name (a built-in one's is its key in [`BUILTIN_NAMES`]).
     pub name: String,
+    /// One line on what arm this is.
     pub description: String,
     /// Where the numbers come from, as written in the file.
     pub source: String,
@@ -92,15 +112,21 @@ pub struct ArmModel {
     pub axis_points: [Vec3; N_JOINTS],
     /// Tool frame M at q = 0 (base frame).
     pub tool_home: Isometry3<f64>,
+    /// Lower joint limits (rad).
     pub q_min: JointVector,
+    /// Upper joint limits (rad).
     pub q_max: JointVector,
     /// Joint speed limits (rad/s), > 0.
     pub v_max: JointVector,
+    /// The three capsules' radii.
     pub radii: SegmentRadii,
     /// Whether the radii and limits are published figures (false: our estimates).
     pub radii_published: bool,
+    /// The shoulder point S.
     pub shoulder: LinkPoint,
+    /// The elbow point E.
     pub elbow: LinkPoint,
+    /// The wrist point W.
     pub wrist: LinkPoint,
     /// A comfortable, non-singular start configuration (rad).
     pub home_q: JointVector,
@@ -566,8 +592,12 @@ impl ArmModel {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error("joint {joint} = {value} rad is outside [{min}, {max}] rad")]
 pub struct JointLimitError {
+    /// The joint's index (0-based).
     pub joint: usize,
+    /// The value given (rad).
     pub value: f64,
+    /// Its lower limit (rad).
     pub min: f64,
+    /// Its upper limit (rad).
     pub max: f64,
 }

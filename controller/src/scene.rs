@@ -75,16 +75,34 @@ pub fn builtin_text(name: &str) -> Option<&'static str> {
 /// Why a scene could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
+    /// The file could not be read.
     #[error("{file}: cannot read: {source}")]
     Io {
+        /// The file.
         file: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
+    /// Not valid TOML, or not a scene's schema.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A value the scene cannot use.
     #[error("{file}: {what}: {reason}")]
-    Invalid { file: String, what: String, reason: String },
+    Invalid {
+        /// The file.
+        file: String,
+        /// The table or object at fault.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A name that is neither a built-in scene nor a file.
     #[error("unknown scene `{0}`: use one of {names} or a path to a scene file", names = BUILTIN_NAMES.join(", "))]
     Unknown(String),
 }
@@ -169,8 +187,11 @@ struct RawList {
 /// A loaded scene: its database and descriptive fields.
 #[derive(Debug, Clone)]
 pub struct Scene {
+    /// The scene's name.
     pub name: String,
+    /// One line on what the scene shows.
     pub description: String,
+    /// Its obstacles and arms.
     pub database: Database,
     /// Per arm (in the database's order): the protocol its unit speaks, when
     /// the scene says (`unit = "drake-iiwa"` in its `[[arm]]`); data for

@@ -23,9 +23,13 @@ use crate::kinematics::ArmPose;
 /// The four measures, each sin of an angle (0 = singular).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SingularityMeasures {
+    /// sin of the angle between the reference v̂ and S–W (φ undefined at 0).
     pub arm_angle_reference: f64,
+    /// sin of the angle between S→E and S→W (the arm straight at 0).
     pub elbow_straight: f64,
+    /// sin of the angle between joint axes 1 and 3 (shoulder singular at 0).
     pub shoulder: f64,
+    /// sin of the angle between joint axes 5 and 7 (wrist singular at 0).
     pub wrist: f64,
 }
 
@@ -33,6 +37,7 @@ pub struct SingularityMeasures {
 pub const NAMES: [&str; 4] = ["arm_angle_reference", "elbow_straight", "shoulder", "wrist"];
 
 impl SingularityMeasures {
+    /// The measures at `pose`, with its arm angle.
     pub fn of(pose: &ArmPose, angle: &ArmAngle) -> Self {
         SingularityMeasures {
             arm_angle_reference: angle.reference_sine,
@@ -42,6 +47,7 @@ impl SingularityMeasures {
         }
     }
 
+    /// The four, in [`NAMES`]' order.
     pub fn as_array(&self) -> [f64; 4] {
         [self.arm_angle_reference, self.elbow_straight, self.shoulder, self.wrist]
     }
@@ -68,10 +74,12 @@ impl SingularityMeasures {
 pub struct SingularFlags(pub u8);
 
 impl SingularFlags {
+    /// No flag is set.
     pub fn is_empty(self) -> bool {
         self.0 == 0
     }
 
+    /// The flag named `name` is set (an unknown name is not).
     pub fn contains(self, name: &str) -> bool {
         NAMES.iter().position(|n| *n == name).is_some_and(|i| self.0 & (1 << i) != 0)
     }

@@ -21,10 +21,22 @@ pub type TaskVector = SVector<f64, 7>;
 /// Why a profile cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
+    /// A speed or acceleration limit that is not a finite number > 0.
     #[error("coordinate {index}: {what} must be finite and > 0, got {value}")]
-    Limit { index: usize, what: &'static str, value: f64 },
+    Limit {
+        /// The coordinate (0..7).
+        index: usize,
+        /// Which limit.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A start or goal that is not finite.
     #[error("coordinate {index}: start and goal must be finite")]
-    NotFinite { index: usize },
+    NotFinite {
+        /// The coordinate (0..7).
+        index: usize,
+    },
 }
 
 /// A one-dimensional trapezoidal (or triangular) profile.
@@ -66,6 +78,7 @@ impl Trapezoid {
         Self::with_cruise(start, goal, cruise, a)
     }
 
+    /// The profile's duration (s).
     pub fn duration(&self) -> f64 {
         self.duration
     }
@@ -125,6 +138,7 @@ impl TaskTrajectory {
         Ok(TaskTrajectory { axes, duration, start_rotation })
     }
 
+    /// The trajectory's duration (s): the slowest coordinate's.
     pub fn duration(&self) -> f64 {
         self.duration
     }

@@ -36,8 +36,11 @@ pub use pi::{IntrusionLoop, LoopParams, nonlinear_gain};
 /// The paper's diagonal gain matrices K, K_p, K_i (7 entries each).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
+    /// K: the weight of each coordinate's perturbation (x, y, z, roll, pitch, yaw, φ).
     pub k: [f64; 7],
+    /// K_p: the proportional (damper) gains.
     pub kp: [f64; 7],
+    /// K_i: the integral (spring) gains (s⁻¹).
     pub ki: [f64; 7],
 }
 
@@ -55,7 +58,9 @@ impl Gains {
 /// Everything the controller is tuned by.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AvoidanceParams {
+    /// K, K_p, K_i.
     pub gains: Gains,
+    /// Each zone's PI loop: the nonlinear gain's d_k and G_max, rate limit, integral cap, reset.
     pub loops: LoopParams,
     /// A global stand-off distance d_r (m) overriding each object's.
     pub stand_off: Option<f64>,
@@ -82,12 +87,16 @@ impl Default for AvoidanceParams {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AvoidanceError {
     #[error("gains must be finite and ≥ 0")]
+    /// A gain that is negative, NaN or infinite.
     Gains,
     #[error("loop parameters must be finite, ≥ 0, with rate limit and reset time > 0")]
+    /// A loop parameter out of range.
     Loop,
     #[error("stand-off distance must be finite and ≥ 0")]
+    /// A stand-off that is negative, NaN or infinite.
     StandOff,
     #[error("minimum lever arm must be finite and > 0")]
+    /// A minimum lever arm that is not a finite number > 0.
     Lever,
 }
 
@@ -95,8 +104,11 @@ pub enum AvoidanceError {
 /// and the tool tip T (the wrist rotation's centre), world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPoints {
+    /// The shoulder S.
     pub s: Vec3,
+    /// The wrist W.
     pub w: Vec3,
+    /// The tool tip T.
     pub t: Vec3,
 }
 
@@ -129,6 +141,7 @@ pub struct ZoneStatus {
     /// Spring part k·K_i·∫e and damper part k·K_p·e, as the signed length
     /// along the perturbation's direction (m; for the elbow, arc length).
     pub spring: f64,
+    /// The damper part, as `spring`.
     pub damper: f64,
     /// The virtual force F = k_i·e + k_p·ė.
     pub force: f64,
@@ -139,6 +152,7 @@ pub struct ZoneStatus {
 /// What the last step did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AvoidanceStatus {
+    /// What the perturbations are now.
     pub perturbation: Perturbation,
     /// Tool tip, wrist, elbow.
     pub zones: [ZoneStatus; 3],
@@ -173,6 +187,7 @@ fn sub3(a: &[f64; 7], i: usize) -> Vec3 {
 }
 
 impl Avoidance {
+    /// A controller with all perturbations zero; refuses invalid parameters.
     pub fn new(params: AvoidanceParams) -> Result<Self, AvoidanceError> {
         Self::validate(&params)?;
         Ok(Avoidance {
@@ -199,6 +214,7 @@ impl Avoidance {
         Ok(())
     }
 
+    /// The parameters in force.
     pub fn params(&self) -> &AvoidanceParams {
         &self.params
     }
@@ -210,6 +226,7 @@ impl Avoidance {
         Ok(())
     }
 
+    /// What the last step did.
     pub fn status(&self) -> &AvoidanceStatus {
         &self.status
     }

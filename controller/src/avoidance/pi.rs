@@ -126,7 +126,9 @@ pub struct IntrusionLoop {
 /// One update's unlimited output: spring and damper parts (vectors).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PiOutput {
+    /// The spring part k·K_i·∫e (m).
     pub spring: Vec3,
+    /// The damper part k·K_p·e (m).
     pub damper: Vec3,
 }
 

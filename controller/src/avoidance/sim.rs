@@ -20,9 +20,13 @@ use nalgebra::Matrix3;
 /// One coordinate's closed inner loop: `ẍ = b·(u − x) − a·ẋ`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisPlant {
+    /// Damping of the closed inner loop (s⁻¹): `a = 2ξω`.
     pub a: f64,
+    /// Stiffness of the closed inner loop (s⁻²): `b = ω²`.
     pub b: f64,
+    /// The achieved coordinate (m or rad).
     pub x: f64,
+    /// Its rate (m/s or rad/s).
     pub v: f64,
 }
 
@@ -50,19 +54,24 @@ impl AxisPlant {
 /// The injected clock: step k is at time k·Δt.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Clock {
+    /// The period (s).
     pub dt: f64,
+    /// The steps taken so far.
     pub step: u64,
 }
 
 impl Clock {
+    /// At step 0, ticking at `rate_hz`.
     pub fn new(rate_hz: f64) -> Self {
         Clock { dt: 1.0 / rate_hz, step: 0 }
     }
 
+    /// The time of the current step (s).
     pub fn now(&self) -> f64 {
         self.step as f64 * self.dt
     }
 
+    /// Advance one period.
     pub fn tick(&mut self) {
         self.step += 1;
     }
@@ -71,6 +80,7 @@ impl Clock {
 /// A recorded run: one row per iteration.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trace {
+    /// Time of each row (s).
     pub t: Vec<f64>,
     /// The reference coordinate (m or rad).
     pub reference: Vec<f64>,
@@ -82,6 +92,7 @@ pub struct Trace {
     pub intrusion: Vec<f64>,
     /// Spring and damper parts of the perturbation (m; the elbow's as arc length).
     pub spring: Vec<f64>,
+    /// The damper part, as `spring`.
     pub damper: Vec<f64>,
 }
 
@@ -116,9 +127,13 @@ impl Trace {
 /// A trapezoid out and back: `start → peak` (move), hold, `peak → start`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OutAndBack {
+    /// Where the move starts and ends (m or rad).
     pub start: f64,
+    /// Where it turns back.
     pub peak: f64,
+    /// Cruise speed (per second).
     pub v_max: f64,
+    /// Acceleration (per second²).
     pub a_max: f64,
     /// Rest before the move (s).
     pub lead: f64,
@@ -127,6 +142,7 @@ pub struct OutAndBack {
 }
 
 impl OutAndBack {
+    /// The reference at time `t` (s).
     pub fn sample(&self, t: f64) -> f64 {
         let out = Trapezoid::new(self.start, self.peak, self.v_max, self.a_max);
         let back = Trapezoid::new(self.peak, self.start, self.v_max, self.a_max);
@@ -180,13 +196,21 @@ impl OutAndBack {
 /// moves at 1 cm/s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sim1 {
+    /// The wall's plane, x = wall_x (m).
     pub wall_x: f64,
+    /// The safety boundary's plane: the wall less d_r and the link radius (m).
     pub boundary_x: f64,
+    /// The link's radius (m).
     pub link_radius: f64,
+    /// The tool's x reference.
     pub reference: OutAndBack,
+    /// Inner-loop damping `a` (s⁻¹).
     pub a: f64,
+    /// Inner-loop stiffness `b` (s⁻²).
     pub b: f64,
+    /// Iteration rate (Hz).
     pub rate_hz: f64,
+    /// The avoidance parameters (d_r, k_p, k_i, the nonlinear gain).
     pub params: AvoidanceParams,
 }
 
@@ -274,16 +298,25 @@ impl Sim1 {
 /// reference sweeps 60° → 115° at 3°/s (2 cm/s at the elbow) and back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sim2 {
+    /// Radius of the elbow's circle about S–W (m).
     pub elbow_radius: f64,
+    /// The forearm's radius (m).
     pub link_radius: f64,
+    /// The bar's radius (m).
     pub bar_radius: f64,
+    /// The stand-off d_r (m).
     pub stand_off: f64,
     /// The arm angle of the safety boundary (rad).
     pub phi_limit: f64,
+    /// The arm angle's reference (rad).
     pub reference: OutAndBack,
+    /// Inner-loop damping `a` (s⁻¹).
     pub a: f64,
+    /// Inner-loop stiffness `b` (s⁻²).
     pub b: f64,
+    /// Iteration rate (Hz).
     pub rate_hz: f64,
+    /// The avoidance parameters (d_r, k_p, k_i, the nonlinear gain).
     pub params: AvoidanceParams,
 }
 
@@ -325,6 +358,7 @@ impl Sim2 {
         self.elbow(self.phi_limit + dphi)
     }
 
+    /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
         let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
         let mut clock = Clock::new(self.rate_hz);

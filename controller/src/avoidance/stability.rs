@@ -16,24 +16,41 @@
 /// Bad arguments.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StabilityError {
+    /// A parameter that must be positive is not.
     #[error("{name} = {value}: must be a finite number > 0")]
-    Positive { name: &'static str, value: f64 },
+    Positive {
+        /// The parameter's name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A parameter that must be non-negative is not.
     #[error("{name} = {value}: must be a finite number ≥ 0")]
-    NonNegative { name: &'static str, value: f64 },
+    NonNegative {
+        /// The parameter's name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
 }
 
 /// The loop's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Loop {
+    /// The inner loop's damping a (s⁻¹), of `ẍ + a·ẋ + b·x = b·u`.
     pub a: f64,
+    /// The inner loop's stiffness b (s⁻²).
     pub b: f64,
+    /// The proportional gain k_p.
     pub kp: f64,
+    /// The integral gain k_i (s⁻¹).
     pub ki: f64,
 }
 
 /// The result of the analysis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Popov {
+    /// Whether the Popov plot crosses the real axis (eq. 19).
     pub crosses: bool,
     /// ω_o (rad/s), when the plot crosses the real axis.
     pub omega_o: Option<f64>,

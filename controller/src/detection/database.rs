@@ -47,22 +47,33 @@ pub enum ZoneRule {
 pub enum FeatureShape {
     /// An edge (vertex pair); a non-zero radius makes it a bar.
     Edge {
+        /// The edge's axis.
         segment: LineSegment,
+        /// Its radius (m; 0 for a plain edge).
         radius: f64,
     },
+    /// A convex planar face.
     Face(ConvexPolygon),
+    /// A convex polyhedron (a solid).
     Polyhedron(ConvexPolyhedron),
+    /// A ball.
     Sphere(Sphere),
+    /// An oriented box (a solid).
     Box(Obb),
+    /// A triangle mesh (its surface), searched through its BVH.
     Mesh(TriangleMesh),
     /// One of the six walls of the hollow bounding box (0..6: x_min, x_max, y_min, …).
     Wall {
+        /// The box the arm must stay inside.
         bounds: HollowBox,
+        /// Which wall (0..6).
         wall: usize,
     },
     /// An arm's segment capsule, following that arm's joint state.
     ArmLink {
+        /// The arm's index in [`Database::arms`].
         arm: usize,
+        /// Which of its segments.
         segment: Segment,
     },
 }
@@ -71,19 +82,26 @@ pub enum FeatureShape {
 /// bounded by their arm's reach).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Feature {
+    /// The object it belongs to (index into [`Database::objects`]).
     pub object: usize,
+    /// Its geometry.
     pub shape: FeatureShape,
+    /// Centre of its bounding sphere (world).
     pub center: Vec3,
+    /// Radius of its bounding sphere (m).
     pub radius: f64,
 }
 
 /// An obstacle: a name, a category and its stand-off distance d_r.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Object {
+    /// The name the scene gave it (unique).
     pub name: String,
+    /// What kind of obstacle it is (zone rules and reports use it).
     pub category: Category,
     /// d_r (m).
     pub stand_off: f64,
+    /// Its features: a range of [`Database::features`].
     pub features: std::ops::Range<usize>,
     /// For arm-link objects: the arm they belong to.
     pub arm: Option<usize>,
@@ -92,9 +110,13 @@ pub struct Object {
 /// An arm in the scene and its current state.
 #[derive(Debug, Clone)]
 pub struct ArmInstance {
+    /// The name the scene gave it (unique).
     pub name: String,
+    /// Its kinematic model.
     pub model: ArmModel,
+    /// Where its base sits in the world.
     pub base: Isometry3<f64>,
+    /// Its current joints and the points S, E, W, T.
     pub pose: ArmPose,
     /// The world shoulder point S (fixed: it rides on the base).
     pub shoulder: Vec3,
@@ -117,23 +139,44 @@ pub struct ObstacleLists {
 /// Why the database refused something.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DatabaseError {
+    /// A distance (named) that is negative, NaN or infinite.
     #[error("`{0}`: must be a finite number ≥ 0")]
     BadDistance(&'static str),
+    /// An object whose stand-off d_r exceeds the detection threshold.
     #[error(
         "object `{object}`: stand-off distance {stand_off} m is beyond the detection threshold {threshold} m (it could never act)"
     )]
-    StandOffBeyondThreshold { object: String, stand_off: f64, threshold: f64 },
+    StandOffBeyondThreshold {
+        /// The object's name.
+        object: String,
+        /// Its d_r (m).
+        stand_off: f64,
+        /// The database's threshold (m).
+        threshold: f64,
+    },
+    /// An object whose geometry cannot be used.
     #[error("object `{object}`: {reason}")]
-    BadObject { object: String, reason: String },
+    BadObject {
+        /// The object's name.
+        object: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Two objects or arms of one name.
     #[error("the name `{0}` is used twice")]
     DuplicateName(String),
+    /// A name that no object has.
     #[error("unknown object `{0}`")]
     UnknownObject(String),
+    /// A name that no arm has.
     #[error("unknown arm `{0}`")]
     UnknownArm(String),
+    /// Joint values the arm's model refuses.
     #[error("arm `{arm}`: {source}")]
     Joints {
+        /// The arm's name.
         arm: String,
+        /// Which joint, and why.
         #[source]
         source: JointLimitError,
     },
@@ -142,8 +185,11 @@ pub enum DatabaseError {
 /// The collision detection database.
 #[derive(Debug, Clone)]
 pub struct Database {
+    /// The arms, in the order they were added.
     pub arms: Vec<ArmInstance>,
+    /// The obstacles, including each arm's links as an object.
     pub objects: Vec<Object>,
+    /// Every primitive of every object.
     pub features: Vec<Feature>,
     /// Per arm.
     pub lists: Vec<ObstacleLists>,
@@ -153,7 +199,9 @@ pub struct Database {
     pub threshold: f64,
     /// Default stand-off distance d_r (m).
     pub stand_off: f64,
+    /// How faces are measured (the paper's vertex/edge/face method or the exact one).
     pub face_method: FaceMethod,
+    /// How a proximity is assigned to a zone.
     pub zone_rule: ZoneRule,
 }
 
@@ -175,6 +223,7 @@ fn reach_of(model: &ArmModel, p: &LinkPoint, s_home: &Vec3) -> f64 {
 }
 
 impl Database {
+    /// An empty database with D, the threshold and the default d_r (m); refuses negative or non-finite ones.
     pub fn new(tool_zone: f64, threshold: f64, stand_off: f64) -> Result<Self, DatabaseError> {
         let db = Database {
             arms: Vec::new(),
@@ -421,6 +470,7 @@ impl Database {
         Ok(())
     }
 
+    /// The index of the arm named `name`.
     pub fn arm_index(&self, name: &str) -> Result<usize, DatabaseError> {
         self.arms
             .iter()
@@ -428,6 +478,7 @@ impl Database {
             .ok_or_else(|| DatabaseError::UnknownArm(name.to_owned()))
     }
 
+    /// The index of the object named `name`, if there is one.
     pub fn object_index(&self, name: &str) -> Option<usize> {
         self.objects.iter().position(|o| o.name == name)
     }

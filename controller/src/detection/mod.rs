@@ -66,6 +66,7 @@ pub enum Category {
 }
 
 impl Category {
+    /// The category's name in reports (as the paper's names them).
     pub fn name(self) -> &'static str {
         match self {
             Category::ArmArm => "manipulator-manipulator",

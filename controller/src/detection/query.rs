@@ -24,8 +24,10 @@ pub enum Zone {
 }
 
 impl Zone {
+    /// The three zones, in report order.
     pub const ALL: [Zone; 3] = [Zone::ToolTip, Zone::Wrist, Zone::Elbow];
 
+    /// The zone's name in reports.
     pub fn name(self) -> &'static str {
         match self {
             Zone::ToolTip => "tool_tip",
@@ -42,9 +44,11 @@ pub struct Proximity {
     pub object: usize,
     /// Index into `Database::features` (or the sensor's index).
     pub feature: usize,
+    /// The obstacle's category.
     pub category: Category,
-    /// The arm segment Q lies on, and where along it (0 at its proximal end).
+    /// The arm segment Q lies on.
     pub segment: Segment,
+    /// Q's parameter along that segment, 0..1.
     pub s: f64,
     /// d_m: surface-to-surface distance (m); negative when overlapping.
     pub distance: f64,
@@ -56,18 +60,23 @@ pub struct Proximity {
     pub link_radius: f64,
     /// The obstacle's stand-off distance d_r (m).
     pub stand_off: f64,
+    /// The zone Q falls in.
     pub zone: Zone,
 }
 
 /// The single nearest obstacle in each zone, within the detection threshold.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Zones {
+    /// The nearest obstacle of the tool-tip zone.
     pub tool_tip: Option<Proximity>,
+    /// The nearest obstacle of the wrist zone.
     pub wrist: Option<Proximity>,
+    /// The nearest obstacle of the elbow zone.
     pub elbow: Option<Proximity>,
 }
 
 impl Zones {
+    /// The nearest obstacle of zone `z`.
     pub fn get(&self, z: Zone) -> Option<&Proximity> {
         match z {
             Zone::ToolTip => self.tool_tip.as_ref(),
@@ -102,6 +111,7 @@ impl Zones {
 pub struct SensorReading {
     /// Where the sensor sits: segment and parameter along it.
     pub segment: Segment,
+    /// Its parameter along that segment, 0..1.
     pub s: f64,
     /// Measured surface-to-surface distance (m).
     pub distance: f64,
@@ -114,6 +124,7 @@ pub struct SensorReading {
 /// What one query found.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct DetectionReport {
+    /// The nearest obstacle per zone.
     pub zones: Zones,
     /// Each object (and sensor reading) within the threshold, once, at its nearest.
     pub within: Vec<Proximity>,
@@ -133,6 +144,7 @@ pub struct Detector {
 pub const MAX_SENSORS: usize = 32;
 
 impl Detector {
+    /// A detector with scratch space for `db`'s objects (the one allocation).
     pub fn new(db: &Database) -> Self {
         Detector {
             per_object: vec![None; db.objects.len()],
@@ -451,8 +463,11 @@ fn mesh(m: &TriangleMesh, seg: &LineSegment, cutoff: f64) -> Option<(Closest, f6
 /// A margin above `horizon` is reported as `horizon` (a lower bound).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Margins {
+    /// Per segment (upper arm, forearm, tool): the least margin to static obstacles (m).
     pub segment: [f64; 3],
+    /// Per segment: the least margin to other arms' links (m).
     pub moving: [f64; 3],
+    /// The tool link against its own upper arm (m).
     pub self_pair: f64,
 }
 

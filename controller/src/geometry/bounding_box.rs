@@ -17,7 +17,9 @@ pub const WALL_NAMES: [&str; 6] = ["x_min", "x_max", "y_min", "y_max", "z_min", 
 /// An axis-aligned hollow box (the arm's allowed workspace).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HollowBox {
+    /// The inner corner with the least coordinates (m).
     pub min: Vec3,
+    /// The inner corner with the greatest coordinates (m).
     pub max: Vec3,
 }
 

@@ -21,14 +21,26 @@ const STACK: usize = 64;
 /// Why a triangle list is not a valid mesh.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MeshError {
+    /// A triangle names a vertex that does not exist.
     #[error("triangle {triangle}: vertex index {index} is out of range (there are {count} vertices)")]
-    UnknownVertex { triangle: usize, index: usize, count: usize },
+    UnknownVertex {
+        /// The triangle (0-based).
+        triangle: usize,
+        /// The index it gave.
+        index: usize,
+        /// How many vertices there are.
+        count: usize,
+    },
+    /// A triangle is not a valid face.
     #[error("triangle {triangle}: {source}")]
     Triangle {
+        /// The triangle (0-based).
         triangle: usize,
+        /// Why it is not.
         #[source]
         source: PolygonError,
     },
+    /// No triangles at all.
     #[error("a mesh needs at least one triangle")]
     Empty,
 }
@@ -97,14 +109,17 @@ impl TriangleMesh {
         Ok(mesh)
     }
 
+    /// The number of triangles.
     pub fn len(&self) -> usize {
         self.triangles.len()
     }
 
+    /// Whether it has no triangles (never, once built).
     pub fn is_empty(&self) -> bool {
         self.triangles.is_empty()
     }
 
+    /// The triangles, in the order given.
     pub fn triangles(&self) -> &[ConvexPolygon] {
         &self.triangles
     }

@@ -21,11 +21,14 @@ use crate::Vec3;
 /// A line segment a–b (a = b is allowed: a point).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineSegment {
+    /// One end.
     pub a: Vec3,
+    /// The other end.
     pub b: Vec3,
 }
 
 impl LineSegment {
+    /// The segment from `a` to `b`.
     pub fn new(a: Vec3, b: Vec3) -> Self {
         LineSegment { a, b }
     }
@@ -36,6 +39,7 @@ impl LineSegment {
         self.a + (self.b - self.a) * s
     }
 
+    /// Its length |b − a| (m).
     #[inline]
     pub fn length(&self) -> f64 {
         (self.b - self.a).norm()

@@ -16,8 +16,11 @@ use nalgebra::Matrix3;
 /// world) and half extents.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obb {
+    /// The box's centre (world, m).
     pub center: Vec3,
+    /// Its axes as the columns of a rotation (world).
     pub rotation: Matrix3<f64>,
+    /// Half its extent along each axis (m, ≥ 0).
     pub half: Vec3,
 }
 

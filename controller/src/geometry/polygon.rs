@@ -28,16 +28,27 @@ use crate::Vec3;
 /// Why a list of vertices is not a valid face.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolygonError {
+    /// Fewer than three vertices (how many there were).
     #[error("a face needs at least 3 vertices, found {0}")]
     TooFew(usize),
+    /// A vertex (its index) with a NaN or infinite coordinate.
     #[error("vertex {0} is not finite")]
     NotFinite(usize),
+    /// Two consecutive vertices (their indices) at the same place.
     #[error("edge {0}–{1} has zero length (repeated vertex)")]
     DegenerateEdge(usize, usize),
+    /// All vertices on one line.
     #[error("the vertices are collinear: no plane")]
     Collinear,
+    /// A vertex off the plane of the others.
     #[error("not planar: vertex {vertex} lies {distance:.3e} m off the face's plane")]
-    NonPlanar { vertex: usize, distance: f64 },
+    NonPlanar {
+        /// The vertex off the plane.
+        vertex: usize,
+        /// How far off it lies (m).
+        distance: f64,
+    },
+    /// A vertex (its index) where the boundary turns the wrong way.
     #[error("not convex (or not in order): the turn at vertex {0} goes the other way")]
     NonConvex(usize),
 }
@@ -107,6 +118,7 @@ impl ConvexPolygon {
         Ok(ConvexPolygon { vertices, edge_normals, normal, offset, centroid, radius })
     }
 
+    /// The vertices, counter-clockwise about the normal.
     pub fn vertices(&self) -> &[Vec3] {
         &self.vertices
     }
@@ -116,6 +128,7 @@ impl ConvexPolygon {
         self.normal
     }
 
+    /// The mean of the vertices (a point inside the face).
     pub fn centroid(&self) -> Vec3 {
         self.centroid
     }

@@ -17,18 +17,39 @@ use crate::Vec3;
 /// Why faces do not make a convex polyhedron.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolyhedronError {
+    /// A face is not a valid face.
     #[error("face {face}: {source}")]
     Face {
+        /// The face (0-based).
         face: usize,
+        /// Why it is not.
         #[source]
         source: PolygonError,
     },
+    /// A face names a vertex that does not exist.
     #[error("face {face}: vertex index {index} is out of range (there are {count} vertices)")]
-    UnknownVertex { face: usize, index: usize, count: usize },
+    UnknownVertex {
+        /// The face (0-based).
+        face: usize,
+        /// The index it gave.
+        index: usize,
+        /// How many vertices there are.
+        count: usize,
+    },
+    /// A face (its index) whose normal points inward.
     #[error("face {0} is wound clockwise seen from outside (its normal points inward)")]
     Clockwise(usize),
+    /// A vertex outside a face's plane: the solid is not convex.
     #[error("not convex: vertex {vertex} lies {distance:.3e} m outside face {face}'s plane")]
-    NonConvex { face: usize, vertex: usize, distance: f64 },
+    NonConvex {
+        /// The face whose plane is crossed.
+        face: usize,
+        /// The vertex beyond it.
+        vertex: usize,
+        /// How far beyond (m).
+        distance: f64,
+    },
+    /// Fewer than four faces (how many there were).
     #[error("a polyhedron needs at least 4 faces, found {0}")]
     TooFewFaces(usize),
 }
@@ -91,6 +112,7 @@ impl ConvexPolyhedron {
         Ok(ConvexPolyhedron { faces: out, edges })
     }
 
+    /// The faces, each wound counter-clockwise seen from outside.
     pub fn faces(&self) -> &[ConvexPolygon] {
         &self.faces
     }

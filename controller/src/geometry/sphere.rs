@@ -8,7 +8,9 @@ use crate::Vec3;
 /// A solid sphere.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sphere {
+    /// The centre (world, m).
     pub center: Vec3,
+    /// The radius (m, ≥ 0).
     pub radius: f64,
 }
 
