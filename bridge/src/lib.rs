@@ -8,6 +8,8 @@
 //! through a fresh cycle. The wire protocol is the `standoff-lcm` crate,
 //! the binaries' shared run-time helpers `standoff-runtime`.
 
+#![deny(missing_docs)]
+
 pub mod cli;
 pub mod cycle;
 pub mod protocol;

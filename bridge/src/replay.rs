@@ -33,16 +33,31 @@ use std::path::Path;
 /// Why a log could not be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
+    /// The log could not be opened.
     #[error("opening {path}")]
-    Open { path: String, source: std::io::Error },
+    Open {
+        /// The log's path.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The log is not a valid LCM event log.
     #[error("reading {path}")]
-    Log { path: String, source: LogError },
+    Log {
+        /// The log's path.
+        path: String,
+        /// Where and how the log is broken.
+        source: LogError,
+    },
+    /// The log holds no events (the path).
     #[error("{0}: no events")]
     Empty(String),
+    /// The log holds no command to compare with (the path).
     #[error(
         "{0}: no command on the command channel: record with `bridge run --record`, on the same channels"
     )]
     NoCommands(String),
+    /// The recorded unit's statuses cannot be read.
     #[error("{0}")]
     Unit(String),
 }
@@ -50,6 +65,7 @@ pub enum ReplayError {
 /// What a replay found.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct ReplayOutcome {
+    /// Events in the log.
     pub events: u64,
     /// Valid statuses of the active arm in the log.
     pub statuses: u64,
@@ -57,6 +73,7 @@ pub struct ReplayOutcome {
     pub answered: u64,
     /// Of those, the commands the replay produced byte for byte.
     pub identical: u64,
+    /// Of those, the commands the replay produced differently.
     pub differing: u64,
     /// Valid statuses the recorded run left unanswered (a newer one was
     /// already waiting); skipped in the replay too.

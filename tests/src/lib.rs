@@ -3,6 +3,7 @@
 //! as killable processes, scratch folders, the floor scene, the real
 //! Python LCM, and a wire monitor that records every message on a URL.
 //! Test support: a failing set-up panics with the reason.
+#![deny(missing_docs)]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod proxy;
@@ -102,11 +103,14 @@ pub fn floor_scene(dir: &Path) -> PathBuf {
     p
 }
 
-/// One message seen on the wire: when (since the monitor started), channel, payload.
+/// One message seen on the wire.
 #[derive(Debug, Clone)]
 pub struct Seen {
+    /// When (s since the monitor started).
     pub t: f64,
+    /// The LCM channel.
     pub channel: String,
+    /// The payload (the message, reassembled).
     pub data: Vec<u8>,
     /// The sender's address and port (each process sends from its own).
     pub from: std::net::SocketAddr,
@@ -116,6 +120,7 @@ pub struct Seen {
 /// reading late never sees a stale queue: it reads the record by time).
 #[derive(Debug)]
 pub struct Monitor {
+    /// When the monitor started.
     pub start: Instant,
     seen: Arc<Mutex<Vec<Seen>>>,
     stop: Arc<AtomicBool>,
@@ -123,6 +128,7 @@ pub struct Monitor {
 }
 
 impl Monitor {
+    /// Start recording every message on `url` (panics if it cannot: this is a test helper).
     pub fn new(url: &str) -> Self {
         let mut socket = LcmSocket::open(&LcmUrl::parse(url).unwrap()).unwrap();
         let seen = Arc::new(Mutex::new(Vec::new()));

@@ -31,33 +31,42 @@ pub struct Impair {
     pub jitter: f64,
     /// Whether jittered datagrams may overtake each other.
     pub reorder: bool,
-    /// Probability a datagram is sent twice; the copy comes `late` s after.
+    /// Probability a datagram is sent twice.
     pub duplicate: f64,
+    /// How long after the original its copy comes (s).
     pub late: f64,
 }
 
 /// What one direction did.
 #[derive(Debug, Default)]
 pub struct Counts {
+    /// Datagrams passed on.
     pub forwarded: AtomicU64,
+    /// Datagrams dropped by the loss probability.
     pub dropped: AtomicU64,
+    /// Datagrams dropped during a blackout.
     pub blacked_out: AtomicU64,
+    /// Datagrams sent twice.
     pub duplicated: AtomicU64,
 }
 
 /// One direction: its impairments, its blackout switch, its counters.
 #[derive(Debug, Default)]
 pub struct Direction {
+    /// The impairments in force (changed while running).
     pub impair: Mutex<Impair>,
+    /// While set, nothing passes.
     pub blackout: AtomicBool,
+    /// What this direction did.
     pub counts: Counts,
 }
 
 /// A running proxy; stopped when dropped.
 #[derive(Debug)]
 pub struct Proxy {
-    /// Unit → bridge (statuses) and bridge → unit (commands).
+    /// Unit → bridge: the statuses.
     pub up: Arc<Direction>,
+    /// Bridge → unit: the commands.
     pub down: Arc<Direction>,
     stop: Arc<AtomicBool>,
     threads: Vec<std::thread::JoinHandle<()>>,

@@ -25,6 +25,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// `bridge demo`'s options.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// How long to run (s); default: the diamond's duration plus 3 s.
@@ -166,6 +167,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
     }
 }
 
+/// Run the embedded demo: sim-arm, the scripted hand controller and the servo loop on loopback.
 pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
         args.size > 0.0 && args.size < 0.3 && args.speed > 0.0 && args.speed <= 0.2,

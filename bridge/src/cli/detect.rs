@@ -10,6 +10,7 @@ use serde_json::{Value, json};
 use standoff_runtime::parse::floats_arg;
 use std::process::ExitCode;
 
+/// `bridge detect`'s options.
 #[derive(Debug, Args)]
 pub struct DetectArgs {
     /// Scene: a shipped scene (`rrc-lab`, `rrc-cell`, `ranger`, `iiwa-table`, `panda-shelf`) or a path to a scene TOML file.
@@ -34,6 +35,7 @@ pub struct DetectArgs {
     pub json: bool,
 }
 
+/// Answer one detection query and print it.
 pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
     let scene = Scene::load(&args.scene)?;
     let mut db = scene.database;

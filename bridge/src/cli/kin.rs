@@ -15,6 +15,7 @@ use serde_json::json;
 use standoff_runtime::parse::floats_arg;
 use std::process::ExitCode;
 
+/// `bridge kin`'s options.
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose"])))]
 pub struct KinArgs {
@@ -48,6 +49,7 @@ pub struct KinArgs {
 /// A --pose solve that ends with a residual above this is "unreachable".
 pub const REACHED: f64 = 1e-6;
 
+/// Print forward kinematics or the configuration-control solution.
 pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
     let model = ArmModel::load(&args.arm)?;
     let v = match args.v {

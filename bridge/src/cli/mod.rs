@@ -16,10 +16,12 @@ pub mod stability;
 #[derive(Debug, Parser)]
 #[command(name = "bridge", version, propagate_version = true)]
 pub struct Cli {
+    /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Check an arm model: forward kinematics (--q) or configuration control (--pose/--phi).

@@ -6,6 +6,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `bridge replay`'s options.
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// The event log written by `bridge run --record FILE`.
@@ -18,6 +19,7 @@ pub struct ReplayArgs {
     pub run: RunArgs,
 }
 
+/// Replay the log and compare; the exit code is 1 when a command differs.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(&args.run)?;
     let cfg = servo_config(&args.run, &cycle)?;

@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
+/// `bridge run`'s options.
 #[derive(Debug, Args, Clone)]
 pub struct RunArgs {
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
@@ -104,6 +105,7 @@ pub struct RunArgs {
     /// Opt in to SCHED_FIFO (priority 80) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     pub realtime: bool,
+    /// The hard clearance guard's settings.
     #[command(flatten)]
     pub safety: SafetyArgs,
 }
@@ -184,6 +186,7 @@ impl Default for SafetyArgs {
 }
 
 impl SafetyArgs {
+    /// The guard's parameters, validated.
     pub fn guard(&self) -> anyhow::Result<controller::guard::GuardParams> {
         let g = controller::guard::GuardParams {
             floor_fraction: self.floor_fraction,
@@ -202,6 +205,7 @@ impl SafetyArgs {
 /// The inner loop the gains are checked against (a = 2ξω, b = ω²; ξ = 1,
 /// ω = 20 rad/s, `docs/avoidance.md`).
 pub const INNER_A: f64 = 40.0;
+/// The inner loop's stiffness b (s⁻²); see [`INNER_A`].
 pub const INNER_B: f64 = 400.0;
 
 /// One of [`crate::protocol::UNITS`] (for `--unit`).
@@ -348,6 +352,7 @@ fn avoidance_params(args: &RunArgs) -> anyhow::Result<AvoidanceParams> {
     Ok(avoidance)
 }
 
+/// The servo loop's configuration from the command line (channels, timing, recording).
 pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig> {
     let unit = args.unit(cycle)?;
     let (status_channel, command_channel) = args.channels(&unit);
@@ -446,6 +451,7 @@ pub fn print_summary(s: &ServoStats) {
     }
 }
 
+/// Run the bridge until `--duration` passes or a signal stops it.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(args)?;
     let cfg = servo_config(args, &cycle)?;

@@ -8,6 +8,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `bridge scenario`'s options.
 #[derive(Debug, Args, Clone)]
 pub struct ScenarioArgs {
     /// A shipped scenario (sim1, sim2, exp1 … exp6) or `all`.
@@ -63,6 +64,7 @@ fn verdict(s: &scenario::metrics::Summary) {
     }
 }
 
+/// Run the named scenarios (or all), print the verdicts and write the plots.
 pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
     if args.list {
         for (name, _) in scenario::BUILTIN {

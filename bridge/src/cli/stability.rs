@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `bridge stability`'s options.
 #[derive(Debug, Args)]
 pub struct StabilityArgs {
     /// a = 2ξω of the inner loop G(s) = b/(s² + a·s + b) (> 0). Or give --settling-time.
@@ -34,6 +35,7 @@ pub struct StabilityArgs {
     pub plot: Option<PathBuf>,
 }
 
+/// Print the Popov analysis (and write the plot when asked).
 pub fn run(args: &StabilityArgs) -> anyhow::Result<ExitCode> {
     let a = match (args.a, args.settling_time) {
         (Some(a), _) => a,

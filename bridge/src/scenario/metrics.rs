@@ -7,26 +7,38 @@ use serde::Serialize;
 /// Per object, with avoidance on and off.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ObjectSummary {
+    /// The object's name.
     pub object: String,
+    /// Its stand-off d_r (m).
     pub stand_off_m: f64,
     /// Least distance to the arm (m); null when never within the threshold.
     pub min_clearance_on_m: Option<f64>,
+    /// As `min_clearance_on_m`, avoidance off.
     pub min_clearance_off_m: Option<f64>,
     /// Largest intrusion d_r − d into the safety zone (m; 0 when never inside).
     pub max_intrusion_on_m: f64,
+    /// As `max_intrusion_on_m`, avoidance off.
     pub max_intrusion_off_m: f64,
 }
 
 /// One expectation, measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Check {
+    /// What is measured.
     pub metric: Metric,
+    /// The object it is measured against, when it names one.
     pub object: Option<String>,
+    /// The task coordinate (0..7: x, y, z, roll, pitch, yaw, φ), when it names one.
     pub coordinate: Option<usize>,
+    /// Measured in the run with avoidance on (true) or off.
     pub avoidance: bool,
+    /// The measured value (m, rad or s, as the metric).
     pub value: f64,
+    /// The least value that passes.
     pub min: Option<f64>,
+    /// The greatest value that passes.
     pub max: Option<f64>,
+    /// Whether the value lies within [min, max].
     pub pass: bool,
     /// The paper's figure it is held to.
     pub figure: String,
@@ -35,26 +47,36 @@ pub struct Check {
 /// The JSON summary of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// The scenario's name (`bridge scenario NAME`).
     pub name: String,
+    /// Its title.
     pub title: String,
+    /// The paper's figure it reproduces.
     pub figure: String,
+    /// The gains k_p and k_i it ran with.
     pub gains: [f64; 2],
+    /// Why those gains, when the scenario says.
     pub gains_why: Option<String>,
+    /// Whether every check passed.
     pub pass: bool,
+    /// Per object, clearances and intrusions.
     pub objects: Vec<ObjectSummary>,
     /// Largest |achieved − reference| per coordinate (m, rad), avoidance on / off.
     pub tracking_error_on: [f64; 7],
+    /// As `tracking_error_on`, avoidance off.
     pub tracking_error_off: [f64; 7],
     /// Largest |commanded − reference| per coordinate (m, rad), avoidance on.
     pub perturbation_peak: [f64; 7],
     /// Largest spring and damper parts per zone (tool tip, wrist, elbow), m.
     pub spring_peak: [f64; 3],
+    /// As `spring_peak`, the damper parts.
     pub damper_peak: [f64; 3],
     /// Commands the arm unit refused (on, off): should both be 0.
     pub unit_refusals: [u64; 2],
     /// Cycles in which the hard guard cut the step, avoidance on (must be 0:
     /// the paper's method keeps the stand-off by itself). Off, the guard is off.
     pub guard_cycles: u64,
+    /// Every expectation, measured.
     pub checks: Vec<Check>,
 }
 

@@ -37,21 +37,37 @@ pub const BUILTIN: [(&str, &str); 8] = [
 /// A scenario and the folder its relative paths are resolved against.
 #[derive(Debug, Clone)]
 pub struct Loaded {
+    /// The scenario.
     pub spec: ScenarioFile,
+    /// The folder of its file (built-in scenarios have none).
     pub base: Option<PathBuf>,
 }
 
 /// Why a scenario could not be loaded or written.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// No built-in scenario has this name.
     #[error("unknown scenario `{0}` (try --list, or --file FILE)")]
     Unknown(String),
+    /// The scenario file is invalid.
     #[error("{0}")]
     Spec(#[from] spec::SpecError),
+    /// A file could not be read or written.
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// A run failed.
     #[error("{name}: {message}")]
-    Run { name: String, message: String },
+    Run {
+        /// The scenario.
+        name: String,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 /// A shipped scenario by name.

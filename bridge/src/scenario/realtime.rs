@@ -20,12 +20,21 @@ use std::time::{Duration, Instant};
 /// Why a real-time run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RealtimeError {
+    /// A simulation without an arm (the name).
     #[error("{0} is a single-coordinate simulation with no arm: it has no wire loop to run through")]
     NoArm(String),
+    /// The processes could not be set up.
     #[error("{0}")]
     Setup(String),
+    /// Starting or talking to a process failed.
     #[error("{what}: {source}")]
-    Io { what: String, source: std::io::Error },
+    Io {
+        /// What was being done.
+        what: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// No report arrived on the channel named.
     #[error("no reports arrived from the bridge on {0}")]
     Silent(String),
 }

@@ -12,14 +12,23 @@ static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// Why a plot could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
+    /// The plotting library failed.
     #[error("plot: {0}")]
     Draw(String),
+    /// The SVG could not be parsed for rasterising.
     #[error("SVG: {0}")]
     Svg(String),
+    /// The PNG could not be encoded.
     #[error("PNG: {0}")]
     Png(String),
+    /// A plot file could not be written.
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
 }
 
 fn options() -> &'static resvg::usvg::Options<'static> {

@@ -20,23 +20,31 @@ use standoff_lcm::types::{ServoStatus, TeleopCommand};
 /// One cycle's record.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
+    /// Time since the run's start (s).
     pub t: f64,
     /// Task coordinates x, y, z (m), roll, pitch, yaw (rad), φ (rad).
     pub reference: [f64; 7],
+    /// The commanded coordinates (reference + perturbation).
     pub commanded: [f64; 7],
+    /// The achieved coordinates (of the unit's measured joints).
     pub achieved: [f64; 7],
-    /// Per zone (tool tip, wrist, elbow): intrusion d_r − d (m, NaN when no
-    /// obstacle is near), spring and damper parts (m).
+    /// Per zone (tool tip, wrist, elbow): the intrusion d_r − d (m, NaN when no
+    /// obstacle is near).
     pub intrusion: [f64; 3],
+    /// The spring parts per zone (m).
     pub spring: [f64; 3],
+    /// The damper parts per zone (m).
     pub damper: [f64; 3],
+    /// Whether any perturbation was non-zero.
     pub applying: bool,
 }
 
 /// One run (avoidance on or off).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Run {
+    /// Avoidance on (true) or off.
     pub avoidance: bool,
+    /// One sample per cycle.
     pub samples: Vec<Sample>,
     /// Object names (the scene's, or the simulation's one obstacle).
     pub objects: Vec<String>,
@@ -55,14 +63,19 @@ pub struct Run {
 /// Why a scenario could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// The scene could not be loaded.
     #[error("scene: {0}")]
     Scene(String),
+    /// The scenario names an arm the scene lacks.
     #[error("arm `{0}` is not in the scene")]
     Arm(String),
+    /// The start pose cannot be reached.
     #[error("start pose: {0}")]
     Start(String),
+    /// The avoidance parameters were refused.
     #[error("avoidance parameters: {0}")]
     Avoidance(String),
+    /// The bridge's cycle refused a status.
     #[error("the bridge refused a status: {0}")]
     Cycle(String),
 }

@@ -57,6 +57,7 @@ pub enum Kind {
     Sim2,
 }
 
+/// Where the arm starts: a tool pose (with an arm angle) or the joints.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Start {
@@ -72,11 +73,14 @@ pub struct Start {
     pub q_deg: Option<[f64; 7]>,
 }
 
+/// The avoidance gains (the paper's k_p = k_i = 0.2 by default).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainsSpec {
+    /// k_p.
     #[serde(default = "paper_gain")]
     pub kp: f64,
+    /// k_i (s⁻¹).
     #[serde(default = "paper_gain")]
     pub ki: f64,
     /// Why the gains differ from the paper's, when they do.
@@ -93,6 +97,7 @@ impl Default for GainsSpec {
     }
 }
 
+/// Avoidance settings that override the scene's or the defaults.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AvoidanceSpec {
@@ -111,11 +116,13 @@ pub struct AvoidanceSpec {
     pub zone_rule: Option<String>,
 }
 
+/// One leg of the operator's motion: a constant rate for a time.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Segment {
     /// vx, vy, vz (m/s), wx, wy, wz (rad/s, world), φ̇ (rad/s).
     pub rate: [f64; 7],
+    /// How long (s).
     pub duration: f64,
 }
 
@@ -146,17 +153,22 @@ pub enum Metric {
     MaxPerturbationStep,
 }
 
+/// An expectation: a metric held to a range, and the figure it comes from.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expect {
+    /// What is measured.
     pub metric: Metric,
+    /// The object it is measured against (for the clearance and intrusion metrics).
     pub object: Option<String>,
     /// 0–6: x, y, z, roll, pitch, yaw, arm angle.
     pub coordinate: Option<usize>,
     /// Which run: with avoidance (default) or without.
     #[serde(default = "yes")]
     pub avoidance: bool,
+    /// The least value that passes.
     pub min: Option<f64>,
+    /// The greatest value that passes.
     pub max: Option<f64>,
     /// For `settled_intrusion`: from this time (s) …
     pub after: Option<f64>,
@@ -174,6 +186,7 @@ fn yes() -> bool {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlotSpec {
+    /// Which plot.
     pub kind: PlotKind,
     /// For `path`: two of x, y, z, e.g. "yz" (horizontal, vertical).
     pub plane: Option<String>,
@@ -181,6 +194,7 @@ pub struct PlotSpec {
     pub coordinates: Option<Vec<usize>>,
 }
 
+/// The kinds of plot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlotKind {
@@ -194,32 +208,47 @@ pub enum PlotKind {
     ArmAngle,
 }
 
+/// A scenario file (`scenarios/*.toml`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
+    /// Its name (`bridge scenario NAME`).
     pub name: String,
+    /// Its title, for reports and plots.
     pub title: String,
     /// The paper's figure for the whole scenario (docs/method.md §9).
     pub figure: String,
+    /// Which simulation runs it.
     #[serde(default)]
     pub kind: Kind,
+    /// The scene (a built-in name or a path); the full loop needs one.
     pub scene: Option<String>,
+    /// The active arm's name in the scene (default: the first).
     pub arm: Option<String>,
+    /// Cycle rate (Hz; default 400).
     #[serde(default = "rate")]
     pub rate_hz: f64,
+    /// Time after the motion to let the loop settle (s).
     #[serde(default)]
     pub settle: f64,
+    /// Teleoperation (Exp. 6): remove the part of the motion into an intruded tool-tip zone; off, the motion is a planned reference (Exp. 1–5).
     #[serde(default)]
     pub nullify_teleop: bool,
+    /// Where the arm starts.
     pub start: Option<Start>,
+    /// The avoidance gains.
     #[serde(default)]
     pub gains: GainsSpec,
+    /// Avoidance overrides.
     #[serde(default)]
     pub avoidance: AvoidanceSpec,
+    /// The operator's motion, leg by leg.
     #[serde(default, rename = "segment")]
     pub segments: Vec<Segment>,
+    /// What the runs must show.
     #[serde(default, rename = "expect")]
     pub expects: Vec<Expect>,
+    /// What to draw.
     #[serde(default, rename = "plot")]
     pub plots: Vec<PlotSpec>,
     /// More obstacles on top of the scene, in the scene format's
@@ -240,7 +269,9 @@ fn rate() -> f64 {
 #[derive(Debug, thiserror::Error)]
 #[error("{file}: {message}")]
 pub struct SpecError {
+    /// The file (or the built-in scenario's name).
     pub file: String,
+    /// What is wrong, naming the field.
     pub message: String,
 }
 
