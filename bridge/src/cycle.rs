@@ -72,6 +72,11 @@ pub const TELEOP_CATCH_UP: f64 = 8.0;
 /// How many recent commands the cycle remembers (by sequence).
 pub const SENT_RING: usize = 32;
 
+/// The ring slot of command number `seq` (`seq` mod [`SENT_RING`], ≥ 0).
+fn sent_slot(seq: i64) -> usize {
+    usize::try_from(seq.rem_euclid(SENT_RING as i64)).unwrap_or(0)
+}
+
 /// A new joint command stays within this many unit periods at the speed
 /// limits of the setpoint the unit last applied (it refuses a jump beyond
 /// a few periods): a lost command never makes the next one a jump.
@@ -725,7 +730,7 @@ impl Cycle {
         self.last_utime = s.utime;
         // The setpoint the unit holds: the command its status says it applied.
         let applied = s.command_sequence.and_then(|c| {
-            let (n, q) = self.sent[c.rem_euclid(SENT_RING as i64) as usize];
+            let (n, q) = self.sent[sent_slot(c)];
             (n == c && n >= 0).then_some(q)
         });
         // None of ours applied: as if none since the first.
@@ -1033,7 +1038,7 @@ impl Cycle {
         self.outcome.guard = self.guard.outcome;
         self.command.hold = false;
         self.command.position = self.q_cmd;
-        self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, self.q_cmd);
+        self.sent[sent_slot(self.seq)] = (self.seq, self.q_cmd);
         Ok(&self.command)
     }
 
@@ -1042,7 +1047,7 @@ impl Cycle {
     fn hold(&mut self, q: JointVector) -> &JointCommand {
         self.command.hold = true;
         self.command.position = q;
-        self.sent[self.seq.rem_euclid(SENT_RING as i64) as usize] = (self.seq, q);
+        self.sent[sent_slot(self.seq)] = (self.seq, q);
         &self.command
     }
 }

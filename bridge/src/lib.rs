@@ -9,6 +9,9 @@
 //! the binaries' shared run-time helpers `standoff-runtime`.
 
 #![deny(missing_docs)]
+// Casts that can lose digits are refused; each is a checked conversion or
+// bounded where its value is made.
+#![deny(clippy::cast_possible_truncation)]
 
 pub mod cli;
 pub mod cycle;

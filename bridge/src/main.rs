@@ -1,3 +1,5 @@
+#![deny(clippy::cast_possible_truncation)]
+
 use clap::Parser;
 use std::process::ExitCode;
 

@@ -23,6 +23,9 @@
 //! written in inches or degrees; they are converted once, at load.
 
 #![deny(missing_docs)]
+// Casts that can lose digits are refused; each is a checked conversion or
+// bounded where its value is made.
+#![deny(clippy::cast_possible_truncation)]
 
 pub mod arm_angle;
 pub mod avoidance;

@@ -11,6 +11,9 @@
 //! through gilrs.
 
 #![deny(missing_docs)]
+// Casts that can lose digits are refused; each is a checked conversion or
+// bounded where its value is made.
+#![deny(clippy::cast_possible_truncation)]
 
 #[cfg(feature = "gamepad")]
 pub mod gamepad;

@@ -1,5 +1,7 @@
 //! `hand-controller`: publishes scripted teleoperation as LCM `teleop_command_t`.
 
+#![deny(clippy::cast_possible_truncation)]
+
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use hand_controller::profile::Profile;
@@ -128,7 +130,8 @@ fn play(cli: &Cli, profile: &Profile) -> anyhow::Result<()> {
             buttons: 0,
         };
         send(&c)?;
-        let next = start + period * (seq as u32);
+        // Deadline of the next command: start + seq periods (seq ≥ 1 here).
+        let next = start + period.saturating_mul(u32::try_from(seq).unwrap_or(u32::MAX));
         if let Some(d) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
         }

@@ -358,13 +358,13 @@ mod tests {
     fn colour_of(buf: &ratatui::buffer::Buffer, text: &str, word: &str) -> Color {
         let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap(); // ok: unit test
         let col = line.find(word).map(|b| line[..b].chars().count()).unwrap(); // ok: unit test
-        buf[(col as u16, y as u16)].bg
+        buf[(u16::try_from(col).unwrap(), u16::try_from(y).unwrap())].bg // ok: unit test
     }
 
     fn fg_of(buf: &ratatui::buffer::Buffer, text: &str, word: &str) -> Color {
         let (y, line) = text.lines().enumerate().find(|(_, l)| l.contains(word)).unwrap(); // ok: unit test
         let col = line.find(word).map(|b| line[..b].chars().count()).unwrap(); // ok: unit test
-        buf[(col as u16, y as u16)].fg
+        buf[(u16::try_from(col).unwrap(), u16::try_from(y).unwrap())].fg // ok: unit test
     }
 
     #[test]

@@ -9,6 +9,9 @@
 // The wire and run-time crates document every public item (issue 14);
 // the others are to follow.
 #![deny(missing_docs)]
+// Casts that can lose digits are refused; each is a checked conversion or
+// bounded where its value is made.
+#![deny(clippy::cast_possible_truncation)]
 
 pub mod clock;
 pub mod parse;

@@ -11,6 +11,9 @@
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
 
 #![deny(missing_docs)]
+// Casts that can lose digits are refused; each is a checked conversion or
+// bounded where its value is made.
+#![deny(clippy::cast_possible_truncation)]
 
 pub mod pacer;
 pub mod server;

@@ -1,5 +1,7 @@
 //! `sim-arm`: a thin wrapper over [`sim_arm::server::run`].
 
+#![deny(clippy::cast_possible_truncation)]
+
 use anyhow::Context;
 use clap::Parser;
 use controller::JointVector;

@@ -20,8 +20,10 @@ fn to_ns(ts: &libc::timespec) -> i128 {
 
 fn from_ns(ns: i128) -> libc::timespec {
     libc::timespec {
-        tv_sec: (ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (ns % 1_000_000_000) as libc::c_long,
+        // A monotonic time in range: seconds since boot fit `time_t`, and
+        // the remainder is below 10⁹.
+        tv_sec: libc::time_t::try_from(ns.div_euclid(1_000_000_000)).unwrap_or(libc::time_t::MAX),
+        tv_nsec: libc::c_long::try_from(ns.rem_euclid(1_000_000_000)).unwrap_or(0),
     }
 }
 
@@ -51,7 +53,7 @@ impl Pacer {
             // Already late for this deadline: count it and realign.
             self.overruns += 1;
             let behind = (to_ns(&t) - self.next_ns) / self.period_ns;
-            self.skipped += behind as u64;
+            self.skipped = self.skipped.saturating_add(u64::try_from(behind).unwrap_or(u64::MAX));
             self.next_ns += behind * self.period_ns;
         }
         let deadline = from_ns(self.next_ns);
@@ -101,7 +103,7 @@ mod tests {
     #[test]
     fn a_stall_is_one_overrun_and_skipped_periods_never_a_burst() {
         let period = 10_000_000i128;
-        let mut p = Pacer::new(Duration::from_nanos(period as u64));
+        let mut p = Pacer::new(Duration::from_millis(10));
         p.wait();
         // The caller stalls for three and a half periods (or more, on a busy host).
         std::thread::sleep(Duration::from_millis(35));

@@ -48,6 +48,9 @@ use standoff_lcm::types::{IiwaCommand, IiwaStatus};
 
 /// The driver's status period (s; Drake's `kIiwaLcmStatusPeriod`).
 pub const STATUS_PERIOD: f64 = 0.005;
+
+/// [`STATUS_PERIOD`] in the statuses' `utime` unit (µs).
+const STATUS_PERIOD_US: i64 = 5_000;
 /// Quiet after the first status of a stream (s): the driver aborts on a
 /// command within its first 0.25 s.
 pub const START_QUIET: f64 = 0.3;
@@ -175,7 +178,9 @@ impl UnitProtocol for DrakeIiwa {
             (Some(l), true) if u == l => 0,
             (Some(l), true) => {
                 self.backwards_run = 0;
-                (((u - l) as f64 * 1e-6 / STATUS_PERIOD).round() as i64).clamp(1, 1 << 20)
+                // Periods elapsed, rounded to the nearest (integer µs: no cast can truncate).
+                let half = STATUS_PERIOD_US / 2;
+                (u.saturating_sub(l).saturating_add(half) / STATUS_PERIOD_US).clamp(1, 1 << 20)
             }
         };
         if fresh {
@@ -259,7 +264,7 @@ impl UnitProtocol for DrakeIiwa {
         for i in 0..N_JOINTS {
             q[i] = q[i].clamp(self.q_min[i], self.q_max[i]);
         }
-        self.sent[cmd.sequence.rem_euclid(RING as i64) as usize] = (cmd.sequence, q);
+        self.sent[usize::try_from(cmd.sequence.rem_euclid(RING as i64)).unwrap_or(0)] = (cmd.sequence, q);
         self.command.utime = status.utime.unwrap_or(0);
         self.command.joint_position.clear();
         self.command.joint_position.extend(q.iter());

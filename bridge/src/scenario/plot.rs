@@ -99,13 +99,18 @@ fn chart(
         .map_err(e)
 }
 
+/// A panel count as a pixel multiplier (at most 7 coordinates or 3 zones).
+fn rows(n: usize) -> u32 {
+    u32::try_from(n.min(16)).unwrap_or(16)
+}
+
 fn ys(lines: &[Line]) -> impl Iterator<Item = f64> + '_ {
     lines.iter().flat_map(|(_, d, _)| d.iter().map(|p| p.1))
 }
 
 /// Reference/achieved of the given coordinates against time.
 fn coordinates(svg: &mut String, title: &str, off: &Run, on: &Run, coords: &[usize]) -> Result<(), Err> {
-    let (root, rest) = titled(svg, (900, 40 + 230 * coords.len() as u32), title)?;
+    let (root, rest) = titled(svg, (900, 40 + 230 * rows(coords.len())), title)?;
     let t_end = on.samples.last().map_or(1.0, |s| s.t);
     for (area, &c) in rest.split_evenly((coords.len(), 1)).iter().zip(coords) {
         let (k, unit) = scale(c);
@@ -126,7 +131,7 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
     let zones: Vec<usize> =
         (0..3).filter(|&z| on.samples.iter().any(|s| s.spring[z] != 0.0 || s.damper[z] != 0.0)).collect();
     let zones = if zones.is_empty() { vec![0] } else { zones };
-    let (root, rest) = titled(svg, (900, 40 + 460 * zones.len() as u32), title)?;
+    let (root, rest) = titled(svg, (900, 40 + 460 * rows(zones.len())), title)?;
     let t_end = on.samples.last().map_or(1.0, |s| s.t);
     let panels = rest.split_evenly((2 * zones.len(), 1));
     for (i, &z) in zones.iter().enumerate() {

@@ -204,6 +204,8 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
     let objects: Vec<String> = cycle.db.objects.iter().map(|o| o.name.clone()).collect();
     let stand_off: Vec<f64> =
         cycle.db.objects.iter().map(|o| spec.avoidance.stand_off.unwrap_or(o.stand_off)).collect();
+    // Only a capacity hint: `as` saturates, and the spec bounds both times.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let steps = ((spec.motion_time() + spec.settle) / dt).round() as usize;
     let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
     run.samples.reserve(steps);
@@ -233,7 +235,10 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
             None => TeleopCommand::default(),
         };
         cycle.on_teleop(&tc, t).map_err(|e| RunError::Cycle(e.to_string()))?;
-        unit.status((t * 1e6) as i64, k as i64, &mut status);
+        // The unit's clock in µs: t is the run's time (s, hours at most).
+        #[allow(clippy::cast_possible_truncation)]
+        let utime = (t * 1e6) as i64;
+        unit.status(utime, k as i64, &mut status);
         let cmd = session.answer(&mut cycle, &status, t).map_err(|e| RunError::Cycle(e.to_string()))?;
         if unit.command(cmd, dt).is_err() {
             run.refusals += 1;

@@ -205,6 +205,16 @@ pub struct Database {
     pub zone_rule: ZoneRule,
 }
 
+/// Obstacle lists hold feature indices as `u32`; [`Database::add_object`]
+/// refuses an object that would take the database past this many features
+/// (arm links add 3 per arm, far below the margin left).
+pub const MAX_FEATURES: usize = u32::MAX as usize - 1024;
+
+/// A feature index as stored in the obstacle lists (below [`MAX_FEATURES`]).
+fn feature_id(f: usize) -> u32 {
+    u32::try_from(f).unwrap_or(u32::MAX)
+}
+
 fn nonneg(name: &'static str, x: f64) -> Result<f64, DatabaseError> {
     if x.is_finite() && x >= 0.0 { Ok(x) } else { Err(DatabaseError::BadDistance(name)) }
 }
@@ -327,6 +337,12 @@ impl Database {
         if shapes.is_empty() {
             return Err(DatabaseError::BadObject { object: name.into(), reason: "has no features".into() });
         }
+        if self.features.len() + shapes.len() > MAX_FEATURES {
+            return Err(DatabaseError::BadObject {
+                object: name.into(),
+                reason: format!("the database would hold more than {MAX_FEATURES} features"),
+            });
+        }
         let d = self.stand_off_for(name, stand_off)?;
         let id = self.objects.len();
         let first = self.features.len();
@@ -379,10 +395,8 @@ impl Database {
                 if self.lists[arm].overridden[k] {
                     continue;
                 }
-                let list = (0..self.features.len())
-                    .filter(|&f| self.reachable(arm, k, f))
-                    .map(|f| f as u32)
-                    .collect();
+                let list =
+                    (0..self.features.len()).filter(|&f| self.reachable(arm, k, f)).map(feature_id).collect();
                 self.lists[arm].per_segment[k] = list;
             }
             self.rebuild_union(arm);
@@ -459,7 +473,7 @@ impl Database {
                             FeatureShape::ArmLink { segment: Segment::UpperArm, .. }
                         ))
                 {
-                    list.push(f as u32);
+                    list.push(feature_id(f));
                 }
             }
         }

@@ -15,6 +15,15 @@ use super::{Closest, LineSegment};
 use crate::Vec3;
 
 const LEAF: usize = 4;
+
+/// The most triangles a mesh takes: its BVH stores triangle and node
+/// indices as `u32`, and a tree over n triangles has fewer than 2n nodes.
+pub const MAX_TRIANGLES: usize = (u32::MAX / 2) as usize;
+
+/// A triangle or node index of the BVH (below 2·[`MAX_TRIANGLES`]).
+fn index(i: usize) -> u32 {
+    u32::try_from(i).unwrap_or(u32::MAX)
+}
 /// Stack depth of a query; a median-split tree of 2^40 triangles fits.
 const STACK: usize = 64;
 
@@ -43,6 +52,9 @@ pub enum MeshError {
     /// No triangles at all.
     #[error("a mesh needs at least one triangle")]
     Empty,
+    /// More triangles (how many) than [`MAX_TRIANGLES`].
+    #[error("{0} triangles: a mesh holds at most {MAX_TRIANGLES}")]
+    TooLarge(usize),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,6 +104,9 @@ impl TriangleMesh {
         if triangles.is_empty() {
             return Err(MeshError::Empty);
         }
+        if triangles.len() > MAX_TRIANGLES {
+            return Err(MeshError::TooLarge(triangles.len()));
+        }
         let mut tris = Vec::with_capacity(triangles.len());
         for (t, idx) in triangles.iter().enumerate() {
             let mut vs = Vec::with_capacity(3);
@@ -127,7 +142,7 @@ impl TriangleMesh {
     fn build(&mut self) {
         let n = self.triangles.len();
         self.nodes.clear();
-        self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: n as u32 });
+        self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: index(n) });
         // Iterative build: (node index, first, count).
         let mut work = vec![(0usize, 0usize, n)];
         while let Some((ni, first, count)) = work.pop() {
@@ -141,8 +156,8 @@ impl TriangleMesh {
             }
             self.nodes[ni].bounds = bounds;
             if count <= LEAF {
-                self.nodes[ni].first = first as u32;
-                self.nodes[ni].count = count as u32;
+                self.nodes[ni].first = index(first);
+                self.nodes[ni].count = index(count);
                 continue;
             }
             let ext = cbounds.max - cbounds.min;
@@ -159,7 +174,7 @@ impl TriangleMesh {
             let left = self.nodes.len();
             self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: 0 });
             self.nodes.push(Node { bounds: Aabb::empty(), first: 0, count: 0 });
-            self.nodes[ni].first = left as u32;
+            self.nodes[ni].first = index(left);
             self.nodes[ni].count = 0;
             work.push((left, first, mid));
             work.push((left + 1, first + mid, count - mid));
