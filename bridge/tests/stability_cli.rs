@@ -43,8 +43,19 @@ fn an_unsafe_gain_range_is_said_plainly_and_the_plot_is_written() {
     ]);
     assert_eq!(code, 0);
     assert!(out.contains("NOT guaranteed stable"), "{out}");
+    // Both files, whatever extension was given: an outlined SVG (text as
+    // paths, the Popov line's colour) and a PNG of the plot's size.
     let svg = std::fs::read_to_string(&plot).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("<path") && svg.contains("k_max"));
+    assert!(svg.starts_with("<svg") && svg.contains("<path"), "{}", &svg[..svg.len().min(200)]);
+    assert!(svg.to_lowercase().contains("#c0392b"), "the Popov line is drawn");
+    let png = std::fs::read(plot.with_extension("png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let (w, h) = (
+        u32::from_be_bytes(png[16..20].try_into().unwrap()),
+        u32::from_be_bytes(png[20..24].try_into().unwrap()),
+    );
+    assert_eq!((w, h), (800, 560));
+    assert!(out.contains("popov.png"), "{out}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

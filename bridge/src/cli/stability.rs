@@ -5,7 +5,6 @@ use anyhow::Context;
 use clap::Args;
 use controller::avoidance::stability::{Loop, Popov, a_from_settling_time};
 use serde_json::json;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -30,7 +29,7 @@ pub struct StabilityArgs {
     /// Print JSON: crosses, omega_o, re_w_at_crossing, k_max (null = infinite), gain_range_stable.
     #[arg(long)]
     pub json: bool,
-    /// Write the Popov plot (Re W against ω·Im W, with the Popov line) as SVG.
+    /// Write the Popov plot (Re W against ω·Im W, with the Popov line): FILE.svg and FILE.png (the extension given is replaced).
     #[arg(long)]
     pub plot: Option<PathBuf>,
 }
@@ -82,113 +81,23 @@ pub fn run(args: &StabilityArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if let Some(path) = &args.plot {
-        std::fs::write(path, svg(&l, &p)).with_context(|| format!("writing {}", path.display()))?;
+        write_plot(path, &l, &p)?;
         if !args.json {
-            println!("plot written to {}", path.display());
+            let (svg, png) = (path.with_extension("svg"), path.with_extension("png"));
+            println!("plot written to {} and {}", svg.display(), png.display());
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// The Popov plot as a self-contained SVG (text as SVG text: no fonts needed to write it).
-fn svg(l: &Loop, p: &Popov) -> String {
-    // Sample ω log-spaced over 6 decades around the inner loop's corner.
-    let w0 = l.b.sqrt();
-    let pts: Vec<(f64, f64)> = (0..=600)
-        .map(|i| {
-            let w = w0 * 10f64.powf(-3.0 + 6.0 * i as f64 / 600.0);
-            (l.re_w(w), l.omega_im_w(w))
-        })
-        .collect();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in &pts {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
+/// The plot as `path` with extension `.svg` (text as outlines) and `.png`.
+fn write_plot(path: &std::path::Path, l: &Loop, p: &Popov) -> anyhow::Result<()> {
+    let svg =
+        crate::scenario::popov::draw(l, p).map_err(|e| anyhow::anyhow!("drawing the Popov plot: {e}"))?;
+    let (outlined, png) = crate::scenario::render::outline_and_raster(&svg)?;
+    for (ext, bytes) in [("svg", outlined.as_bytes()), ("png", png.as_slice())] {
+        let file = path.with_extension(ext);
+        std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
     }
-    let cross = p.k_max.map(|k| -1.0 / k);
-    if let Some(c) = cross {
-        x0 = x0.min(c);
-    }
-    x0 = x0.min(0.0);
-    x1 = x1.max(0.0);
-    y0 = y0.min(0.0);
-    y1 = y1.max(0.0);
-    let (pad_x, pad_y) = ((x1 - x0) * 0.1 + 1e-9, (y1 - y0) * 0.1 + 1e-9);
-    let (x0, x1, y0, y1) = (x0 - pad_x, x1 + pad_x, y0 - pad_y, y1 + pad_y);
-    let (w, h, m) = (640.0, 480.0, 60.0);
-    let sx = |x: f64| m + (x - x0) / (x1 - x0) * (w - 2.0 * m);
-    let sy = |y: f64| h - m - (y - y0) / (y1 - y0) * (h - 2.0 * m);
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="13">"#
-    );
-    let _ = write!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-    let _ = write!(
-        s,
-        r##"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#888"/>"##,
-        sx(x0),
-        sy(0.0),
-        sx(x1),
-        sy(0.0)
-    );
-    let _ = write!(
-        s,
-        r##"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#888"/>"##,
-        sx(0.0),
-        sy(y0),
-        sx(0.0),
-        sy(y1)
-    );
-    let mut d = String::new();
-    for (i, (x, y)) in pts.iter().enumerate() {
-        let _ = write!(d, "{}{:.2},{:.2} ", if i == 0 { "M" } else { "L" }, sx(*x), sy(*y));
-    }
-    let _ = write!(s, r##"<path d="{d}" fill="none" stroke="#1f5fbf" stroke-width="2"/>"##);
-    if let (Some(c), Some(wo)) = (cross, p.omega_o) {
-        // The Popov line through −1/k_max, tangent to the plot at the crossing.
-        let hh = wo * 1e-4;
-        let (xa, ya) = (l.re_w(wo - hh), l.omega_im_w(wo - hh));
-        let (xb, yb) = (l.re_w(wo + hh), l.omega_im_w(wo + hh));
-        let slope = (yb - ya) / (xb - xa);
-        let ya_line = slope * (x0 - c);
-        let yb_line = slope * (x1 - c);
-        let _ = write!(
-            s,
-            r##"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#c0392b" stroke-dasharray="6 4"/>"##,
-            sx(x0),
-            sy(ya_line),
-            sx(x1),
-            sy(yb_line)
-        );
-        let _ = write!(s, r##"<circle cx="{}" cy="{}" r="4" fill="#c0392b"/>"##, sx(c), sy(0.0));
-        let _ = write!(
-            s,
-            r##"<text x="{}" y="{}" fill="#c0392b">−1/k_max = {:.4}</text>"##,
-            sx(c) + 6.0,
-            sy(0.0) - 8.0,
-            c
-        );
-    }
-    let title = match p.k_max {
-        Some(k) => format!("Popov plot: k_max = {k:.4}"),
-        None => "Popov plot: never crosses the real axis (k_max infinite)".to_owned(),
-    };
-    let _ = write!(s, r#"<text x="{}" y="24" font-size="16">{title}</text>"#, m);
-    let _ = write!(s, r#"<text x="{}" y="{}">Re W(jω)</text>"#, w - m - 60.0, h - m + 30.0);
-    let _ = write!(s, r#"<text x="12" y="{}">ω·Im W(jω)</text>"#, m - 10.0);
-    let _ = write!(
-        s,
-        r##"<text x="{}" y="{}" fill="#555">a = {}, b = {}, k_p = {}, k_i = {}</text>"##,
-        m,
-        h - 14.0,
-        l.a,
-        l.b,
-        l.kp,
-        l.ki
-    );
-    s.push_str("</svg>\n");
-    s
+    Ok(())
 }

@@ -14,6 +14,7 @@
 
 pub mod metrics;
 pub mod plot;
+pub mod popov;
 pub mod realtime;
 pub mod render;
 pub mod run;
