@@ -904,7 +904,6 @@ impl Cycle {
     /// pending increments) allow, shaped: nullified toward the tool tip's
     /// obstacle, braked, leashed.
     fn advance_teleop(&mut self, t: f64, teleop_dt: f64, holding: bool, unapplied: i64) {
-        let arm = self.config.arm;
         // Teleop into the reference. Not while the unit holds (READY): a
         // held arm would fall behind a moving command.
         let fresh = self.teleop_t.is_some_and(|tt| t - tt <= self.config.teleop_timeout);
@@ -913,81 +912,97 @@ impl Cycle {
         }
         // Nor while commands are not being applied (lost on the way).
         let applying = unapplied <= UNAPPLIED_HOLD;
-        if let (Some(r), true) =
-            (self.reference.as_mut(), fresh && self.teleop.enable && !holding && applying)
-        {
-            let c = &self.teleop;
-            let (v_max, w_max, phi_max) =
-                (self.config.max_linear_rate, self.config.max_angular_rate, self.config.max_arm_angle_rate);
-            let (lin, ang, phi) = if c.mode == TeleopCommand::MODE_INCREMENT {
-                // Fed in no faster than the rate limits.
-                let (p, w, f) = &mut self.pending;
-                let lin = cap(*p, v_max * teleop_dt);
-                let ang = cap(*w, w_max * teleop_dt);
-                let phi = f.clamp(-phi_max * teleop_dt, phi_max * teleop_dt);
-                *p -= lin;
-                *w -= ang;
-                *f -= phi;
-                (lin, ang, phi)
-            } else {
-                let v = cap(Vec3::new(c.tool[0], c.tool[1], c.tool[2]), v_max);
-                let w = cap(Vec3::new(c.tool[3], c.tool[4], c.tool[5]), w_max);
-                (v * teleop_dt, w * teleop_dt, c.arm_angle.clamp(-phi_max, phi_max) * teleop_dt)
-            };
-            let mut lin = lin;
-            // Toward the tool tip's nearest obstacle, teleop slows so that it
-            // could stop at the stand-off (√(2·a·(d − d_r)), a =
-            // `teleop_deceleration`) and stops inside it (the paper's
-            // Experiment 6), with d measured at the commanded tool position
-            // (the arm lags its command by the servo's following error).
-            let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
-            let achieved = self.db.arms[arm].pose.t;
-            let lead = self.outcome_last.map_or(Vec3::zeros(), |(_, c0)| c0.position - achieved);
-            if let (true, Some(tip)) = (nullify, self.detector.report().zones.tool_tip) {
-                let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
-                let away = tip.q - tip.p;
-                let n = away.norm();
-                if n > 0.0 {
-                    let u = away / n;
-                    let d = tip.distance + lead.dot(&u).min(0.0);
-                    let allowed =
-                        (2.0 * self.config.teleop_deceleration * (d - d_r).max(0.0)).sqrt() * teleop_dt;
-                    let into = -lin.dot(&u);
-                    if into > allowed {
-                        lin += u * (into - allowed);
-                    }
-                }
-            }
-            // The leash: the commanded tool position (the reference plus the
-            // perturbation last applied) may not be taken farther than
-            // `leash` from where the arm is; motion that would is dropped.
-            let perturbation = self.outcome_last.map_or(Vec3::zeros(), |(r0, c0)| c0.position - r0.position);
-            let ahead = r.position + perturbation - achieved;
-            let after = ahead + lin;
-            if after.norm() > self.config.leash && after.norm() > ahead.norm() {
-                let n = ahead.norm();
-                if n > 0.0 {
-                    let u = ahead / n;
-                    let out = lin.dot(&u);
-                    if out > 0.0 {
-                        lin -= u * out;
-                    }
-                }
-                if (ahead + lin).norm() > self.config.leash.max(ahead.norm()) {
-                    lin = Vec3::zeros();
-                }
-                self.outcome.leashed = true;
-            }
-            let moves = lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0;
-            if moves {
-                // The operator takes over from a trajectory.
-                self.trajectory = None;
-            }
+        let Some(position) = self.reference.as_ref().map(|r| r.position) else { return };
+        if !(fresh && self.teleop.enable && !holding && applying) {
+            return;
+        }
+        let (lin, ang, phi) = self.teleop_motion(teleop_dt);
+        let lin = self.brake_teleop(lin, teleop_dt);
+        let lin = self.leash(position, lin);
+        if lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0 {
+            // The operator takes over from a trajectory.
+            self.trajectory = None;
+        }
+        if let Some(r) = self.reference.as_mut() {
             r.position += lin;
             r.rotation = so3::exp(&ang) * r.rotation;
             r.phi += phi;
-            self.outcome.teleop_active = true;
         }
+        self.outcome.teleop_active = true;
+    }
+
+    /// This cycle's teleop motion before shaping: tool translation (m),
+    /// rotation vector (rad) and arm-angle step (rad), within the rate
+    /// limits; increments are fed in no faster than those limits allow.
+    fn teleop_motion(&mut self, teleop_dt: f64) -> (Vec3, Vec3, f64) {
+        let c = &self.teleop;
+        let (v_max, w_max, phi_max) =
+            (self.config.max_linear_rate, self.config.max_angular_rate, self.config.max_arm_angle_rate);
+        if c.mode == TeleopCommand::MODE_INCREMENT {
+            let (p, w, f) = &mut self.pending;
+            let lin = cap(*p, v_max * teleop_dt);
+            let ang = cap(*w, w_max * teleop_dt);
+            let phi = f.clamp(-phi_max * teleop_dt, phi_max * teleop_dt);
+            *p -= lin;
+            *w -= ang;
+            *f -= phi;
+            (lin, ang, phi)
+        } else {
+            let v = cap(Vec3::new(c.tool[0], c.tool[1], c.tool[2]), v_max);
+            let w = cap(Vec3::new(c.tool[3], c.tool[4], c.tool[5]), w_max);
+            (v * teleop_dt, w * teleop_dt, c.arm_angle.clamp(-phi_max, phi_max) * teleop_dt)
+        }
+    }
+
+    /// Toward the tool tip's nearest obstacle, teleop slows so that it
+    /// could stop at the stand-off (√(2·a·(d − d_r)), a =
+    /// `teleop_deceleration`) and stops inside it (the paper's Experiment
+    /// 6), with d measured at the commanded tool position (the arm lags its
+    /// command by the servo's following error). Only with avoidance on and
+    /// `nullify_teleop`.
+    fn brake_teleop(&self, mut lin: Vec3, teleop_dt: f64) -> Vec3 {
+        let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
+        let Some(tip) = self.detector.report().zones.tool_tip.filter(|_| nullify) else { return lin };
+        let achieved = self.db.arms[self.config.arm].pose.t;
+        let lead = self.outcome_last.map_or(Vec3::zeros(), |(_, c0)| c0.position - achieved);
+        let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
+        let away = tip.q - tip.p;
+        let n = away.norm();
+        if n > 0.0 {
+            let u = away / n;
+            let d = tip.distance + lead.dot(&u).min(0.0);
+            let allowed = (2.0 * self.config.teleop_deceleration * (d - d_r).max(0.0)).sqrt() * teleop_dt;
+            let into = -lin.dot(&u);
+            if into > allowed {
+                lin += u * (into - allowed);
+            }
+        }
+        lin
+    }
+
+    /// The leash: the commanded tool position (the reference at `position`
+    /// plus the perturbation last applied) may not be taken farther than
+    /// `leash` from where the arm is; motion that would is dropped.
+    fn leash(&mut self, position: Vec3, mut lin: Vec3) -> Vec3 {
+        let achieved = self.db.arms[self.config.arm].pose.t;
+        let perturbation = self.outcome_last.map_or(Vec3::zeros(), |(r0, c0)| c0.position - r0.position);
+        let ahead = position + perturbation - achieved;
+        let after = ahead + lin;
+        if after.norm() > self.config.leash && after.norm() > ahead.norm() {
+            let n = ahead.norm();
+            if n > 0.0 {
+                let u = ahead / n;
+                let out = lin.dot(&u);
+                if out > 0.0 {
+                    lin -= u * out;
+                }
+            }
+            if (ahead + lin).norm() > self.config.leash.max(ahead.norm()) {
+                lin = Vec3::zeros();
+            }
+            self.outcome.leashed = true;
+        }
+        lin
     }
 
     /// The joint command for the reference: avoidance perturbs it,
