@@ -313,18 +313,7 @@ fn member_codec(
 ) -> Result<(), String> {
     let f = &m.name;
     if let Some(arrays) = lengths.get(f) {
-        let first = arrays.first().map(|a| a.name.clone()).unwrap_or_default();
-        let ty = prim_rust(&m.type_name)
-            .ok_or_else(|| format!("{}.{f}: a length must be an integer", s.full_name()))?;
-        let _ = writeln!(enc, "        let n_{f} = self.{first}.len();");
-        let _ = writeln!(enc, "        e.{}(n_{f} as {ty});", method(&m.type_name));
-        let mut min = 0;
-        for a in arrays {
-            min += ctx.min_size(s, &a.type_name)?;
-        }
-        let _ = writeln!(dec, "        let n_{f} = i64::from(d.{}()?);", method(&m.type_name));
-        let _ = writeln!(dec, "        let n_{f} = d.length(n_{f}, {min})?;");
-        return Ok(());
+        return length_codec(ctx, s, m, arrays, enc, dec);
     }
     match m.dims.as_slice() {
         [] => {
@@ -347,44 +336,84 @@ fn member_codec(
                 );
             }
         }
-        [Dim::Variable(n)] => {
-            let first = lengths.get(n).and_then(|a| a.first()).is_some_and(|a| a.name == *f);
-            if first {
-                let _ = writeln!(
-                    enc,
-                    "        for x in &self.{f} {{\n            {}\n        }}",
-                    encode_one(m, "x", true)
-                );
-            } else {
-                // Written to the first array's length (LCM has one length).
-                let one = if m.type_name == "string" {
-                    format!("e.string(self.{f}.get(i).map_or(\"\", String::as_str));")
-                } else if PRIMITIVES.contains(&m.type_name.as_str()) {
-                    format!("e.{}(self.{f}.get(i).copied().unwrap_or_default());", method(&m.type_name))
-                } else {
-                    let t = rust_name(&ctx.nested(s, &m.type_name)?.full_name());
-                    format!(
-                        "match self.{f}.get(i) {{\n                Some(x) => x.encode_body(e),\n                None => {t}::default().encode_body(e),\n            }}"
-                    )
-                };
-                let _ = writeln!(enc, "        for i in 0..n_{n} {{\n            {one}\n        }}");
-            }
-            if m.type_name == "double" {
-                let _ = writeln!(dec, "        d.f64s_into(n_{n}, &mut self.{f})?;");
-            } else {
-                let _ = writeln!(
-                    dec,
-                    "        self.{f}.resize_with(n_{n}, Default::default);\n        for x in &mut self.{f} {{\n            {}\n        }}",
-                    decode_one(m, "x", true)
-                );
-            }
-        }
+        [Dim::Variable(n)] => variable_array_codec(ctx, s, m, n, lengths, enc, dec)?,
         _ => {
             return Err(format!(
                 "{}.{f}: arrays of more than one dimension are not supported",
                 s.full_name()
             ));
         }
+    }
+    Ok(())
+}
+
+/// A length member: it writes its first array's length and, decoding,
+/// checks the length against the bytes left (each element's least size).
+fn length_codec(
+    ctx: &Ctx<'_>,
+    s: &Struct,
+    m: &Member,
+    arrays: &[&Member],
+    enc: &mut String,
+    dec: &mut String,
+) -> Result<(), String> {
+    let f = &m.name;
+    let first = arrays.first().map(|a| a.name.clone()).unwrap_or_default();
+    let ty = prim_rust(&m.type_name)
+        .ok_or_else(|| format!("{}.{f}: a length must be an integer", s.full_name()))?;
+    let _ = writeln!(enc, "        let n_{f} = self.{first}.len();");
+    let _ = writeln!(enc, "        e.{}(n_{f} as {ty});", method(&m.type_name));
+    let mut min = 0;
+    for a in arrays {
+        min += ctx.min_size(s, &a.type_name)?;
+    }
+    let _ = writeln!(dec, "        let n_{f} = i64::from(d.{}()?);", method(&m.type_name));
+    let _ = writeln!(dec, "        let n_{f} = d.length(n_{f}, {min})?;");
+    Ok(())
+}
+
+/// `T a[n]`: the first array of length `n` is written as it is; a later
+/// one is written to the first's length (LCM has one length), padded with
+/// defaults or cut.
+fn variable_array_codec(
+    ctx: &Ctx<'_>,
+    s: &Struct,
+    m: &Member,
+    n: &str,
+    lengths: &BTreeMap<String, Vec<&Member>>,
+    enc: &mut String,
+    dec: &mut String,
+) -> Result<(), String> {
+    let f = &m.name;
+    let first = lengths.get(n).and_then(|a| a.first()).is_some_and(|a| a.name == *f);
+    if first {
+        let _ = writeln!(
+            enc,
+            "        for x in &self.{f} {{\n            {}\n        }}",
+            encode_one(m, "x", true)
+        );
+    } else {
+        // Written to the first array's length (LCM has one length).
+        let one = if m.type_name == "string" {
+            format!("e.string(self.{f}.get(i).map_or(\"\", String::as_str));")
+        } else if PRIMITIVES.contains(&m.type_name.as_str()) {
+            format!("e.{}(self.{f}.get(i).copied().unwrap_or_default());", method(&m.type_name))
+        } else {
+            let t = rust_name(&ctx.nested(s, &m.type_name)?.full_name());
+            format!(
+                "match self.{f}.get(i) {{\n                Some(x) => x.encode_body(e),\n                None => {t}::default().encode_body(e),\n            }}"
+            )
+        };
+        let _ = writeln!(enc, "        for i in 0..n_{n} {{\n            {one}\n        }}");
+    }
+    if m.type_name == "double" {
+        let _ = writeln!(dec, "        d.f64s_into(n_{n}, &mut self.{f})?;");
+    } else {
+        let _ = writeln!(
+            dec,
+            "        self.{f}.resize_with(n_{n}, Default::default);\n        for x in &mut self.{f} {{\n            {}\n        }}",
+            decode_one(m, "x", true)
+        );
     }
     Ok(())
 }

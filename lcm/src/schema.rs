@@ -119,87 +119,107 @@ fn tokens(src: &str) -> Vec<String> {
 
 /// Parse the structs of one `.lcm` source (`file` names it in errors).
 pub fn parse(src: &str, file: &str) -> Result<Vec<Struct>, SchemaError> {
-    let t = tokens(src);
-    let err = |m: &str| SchemaError::Parse(file.to_owned(), m.to_owned());
-    let mut i = 0;
+    let mut p = Tokens { t: tokens(src), i: 0, file };
     let mut package = String::new();
     let mut out = Vec::new();
-    let next = |i: &mut usize| -> Result<String, SchemaError> {
-        let tok = t.get(*i).cloned().ok_or_else(|| err("unexpected end of file"))?;
-        *i += 1;
-        Ok(tok)
-    };
-    while i < t.len() {
-        match t[i].as_str() {
+    while let Some(tok) = p.t.get(p.i).cloned() {
+        p.i += 1;
+        match tok.as_str() {
             "package" => {
-                i += 1;
-                package = next(&mut i)?;
-                if next(&mut i)? != ";" {
-                    return Err(err("expected `;` after the package name"));
-                }
+                package = p.next()?;
+                p.expect(";", "after the package name")?;
             }
             "struct" => {
-                i += 1;
-                let name = next(&mut i)?;
-                if next(&mut i)? != "{" {
-                    return Err(err("expected `{`"));
-                }
-                let mut members = Vec::new();
-                let mut consts = Vec::new();
-                loop {
-                    let tok = next(&mut i)?;
-                    if tok == "}" {
-                        break;
-                    }
-                    if tok == "const" {
-                        // `const TYPE NAME = VALUE (, NAME = VALUE)* ;`
-                        let type_name = next(&mut i)?;
-                        loop {
-                            let name = next(&mut i)?;
-                            if next(&mut i)? != "=" {
-                                return Err(err("expected `=` in a constant"));
-                            }
-                            let value = next(&mut i)?;
-                            consts.push(Const { type_name: type_name.clone(), name, value });
-                            match next(&mut i)?.as_str() {
-                                ";" => break,
-                                "," => continue,
-                                other => return Err(err(&format!("expected `;` or `,`, found `{other}`"))),
-                            }
-                        }
-                        continue;
-                    }
-                    let type_name = tok;
-                    loop {
-                        let name = next(&mut i)?;
-                        let mut dims = Vec::new();
-                        let mut sep = next(&mut i)?;
-                        while sep == "[" {
-                            let size = next(&mut i)?;
-                            if next(&mut i)? != "]" {
-                                return Err(err("expected `]`"));
-                            }
-                            dims.push(if size.chars().all(|c| c.is_ascii_digit()) {
-                                Dim::Fixed(size)
-                            } else {
-                                Dim::Variable(size)
-                            });
-                            sep = next(&mut i)?;
-                        }
-                        members.push(Member { type_name: type_name.clone(), name, dims });
-                        match sep.as_str() {
-                            ";" => break,
-                            "," => continue,
-                            other => return Err(err(&format!("expected `;` or `,`, found `{other}`"))),
-                        }
-                    }
-                }
+                let name = p.next()?;
+                p.expect("{", "after the struct's name")?;
+                let (members, consts) = p.body()?;
                 out.push(Struct { package: package.clone(), name, members, consts });
             }
-            other => return Err(err(&format!("unexpected `{other}`"))),
+            other => return Err(p.err(&format!("unexpected `{other}`"))),
         }
     }
     Ok(out)
+}
+
+/// The tokens of one source and the parser's place in them.
+struct Tokens<'a> {
+    t: Vec<String>,
+    i: usize,
+    file: &'a str,
+}
+
+impl Tokens<'_> {
+    fn err(&self, m: &str) -> SchemaError {
+        SchemaError::Parse(self.file.to_owned(), m.to_owned())
+    }
+
+    fn next(&mut self) -> Result<String, SchemaError> {
+        let tok = self.t.get(self.i).cloned().ok_or_else(|| self.err("unexpected end of file"))?;
+        self.i += 1;
+        Ok(tok)
+    }
+
+    fn expect(&mut self, want: &str, what: &str) -> Result<(), SchemaError> {
+        if self.next()? == want { Ok(()) } else { Err(self.err(&format!("expected `{want}` {what}"))) }
+    }
+
+    /// `;` ends a declaration, `,` continues it (true).
+    fn more(&mut self) -> Result<bool, SchemaError> {
+        match self.next()?.as_str() {
+            ";" => Ok(false),
+            "," => Ok(true),
+            other => Err(self.err(&format!("expected `;` or `,`, found `{other}`"))),
+        }
+    }
+
+    /// A struct's members and constants, up to its closing `}`.
+    fn body(&mut self) -> Result<(Vec<Member>, Vec<Const>), SchemaError> {
+        let (mut members, mut consts) = (Vec::new(), Vec::new());
+        loop {
+            let tok = self.next()?;
+            match tok.as_str() {
+                "}" => return Ok((members, consts)),
+                "const" => self.constants(&mut consts)?,
+                _ => self.members(tok, &mut members)?,
+            }
+        }
+    }
+
+    /// `const TYPE NAME = VALUE (, NAME = VALUE)* ;`
+    fn constants(&mut self, consts: &mut Vec<Const>) -> Result<(), SchemaError> {
+        let type_name = self.next()?;
+        loop {
+            let name = self.next()?;
+            self.expect("=", "in a constant")?;
+            let value = self.next()?;
+            consts.push(Const { type_name: type_name.clone(), name, value });
+            if !self.more()? {
+                return Ok(());
+            }
+        }
+    }
+
+    /// `TYPE NAME([SIZE])* (, NAME([SIZE])*)* ;`
+    fn members(&mut self, type_name: String, members: &mut Vec<Member>) -> Result<(), SchemaError> {
+        loop {
+            let name = self.next()?;
+            let mut dims = Vec::new();
+            while self.t.get(self.i).is_some_and(|t| t == "[") {
+                self.i += 1;
+                let size = self.next()?;
+                self.expect("]", "after an array size")?;
+                dims.push(if size.chars().all(|c| c.is_ascii_digit()) {
+                    Dim::Fixed(size)
+                } else {
+                    Dim::Variable(size)
+                });
+            }
+            members.push(Member { type_name: type_name.clone(), name, dims });
+            if !self.more()? {
+                return Ok(());
+            }
+        }
+    }
 }
 
 #[inline]
