@@ -190,20 +190,43 @@ fn exp5_the_tool_detours_around_its_own_upper_arm() {
 }
 
 #[test]
-fn exp6_teleoperation_into_a_side_is_nullified_online() {
-    let (_, off6, on6) = eval("exp6");
-    let (_, _, on1) = eval("exp1");
-    assert!(clearance(&on6, "window") > 0.085);
-    assert!(clearance(&off6, "window") < 0.025);
-    // The same diamond: planned (exp1) the reference runs into the sides and
-    // the perturbation holds the arm off; teleoperated (exp6) the command
-    // itself stops, so hardly any perturbation is needed.
-    let p1 = max_by(&on1, |s| (s.commanded[1] - s.reference[1]).abs());
-    let p6 = max_by(&on6, |s| (s.commanded[1] - s.reference[1]).abs());
-    assert!(p1 > 0.05 && p6 < 0.02, "perturbation peaks: planned {p1} m, teleoperated {p6} m");
-    let p6_all =
-        max_by(&on6, |s| (0..3).map(|i| (s.commanded[i] - s.reference[i]).powi(2)).sum::<f64>().sqrt());
-    assert!(p6_all < 0.02, "teleoperated, the perturbation still reached {p6_all} m");
+fn exp6_teleoperation_into_a_side_is_countered_by_the_virtual_force_loop() {
+    let (_, off, on) = eval("exp6");
+    let (c_off, c_on) = (clearance(&off, "window"), clearance(&on, "window"));
+    assert!(c_off < 0.0, "without avoidance the command goes into the bar: {c_off} m");
+    assert!(c_on > 0.085, "with avoidance {c_on} m (d_r 10 cm)");
+    // At the end of the push (7.5 s) the operator's reference lies far past
+    // where the tool stopped, and the perturbation is the counter-command
+    // that cancels it: commanded ≈ achieved, to within the servo's lag.
+    let s = at(&on, 7.5);
+    let past = s.achieved[1] - s.reference[1];
+    let counter = s.commanded[1] - s.reference[1];
+    assert!(past > 0.10, "the reference is {past} m past the tool");
+    assert!((counter - past).abs() < 0.01, "counter-command {counter} m against {past} m");
+    // Meanwhile the free direction (up the side) follows the operator.
+    assert!((s.achieved[2] - s.reference[2]).abs() < 0.01, "z {} vs {}", s.achieved[2], s.reference[2]);
+}
+
+#[test]
+fn exp6_with_the_teleop_projection_the_command_itself_stops_even_with_gains_near_zero() {
+    // Ours, beyond the paper: `nullify_teleop` removes the push from the
+    // command, so the reference stops at the stand-off and the loop has
+    // nothing to counter. Shown apart from Exp. 6, since it would stand in
+    // for the paper's loop (bridge/tests/ablation.rs).
+    let mut s = scenario::builtin("exp6").unwrap();
+    s.spec.nullify_teleop = true;
+    let (_, _, on) = scenario::evaluate(&s).unwrap();
+    let p = max_by(&on, |s| (s.commanded[1] - s.reference[1]).abs());
+    assert!(
+        clearance(&on, "window") > 0.099 && p < 0.005,
+        "clearance {}, perturbation {p}",
+        clearance(&on, "window")
+    );
+    s.spec.gains.kp = 1e-6;
+    s.spec.gains.ki = 1e-6;
+    s.spec.avoidance.guard = Some(false);
+    let (_, _, weak) = scenario::evaluate(&s).unwrap();
+    assert!(clearance(&weak, "window") > 0.099, "{}", clearance(&weak, "window"));
 }
 
 #[test]
@@ -255,6 +278,20 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
         assert!(png.len() > 10_000, "{stem}.png is nearly empty");
     }
+}
+
+#[test]
+fn json_for_all_is_one_array_document() {
+    let dir = tmp("all-json");
+    let out = bridge().args(["scenario", "all", "--json", "--no-plots", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // One document that a JSON parser takes whole (eight objects back to
+    // back would not parse as one).
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = v.as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    let shipped: Vec<&str> = scenario::BUILTIN.iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, shipped);
+    assert!(v.as_array().unwrap().iter().all(|s| s["pass"] == true));
 }
 
 #[test]

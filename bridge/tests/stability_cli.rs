@@ -80,3 +80,18 @@ fn settling_time_sets_a_and_bad_numbers_exit_2() {
         assert!(err.contains("must be a finite number"), "{bad:?}: {err}");
     }
 }
+
+#[test]
+fn the_scenarios_gain_choice_is_what_the_cli_says() {
+    // The scenarios' gains.why: with a = 40, b = 400, k_p = 0.2, k_i = 30
+    // gives k_max = 1.82, and k_max > 1 holds for every k_i below a·(1 + k_p) = 48.
+    let k_max = |ki: &str| {
+        let (code, out, _) =
+            bridge(&["stability", "--a", "40", "--b", "400", "--kp", "0.2", "--ki", ki, "--json"]);
+        assert_eq!(code, 0);
+        serde_json::from_str::<Value>(&out).unwrap()["k_max"].as_f64().unwrap()
+    };
+    assert!((k_max("30") - 40.0 / 22.0).abs() < 1e-9, "{}", k_max("30"));
+    assert!(k_max("47") > 1.0 && k_max("47.9") > 1.0);
+    assert!(k_max("48.1") < 1.0);
+}

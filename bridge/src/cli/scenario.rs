@@ -22,7 +22,7 @@ pub struct ScenarioArgs {
     /// Folder for NAME.json and the plots (SVG and PNG).
     #[arg(long, default_value = "scenario-output")]
     pub out: PathBuf,
-    /// Print each JSON summary on stdout (instead of the one-line verdicts).
+    /// Print the JSON summary on stdout instead of the verdicts: one object for one scenario, an array of them for `all`.
     #[arg(long)]
     pub json: bool,
     /// Skip the plots (JSON only).
@@ -81,44 +81,10 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         (None, Some(n)) => vec![scenario::builtin(n)?],
         (None, None) => anyhow::bail!("name a scenario (see --list), `all`, or --file FILE"),
     };
-    let mut all_pass = true;
     let everything = args.file.is_none() && args.name.as_deref() == Some("all");
+    let mut summaries = Vec::new();
     for s in &todo {
-        if args.realtime && s.spec.kind != scenario::spec::Kind::Arm {
-            // Sim 1 and Sim 2 have no arm, hence no wire loop: `all
-            // --realtime` runs the rest; named alone, they are refused.
-            let why = format!(
-                "{}: no arm, so no real loop to run it through (run it without --realtime)",
-                s.spec.name
-            );
-            anyhow::ensure!(everything, "{why}");
-            eprintln!("{why}: skipped");
-            continue;
-        }
-        let (summary, off, on) = if args.realtime {
-            let url = args
-                .lcm_url
-                .clone()
-                .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
-                .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
-            let me = std::env::current_exe()?;
-            let bins = me.parent().context("the bridge binary's folder")?;
-            for b in ["sim-arm", "hand-controller"] {
-                anyhow::ensure!(
-                    bins.join(b).exists(),
-                    "--realtime needs {b} next to {} (cargo build --release --workspace --bins)",
-                    me.display()
-                );
-            }
-            eprintln!(
-                "{}: real-time run over {url}, about {:.0} s",
-                s.spec.name,
-                2.0 * (s.spec.motion_time() + s.spec.settle + 4.0)
-            );
-            scenario::evaluate_realtime(s, &url, bins)?
-        } else {
-            scenario::evaluate(s)?
-        };
+        let Some((summary, off, on)) = evaluate(args, s, everything)? else { continue };
         if args.no_plots {
             let dir = &args.out;
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -128,15 +94,62 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         } else {
             scenario::write_outputs(s, &summary, &off, &on, &args.out)?;
         }
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&summary)?);
-        } else {
+        if !args.json {
             verdict(&summary);
         }
-        all_pass &= summary.pass;
+        summaries.push(summary);
     }
-    if !args.json {
+    if args.json {
+        // One document: the summary of one scenario, an array for `all`.
+        let doc = if everything {
+            serde_json::to_string_pretty(&summaries)?
+        } else {
+            summaries.iter().map(serde_json::to_string_pretty).collect::<Result<Vec<_>, _>>()?.join("\n")
+        };
+        println!("{doc}");
+    } else {
         println!("outputs in {}{}", args.out.display(), if args.realtime { " (real-time runs)" } else { "" });
     }
-    Ok(if all_pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if summaries.iter().all(|s| s.pass) { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// One scenario's runs, in process or through the real loop; `None` for a
+/// simulation without an arm skipped by `all --realtime`.
+fn evaluate(
+    args: &ScenarioArgs,
+    s: &Loaded,
+    everything: bool,
+) -> anyhow::Result<Option<(scenario::metrics::Summary, scenario::run::Run, scenario::run::Run)>> {
+    if !args.realtime {
+        return Ok(Some(scenario::evaluate(s)?));
+    }
+    if s.spec.kind != scenario::spec::Kind::Arm {
+        // Sim 1 and Sim 2 have no arm, hence no wire loop: `all
+        // --realtime` runs the rest; named alone, they are refused.
+        let why =
+            format!("{}: no arm, so no real loop to run it through (run it without --realtime)", s.spec.name);
+        anyhow::ensure!(everything, "{why}");
+        eprintln!("{why}: skipped");
+        return Ok(None);
+    }
+    let url = args
+        .lcm_url
+        .clone()
+        .or_else(|| std::env::var("LCM_DEFAULT_URL").ok())
+        .unwrap_or_else(|| standoff_lcm::transport::DEFAULT_URL.to_owned());
+    let me = std::env::current_exe()?;
+    let bins = me.parent().context("the bridge binary's folder")?;
+    for b in ["sim-arm", "hand-controller"] {
+        anyhow::ensure!(
+            bins.join(b).exists(),
+            "--realtime needs {b} next to {} (cargo build --release --workspace --bins)",
+            me.display()
+        );
+    }
+    eprintln!(
+        "{}: real-time run over {url}, about {:.0} s",
+        s.spec.name,
+        2.0 * (s.spec.motion_time() + s.spec.settle + 4.0)
+    );
+    Ok(Some(scenario::evaluate_realtime(s, &url, bins)?))
 }

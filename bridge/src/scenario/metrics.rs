@@ -1,7 +1,7 @@
 //! What a scenario's runs measured, and the verdict against its figures.
 
 use super::run::Run;
-use super::spec::{Expect, Metric, ScenarioFile};
+use super::spec::{Expect, Metric, Role, ScenarioFile};
 use serde::Serialize;
 
 /// Per object, with avoidance on and off.
@@ -40,6 +40,8 @@ pub struct Check {
     pub max: Option<f64>,
     /// Whether the value lies within [min, max].
     pub pass: bool,
+    /// Whether it is about avoidance or about tracking (see [`Role`]).
+    pub role: Role,
     /// The paper's figure it is held to.
     pub figure: String,
 }
@@ -209,6 +211,7 @@ pub fn summarise(spec: &ScenarioFile, off: &Run, on: &Run) -> Result<Summary, St
             min: e.min,
             max: e.max,
             pass,
+            role: e.role,
             figure: e.figure.clone(),
         });
     }

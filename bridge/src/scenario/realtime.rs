@@ -199,6 +199,8 @@ fn bridge_args(
     if !avoidance {
         // As in process: the run without avoidance is without the guard too.
         args.push(s("--no-avoidance"));
+    }
+    if !avoidance || a.guard == Some(false) {
         args.push(s("--no-guard"));
     }
     if let Some(r) = &a.zone_rule {

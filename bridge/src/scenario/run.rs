@@ -147,7 +147,7 @@ pub fn setup(
     db.set_joints(arm, &q0).map_err(|e| RunError::Start(e.to_string()))?;
     // Without avoidance the guard is off too: the run shows what the
     // paper's arm would do without the method, not the guard stopping it.
-    let guard = GuardParams { enabled: avoidance, ..GuardParams::default() };
+    let guard = GuardParams { enabled: avoidance && a.guard.unwrap_or(true), ..GuardParams::default() };
     let config = CycleConfig {
         arm,
         avoidance: params,

@@ -114,6 +114,9 @@ pub struct AvoidanceSpec {
     /// `"portions"` (default) or `"paper"`: which obstacles each zone sees
     /// (`controller::detection::ZoneRule`; default: the scene's).
     pub zone_rule: Option<String>,
+    /// The hard clearance guard in the run with avoidance (default on; off
+    /// shows the paper's loop alone). The run without avoidance never has it.
+    pub guard: Option<bool>,
 }
 
 /// One leg of the operator's motion: a constant rate for a time.
@@ -153,6 +156,21 @@ pub enum Metric {
     MaxPerturbationStep,
 }
 
+/// What a check is about, and so what it must do when avoidance does nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// A figure that avoidance produces (a clearance kept, a perturbation
+    /// made): run with avoidance disabled, or with gains near zero, it must
+    /// fail (`bridge/tests/ablation.rs` holds every shipped one to that).
+    #[default]
+    Avoidance,
+    /// Something avoidance must leave intact (the tool's path, a final
+    /// error, a bound on the perturbation's steps): without avoidance it
+    /// holds trivially, so it proves nothing about avoidance on its own.
+    Tracking,
+}
+
 /// An expectation: a metric held to a range, and the figure it comes from.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -176,6 +194,9 @@ pub struct Expect {
     pub until: Option<f64>,
     /// The paper's figure this holds the metric to.
     pub figure: String,
+    /// What the check is about (default: avoidance).
+    #[serde(default)]
+    pub role: Role,
 }
 
 fn yes() -> bool {
