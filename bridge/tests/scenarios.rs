@@ -271,6 +271,13 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
     assert!(o["min_clearance_on_m"].as_f64().unwrap() > 0.095);
     assert!(o["min_clearance_off_m"].as_f64().unwrap() < 0.03);
     assert!(dir.join("exp4.json").exists());
+    // The obstacle (solid, #1e1e1e) and the stand-off (dashed, #e67e22)
+    // are drawn in the path plot; the safety boundary e = 0 in the parts.
+    let svg = std::fs::read_to_string(dir.join("exp4-path-yz.svg")).unwrap();
+    assert!(svg.matches("stroke=\"#1e1e1e\"").count() >= 2, "no obstacle drawn");
+    assert!(svg.matches("stroke=\"#e67e22\"").count() >= 10, "no stand-off drawn");
+    let svg = std::fs::read_to_string(dir.join("exp4-parts.svg")).unwrap();
+    assert!(svg.matches("stroke=\"#e67e22\"").count() >= 10, "no safety boundary drawn");
     for stem in ["exp4-path-yz", "exp4-parts"] {
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
         assert!(svg.contains("<path") && !svg.contains("<text"), "{stem}.svg keeps text that needs a font");

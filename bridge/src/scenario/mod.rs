@@ -122,8 +122,18 @@ pub fn write_outputs(
         .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;
     std::fs::write(&json, text + "\n").map_err(|e| io(&json, e))?;
     files.push(json);
+    // The scene as the run with avoidance starts it, for the path plots' obstacles.
+    let cycle = match s.spec.kind {
+        spec::Kind::Arm => Some(
+            run::setup(&s.spec, s.base.as_deref(), true)
+                .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?
+                .0,
+        ),
+        _ => None,
+    };
+    let scene = cycle.as_ref().map(|c| plot::SceneView { db: &c.db, arm: c.config.arm });
     for p in &s.spec.plots {
-        let (stem, svg) = plot::draw(p, &s.spec.name, &s.spec.title, off, on)
+        let (stem, svg) = plot::draw(p, &s.spec.name, &s.spec.title, off, on, scene.as_ref())
             .map_err(|message| ScenarioError::Run { name: s.spec.name.clone(), message })?;
         render::write(dir, &stem, &svg)
             .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;

@@ -58,6 +58,22 @@ pub struct Run {
     /// Cycles in which the hard guard cut the step (should be 0 with
     /// avoidance on: the PI loop keeps the stand-off, the floor lies inside it).
     pub guard_cycles: u64,
+    /// Values of a coordinate worth drawing across its plot (an obstacle, a
+    /// safety boundary): the simulations' geometry.
+    pub marks: Vec<Mark>,
+}
+
+/// A value of one task coordinate drawn as a line across its plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mark {
+    /// The coordinate (0..7).
+    pub coordinate: usize,
+    /// Its value (m or rad).
+    pub value: f64,
+    /// What it is ("wall", "safety boundary").
+    pub label: String,
+    /// The obstacle itself (true) or the stand-off's boundary.
+    pub obstacle: bool,
 }
 
 /// Why a scenario could not run.
@@ -309,20 +325,35 @@ pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, 
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
             let d_r = sim.stand_off();
             let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
-            Ok((
-                from_trace(&go(false)?, false, 0, 0, "wall", d_r),
-                from_trace(&go(true)?, true, 0, 0, "wall", d_r),
-            ))
+            let marks = vec![
+                Mark { coordinate: 0, value: sim.wall_x, label: "wall".into(), obstacle: true },
+                Mark {
+                    coordinate: 0,
+                    value: sim.boundary_x,
+                    label: "safety boundary (d_r + link radius)".into(),
+                    obstacle: false,
+                },
+            ];
+            let mut off = from_trace(&go(false)?, false, 0, 0, "wall", d_r);
+            let mut on = from_trace(&go(true)?, true, 0, 0, "wall", d_r);
+            (off.marks, on.marks) = (marks.clone(), marks);
+            Ok((off, on))
         }
         Kind::Sim2 => {
             let mut sim = Sim2::default();
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
             let d_r = sim.stand_off;
             let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
-            Ok((
-                from_trace(&go(false)?, false, 6, 2, "bar", d_r),
-                from_trace(&go(true)?, true, 6, 2, "bar", d_r),
-            ))
+            let marks = vec![Mark {
+                coordinate: 6,
+                value: sim.phi_limit,
+                label: "safety boundary φ".into(),
+                obstacle: false,
+            }];
+            let mut off = from_trace(&go(false)?, false, 6, 2, "bar", d_r);
+            let mut on = from_trace(&go(true)?, true, 6, 2, "bar", d_r);
+            (off.marks, on.marks) = (marks.clone(), marks);
+            Ok((off, on))
         }
     }
 }

@@ -47,7 +47,9 @@ mod query;
 pub use database::{
     ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists, ZoneRule,
 };
-pub use query::{DetectionReport, Detector, Margins, Proximity, SensorReading, Zone, Zones, margins};
+pub use query::{
+    DetectionReport, Detector, Margins, Proximity, SensorReading, Zone, Zones, margins, point_distance,
+};
 
 /// What an obstacle is to the active arm (the paper's three categories,
 /// plus self-collision and external sensors).

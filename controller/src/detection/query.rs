@@ -448,6 +448,35 @@ fn nearest(
     }
 }
 
+/// The surface distance between object `object` and a ball of `radius` at
+/// `p` (m; negative when they overlap; +∞ for an object without features):
+/// every feature measured exactly (faces too, whatever the database's face
+/// method), other arms where the database last put them. For plots and
+/// tests, not the servo cycle: nothing is culled.
+pub fn point_distance(db: &Database, object: usize, p: &Vec3, radius: f64) -> f64 {
+    let Some(o) = db.objects.get(object) else { return f64::INFINITY };
+    let seg = LineSegment::new(*p, *p);
+    let mut d = f64::INFINITY;
+    for f in o.features.clone() {
+        let feat = &db.features[f];
+        let near = nearest(
+            db,
+            FaceMethod::Exact,
+            &feat.shape,
+            &seg,
+            radius,
+            f64::INFINITY,
+            &feat.center,
+            f64::INFINITY,
+            None,
+        );
+        if let Some((c, r)) = near {
+            d = d.min(c.distance - r - radius);
+        }
+    }
+    d
+}
+
 fn mesh(m: &TriangleMesh, seg: &LineSegment, cutoff: f64) -> Option<(Closest, f64)> {
     let c = m.segment_distance(seg, cutoff);
     c.distance.is_finite().then_some((c, 0.0))
