@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use controller::Vec3;
-use controller::avoidance::sim::{AxisPlant, Sim1, Sim2, Trace};
+use controller::avoidance::sim::{AxisPlant, Sim1, Sim2, Sim3, Trace};
 use controller::avoidance::stability::Loop;
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams, Gains};
 use controller::config_control::TaskTarget;
@@ -83,6 +83,47 @@ fn sim2_the_elbow_obstacle_limits_the_arm_angle() {
         let step = (on.commanded[i] - on.commanded[i - 1]) - (on.reference[i] - on.reference[i - 1]);
         assert!(step.abs() * s.elbow_radius <= s.params.loops.rate_limit * 1.05, "jump at t = {}", on.t[i]);
     }
+}
+
+#[test]
+fn sim3_the_wrist_zone_turns_the_tool_about_its_tip_and_stops_the_pitch_at_the_boundary() {
+    let s = Sim3::default();
+    // The boundary, found independently of the bisection: the bar stands on
+    // W's circle (radius L about T) at 50°, so at a pitch Δ short of it the
+    // bar projects onto the tool line at L·cos Δ, inside W–T, and lies
+    // L·sin Δ from it; the boundary is where L·sin Δ = d_r + link + bar radius.
+    let gap = s.stand_off + s.link_radius + s.bar_radius;
+    let want = s.bar_angle - (gap / s.tool_length).asin();
+    assert!((s.limit() - want).abs() < 1e-9, "{} vs {}", s.limit().to_degrees(), want.to_degrees());
+    let (off, on) = (s.run(false).unwrap(), s.run(true).unwrap());
+    assert!(off.max_intrusion() > 0.05, "without avoidance: {}", off.max_intrusion());
+    assert!(on.max_intrusion() > 0.0 && on.max_intrusion() < 0.002, "with: {}", on.max_intrusion());
+    let max_pitch = on.achieved.iter().fold(f64::MIN, |m, x| m.max(*x));
+    assert!(
+        max_pitch > s.limit() && max_pitch < s.limit() + 0.5f64.to_radians(),
+        "max pitch {}° against the boundary {}°",
+        max_pitch.to_degrees(),
+        s.limit().to_degrees()
+    );
+    // Fig. 15b's shape: the spring part grows through the hold, the damper part decays.
+    let peak = on.intrusion.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |p| p.0);
+    let hold_end = on.reference.iter().rposition(|r| *r >= s.reference.peak - 1e-12).unwrap();
+    assert!(hold_end > peak, "the peak comes before the hold ends");
+    assert!(
+        on.spring[hold_end].abs() > on.spring[peak].abs(),
+        "spring part {} → {}",
+        on.spring[peak],
+        on.spring[hold_end]
+    );
+    assert!(
+        on.damper[hold_end].abs() < on.damper[peak].abs(),
+        "damper part {} → {}",
+        on.damper[peak],
+        on.damper[hold_end]
+    );
+    // Back on the reference once it leaves the zone.
+    let last = on.t.len() - 1;
+    assert!((on.achieved[last] - on.reference[last]).abs() < 1e-4);
 }
 
 fn wall_prox(x: f64, wall: f64, d_r: f64) -> Proximity {

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 /// `bridge scenario`'s options.
 #[derive(Debug, Args, Clone)]
 pub struct ScenarioArgs {
-    /// A shipped scenario (sim1, sim2, exp1 … exp6) or `all`.
+    /// A shipped scenario (sim1, sim2, sim3, exp1 … exp6) or `all`.
     pub name: Option<String>,
     /// List the shipped scenarios and exit.
     #[arg(long)]
@@ -124,7 +124,7 @@ fn evaluate(
         return Ok(Some(scenario::evaluate(s)?));
     }
     if s.spec.kind != scenario::spec::Kind::Arm {
-        // Sim 1 and Sim 2 have no arm, hence no wire loop: `all
+        // Sim 1, 2 and 3 have no arm, hence no wire loop: `all
         // --realtime` runs the rest; named alone, they are refused.
         let why =
             format!("{}: no arm, so no real loop to run it through (run it without --realtime)", s.spec.name);

@@ -24,9 +24,10 @@ use spec::ScenarioFile;
 use std::path::{Path, PathBuf};
 
 /// The shipped scenarios (`scenarios/*.toml`), in the paper's order.
-pub const BUILTIN: [(&str, &str); 8] = [
+pub const BUILTIN: [(&str, &str); 9] = [
     ("sim1", include_str!("../../../scenarios/sim1.toml")),
     ("sim2", include_str!("../../../scenarios/sim2.toml")),
+    ("sim3", include_str!("../../../scenarios/sim3.toml")),
     ("exp1", include_str!("../../../scenarios/exp1.toml")),
     ("exp2", include_str!("../../../scenarios/exp2.toml")),
     ("exp3", include_str!("../../../scenarios/exp3.toml")),

@@ -7,7 +7,7 @@
 
 use super::spec::{Kind, ScenarioFile};
 use crate::cycle::{Cycle, CycleConfig};
-use controller::avoidance::sim::{Sim1, Sim2, Trace};
+use controller::avoidance::sim::{Sim1, Sim2, Sim3, Trace};
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::ZoneRule;
@@ -352,6 +352,22 @@ pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, 
             }];
             let mut off = from_trace(&go(false)?, false, 6, 2, "bar", d_r);
             let mut on = from_trace(&go(true)?, true, 6, 2, "bar", d_r);
+            (off.marks, on.marks) = (marks.clone(), marks);
+            Ok((off, on))
+        }
+        Kind::Sim3 => {
+            let mut sim = Sim3::default();
+            sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
+            let d_r = sim.stand_off;
+            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
+            let marks = vec![Mark {
+                coordinate: 4,
+                value: sim.limit(),
+                label: "safety boundary pitch".into(),
+                obstacle: false,
+            }];
+            let mut off = from_trace(&go(false)?, false, 4, 1, "bar", d_r);
+            let mut on = from_trace(&go(true)?, true, 4, 1, "bar", d_r);
             (off.marks, on.marks) = (marks.clone(), marks);
             Ok((off, on))
         }

@@ -55,6 +55,9 @@ pub enum Kind {
     Sim1,
     /// The paper's Simulation 2 (the arm angle against a bar).
     Sim2,
+    /// The orientation simulation of the paper's Fig. 15c (the tool's
+    /// pitch against a bar beside the wrist).
+    Sim3,
 }
 
 /// Where the arm starts: a tool pose (with an arm angle) or the joints.

@@ -1,7 +1,8 @@
 //! A closed-loop simulation harness (no I/O, injected clock): the inner
 //! loop of each task coordinate is `G(s) = b/(s² + a·s + b)` (docs/method.md §7),
 //! the avoidance controller closes the outer loop, and the paper's
-//! Simulations 1 and 2 (docs/method.md §9) are canned drivers over it.
+//! Simulations 1 and 2 and the orientation run of its Fig. 15c
+//! (docs/method.md §9) are canned drivers over it.
 //!
 //! Time is a step counter times Δt: a run is a pure function of its
 //! configuration, so it replays bit-for-bit.
@@ -393,6 +394,151 @@ impl Sim2 {
             let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(pr, |c| c.phi);
             let st = av.status().zones[2];
             trace.push(t, pr, cmd, phi, self.stand_off - distance, st.spring, st.damper);
+            plant.step(cmd, clock.dt);
+            clock.tick();
+        }
+        Ok(trace)
+    }
+}
+
+/// The orientation simulation of the paper's Fig. 15c (docs/method.md §9;
+/// the paper shows its pitch trajectories and gives no figure, so the
+/// geometry is ours, stated): the tool's pitch driven toward a bar beside
+/// the wrist, the wrist zone's orientation perturbation (eqs. 4–9) turning
+/// the tool about its tip T.
+///
+/// T is fixed at (0, 0, 1.2) m; the tool link W–T (30 cm, radius 4 cm)
+/// hangs from it, W = T − L·R_y(θ)·ẑ, so the pitch θ swings W on a circle
+/// of radius L in the x–z plane. A bar (radius 2 cm) along y stands on that
+/// circle at θ = 50°; with d_r = 5 cm the safety boundary is at
+/// [`Sim3::limit`] (28.49°). The reference sweeps 0 → 40° at 3°/s and back;
+/// the pitch's inner loop and the gains as Sim 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sim3 {
+    /// The tool link's length |W − T| (m).
+    pub tool_length: f64,
+    /// The tool link's radius (m).
+    pub link_radius: f64,
+    /// The bar's radius (m).
+    pub bar_radius: f64,
+    /// The pitch at which the bar stands on W's circle (rad).
+    pub bar_angle: f64,
+    /// The stand-off d_r (m).
+    pub stand_off: f64,
+    /// The pitch's reference (rad).
+    pub reference: OutAndBack,
+    /// Inner-loop damping `a` (s⁻¹).
+    pub a: f64,
+    /// Inner-loop stiffness `b` (s⁻²).
+    pub b: f64,
+    /// Iteration rate (Hz).
+    pub rate_hz: f64,
+    /// The avoidance parameters (d_r, k_p, k_i, the nonlinear gain).
+    pub params: AvoidanceParams,
+}
+
+impl Default for Sim3 {
+    fn default() -> Self {
+        let sim1 = Sim1::default();
+        Sim3 {
+            tool_length: 0.30,
+            link_radius: 0.04,
+            bar_radius: 0.02,
+            bar_angle: 50f64.to_radians(),
+            stand_off: 0.05,
+            reference: OutAndBack {
+                start: 0.0,
+                peak: 40f64.to_radians(),
+                v_max: 3f64.to_radians(),
+                a_max: 20f64.to_radians(),
+                lead: 0.5,
+                hold: 3.0,
+            },
+            a: sim1.a,
+            b: sim1.b,
+            rate_hz: sim1.rate_hz,
+            params: sim1.params,
+        }
+    }
+}
+
+impl Sim3 {
+    const TIP: Vec3 = Vec3::new(0.0, 0.0, 1.2);
+
+    /// Rotation about world y by `theta`.
+    fn rot(theta: f64) -> Matrix3<f64> {
+        let (s, c) = theta.sin_cos();
+        Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    }
+
+    /// The pitch of a rotation about y (the inverse of [`Sim3::rot`]).
+    fn pitch(r: &Matrix3<f64>) -> f64 {
+        r[(0, 2)].atan2(r[(2, 2)])
+    }
+
+    fn wrist(&self, theta: f64) -> Vec3 {
+        Self::TIP - Self::rot(theta) * Vec3::z() * self.tool_length
+    }
+
+    /// The bar's axis point in the x–z plane (the axis runs along y).
+    pub fn bar(&self) -> Vec3 {
+        self.wrist(self.bar_angle)
+    }
+
+    /// The tool link's nearest approach to the bar at pitch `theta`: the
+    /// point Q on W–T and the surface distance (m).
+    fn nearest(&self, theta: f64) -> (Vec3, f64) {
+        let (w, bar) = (self.wrist(theta), self.bar());
+        let d = Self::TIP - w;
+        let s = ((bar - w).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+        let q = w + d * s;
+        (q, (q - bar).norm() - self.link_radius - self.bar_radius)
+    }
+
+    /// The pitch of the safety boundary (rad): where the distance is d_r,
+    /// by bisection between the start and the bar.
+    pub fn limit(&self) -> f64 {
+        let (mut lo, mut hi) = (self.reference.start, self.bar_angle);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.nearest(mid).1 > self.stand_off { lo = mid } else { hi = mid }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
+    pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
+        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
+        let mut clock = Clock::new(self.rate_hz);
+        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
+        let mut trace = Trace::default();
+        let bar = self.bar();
+        let end = self.reference.end() + 2.0;
+        while clock.now() <= end {
+            let t = clock.now();
+            let theta = plant.x;
+            let (q, distance) = self.nearest(theta);
+            let away = q - bar;
+            let points = ArmPoints { s: Vec3::new(0.0, 0.0, 0.0), w: self.wrist(theta), t: Self::TIP };
+            let prox = Proximity {
+                object: 0,
+                feature: 0,
+                category: Category::ArmVehicle,
+                segment: Segment::Tool,
+                s: 0.0,
+                distance,
+                p: bar + away * (self.bar_radius / away.norm()),
+                q,
+                link_radius: self.link_radius,
+                stand_off: self.stand_off,
+                zone: Zone::Wrist,
+            };
+            let zones = Zones { wrist: Some(prox), ..Zones::default() };
+            let pr = self.reference.sample(t);
+            let reference = TaskTarget { position: Self::TIP, rotation: Self::rot(pr), phi: 0.0 };
+            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(pr, |c| Self::pitch(&c.rotation));
+            let st = av.status().zones[1];
+            trace.push(t, pr, cmd, theta, self.stand_off - distance, st.spring, st.damper);
             plant.step(cmd, clock.dt);
             clock.tick();
         }
