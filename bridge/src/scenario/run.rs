@@ -316,6 +316,21 @@ fn from_trace(
     run
 }
 
+/// A simulation's two runs (without, with avoidance) as runs of coordinate
+/// and zone `(coord, zone)` against one object `(name, d_r)`, with its marks.
+fn both(
+    go: impl Fn(bool) -> Result<Trace, controller::avoidance::AvoidanceError>,
+    (coord, zone): (usize, usize),
+    (object, d_r): (&str, f64),
+    marks: Vec<Mark>,
+) -> Result<(Run, Run), RunError> {
+    let go = |on| go(on).map_err(|e| RunError::Avoidance(e.to_string()));
+    let mut off = from_trace(&go(false)?, false, coord, zone, object, d_r);
+    let mut on = from_trace(&go(true)?, true, coord, zone, object, d_r);
+    (off.marks, on.marks) = (marks.clone(), marks);
+    Ok((off, on))
+}
+
 /// Both runs of a scenario: (without avoidance, with avoidance).
 pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, Run), RunError> {
     match spec.kind {
@@ -323,8 +338,6 @@ pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, 
         Kind::Sim1 => {
             let mut sim = Sim1::default();
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
-            let d_r = sim.stand_off();
-            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
             let marks = vec![
                 Mark { coordinate: 0, value: sim.wall_x, label: "wall".into(), obstacle: true },
                 Mark {
@@ -334,42 +347,29 @@ pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, 
                     obstacle: false,
                 },
             ];
-            let mut off = from_trace(&go(false)?, false, 0, 0, "wall", d_r);
-            let mut on = from_trace(&go(true)?, true, 0, 0, "wall", d_r);
-            (off.marks, on.marks) = (marks.clone(), marks);
-            Ok((off, on))
+            both(|on| sim.run(on), (0, 0), ("wall", sim.stand_off()), marks)
         }
         Kind::Sim2 => {
             let mut sim = Sim2::default();
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
-            let d_r = sim.stand_off;
-            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
-            let marks = vec![Mark {
+            let limit = Mark {
                 coordinate: 6,
                 value: sim.phi_limit,
                 label: "safety boundary φ".into(),
                 obstacle: false,
-            }];
-            let mut off = from_trace(&go(false)?, false, 6, 2, "bar", d_r);
-            let mut on = from_trace(&go(true)?, true, 6, 2, "bar", d_r);
-            (off.marks, on.marks) = (marks.clone(), marks);
-            Ok((off, on))
+            };
+            both(|on| sim.run(on), (6, 2), ("bar", sim.stand_off), vec![limit])
         }
         Kind::Sim3 => {
             let mut sim = Sim3::default();
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);
-            let d_r = sim.stand_off;
-            let go = |on| sim.run(on).map_err(|e| RunError::Avoidance(e.to_string()));
-            let marks = vec![Mark {
+            let limit = Mark {
                 coordinate: 4,
                 value: sim.limit(),
                 label: "safety boundary pitch".into(),
                 obstacle: false,
-            }];
-            let mut off = from_trace(&go(false)?, false, 4, 1, "bar", d_r);
-            let mut on = from_trace(&go(true)?, true, 4, 1, "bar", d_r);
-            (off.marks, on.marks) = (marks.clone(), marks);
-            Ok((off, on))
+            };
+            both(|on| sim.run(on), (4, 1), ("bar", sim.stand_off), vec![limit])
         }
     }
 }
