@@ -288,6 +288,35 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
 }
 
 #[test]
+fn a_setting_the_real_loop_cannot_take_is_refused_for_realtime() {
+    let dir = tmp("realtime-refused");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = scenario::BUILTIN.iter().find(|(n, _)| *n == "exp4").unwrap().1;
+    let file = dir.join("gain.toml");
+    std::fs::write(&file, text.replace("[avoidance]", "[avoidance]\nmax_local_gain = 40.0")).unwrap();
+    // In process it runs (the setting is honoured there) …
+    let out = bridge()
+        .args(["scenario", "--no-plots", "--out"])
+        .arg(&dir)
+        .arg("--file")
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
+    // … through the real loop it is refused before anything starts.
+    let out = bridge()
+        .args(["scenario", "--realtime", "--no-plots", "--out"])
+        .arg(&dir)
+        .arg("--file")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "a setting it cannot run: {err}");
+    assert!(err.contains("max_local_gain has no `bridge run` flag"), "{err}");
+}
+
+#[test]
 fn json_for_all_is_one_array_document() {
     let dir = tmp("all-json");
     let out = bridge().args(["scenario", "all", "--json", "--no-plots", "--out"]).arg(&dir).output().unwrap();
