@@ -281,7 +281,7 @@ mod tests {
     use super::*;
 
     fn model() -> ArmModel {
-        ArmModel::load("iiwa14").unwrap()
+        ArmModel::load("iiwa14").unwrap() // ok: unit test
     }
 
     /// A status at `utime` (µs) with the arm at `q`, holding `commanded`.
@@ -308,7 +308,7 @@ mod tests {
 
     fn sent(payload: &[u8]) -> IiwaCommand {
         let mut c = IiwaCommand::default();
-        c.decode_into(payload).unwrap();
+        c.decode_into(payload).unwrap(); // ok: unit test
         c
     }
 
@@ -318,7 +318,7 @@ mod tests {
         let mut t = 0.0;
         for k in 0..80 {
             t = k as f64 * STATUS_PERIOD;
-            a.read(&status(1_000_000 + k * 5000, q, q), t, &mut st).unwrap();
+            a.read(&status(1_000_000 + k * 5000, q, q), t, &mut st).unwrap(); // ok: unit test
         }
         (st, t)
     }
@@ -332,13 +332,13 @@ mod tests {
         let mut out = Vec::new();
         // The first 0.3 s: IDLE, and nothing is sent whatever is asked.
         for k in 0..60 {
-            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap();
+            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap(); // ok: unit test
             assert_eq!(st.state, UnitState::Idle, "status {k}");
             assert!(!a.write(&st, &command(q, k + 1), &mut out));
         }
         assert_eq!(a.counts.start_quiet, 60);
         // After it: READY (the driver holds its own setpoint), and answered.
-        a.read(&status(1_000_000 + 60 * 5000, &q, &q), 0.3, &mut st).unwrap();
+        a.read(&status(1_000_000 + 60 * 5000, &q, &q), 0.3, &mut st).unwrap(); // ok: unit test
         assert_eq!((st.state, st.command_sequence, st.sequence), (UnitState::Ready, None, 61));
         let mut q1 = q;
         q1[0] += 0.001;
@@ -348,7 +348,7 @@ mod tests {
         assert_eq!(c.joint_position, q1.iter().copied().collect::<Vec<_>>());
         assert!(c.joint_torque.is_empty(), "position mode: num_torques = 0");
         // The driver echoes it: SERVOING, and it is ours, number 100.
-        a.read(&status(1_305_000, &q, &q1), 0.305, &mut st).unwrap();
+        a.read(&status(1_305_000, &q, &q1), 0.305, &mut st).unwrap(); // ok: unit test
         assert_eq!((st.state, st.command_sequence), (UnitState::Servoing, Some(100)));
         // A HOLD is said by silence.
         let hold = JointCommand { hold: true, ..command(q, 101) };
@@ -363,21 +363,21 @@ mod tests {
         let (mut st, t) = started(&mut a, &q);
         let n = st.sequence;
         // Two periods' statuses lost: the numbering says so.
-        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.01, &mut st).unwrap();
+        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.01, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.sequence, n + 2);
         // The same utime again (a duplicate datagram): the same number.
-        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.011, &mut st).unwrap();
+        a.read(&status(1_000_000 + 81 * 5000, &q, &q), t + 0.011, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.sequence, n + 2);
         // Without a clock (−1, as the driver sends until its sync settles)
         // after having one: a restarted driver.
-        a.read(&status(-1, &q, &q), t + 0.015, &mut st).unwrap();
+        a.read(&status(-1, &q, &q), t + 0.015, &mut st).unwrap(); // ok: unit test
         assert_eq!(a.counts.restarts, 1);
         assert_eq!(st.utime, None);
         assert!(st.sequence > n + RESTART_JUMP, "the cycle must read a restart");
         assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
         // Clockless statuses count one each.
         let m2 = st.sequence;
-        a.read(&status(-1, &q, &q), t + 0.02, &mut st).unwrap();
+        a.read(&status(-1, &q, &q), t + 0.02, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.sequence, m2 + 1);
         // The command's utime is then 0, never the driver's "no command" −1.
         for k in 1..80 {
