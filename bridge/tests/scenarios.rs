@@ -402,6 +402,22 @@ fn same_json(a: &serde_json::Value, b: &serde_json::Value, tol: f64, path: &str)
 }
 
 #[test]
+fn the_readme_table_shows_what_the_scenarios_give_now() {
+    // The paper-against-ours table in the README is `bridge scenario all
+    // --table` of a fresh run: a change that moves a figure fails here
+    // until the README is regenerated.
+    let summaries: Vec<_> = scenario::BUILTIN.iter().map(|(n, _)| eval(n).0).collect();
+    let table = scenario::metrics::table(&summaries);
+    let readme =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
+            .unwrap();
+    assert!(
+        readme.contains(&table),
+        "the README's scenario table is stale: paste `bridge scenario all --table` into it:\n{table}"
+    );
+}
+
+#[test]
 fn the_gallery_in_docs_shows_what_the_scenarios_give_now() {
     // The README shows docs/gallery; its JSON must be today's numbers
     // (regenerate with `bridge scenario all --out docs/gallery`).

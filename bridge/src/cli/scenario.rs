@@ -25,6 +25,9 @@ pub struct ScenarioArgs {
     /// Print the JSON summary on stdout instead of the verdicts: one object for one scenario, an array of them for `all`.
     #[arg(long)]
     pub json: bool,
+    /// Print the paper-against-ours table (Markdown, as in the README) instead of the verdicts.
+    #[arg(long, conflicts_with = "json")]
+    pub table: bool,
     /// Skip the plots (JSON only).
     #[arg(long)]
     pub no_plots: bool,
@@ -94,12 +97,14 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         } else {
             scenario::write_outputs(s, &summary, &off, &on, &args.out)?;
         }
-        if !args.json {
+        if !(args.json || args.table) {
             verdict(&summary);
         }
         summaries.push(summary);
     }
-    if args.json {
+    if args.table {
+        print!("{}", scenario::metrics::table(&summaries));
+    } else if args.json {
         // One document: the summary of one scenario, an array for `all`.
         let doc = if everything {
             serde_json::to_string_pretty(&summaries)?

@@ -247,3 +247,51 @@ pub fn summarise(spec: &ScenarioFile, off: &Run, on: &Run) -> Result<Summary, St
         checks,
     })
 }
+
+/// A check's value as a reader of the paper reads it: cm for lengths,
+/// degrees for angles.
+fn shown(c: &Check) -> String {
+    let angle = match c.metric {
+        Metric::TrackingError | Metric::MaxPerturbation | Metric::MaxAchieved | Metric::FinalError => {
+            c.coordinate.unwrap_or(0) >= 3
+        }
+        _ => false,
+    };
+    let bound =
+        |v: f64| if angle { format!("{:.2}°", v.to_degrees()) } else { format!("{:.2} cm", v * 100.0) };
+    let limit = match (c.min, c.max) {
+        (Some(a), Some(b)) => format!(" in [{}, {}]", bound(a), bound(b)),
+        (Some(a), None) => format!(" ≥ {}", bound(a)),
+        (None, Some(b)) => format!(" ≤ {}", bound(b)),
+        (None, None) => String::new(),
+    };
+    let what =
+        serde_json::to_value(c.metric).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+    format!(
+        "{} {what}{}{} {}{limit}",
+        if c.avoidance { "on:" } else { "off:" },
+        c.object.as_ref().map(|o| format!(" {o}")).unwrap_or_default(),
+        c.coordinate.map(|i| format!(" [{i}]")).unwrap_or_default(),
+        bound(c.value),
+    )
+}
+
+/// The paper-against-ours table (Markdown) of a set of summaries: each
+/// scenario's figure, every check's value and bound, and its verdict. The
+/// README shows it, and a test holds the README to a fresh run.
+pub fn table(summaries: &[Summary]) -> String {
+    let mut out = String::from(
+        "| scenario | the paper's figure | ours: every check (value, bound) | pass |\n|---|---|---|---|\n",
+    );
+    for s in summaries {
+        let checks: Vec<String> = s.checks.iter().map(shown).collect();
+        out.push_str(&format!(
+            "| `{}` | {} | {} | {} |\n",
+            s.name,
+            s.figure,
+            checks.join("; "),
+            if s.pass { "✓" } else { "✗" }
+        ));
+    }
+    out
+}
