@@ -169,16 +169,19 @@ fn exp3_the_elbow_rotates_away_and_keeps_20_cm() {
 }
 
 #[test]
-fn exp4_the_tool_detours_smoothly_over_the_pedestal_keeping_10_cm() {
+fn exp4_the_tool_detours_smoothly_around_the_pedestal_in_the_horizontal_plane() {
     let (_, off, on) = eval("exp4");
     let (c_off, c_on) = (clearance(&off, "pedestal1"), clearance(&on, "pedestal1"));
     assert!((0.01..0.03).contains(&c_off), "without avoidance {c_off} m (paper ≈ 2 cm)");
     assert!(c_on > 0.095, "with avoidance {c_on} m (d_r 10 cm)");
-    let lift = max_by(&on, |s| s.achieved[2] - s.reference[2]);
-    assert!(lift > 0.05, "the detour lifted the tool {lift} m");
-    // Smooth: the achieved path's height changes by < 1 mm per cycle.
-    let jerk = on.samples.windows(2).map(|w| (w[1].achieved[2] - w[0].achieved[2]).abs()).fold(0.0, f64::max);
-    assert!(jerk < 0.001, "height step {jerk} m per cycle");
+    // Around, not over: backed off the pedestal's side (−x), at its height.
+    let back = max_by(&on, |s| s.reference[0] - s.achieved[0]);
+    assert!(back > 0.05, "the detour backed the tool off by {back} m");
+    let lift = max_by(&on, |s| (s.achieved[2] - s.reference[2]).abs());
+    assert!(lift < 0.005, "the detour left the horizontal plane by {lift} m");
+    // Smooth: the achieved path's x changes by < 1 mm per cycle.
+    let jerk = on.samples.windows(2).map(|w| (w[1].achieved[0] - w[0].achieved[0]).abs()).fold(0.0, f64::max);
+    assert!(jerk < 0.001, "x step {jerk} m per cycle");
 }
 
 #[test]
@@ -273,12 +276,12 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
     assert!(dir.join("exp4.json").exists());
     // The obstacle (solid, #1e1e1e) and the stand-off (dashed, #e67e22)
     // are drawn in the path plot; the safety boundary e = 0 in the parts.
-    let svg = std::fs::read_to_string(dir.join("exp4-path-yz.svg")).unwrap();
+    let svg = std::fs::read_to_string(dir.join("exp4-path-yx.svg")).unwrap();
     assert!(svg.matches("stroke=\"#1e1e1e\"").count() >= 2, "no obstacle drawn");
     assert!(svg.matches("stroke=\"#e67e22\"").count() >= 10, "no stand-off drawn");
     let svg = std::fs::read_to_string(dir.join("exp4-parts.svg")).unwrap();
     assert!(svg.matches("stroke=\"#e67e22\"").count() >= 10, "no safety boundary drawn");
-    for stem in ["exp4-path-yz", "exp4-parts"] {
+    for stem in ["exp4-path-yx", "exp4-parts"] {
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
         assert!(svg.contains("<path") && !svg.contains("<text"), "{stem}.svg keeps text that needs a font");
         let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
