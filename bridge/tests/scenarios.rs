@@ -113,9 +113,14 @@ fn exp1_the_diamond_becomes_an_octagon_and_the_window_keeps_its_10_cm() {
 
 /// Total variation (rad) of the commanded yaw perturbation after `t0`: its
 /// net change if it moves smoothly, many times that if it cycles.
-fn yaw_variation(run: &Run, t0: f64) -> f64 {
-    let p: Vec<f64> =
-        run.samples.iter().filter(|s| s.t >= t0).map(|s| s.commanded[5] - s.reference[5]).collect();
+/// The commanded yaw's total variation over [t0, t1] (rad).
+fn yaw_variation(run: &Run, t0: f64, t1: f64) -> f64 {
+    let p: Vec<f64> = run
+        .samples
+        .iter()
+        .filter(|s| (t0..=t1).contains(&s.t))
+        .map(|s| s.commanded[5] - s.reference[5])
+        .collect();
     p.windows(2).map(|w| (w[1] - w[0]).abs()).sum()
 }
 
@@ -134,11 +139,16 @@ fn exp2_the_wrist_rotates_away_from_the_edge() {
     assert!(c_off < 0.02, "without avoidance {c_off} m");
     // Clearance kept (d_r = 5 cm), to within the PI loop's settling.
     assert!(c_on > 0.045, "with avoidance {c_on} m");
-    // Held smoothly: once the reference stops (3 s) the tool's turn drifts
-    // by its net change only, it does not cycle.
-    let tv = yaw_variation(&on, 3.2).to_degrees();
-    println!("exp2: turn {turn:.1}°, clearance {c_off:.4} → {c_on:.4} m, yaw variation after 3.2 s {tv:.2}°");
-    assert!(tv < 4.0, "the commanded yaw moved {tv}° in all after the reference stopped");
+    // Held smoothly along the edge (3–6 s, the trapezoid's top): the
+    // tool's turn drifts by its net change only, it does not cycle.
+    let tv = yaw_variation(&on, 3.2, 6.0).to_degrees();
+    println!(
+        "exp2: turn {turn:.1}°, clearance {c_off:.4} → {c_on:.4} m, yaw variation along the edge {tv:.2}°"
+    );
+    assert!(tv < 4.0, "the commanded yaw moved {tv}° in all along the edge");
+    // Out past the edge, the tool turns back to the commanded orientation.
+    let last = on.samples.last().unwrap();
+    assert!((last.achieved[5] - last.reference[5]).abs() < 0.01, "yaw left at {}", last.achieved[5]);
 }
 
 #[test]
@@ -147,11 +157,14 @@ fn exp2_under_the_papers_zone_rule_the_edge_is_handed_between_zones_and_the_turn
     let mut spec = scenario::builtin("exp2").unwrap();
     spec.spec.avoidance.zone_rule = Some("paper".into());
     let (_, _, paper) = scenario::evaluate(&spec).unwrap();
-    let tv = yaw_variation(&paper, 3.2).to_degrees();
+    let tv = yaw_variation(&paper, 3.2, 6.0).to_degrees();
     let c = clearance(&paper, "box_edge");
     let (_, _, ours) = eval("exp2");
-    println!("exp2, paper's zone rule: clearance {c:.4} m, yaw variation after 3.2 s {tv:.1}°");
-    assert!(tv > 10.0 * yaw_variation(&ours, 3.2).to_degrees(), "paper's rule: the yaw moved {tv}° in all");
+    println!("exp2, paper's zone rule: clearance {c:.4} m, yaw variation along the edge {tv:.1}°");
+    assert!(
+        tv > 10.0 * yaw_variation(&ours, 3.2, 6.0).to_degrees(),
+        "paper's rule: the yaw moved {tv}° in all"
+    );
     assert!(c < clearance(&ours, "box_edge") - 0.003, "paper's rule kept {c} m");
 }
 

@@ -610,7 +610,7 @@ fn the_simulations_without_an_arm_are_refused_alone_and_skipped_by_all_in_real_t
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("sim1: no arm"), "{err}");
-    // `all`: the two simulations are skipped with a note, then the first arm
+    // `all`: the three simulations are skipped with a note, then the first arm
     // scenario meets the (deliberately) bad URL, before any process starts.
     let out = Command::new(binary("bridge"))
         .args(["scenario", "all", "--realtime", "--lcm-url", "udpm://no-group:1?ttl=0", "--out"])
@@ -619,7 +619,7 @@ fn the_simulations_without_an_arm_are_refused_alone_and_skipped_by_all_in_real_t
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    for n in ["sim1", "sim2"] {
+    for n in ["sim1", "sim2", "sim3"] {
         assert!(err.contains(&format!("{n}: no arm")) && err.contains("skipped"), "{err}");
     }
     assert!(err.contains("exp1") && err.contains("LCM URL"), "{err}");
