@@ -9,7 +9,7 @@ fn main() -> ExitCode {
     match bridge::cli::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", standoff_runtime::rt::causes(&e));
             ExitCode::from(2)
         }
     }

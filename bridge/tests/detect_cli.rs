@@ -63,3 +63,33 @@ fn bad_scenes_and_arms_exit_2_with_a_reason() {
     assert!(err.contains("unknown scene"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_help_says_which_point_is_the_arms() {
+    let (code, out, _) = bridge(&["detect", "--help"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("p: the nearest point on the obstacle") && out.contains("q: on the arm"), "{out}");
+}
+
+#[test]
+fn an_error_says_each_cause_once() {
+    // A missing file: the OS's reason once, not once per layer.
+    let (code, _, err) = bridge(&["detect", "--scene", "/nonexistent/scene.toml"]);
+    assert_eq!(code, 2);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    // An arm whose joints are out of range: the arm named once.
+    let dir = std::env::temp_dir().join(format!("standoff-detect-once-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("joints.toml");
+    std::fs::write(
+        &bad,
+        "name = \"b\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\ndetection_threshold = 0.4\nstand_off = 0.1\n\
+         [[arm]]\nname = \"arm0\"\nmodel = \"rrc-k1207i\"\nq = [0, 30, 0, 700, 0, 40, 0]\n",
+    )
+    .unwrap();
+    let (code, _, err) = bridge(&["detect", "--scene", bad.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert_eq!(err.matches("arm `arm0`").count(), 1, "{err}");
+    assert!(err.contains("joint 4") && err.contains("joints.toml"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

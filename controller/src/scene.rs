@@ -351,7 +351,11 @@ impl Loader<'_> {
                 return Err(self.err(&what, format!("q: expected 7 joint angles, found {}", q.len())));
             }
         };
-        db.add_arm(&a.name, model, base, q, a.stand_off.map(|d| d * lu)).map_err(|e| self.err(&what, e))?;
+        db.add_arm(&a.name, model, base, q, a.stand_off.map(|d| d * lu)).map_err(|e| match e {
+            // It names the arm itself: say it once, as `what`.
+            DatabaseError::Joints { source, .. } => self.err(&what, source),
+            e => self.err(&what, e),
+        })?;
         Ok(())
     }
 

@@ -59,15 +59,55 @@ pub fn stop_on_signals() -> (std::sync::Arc<std::sync::atomic::AtomicBool>, std:
     (stop, watcher)
 }
 
+/// An error and its causes on one line, `outer: cause: …`, each said once:
+/// a cause whose text the line already holds (an error that writes its
+/// source into its own message, as many of ours do) is not repeated.
+pub fn causes(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 /// The end of a binary's `main`: an error prints as one line of causes
-/// (`PROGRAM: error: …`), never a backtrace whatever `RUST_BACKTRACE` says,
-/// and exits 2.
+/// (`PROGRAM: error: …`, [`causes`]), never a backtrace whatever
+/// `RUST_BACKTRACE` says, and exits 2.
 pub fn finish(program: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{program}: error: {e:#}");
+            eprintln!("{program}: error: {}", causes(&e));
             std::process::ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("scene.toml: cannot read: {source}")]
+    struct Read {
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn each_cause_is_said_once() {
+        // An error that writes its source into its message: once.
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
+        let e = anyhow::Error::new(Read { source: io });
+        assert_eq!(causes(&e), "scene.toml: cannot read: No such file or directory");
+        // A context over a cause it does not hold: both, in order.
+        let e = anyhow::anyhow!("bad number").context("--q0");
+        assert_eq!(causes(&e), "--q0: bad number");
     }
 }

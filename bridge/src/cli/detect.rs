@@ -29,7 +29,7 @@ pub struct DetectArgs {
     /// default: the scene's).
     #[arg(long, value_parser = super::run::zone_rule_arg)]
     pub zone_rule: Option<controller::detection::ZoneRule>,
-    /// Print JSON: `zones` (tool_tip, wrist, elbow: {object, category, distance, p, q} or null)
+    /// Print JSON: `zones` (tool_tip, wrist, elbow: {object, category, distance, p: the nearest point on the obstacle, q: on the arm segment's axis} or null)
     /// and `within_threshold` (list).
     #[arg(long)]
     pub json: bool,
