@@ -46,6 +46,17 @@ pub enum Kind {
     },
 }
 
+impl std::fmt::Display for LcmUrl {
+    /// The URL in the form [`LcmUrl::parse`] takes (the receive buffer
+    /// left out).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.kind {
+            Kind::Multicast { group, port, ttl } => write!(f, "udpm://{group}:{port}?ttl={ttl}"),
+            Kind::Unicast { bind, peer } => write!(f, "udp://{bind}?peer={peer}"),
+        }
+    }
+}
+
 /// Why a URL or a socket failed.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
@@ -197,6 +208,12 @@ mod tests {
         assert_eq!(u.recv_buf_size, 4_194_304);
         let u = LcmUrl::parse("udp://127.0.0.1:0?peer=127.0.0.1:7100").unwrap(); // ok: unit test
         assert!(matches!(u.kind, Kind::Unicast { .. }));
+        // Shown as it is written, and read back the same.
+        for text in ["udpm://239.255.76.67:7667?ttl=0", "udp://127.0.0.1:0?peer=127.0.0.1:7100"] {
+            let u = LcmUrl::parse(text).unwrap(); // ok: unit test
+            assert_eq!(u.to_string(), text);
+            assert_eq!(LcmUrl::parse(&u.to_string()).unwrap(), u); // ok: unit test
+        }
         for bad in [
             "tcp://x:1",
             "udpm://10.0.0.1:7667",

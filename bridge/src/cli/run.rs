@@ -467,6 +467,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
     eprintln!("bridge: {} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
+    let heard_on = format!("{} at {}", cfg.status_channel, cfg.url);
     let stats = std::thread::Builder::new()
         .name("bridge-servo".into())
         .spawn(move || {
@@ -484,6 +485,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.stats_json {
         std::fs::write(p, serde_json::to_string_pretty(&stats)?)
             .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if stats.cycles == 0 {
+        eprintln!("bridge: no arm unit was served: no valid status came on {heard_on}");
+        return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -23,6 +23,10 @@ use std::time::Duration;
 /// How long the loop waits for a datagram before it looks at `stop` again.
 const IDLE_WAIT: Duration = Duration::from_millis(50);
 
+/// With no status this long after the start, the loop says where it is
+/// listening and what to start (once).
+pub const SILENCE_WARNING: Duration = Duration::from_secs(2);
+
 /// Run on `socket`, reading time from `clock`, until `stop` is set or
 /// `cfg.duration` of the clock's time has passed.
 pub fn serve<L: Link, C: Clock>(
@@ -42,7 +46,10 @@ pub fn serve<L: Link, C: Clock>(
         // burst), or wait for the next datagram.
         match lp.pending.take() {
             Some((at, t)) => lp.answer(cycle, at, t),
-            None => lp.socket.wait(IDLE_WAIT),
+            None => {
+                lp.warn_if_silent();
+                lp.socket.wait(IDLE_WAIT);
+            }
         }
     }
     Ok(lp.finish(cycle))
@@ -98,6 +105,8 @@ struct Loop<'a, L: Link, C: Clock> {
     lock: SourceLock,
     /// The newest valid status not yet answered: (arrival, cycle time).
     pending: Option<(Duration, f64)>,
+    /// The silence warning has been given.
+    warned: bool,
 }
 
 impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
@@ -144,7 +153,28 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             per_object: vec![(f64::INFINITY, f64::NEG_INFINITY); cycle.db.objects.len()],
             lock: SourceLock::new(LOCK_SILENCE),
             pending: None,
+            warned: false,
         })
+    }
+
+    /// Idle, and no status yet [`SILENCE_WARNING`] after the start: say on
+    /// which URL and channel the loop listens and what would answer there.
+    /// Once, and only while idle (never on the cycle's path).
+    fn warn_if_silent(&mut self) {
+        if self.warned || self.last_status_at.is_some() || self.clock.now() < SILENCE_WARNING {
+            return;
+        }
+        self.warned = true;
+        let url = &self.cfg.url;
+        let start = match self.cfg.unit.as_str() {
+            "drake-iiwa" => format!("the iiwa driver, or `sim-arm --protocol drake-iiwa --lcm-url '{url}'`"),
+            _ => format!("the arm unit, e.g. `sim-arm --lcm-url '{url}'`"),
+        };
+        eprintln!(
+            "bridge: no status on {} at {url} after {} s: start {start} (or check --lcm-url and --status-channel)",
+            self.cfg.status_channel,
+            SILENCE_WARNING.as_secs()
+        );
     }
 
     fn stamp_now(&self) -> i64 {

@@ -1,0 +1,30 @@
+//! `bridge run` as a user starts it before the arm unit is up.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+mod common;
+
+use common::bridge;
+
+#[test]
+fn with_no_unit_it_says_where_it_listens_and_what_to_start_and_exits_1() {
+    // A group and port nothing else in the suite uses: nothing answers.
+    let url = "udpm://239.255.76.67:17990?ttl=0";
+    let (code, _, err) = bridge(&["run", "--scene", "rrc-lab", "--lcm-url", url, "--duration", "2.6"]);
+    assert!(
+        err.contains(&format!("no status on STANDOFF_STATUS at {url} after 2 s")),
+        "the silence is not explained: {err}"
+    );
+    assert!(err.contains(&format!("sim-arm --lcm-url '{url}'")), "what to start: {err}");
+    assert_eq!(err.matches("no status on").count(), 1, "said once: {err}");
+    assert!(err.contains("no arm unit was served"), "{err}");
+    assert_eq!(code, 1, "{err}");
+}
+
+#[test]
+fn a_drake_unit_that_never_speaks_is_named_as_such() {
+    let url = "udpm://239.255.76.67:17991?ttl=0";
+    let (code, _, err) =
+        bridge(&["run", "--scene", "iiwa-table", "--unit", "drake-iiwa", "--lcm-url", url, "--duration", "2.4"]);
+    assert!(err.contains("no status on IIWA_STATUS") && err.contains("the iiwa driver"), "{err}");
+    assert_eq!(code, 1, "{err}");
+}
