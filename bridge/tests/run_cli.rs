@@ -23,8 +23,17 @@ fn with_no_unit_it_says_where_it_listens_and_what_to_start_and_exits_1() {
 #[test]
 fn a_drake_unit_that_never_speaks_is_named_as_such() {
     let url = "udpm://239.255.76.67:17991?ttl=0";
-    let (code, _, err) =
-        bridge(&["run", "--scene", "iiwa-table", "--unit", "drake-iiwa", "--lcm-url", url, "--duration", "2.4"]);
+    let (code, _, err) = bridge(&[
+        "run",
+        "--scene",
+        "iiwa-table",
+        "--unit",
+        "drake-iiwa",
+        "--lcm-url",
+        url,
+        "--duration",
+        "2.4",
+    ]);
     assert!(err.contains("no status on IIWA_STATUS") && err.contains("the iiwa driver"), "{err}");
     assert_eq!(code, 1, "{err}");
 }
