@@ -110,12 +110,16 @@ fn run(hosts: &Hosts, ttl: u32, allow: Option<&str>) -> (serde_json::Value, serd
     let mut hc =
         hosts.run(&hosts.a, "hand-controller", &["--lcm-url", &url, "--script", script.to_str().unwrap()]);
     assert!(hc.wait().unwrap().success());
-    assert!(br.wait().unwrap().success());
+    // The bridge exits 0 when it served a unit, 1 when it heard none (ttl=0).
+    let bridge_code = br.wait().unwrap().code();
     assert!(arm.wait().unwrap().success());
     let j = |p: &std::path::Path| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
     };
-    (j(&arm_stats), j(&bridge_stats))
+    let (arm, bridge) = (j(&arm_stats), j(&bridge_stats));
+    let served = bridge["cycles"].as_u64().is_some_and(|c| c > 0);
+    assert_eq!(bridge_code, Some(if served { 0 } else { 1 }), "{bridge}");
+    (arm, bridge)
 }
 
 #[test]
