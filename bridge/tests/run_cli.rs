@@ -18,6 +18,18 @@ fn with_no_unit_it_says_where_it_listens_and_what_to_start_and_exits_1() {
     assert_eq!(err.matches("no status on").count(), 1, "said once: {err}");
     assert!(err.contains("no arm unit was served"), "{err}");
     assert_eq!(code, 1, "{err}");
+    // A status line every second, with the time left.
+    assert!(err.contains("bridge: 1/3 s, 2 s left  cycles 0  missed 0  least clearance —  guard 0"), "{err}");
+    assert!(err.contains("bridge: 2/3 s"), "{err}");
+}
+
+#[test]
+fn quiet_has_no_status_line() {
+    let url = "udpm://239.255.76.67:17992?ttl=0";
+    let (_, _, err) =
+        bridge(&["run", "--scene", "rrc-lab", "--lcm-url", url, "--duration", "1.5", "--quiet"]);
+    assert!(!err.contains("cycles 0"), "{err}");
+    assert!(err.contains("no arm unit was served"), "the end is still said: {err}");
 }
 
 #[test]

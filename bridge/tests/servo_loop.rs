@@ -180,6 +180,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         other_arms: Vec::new(),
         allow: AllowList::local(),
         unit: "standoff".into(),
+        progress: None,
     }
 }
 

@@ -292,6 +292,8 @@ mod serve_loop {
             other_arms: Vec::new(),
             allow: standoff_lcm::trust::AllowList::local(),
             unit: "standoff".into(),
+            // With the progress counters on: their stores allocate nothing either.
+            progress: Some(std::sync::Arc::new(bridge::servo::Progress::new())),
         };
         let before = COUNT.load(Ordering::Relaxed);
         let (stats, _) = serve(&cfg, &mut cycle, &AtomicBool::new(false), &mut socket, &clock).unwrap();

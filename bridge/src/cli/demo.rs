@@ -162,6 +162,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         record: None,
         stats_json: None,
         realtime: false,
+        quiet: true,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
     }

@@ -1,7 +1,7 @@
 //! `bridge run`: the bridge in the servo loop of a real or simulated arm unit.
 
 use crate::cycle::{Cycle, CycleConfig};
-use crate::servo::{ServoConfig, ServoStats, run as serve};
+use crate::servo::{Progress, ServoConfig, ServoStats, run as serve};
 use anyhow::Context;
 use clap::Args;
 use controller::avoidance::{AvoidanceParams, Gains};
@@ -105,6 +105,9 @@ pub struct RunArgs {
     /// Opt in to SCHED_FIFO (priority 80) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     pub realtime: bool,
+    /// No status line every second on stderr (cycles, missed, least clearance, guard, time left).
+    #[arg(long, short)]
+    pub quiet: bool,
     /// The hard clearance guard's settings.
     #[command(flatten)]
     pub safety: SafetyArgs,
@@ -414,7 +417,25 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
             None => None,
         },
         record: args.record.clone(),
+        progress: None,
     })
+}
+
+/// The once-a-second status line: read from the loop's counters on this
+/// thread, never formatted on the servo thread.
+fn status_line(p: &Progress, t: f64, duration: Option<f64>) -> String {
+    let clear = p.min_clearance();
+    let clear = if clear.is_finite() { format!("{:.1} cm", clear * 100.0) } else { "—".to_owned() };
+    let left = match duration {
+        Some(d) => format!("{t:.0}/{d:.0} s, {:.0} s left", (d - t).max(0.0)),
+        None => format!("{t:.0} s"),
+    };
+    format!(
+        "bridge: {left}  cycles {}  missed {}  least clearance {clear}  guard {}",
+        p.cycles.load(Ordering::Relaxed),
+        p.missed.load(Ordering::Relaxed),
+        p.guard_cycles.load(Ordering::Relaxed),
+    )
 }
 
 /// Print the summary a user sees at exit.
@@ -454,7 +475,9 @@ pub fn print_summary(s: &ServoStats) {
 /// Run the bridge until `--duration` passes or a signal stops it.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(args)?;
-    let cfg = servo_config(args, &cycle)?;
+    let mut cfg = servo_config(args, &cycle)?;
+    let progress = std::sync::Arc::new(Progress::new());
+    cfg.progress = Some(progress.clone());
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
     eprintln!(
         "bridge: serving arm {} of {} on {} (unit protocol {}, avoidance {})",
@@ -468,18 +491,24 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     eprintln!("bridge: {} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
     let heard_on = format!("{} at {}", cfg.status_channel, cfg.url);
-    let stats = std::thread::Builder::new()
-        .name("bridge-servo".into())
-        .spawn(move || {
-            if realtime {
-                standoff_runtime::rt::apply(80, "bridge");
-            }
-            let r = serve(&cfg, &mut cycle, &stop);
-            stop.store(true, Ordering::Relaxed);
-            r
-        })?
-        .join()
-        .map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
+    let servo = std::thread::Builder::new().name("bridge-servo".into()).spawn(move || {
+        if realtime {
+            standoff_runtime::rt::apply(80, "bridge");
+        }
+        let r = serve(&cfg, &mut cycle, &stop);
+        stop.store(true, Ordering::Relaxed);
+        r
+    })?;
+    let start = std::time::Instant::now();
+    let mut next = Duration::from_secs(1);
+    while !servo.is_finished() {
+        std::thread::sleep(Duration::from_millis(50));
+        if !args.quiet && start.elapsed() >= next {
+            eprintln!("{}", status_line(&progress, start.elapsed().as_secs_f64(), args.duration));
+            next += Duration::from_secs(1);
+        }
+    }
+    let stats = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
     let _ = watcher.join();
     print_summary(&stats);
     if let Some(p) = &args.stats_json {

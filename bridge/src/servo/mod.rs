@@ -70,6 +70,38 @@ pub struct ServoConfig {
     pub allow: AllowList,
     /// The arm unit's protocol (`crate::protocol::UNITS`).
     pub unit: String,
+    /// Counters the loop keeps current for a watcher on another thread
+    /// (`bridge run`'s once-a-second status line).
+    pub progress: Option<std::sync::Arc<Progress>>,
+}
+
+/// What a run has done so far, kept current by the servo loop (a few
+/// relaxed atomic stores per cycle: no lock, no allocation, no formatting)
+/// and read by whoever shows it.
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// Statuses answered.
+    pub cycles: std::sync::atomic::AtomicU64,
+    /// Statuses missed.
+    pub missed: std::sync::atomic::AtomicU64,
+    /// Cycles in which the guard cut the step.
+    pub guard_cycles: std::sync::atomic::AtomicU64,
+    /// The least clearance so far (m), as `f64::to_bits`; +∞ at first.
+    pub min_clearance_bits: std::sync::atomic::AtomicU64,
+}
+
+impl Progress {
+    /// Nothing done yet.
+    pub fn new() -> Self {
+        let p = Progress::default();
+        p.min_clearance_bits.store(f64::INFINITY.to_bits(), std::sync::atomic::Ordering::Relaxed);
+        p
+    }
+
+    /// The least clearance so far (m; +∞ when nothing was near).
+    pub fn min_clearance(&self) -> f64 {
+        f64::from_bits(self.min_clearance_bits.load(std::sync::atomic::Ordering::Relaxed))
+    }
 }
 
 /// The locked unit must be silent this long (s) before another source's

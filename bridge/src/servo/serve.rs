@@ -315,6 +315,12 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         self.stats.cycles += 1;
         self.tally(cycle);
+        if let Some(p) = &self.cfg.progress {
+            p.cycles.store(self.stats.cycles, Ordering::Relaxed);
+            p.missed.store(self.stats.missed, Ordering::Relaxed);
+            p.guard_cycles.store(self.stats.guard_cycles, Ordering::Relaxed);
+            p.min_clearance_bits.store(self.min_clear.to_bits(), Ordering::Relaxed);
+        }
         if self.stats.cycles.is_multiple_of(self.cfg.report_every.max(1)) {
             self.report(cycle);
         }
