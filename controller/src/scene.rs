@@ -125,11 +125,11 @@ struct RawScene {
     #[serde(default)]
     bounding_box: Option<RawBox>,
     #[serde(default)]
-    arm: Vec<RawArm>,
+    arm: Vec<toml::Spanned<RawArm>>,
     #[serde(default)]
-    object: Vec<RawObject>,
+    object: Vec<toml::Spanned<RawObject>>,
     #[serde(default)]
-    obstacle_list: Vec<RawList>,
+    obstacle_list: Vec<toml::Spanned<RawList>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -209,15 +209,21 @@ impl Scene {
     /// own `[[object]]` tables on top of a shipped scene).
     pub fn load_with(name_or_path: &str, extra: &str) -> Result<Self, SceneError> {
         if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Self::from_toml_str(&format!("{text}\n{extra}"), &format!("scenes/{name}.toml"), None);
+            return Self::parse(
+                &format!("{text}\n{extra}"),
+                text.len() + 1,
+                &format!("scenes/{name}.toml"),
+                None,
+            );
         }
         let path = Path::new(name_or_path);
         if path.extension().is_some_and(|e| e == "toml") || path.exists() {
             let file = path.display().to_string();
             let text = std::fs::read_to_string(path)
                 .map_err(|source| SceneError::Io { file: file.clone(), source })?;
-            return Self::from_toml_str(
+            return Self::parse(
                 &format!("{text}\n{extra}"),
+                text.len() + 1,
                 &file,
                 path.parent().map(Path::to_path_buf),
             );
@@ -228,20 +234,40 @@ impl Scene {
     /// Parse and validate scene text; `file` names it in errors, `dir` is
     /// where relative model paths are looked up.
     pub fn from_toml_str(text: &str, file: &str, dir: Option<PathBuf>) -> Result<Self, SceneError> {
+        Self::parse(text, text.len(), file, dir)
+    }
+
+    /// The text's first `file_len` bytes are the file; what follows was
+    /// added to it (a scenario's obstacles), and is located as such.
+    fn parse(text: &str, file_len: usize, file: &str, dir: Option<PathBuf>) -> Result<Self, SceneError> {
         let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Parse {
             file: file.to_owned(),
             message: e.to_string().trim_end().to_owned(),
         })?;
-        Loader { file, dir }.build(raw)
+        Loader { file, dir, text, file_len }.build(raw)
     }
 }
 
 struct Loader<'a> {
     file: &'a str,
+    text: &'a str,
+    file_len: usize,
     dir: Option<PathBuf>,
 }
 
 impl Loader<'_> {
+    /// Where a table starts: `line L, column C` of the file, or of the
+    /// additions after it.
+    fn at(&self, span: &std::ops::Range<usize>) -> String {
+        let start = span.start.min(self.text.len());
+        let (from, origin) =
+            if start >= self.file_len { (self.file_len, "the scenario's additions, ") } else { (0, "") };
+        let before = &self.text[from.min(start)..start];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        format!("{origin}line {line}, column {column}")
+    }
+
     fn err(&self, what: impl Into<String>, reason: impl ToString) -> SceneError {
         SceneError::Invalid { file: self.file.to_owned(), what: what.into(), reason: reason.to_string() }
     }
@@ -291,10 +317,11 @@ impl Loader<'_> {
         };
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
         for a in &raw.arm {
-            self.add_arm(&mut db, a, lu, au)?;
+            self.add_arm(&mut db, a.get_ref(), &self.at(&a.span()), lu, au)?;
         }
-        for o in &raw.object {
-            let what = format!("object `{}`", o.name);
+        for spanned in &raw.object {
+            let o = spanned.get_ref();
+            let what = format!("object `{}` ({})", o.name, self.at(&spanned.span()));
             let shapes = self.shapes(o, lu, au).map_err(|reason| self.err(&what, reason))?;
             db.add_object(&o.name, Category::ArmVehicle, o.stand_off.map(|d| d * lu), shapes)
                 .map_err(|e| self.err(&what, e))?;
@@ -309,8 +336,9 @@ impl Loader<'_> {
             .map_err(|e| self.err("bounding_box", e))?;
         }
         db.build_lists();
-        for l in &raw.obstacle_list {
-            let what = format!("obstacle_list for arm `{}`", l.arm);
+        for spanned in &raw.obstacle_list {
+            let l = spanned.get_ref();
+            let what = format!("obstacle_list for arm `{}` ({})", l.arm, self.at(&spanned.span()));
             let seg = match l.segment.as_str() {
                 "upper_arm" => Segment::UpperArm,
                 "forearm" => Segment::Forearm,
@@ -323,14 +351,14 @@ impl Loader<'_> {
             };
             db.override_list(&l.arm, seg, &l.objects).map_err(|e| self.err(&what, e))?;
         }
-        let units = raw.arm.iter().map(|a| a.unit.clone()).collect();
+        let units = raw.arm.iter().map(|a| a.get_ref().unit.clone()).collect();
         Ok(Scene { name: raw.name, description: raw.description, database: db, units })
     }
 
     /// One `[[arm]]`: its model, base pose and joints (home by default).
-    fn add_arm(&self, db: &mut Database, a: &RawArm, lu: f64, au: f64) -> Result<(), SceneError> {
+    fn add_arm(&self, db: &mut Database, a: &RawArm, at: &str, lu: f64, au: f64) -> Result<(), SceneError> {
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
-        let what = format!("arm `{}`", a.name);
+        let what = format!("arm `{}` ({at})", a.name);
         let model = self.model(&a.model).map_err(|e| self.err(&what, e))?;
         self.finite(&format!("{what}: base_xyz"), &a.base_xyz)?;
         self.finite(&format!("{what}: base_rpy"), &a.base_rpy)?;

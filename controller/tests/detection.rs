@@ -498,3 +498,28 @@ fn the_shipped_scenes_load_and_their_arms_start_clear() {
         }
     }
 }
+
+#[test]
+fn an_error_found_after_parsing_says_where_the_table_starts() {
+    // HEAD is 6 lines, then a blank line: the `[[object]]` is on line 8.
+    let e = scene_err(&with_object(
+        "kind = \"faces\"\nvertices = [[0,0,0],[1,0,0],[1,1,0.2],[0,1,0]]\nfaces = [[0,1,2,3]]",
+    ));
+    assert!(e.contains("object `thing` (line 8, column 1)") && e.contains("not planar"), "{e}");
+    // An arm after two objects: its own line.
+    let text = format!(
+        "{HEAD}[[object]]\nname = \"a\"\nkind = \"sphere\"\ncenter = [5, 0, 0]\nradius = 0.1\n\
+         [[arm]]\nname = \"arm0\"\nmodel = \"iiwa14\"\nq = [0, 0, 0, 900, 0, 0, 0]\n"
+    );
+    let e = scene_err(&text);
+    assert!(e.contains("arm `arm0` (line 12, column 1)") && e.contains("joint 4"), "{e}");
+    // What a scenario adds to a shipped scene is located in its additions.
+    let extra = "[[object]]\nname = \"late\"\nkind = \"sphere\"\ncenter = [0, 0, 0]\nradius = -1\n";
+    match Scene::load_with("rrc-lab", extra) {
+        Ok(_) => panic!("a negative radius was taken"),
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("object `late` (the scenario's additions, line 1, column 1)"), "{e}");
+        }
+    }
+}
