@@ -124,6 +124,11 @@ pub struct CycleConfig {
     /// than this from the achieved one (a held or cut arm does not let the
     /// command run ahead; `docs/safety.md`).
     pub leash: f64,
+    /// The same leash for the tool's orientation and the arm angle (rad):
+    /// teleop may not turn either more than this from where the arm is (an
+    /// orientation or arm angle the arm cannot reach holds at the boundary
+    /// instead of winding away).
+    pub angle_leash: f64,
     /// Teleop toward the tool tip's nearest obstacle slows as if braking at
     /// this (m/s²) to stop at the stand-off (with nullification on).
     pub teleop_deceleration: f64,
@@ -151,6 +156,7 @@ impl Default for CycleConfig {
             max_arm_angle_rate: 0.5,
             max_increment: 0.05,
             leash: 0.05,
+            angle_leash: 0.3,
             teleop_deceleration: 0.5,
             nullify_teleop: true,
             guard: GuardParams::default(),
@@ -185,12 +191,13 @@ impl CycleConfig {
     /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
     /// largest increment at most 10 m (no limit within an arm's reach).
     pub fn validate(&self) -> Result<(), CycleError> {
-        let checks: [(&'static str, f64, f64, &'static str); 7] = [
+        let checks: [(&'static str, f64, f64, &'static str); 8] = [
             ("the tool speed limit", self.max_linear_rate, 10.0, "(0, 10] m/s"),
             ("the tool turn-rate limit", self.max_angular_rate, 10.0, "(0, 10] rad/s"),
             ("the arm-angle rate limit", self.max_arm_angle_rate, 10.0, "(0, 10] rad/s"),
             ("the largest increment", self.max_increment, 10.0, "(0, 10] m"),
             ("the leash", self.leash, 10.0, "(0, 10] m"),
+            ("the angle leash", self.angle_leash, std::f64::consts::PI, "(0, π] rad"),
             ("the teleop deceleration", self.teleop_deceleration, 100.0, "(0, 100] m/s²"),
             ("the teleop timeout", self.teleop_timeout, 10.0, "(0, 10] s"),
         ];
@@ -919,6 +926,7 @@ impl Cycle {
         let (lin, ang, phi) = self.teleop_motion(teleop_dt);
         let lin = self.brake_teleop(lin, teleop_dt);
         let lin = self.leash(position, lin);
+        let (ang, phi) = self.leash_angles(ang, phi);
         if lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0 {
             // The operator takes over from a trajectory.
             self.trajectory = None;
@@ -978,6 +986,36 @@ impl Cycle {
             }
         }
         lin
+    }
+
+    /// The leash for the angles: a teleop turn that would take the
+    /// commanded orientation or arm angle (the last command, perturbation
+    /// included) farther than `angle_leash` from the achieved one, and
+    /// farther than it already is, is dropped. Near the arm angle's
+    /// singularity (φ undefined) only the orientation is held.
+    fn leash_angles(&mut self, ang: Vec3, phi: f64) -> (Vec3, f64) {
+        let Some((_, c0)) = self.outcome_last else { return (ang, phi) };
+        let a = &self.db.arms[self.config.arm];
+        let limit = self.config.angle_leash;
+        let r_a = a.pose.rotation();
+        let ahead = so3::log(&(c0.rotation * r_a.transpose())).norm();
+        let after = so3::log(&(so3::exp(&ang) * c0.rotation * r_a.transpose())).norm();
+        let ang = if after > limit && after > ahead {
+            self.outcome.leashed = true;
+            Vec3::zeros()
+        } else {
+            ang
+        };
+        let angle = a.pose.arm_angle(&(a.base.rotation * a.model.arm_angle_reference));
+        let ahead = controller::arm_angle::wrap(c0.phi - angle.phi).abs();
+        let after = controller::arm_angle::wrap(c0.phi + phi - angle.phi).abs();
+        let phi = if angle.defined && after > limit && after > ahead {
+            self.outcome.leashed = true;
+            0.0
+        } else {
+            phi
+        };
+        (ang, phi)
     }
 
     /// The leash: the commanded tool position (the reference at `position`

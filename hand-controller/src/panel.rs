@@ -296,6 +296,12 @@ fn teleop_line(s: &PanelState, keys: &KeyTeleop, now: f64) -> Line<'static> {
             keys.angular.to_degrees()
         )),
     ];
+    if s.avoidance.as_ref().is_some_and(|(a, _)| a.teleop_held) {
+        l.push(Span::styled(
+            "   HELD: the arm cannot follow further (at the leash)",
+            Style::new().fg(Color::Yellow).add_modifier(Modifier::BOLD),
+        ));
+    }
     if let Some(r) = s.refusal.as_ref().or(s.notice.as_ref()) {
         l.push(Span::styled(format!("   {r}"), Style::new().fg(Color::Red)));
     }
@@ -376,6 +382,19 @@ mod tests {
         assert_eq!(nearest(&d).unwrap().object, "window_top"); // ok: unit test
         d.within.push(prox("pedestal", -0.004));
         assert_eq!(Light::of(&d), Light::Collided);
+    }
+
+    #[test]
+    fn the_panel_says_when_teleop_is_held_at_the_leash() {
+        let keys = KeyTeleop::new(0.05, 0.5);
+        let mut s = PanelState::default();
+        s.avoidance = Some((AvoidanceReport { enabled: true, ..Default::default() }, 0.4));
+        let (text, _) = screen(&s, &keys);
+        assert!(!text.contains("HELD"), "{text}");
+        s.avoidance = Some((AvoidanceReport { enabled: true, teleop_held: true, ..Default::default() }, 0.4));
+        let (text, buf) = screen(&s, &keys);
+        assert!(text.contains("HELD: the arm cannot follow further"), "{text}");
+        assert_eq!(fg_of(&buf, &text, "HELD"), Color::Yellow);
     }
 
     #[test]

@@ -497,3 +497,60 @@ fn a_watchdog_hold_resyncs_the_reference_to_the_held_arm() {
     }
     assert!(unit.counts.watchdog_trips >= 1);
 }
+
+/// Teleop turning the arm angle (or the tool about x) far past what the
+/// arm can reach, for `secs`: the largest gap between the command and the
+/// achieved value (rad), and whether the cycle said it held.
+fn turn_past_reach(angle_leash: f64, roll: bool, secs: f64) -> (f64, bool) {
+    let (db, _) = scene();
+    let model = db.arms[0].model.clone();
+    let q0 = db.arms[0].pose.q;
+    let config = CycleConfig { angle_leash, ..CycleConfig::default() };
+    let mut cycle = Cycle::new(db, config).unwrap();
+    let mut unit = ArmUnit::new(model, q0, UnitParams::default());
+    let tc = TeleopCommand {
+        enable: true,
+        mode: TeleopCommand::MODE_RATE,
+        tool: [0.0, 0.0, 0.0, if roll { 1.0 } else { 0.0 }, 0.0, 0.0],
+        arm_angle: if roll { 0.0 } else { 0.5 },
+        ..Default::default()
+    };
+    let (mut gap, mut held) = (0.0f64, false);
+    let n = (secs / DT) as usize;
+    run_for(&mut cycle, &mut unit, 0, n, |t, c| {
+        if (t / DT) as usize % 8 == 0 {
+            c.on_teleop(&tc, t).unwrap();
+        }
+        if let Some(cmd) = c.outcome.commanded {
+            let a = &c.db.arms[0];
+            let now = controller::config_control::TaskTarget::of(
+                &a.pose,
+                &(a.base.rotation * a.model.arm_angle_reference),
+            );
+            let g = if roll {
+                controller::so3::log(&(cmd.rotation * now.rotation.transpose())).norm()
+            } else {
+                controller::arm_angle::wrap(cmd.phi - now.phi).abs()
+            };
+            gap = gap.max(g);
+        }
+        held |= c.outcome.leashed;
+    });
+    (gap, held)
+}
+
+#[test]
+fn a_teleop_turn_the_arm_cannot_follow_holds_at_the_leash_instead_of_winding_away() {
+    // 0.5 rad/s of arm angle for 8 s (4 rad; this arm's φ stops at π) and
+    // 1 rad/s of roll for 10 s (the tool cannot roll about world x here):
+    // the command stays within the 0.3 rad leash of the arm, give or take
+    // the servo's lag when the arm stops short, and the cycle says it held.
+    for roll in [false, true] {
+        let (gap, held) = turn_past_reach(0.3, roll, if roll { 10.0 } else { 8.0 });
+        assert!(held, "roll {roll}: never held");
+        assert!(gap < 0.35, "roll {roll}: the command ran {gap} rad ahead of the arm");
+    }
+    // Without the leash (π) the arm angle's command winds on ahead.
+    let (gap, _) = turn_past_reach(std::f64::consts::PI, false, 8.0);
+    assert!(gap > 0.6, "without the leash the gap stayed at {gap} rad");
+}

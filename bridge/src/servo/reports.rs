@@ -93,6 +93,7 @@ pub(super) fn reports(
         guard_scale: cycle.outcome.guard.scale,
         guard_margin: if cycle.outcome.guard.margin.is_finite() { cycle.outcome.guard.margin } else { -1.0 },
         guard_cycles: stats.guard_cycles as i64,
+        teleop_held: cycle.outcome.leashed,
     };
     let p4 = |h: &Histogram<u64>| {
         let p = pct(h);
