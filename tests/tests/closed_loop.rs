@@ -517,10 +517,12 @@ fn turn_past_reach(angle_leash: f64, roll: bool, secs: f64) -> (f64, bool) {
     };
     let (mut gap, mut held) = (0.0f64, false);
     let n = (secs / DT) as usize;
+    let mut k = 0usize;
     run_for(&mut cycle, &mut unit, 0, n, |t, c| {
-        if (t / DT) as usize % 8 == 0 {
+        if k.is_multiple_of(8) {
             c.on_teleop(&tc, t).unwrap();
         }
+        k += 1;
         if let Some(cmd) = c.outcome.commanded {
             let a = &c.db.arms[0];
             let now = controller::config_control::TaskTarget::of(
