@@ -387,8 +387,10 @@ mod tests {
     #[test]
     fn the_panel_says_when_teleop_is_held_at_the_leash() {
         let keys = KeyTeleop::new(0.05, 0.5);
-        let mut s = PanelState::default();
-        s.avoidance = Some((AvoidanceReport { enabled: true, ..Default::default() }, 0.4));
+        let mut s = PanelState {
+            avoidance: Some((AvoidanceReport { enabled: true, ..Default::default() }, 0.4)),
+            ..Default::default()
+        };
         let (text, _) = screen(&s, &keys);
         assert!(!text.contains("HELD"), "{text}");
         s.avoidance = Some((AvoidanceReport { enabled: true, teleop_held: true, ..Default::default() }, 0.4));
