@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::bridge;
+use common::{bridge, bridge_with};
 
 #[test]
 fn with_no_unit_it_says_where_it_listens_and_what_to_start_and_exits_1() {
@@ -48,4 +48,25 @@ fn a_drake_unit_that_never_speaks_is_named_as_such() {
     ]);
     assert!(err.contains("no status on IIWA_STATUS") && err.contains("the iiwa driver"), "{err}");
     assert_eq!(code, 1, "{err}");
+}
+
+#[test]
+fn rust_log_sets_what_is_logged_and_a_bad_value_is_said() {
+    let url = "udpm://239.255.76.67:17993?ttl=0";
+    let args = ["run", "--scene", "rrc-lab", "--lcm-url", url, "--duration", "2.2", "--quiet"];
+    // By default (info): the start-up, which says where it serves.
+    let (_, _, err) = bridge(&args);
+    assert!(err.contains("INFO") && err.contains(&format!("serving arm arm0 of rrc-lab at {url}")), "{err}");
+    // warn: the start-up is gone, the silence warning stays.
+    let (_, _, err) = bridge_with(&args, &[("RUST_LOG", "warn")]);
+    assert!(!err.contains("serving arm"), "{err}");
+    assert!(err.contains("WARN") && err.contains("no status on STANDOFF_STATUS"), "{err}");
+    // off: no log at all, but the run's own output (its end) is still said.
+    let (code, _, err) = bridge_with(&args, &[("RUST_LOG", "off")]);
+    assert!(!err.contains("no status on") && err.contains("no arm unit was served"), "{err}");
+    assert_eq!(code, 1);
+    // Not a filter: said, and the default used.
+    let (_, _, err) = bridge_with(&args, &[("RUST_LOG", "bridge=loud")]);
+    assert!(err.contains("RUST_LOG=\"bridge=loud\" is not a filter"), "{err}");
+    assert!(err.contains("serving arm"), "the default is used: {err}");
 }

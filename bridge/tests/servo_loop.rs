@@ -82,11 +82,16 @@ impl Scripted {
 
     /// An operator's message due at `at`.
     fn operator(&mut self, at: Duration, channel: &str, payload: &[u8]) {
+        self.from(at, OPERATOR, channel, payload);
+    }
+
+    /// A message from `from` due at `at`.
+    fn from(&mut self, at: Duration, from: &str, channel: &str, payload: &[u8]) {
         let mut d = Vec::new();
         datagram::build_short_into(self.lcm_seq, channel, payload, &mut d).unwrap();
         self.lcm_seq += 1;
         let i = self.queue.partition_point(|(t, _, _)| *t <= at);
-        self.queue.insert(i, (at, OPERATOR.parse().unwrap(), d));
+        self.queue.insert(i, (at, from.parse().unwrap(), d));
     }
 
     /// The unit's statuses that are due by now, stepped and queued.
@@ -321,4 +326,83 @@ fn failed_sends_are_counted_in_the_stats_and_the_loop_goes_on() {
     // And the timing report says so too, from the next report on.
     let last: LoopTiming = decode(&socket.link().on("R_TIMING").last().unwrap().data).unwrap();
     assert_eq!(last.send_errors, 10);
+}
+
+/// What the loop logged while `f` ran, at `filter` (a `RUST_LOG` value).
+fn logged<T>(filter: &str, f: impl FnOnce() -> T) -> (T, Vec<String>) {
+    #[derive(Clone, Default)]
+    struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+    impl std::io::Write for Buf {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let buf = Buf::default();
+    let w = buf.clone();
+    let sub = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new(filter))
+        .with_ansi(false)
+        .without_time()
+        .with_writer(move || w.clone())
+        .finish();
+    let out = tracing::subscriber::with_default(sub, f);
+    let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+    (out, text.lines().map(str::to_owned).collect())
+}
+
+#[test]
+fn a_steady_link_logs_its_start_and_nothing_per_cycle() {
+    let (mut cycle, mut socket, clock) = setup(CycleConfig::default());
+    let (s, lines) = logged("info", || run(&config(2.0, 10), &mut cycle, &mut socket, &clock));
+    assert!(s.cycles > 790, "{s:?}");
+    // The first status and the re-sync to it: two lines in 800 cycles (the
+    // unit holds Ready: nothing moves the reference).
+    assert_eq!(lines.len(), 2, "{lines:#?}");
+    assert!(lines[0].contains("INFO") && lines[0].contains("first status: the unit is Ready"), "{lines:#?}");
+    assert!(lines[1].contains("re-synced at status 0"), "{lines:#?}");
+}
+
+#[test]
+fn a_flood_of_bad_statuses_is_said_once_a_second_with_its_count() {
+    let flood = |filter: &str| {
+        let (mut cycle, mut socket, clock) = setup(CycleConfig::default());
+        // 1 kHz of undecodable statuses from the unit's own address, 0.1 to 2.6 s.
+        for k in 0..2500u64 {
+            socket.link_mut().from(
+                Duration::from_micros(100_000 + 1000 * k),
+                UNIT,
+                "STATUS",
+                b"not a status",
+            );
+        }
+        logged(filter, || run(&config(3.0, 10), &mut cycle, &mut socket, &clock))
+    };
+    let (s, lines) = flood("info");
+    assert_eq!(s.bad_status, 2500, "{s:?}");
+    let refused: Vec<&String> = lines.iter().filter(|l| l.contains("refused")).collect();
+    // Said at 0.1, 1.1 and 2.1 s: the first alone, the others with the
+    // thousand or so held back since (999 or 1000 by the rounding of 1 ms
+    // steps against the 1 s interval).
+    assert_eq!(refused.len(), 3, "{refused:#?}");
+    assert!(refused[0].contains("WARN") && refused[0].contains(UNIT) && !refused[0].contains("more"));
+    for l in &refused[1..] {
+        assert!(
+            l.contains("(999 more since, at most one line per 1 s)")
+                || l.contains("(1000 more since, at most one line per 1 s)"),
+            "{l}"
+        );
+    }
+    // The arm is still served meanwhile.
+    assert!(s.cycles > 1190, "{s:?}");
+    // At debug, one line per refused status: the throttle is what holds
+    // the default log to three.
+    let (_, lines) = flood("bridge=debug");
+    assert_eq!(lines.iter().filter(|l| l.contains("DEBUG") && l.contains("status refused")).count(), 2500);
+    // At warn, the start-up's info lines are gone and the refusals stay.
+    let (_, lines) = flood("warn");
+    assert_eq!(lines.len(), 3, "{lines:#?}");
 }

@@ -31,7 +31,7 @@ pub enum GamepadError {
 pub fn run(url: &LcmUrl, channel: &str, rate: f64, speed: f64) -> Result<(), GamepadError> {
     let mut gilrs = Gilrs::new().map_err(|e| GamepadError::Gilrs(e.to_string()))?;
     let Some((id, pad)) = gilrs.gamepads().next() else { return Err(GamepadError::NoPad) };
-    eprintln!("hand-controller: reading {} (right bumper is the dead-man, Start quits)", pad.name());
+    tracing::info!("reading {} (right bumper is the dead-man, Start quits)", pad.name());
     let mut socket = LcmSocket::open(url).map_err(|e| GamepadError::Lcm(e.to_string()))?;
     let period = Duration::from_secs_f64(1.0 / rate);
     let mut linear = speed;

@@ -73,7 +73,10 @@ struct Cli {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
-    standoff_runtime::rt::finish("hand-controller", run(Cli::parse()))
+    let cli = Cli::parse();
+    // The keyboard panel owns the terminal: no log there unless asked for.
+    standoff_runtime::log::init(if cli.keyboard { "off" } else { standoff_runtime::log::DEFAULT_FILTER });
+    standoff_runtime::rt::finish("hand-controller", run(cli))
 }
 
 /// The keyboard mode (the panel in this terminal).
@@ -104,6 +107,13 @@ fn keyboard(cli: &Cli) -> anyhow::Result<()> {
 fn play(cli: &Cli, profile: &Profile) -> anyhow::Result<()> {
     let url = LcmUrl::resolve(cli.lcm_url.as_deref())?;
     let mut socket = LcmSocket::open(&url)?;
+    tracing::info!(
+        "playing {} segments ({:.1} s) on {} at {url}, {} Hz",
+        profile.segments.len(),
+        profile.segments.iter().map(|s| s.duration).sum::<f64>(),
+        cli.channel,
+        cli.rate
+    );
     let period = Duration::from_secs_f64(1.0 / cli.rate);
     let start = Instant::now();
     let mut seq = 0i64;

@@ -118,7 +118,10 @@ impl AllowList {
         ];
         for ip in local_addresses() {
             let bits = if ip.is_ipv4() { 32 } else { 128 };
-            nets.push((ip, bits));
+            // Loopback addresses are in already.
+            if !nets.iter().any(|&(n, b)| within(ip, n, b)) {
+                nets.push((ip, bits));
+            }
         }
         AllowList { nets, any: false }
     }
@@ -160,6 +163,26 @@ impl AllowList {
     /// Whether anything is allowed from another host.
     pub fn is_any(&self) -> bool {
         self.any
+    }
+}
+
+impl std::fmt::Display for AllowList {
+    /// `any host`, or the networks as `ADDRESS/BITS`, comma-separated
+    /// (`nothing` when empty).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.any {
+            return f.write_str("any host");
+        }
+        if self.nets.is_empty() {
+            return f.write_str("nothing");
+        }
+        for (i, (net, bits)) in self.nets.iter().enumerate() {
+            if i > 0 {
+                f.write_str(", ")?;
+            }
+            write!(f, "{net}/{bits}")?;
+        }
+        Ok(())
     }
 }
 
@@ -235,6 +258,15 @@ mod tests {
         l.accept(b, 0.36);
         assert_eq!((l.peer(), l.relocks, l.foreign), (Some(b), 1, 1));
         assert_eq!(l.check(a, 0.4), Source::Foreign);
+    }
+
+    #[test]
+    fn an_allow_list_says_what_it_lets_in() -> Result<(), TrustError> {
+        let l = AllowList::parse(&["10.0.0.0/8".to_owned(), "192.168.1.7".to_owned()])?;
+        assert_eq!(l.to_string(), "10.0.0.0/8, 192.168.1.7/32");
+        assert_eq!(AllowList::parse(&["any".to_owned()])?.to_string(), "any host");
+        assert_eq!(AllowList::parse(&[])?.to_string(), "nothing");
+        Ok(())
     }
 
     #[test]

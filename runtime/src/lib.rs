@@ -4,6 +4,7 @@
 //! |---|---|
 //! | [`rt`] | SCHED_FIFO and locked memory on request, stop on SIGINT/SIGTERM, the one error exit |
 //! | [`clock`] | the loop's injected clock: the system's, or a manual one for tests |
+//! | [`log`] | `tracing` on stderr with `RUST_LOG` levels, and the throttle that keeps a flood to one line a second |
 //! | [`parse`] | command-line value parsers (durations, rates, joint lists) |
 
 // The wire and run-time crates document every public item (issue 14);
@@ -14,5 +15,6 @@
 #![deny(clippy::cast_possible_truncation)]
 
 pub mod clock;
+pub mod log;
 pub mod parse;
 pub mod rt;

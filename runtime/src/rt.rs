@@ -22,10 +22,10 @@ pub fn apply(priority: i32, who: &str) -> (bool, bool) {
     let f = fifo(priority);
     let m = lock_memory();
     if let Err(e) = &f {
-        eprintln!("{who}: warning: {e}; running with normal scheduling");
+        tracing::warn!("{who}: {e}; running with normal scheduling");
     }
     if let Err(e) = &m {
-        eprintln!("{who}: warning: {e}; memory not locked");
+        tracing::warn!("{who}: {e}; memory not locked");
     }
     (f.is_ok(), m.is_ok())
 }

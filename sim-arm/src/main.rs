@@ -96,6 +96,7 @@ fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
+    standoff_runtime::log::init(standoff_runtime::log::DEFAULT_FILTER);
     standoff_runtime::rt::finish("sim-arm", run(Cli::parse()))
 }
 
@@ -131,8 +132,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
     let url = standoff_lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
-    eprintln!(
-        "sim-arm: {} at {} Hz ({} protocol), status on {}, commands on {}{}",
+    tracing::info!(
+        "{} at {} Hz ({} protocol) at {url}, status on {}, commands on {}{}",
         model.name,
         rate,
         if iiwa { "drake-iiwa" } else { "standoff" },

@@ -19,6 +19,7 @@ use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::trust::{Source, SourceLock};
 use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
 use standoff_runtime::clock::utime;
+use standoff_runtime::log::{Throttle, more};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -202,6 +203,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let mut pacer = Pacer::new(Duration::from_secs_f64(dt));
     let mut out = StatusOut::default();
     let mut stats = Stats::default();
+    let mut said = Said::default();
     let end = cfg.duration.map(|d| std::time::Instant::now() + d);
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| std::time::Instant::now() < e) {
         // Simulated time is periods served: a stall of this thread pauses
@@ -219,12 +221,25 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
             Some(s) => sweep(&cfg, &mut unit, s, stats.cycles as f64 * dt, out.seq, dt),
             None => {
                 for c in &pending.slots[..pending.len] {
-                    let _ = unit.command(c, dt);
+                    if let Err(r) = unit.command(c, dt) {
+                        said.refused(stats.cycles as f64 * dt, c.sequence, &r);
+                    }
                 }
             }
         }
         pending.len = 0;
+        let trips = unit.counts.watchdog_trips;
         unit.step(dt);
+        if unit.counts.watchdog_trips > trips {
+            tracing::warn!(
+                "watchdog: no command for {} periods, holding the measured position",
+                cfg.params.watchdog_periods
+            );
+        }
+        if pacer.skipped > said.skipped {
+            said.late(stats.cycles as f64 * dt, pacer.skipped - said.skipped);
+            said.skipped = pacer.skipped;
+        }
         if out.publish(&cfg, &unit, &mut socket).is_err() {
             stats.send_errors += 1;
         }
@@ -250,6 +265,37 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.ignored_commands = ib.ignored;
     stats.send_errors += socket.send_errors;
     Ok(stats)
+}
+
+/// What the servo thread says in the log, each kind at most once a second
+/// (`standoff_runtime::log`); times are simulated (periods served).
+#[derive(Debug)]
+struct Said {
+    refused: Throttle,
+    late: Throttle,
+    /// The pacer's skipped periods at the last look.
+    skipped: u64,
+}
+
+impl Default for Said {
+    fn default() -> Self {
+        Said { refused: Throttle::per_second(), late: Throttle::per_second(), skipped: 0 }
+    }
+}
+
+impl Said {
+    fn refused(&mut self, t: f64, sequence: i64, why: &crate::unit::Refusal) {
+        tracing::debug!(t, sequence, %why, "command refused");
+        if let Some(n) = self.refused.hit(t) {
+            tracing::warn!("command {sequence} refused: {why}{}", more(n, 1.0));
+        }
+    }
+
+    fn late(&mut self, t: f64, periods: u64) {
+        if let Some(n) = self.late.hit(t) {
+            tracing::warn!("this process was held up: {periods} periods skipped{}", more(n, 1.0));
+        }
+    }
 }
 
 /// The iiwa driver's start guard was violated: the run aborts.
@@ -336,6 +382,8 @@ fn spawn_receiver(
         // One bridge: the first whose command decodes; another only once
         // it has been silent (a restarted bridge sends from a new port).
         lock: SourceLock::new(LOCK_SILENCE),
+        said_foreign: Throttle::per_second(),
+        said_bad: Throttle::per_second(),
     };
     std::thread::Builder::new().name("sim-arm-rx".into()).spawn(move || {
         let epoch = std::time::Instant::now();
@@ -366,6 +414,8 @@ struct Receiver {
     /// iiwa commands taken (their numbering).
     iiwa_count: i64,
     lock: SourceLock,
+    said_foreign: Throttle,
+    said_bad: Throttle,
 }
 
 impl Receiver {
@@ -379,6 +429,12 @@ impl Receiver {
         if self.lock.check(from, t) == Source::Foreign {
             self.lock.foreign_seen(t);
             ib.foreign_commands += 1;
+            if let Some(n) = self.said_foreign.hit(t) {
+                tracing::warn!(
+                    "command from a second bridge {from} ignored: one bridge at a time{}",
+                    more(n, 1.0)
+                );
+            }
             return;
         }
         let decoded = match self.protocol {
@@ -392,13 +448,22 @@ impl Receiver {
                 if self.lock.peer().is_some_and(|p| p != from) {
                     // A new bridge: its numbering starts over.
                     ib.new_peer = true;
+                    tracing::info!("commands now taken from {from} (the bridge before it fell silent)");
+                } else if self.lock.peer().is_none() {
+                    tracing::info!("commanded by {from}");
                 }
                 self.lock.accept(from, t);
                 if ib.queue.push_swap(&mut self.cmd) {
                     ib.overflowed += 1;
                 }
             }
-            Err(_) => ib.bad_messages += 1,
+            Err(e) => {
+                ib.bad_messages += 1;
+                tracing::debug!(t, %from, "undecodable command: {e}");
+                if let Some(n) = self.said_bad.hit(t) {
+                    tracing::warn!("command from {from} did not decode: {e}{}", more(n, 1.0));
+                }
+            }
         }
     }
 

@@ -5,7 +5,7 @@ use standoff_lcm::codec::LcmType;
 use standoff_lcm::socket::LcmSocket;
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::types::{ServoCommand, ServoStatus};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[test]
@@ -75,7 +75,8 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
     let mut child = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
         .args(["--arm", "iiwa14", "--lcm-url", url, "--duration", "9", "--stats-json"])
         .arg(&stats_path)
-        .stderr(Stdio::null())
+        .env_remove("RUST_LOG")
+        .stderr(std::fs::File::create(dir.join("stderr")).unwrap())
         .spawn()
         .unwrap();
     {
@@ -169,6 +170,14 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
     assert!(stats["commands_accepted"].as_u64().unwrap() > 300, "{stats}");
     assert!(stats["commands_refused"].as_u64().unwrap() >= 1, "{stats}");
     assert!(stats["bad_messages"].as_u64().unwrap() >= 2, "{stats}");
+    // The log (default level) says who commands it, the jump it refused
+    // and the garbage: the two bad messages in one line (a second apart at
+    // most), the first said, the second held back.
+    let log = std::fs::read_to_string(dir.join("stderr")).unwrap();
+    assert!(log.contains("INFO") && log.contains("iiwa14 at 400 Hz (standoff protocol)"), "{log}");
+    assert!(log.contains("commanded by "), "{log}");
+    assert!(log.lines().any(|l| l.contains("WARN") && l.contains("refused") && l.contains("jump")), "{log}");
+    assert_eq!(log.matches("did not decode").count(), 1, "{log}");
     // Every period of the 9 s run is either served or counted as skipped.
     let periods = stats["cycles"].as_u64().unwrap() + stats["skipped_periods"].as_u64().unwrap();
     assert!((3580..=3610).contains(&periods), "{stats}");

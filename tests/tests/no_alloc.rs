@@ -295,8 +295,18 @@ mod serve_loop {
             // With the progress counters on: their stores allocate nothing either.
             progress: Some(std::sync::Arc::new(bridge::servo::Progress::new())),
         };
+        // With the log on at its default level, as the binaries run: the
+        // loop says its first status and re-sync before the window and
+        // nothing per cycle, so the log costs the window no allocation.
+        let log = tracing_subscriber::fmt()
+            .with_env_filter(tracing_subscriber::EnvFilter::new(standoff_runtime::log::DEFAULT_FILTER))
+            .with_writer(std::io::sink)
+            .finish();
         let before = COUNT.load(Ordering::Relaxed);
-        let (stats, _) = serve(&cfg, &mut cycle, &AtomicBool::new(false), &mut socket, &clock).unwrap();
+        let (stats, _) = tracing::subscriber::with_default(log, || {
+            serve(&cfg, &mut cycle, &AtomicBool::new(false), &mut socket, &clock)
+        })
+        .unwrap();
         ON.store(false, Ordering::Relaxed);
         let n = COUNT.load(Ordering::Relaxed) - before;
         assert!(stats.cycles >= 2590, "{stats:?}");

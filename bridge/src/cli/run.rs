@@ -479,16 +479,28 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let progress = std::sync::Arc::new(Progress::new());
     cfg.progress = Some(progress.clone());
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
-    eprintln!(
-        "bridge: serving arm {} of {} on {} (unit protocol {}, avoidance {})",
+    tracing::info!(
+        "serving arm {} of {} at {}: statuses on {}, commands on {} (unit protocol {}, avoidance {}, guard {})",
         cycle.db.arms[cycle.config.arm].name,
         args.scene,
+        cfg.url,
         cfg.status_channel,
+        cfg.command_channel,
         cfg.unit,
-        if args.no_avoidance { "off" } else { "on" }
+        if args.no_avoidance { "off" } else { "on" },
+        if cycle.config.guard.enabled { "on" } else { "off" },
+    );
+    tracing::info!(
+        "operator inputs on {}, {}, {} from {}; reports on {}_* every {} cycles",
+        cfg.teleop_channel,
+        cfg.trajectory_channel,
+        cfg.parameter_channel,
+        cfg.allow,
+        cfg.report_prefix,
+        cfg.report_every
     );
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
-    eprintln!("bridge: {} gives: {}", unit.name(), unit.provides());
+    tracing::info!("{} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
     let heard_on = format!("{} at {}", cfg.status_channel, cfg.url);
     let servo = std::thread::Builder::new().name("bridge-servo".into()).spawn(move || {

@@ -23,6 +23,7 @@
 //! same stamps `--record` writes, so a recording replays to the same
 //! commands (`bridge replay`, [`crate::replay`]).
 
+mod events;
 mod inputs;
 mod record;
 mod reports;

@@ -99,7 +99,7 @@ pub(super) struct Out {
 impl Out {
     fn record_error(&mut self, e: &std::io::Error) {
         if self.record_errors == 0 {
-            eprintln!("bridge: --record: {e} (counted as record_errors; the run goes on)");
+            tracing::warn!("--record: {e} (counted as record_errors; the run goes on)");
         }
         self.record_errors += 1;
     }
@@ -124,7 +124,7 @@ impl Out {
             && let Err(e) = w.log.flush()
         {
             self.record_errors += 1;
-            eprintln!("bridge: --record: {e}");
+            tracing::warn!("--record: {e}");
         }
     }
 }

@@ -2,6 +2,7 @@
 //! dispatch every datagram that came in, answer the newest status, report
 //! every `report_every` cycles.
 
+use super::events::Events;
 use super::inputs::{Applied, Inputs};
 use super::record::{Out, Recorder, Timeline};
 use super::reports::{parameter_state, pct, reports};
@@ -9,7 +10,7 @@ use super::{
     CONTESTED_HOLD, Clearances, LOCK_SILENCE, MAX_MISSED_RUN, OLD_RUN_RESTART, ObjectClearance, ServoConfig,
     ServoStats,
 };
-use crate::cycle::Cycle;
+use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use controller::detection::Category;
 use hdrhistogram::Histogram;
 use standoff_lcm::socket::{LcmSocket, Link};
@@ -107,6 +108,12 @@ struct Loop<'a, L: Link, C: Clock> {
     pending: Option<(Duration, f64)>,
     /// The silence warning has been given.
     warned: bool,
+    /// What the log says, each kind throttled.
+    events: Events,
+    /// The socket's send errors at the last look (a rise is logged).
+    send_errors_seen: u64,
+    /// The unit's state in the last status answered.
+    unit_state: Option<crate::protocol::UnitState>,
 }
 
 impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
@@ -125,6 +132,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         Ok(Loop {
             cfg,
             send_errors_before: socket.send_errors,
+            send_errors_seen: socket.send_errors,
             unframed: 0,
             socket,
             clock,
@@ -154,6 +162,8 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             lock: SourceLock::new(LOCK_SILENCE),
             pending: None,
             warned: false,
+            events: Events::new(),
+            unit_state: None,
         })
     }
 
@@ -170,8 +180,8 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             "drake-iiwa" => format!("the iiwa driver, or `sim-arm --protocol drake-iiwa --lcm-url '{url}'`"),
             _ => format!("the arm unit, e.g. `sim-arm --lcm-url '{url}'`"),
         };
-        eprintln!(
-            "bridge: no status on {} at {url} after {} s: start {start} (or check --lcm-url and --status-channel)",
+        tracing::warn!(
+            "no status on {} at {url} after {} s: start {start} (or check --lcm-url and --status-channel)",
             self.cfg.status_channel,
             SILENCE_WARNING.as_secs()
         );
@@ -194,6 +204,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         // from the allow-list only.
         if m.channel == cfg.status_channel && self.lock.check(from, t) == Source::Foreign {
             self.lock.foreign_seen(t);
+            self.events.foreign(t, from);
             return true;
         }
         let operator = m.channel == cfg.teleop_channel
@@ -201,6 +212,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             || m.channel == cfg.trajectory_channel;
         if operator && !cfg.allow.allows(from.ip()) {
             self.stats.not_allowed += 1;
+            self.events.not_allowed(t, from, m.channel);
             return true;
         }
         let applied = self.inputs.apply(cfg, cycle, m.channel, m.data, t);
@@ -213,14 +225,24 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         let stats = &mut self.stats;
         match applied {
             Applied::Status { valid: true } => self.take_status(from, at, t),
-            Applied::Status { valid: false } | Applied::OtherArm { valid: false } => stats.bad_status += 1,
+            Applied::Status { valid: false } | Applied::OtherArm { valid: false } => {
+                stats.bad_status += 1;
+                self.events.bad_status(t, from);
+            }
             Applied::OtherArm { valid: true } => {}
             Applied::Teleop { valid } => {
                 stats.teleop_messages += 1;
                 stats.bad_teleop += u64::from(!valid);
+                if !valid {
+                    self.events.bad_teleop(t, from);
+                }
             }
-            Applied::Parameters(None) => stats.bad_parameters += 1,
+            Applied::Parameters(None) => {
+                stats.bad_parameters += 1;
+                self.events.parameters::<ParameterRefused>(t, from, None);
+            }
             Applied::Parameters(Some(verdict)) => {
+                self.events.parameters(t, from, Some(&verdict));
                 match &verdict {
                     Ok(()) => stats.parameters_applied += 1,
                     Err(_) => stats.parameters_refused += 1,
@@ -232,9 +254,17 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
                 self.publish_parameters(cycle);
             }
             Applied::Trajectory(verdict) => match verdict {
-                None => stats.bad_trajectory += 1,
-                Some(Ok(())) => stats.trajectories_accepted += 1,
-                Some(Err(_)) => stats.trajectories_refused += 1,
+                None => {
+                    stats.bad_trajectory += 1;
+                    self.events.trajectory::<TrajectoryRefused>(t, from, None);
+                }
+                Some(v) => {
+                    self.events.trajectory(t, from, Some(&v));
+                    match v {
+                        Ok(()) => stats.trajectories_accepted += 1,
+                        Err(_) => stats.trajectories_refused += 1,
+                    }
+                }
             },
             Applied::Other => stats.other_messages += 1,
         }
@@ -247,13 +277,18 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
     /// an older sequence but a newer time, and is taken at once; without a
     /// clock, after a few.
     fn take_status(&mut self, from: SocketAddr, at: Duration, t: f64) {
+        let relocks = self.lock.relocks;
         self.lock.accept(from, t);
+        if self.lock.relocks > relocks {
+            self.events.relocked(t, from);
+        }
         let s = self.inputs.status.sequence;
         let u = self.inputs.status.utime.unwrap_or(i64::MIN);
         let restarted = u > self.newest_utime && self.newest_utime > 0;
         if self.newest_seq.is_some_and(|n| s <= n) && !restarted && self.old_run < OLD_RUN_RESTART {
             self.old_run += 1;
             self.stats.old_status += 1;
+            self.events.old_status(t, s);
             self.inputs.restore_previous_status();
             return;
         }
@@ -262,6 +297,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         self.newest_utime = self.newest_utime.max(u);
         if self.pending.is_some() {
             self.stats.stale += 1;
+            self.events.stale(t);
         }
         self.pending = Some((at, t));
     }
@@ -283,18 +319,28 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             self.stats.missed += (d - 1) as u64;
         }
         self.last_answered = Some(s);
+        let state = self.inputs.status.state;
+        if self.unit_state != Some(state) {
+            self.events.unit_state(t, self.unit_state, state);
+            self.unit_state = Some(state);
+        }
         cycle.set_link_hold(self.lock.contested(t, CONTESTED_HOLD));
-        let Ok(cmd) = cycle.on_status(&self.inputs.status, t) else {
-            self.stats.bad_status += 1;
-            return;
+        let cmd = match cycle.on_status(&self.inputs.status, t) {
+            Ok(cmd) => cmd,
+            Err(e) => {
+                self.stats.bad_status += 1;
+                tracing::debug!(t, "status refused by the cycle: {e}");
+                return;
+            }
         };
         let speak = self.inputs.unit.write(&self.inputs.status, cmd, &mut self.payload);
         let computed = self.clock.now();
         let seq = if speak {
             match self.socket.publish(&self.cfg.command_channel, &self.payload) {
                 Ok(seq) => Some(seq),
-                Err(_) => {
+                Err(e) => {
                     self.unframed += 1;
+                    self.events.send_failed(t, &self.cfg.command_channel, &e);
                     None
                 }
             }
@@ -312,9 +358,14 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         // An overrun: the cycle took longer than the status period it is in.
         if c_ns > self.last_period_ns {
             self.stats.overruns += 1;
+            self.events.overrun(t, c_ns as f64 * 1e-3, self.last_period_ns as f64 * 1e-3);
+        }
+        if self.socket.send_errors > self.send_errors_seen {
+            self.send_errors_seen = self.socket.send_errors;
+            self.events.send_failed(t, &self.cfg.command_channel, &"the kernel refused the datagram");
         }
         self.stats.cycles += 1;
-        self.tally(cycle);
+        self.tally(cycle, t);
         if let Some(p) = &self.cfg.progress {
             p.cycles.store(self.stats.cycles, Ordering::Relaxed);
             p.missed.store(self.stats.missed, Ordering::Relaxed);
@@ -327,13 +378,22 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
     }
 
     /// The cycle's outcome into the run's counts and clearances.
-    fn tally(&mut self, cycle: &Cycle) {
+    fn tally(&mut self, cycle: &Cycle, t: f64) {
         let stats = &mut self.stats;
         stats.reseeds += u64::from(cycle.outcome.reseeded);
         let g = cycle.outcome.guard;
         stats.guard_cycles += u64::from(g.acted);
         stats.guard_inside += u64::from(g.inside);
         stats.leashed += u64::from(cycle.outcome.leashed);
+        if cycle.outcome.reseeded {
+            self.events.reseeded(t, self.inputs.status.sequence);
+        }
+        if g.acted || g.inside {
+            self.events.guard(t, g.inside, g.margin);
+        }
+        if cycle.outcome.leashed {
+            self.events.leashed(t);
+        }
         if g.margin.is_finite() {
             self.guard_margin = self.guard_margin.min(g.margin);
         }
@@ -385,7 +445,11 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
                 let at = self.stamp_now();
                 self.out.outgoing(at, seq, channel, bytes);
             }
-            Err(_) => self.unframed += 1,
+            Err(e) => {
+                self.unframed += 1;
+                let t = self.clock.now().as_secs_f64();
+                self.events.send_failed(t, channel, &e);
+            }
         }
     }
 
