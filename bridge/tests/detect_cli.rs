@@ -93,3 +93,37 @@ fn an_error_says_each_cause_once() {
     assert!(err.contains("joint 4") && err.contains("joints.toml"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_scene_arm_may_be_a_urdf_and_detects_as_its_toml_twin() {
+    // iiwa-table with its iiwa given as arms/iiwa14.urdf (the TOML model's
+    // chain as URDF, the radii beside it): the same nearest obstacles.
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../arms/iiwa14.urdf");
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/iiwa-table.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("standoff-detect-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("iiwa-urdf.toml");
+    std::fs::write(&scene, text.replacen("model = \"iiwa14\"", &format!("model = \"{urdf}\""), 1)).unwrap();
+    let q = "0.2,0.9,0,-0.9,0,1.2,0";
+    let (c1, a, e1) = bridge(&["detect", "--scene", scene.to_str().unwrap(), "--q", q, "--json"]);
+    let (c2, b, _) = bridge(&["detect", "--scene", "iiwa-table", "--q", q, "--json"]);
+    assert_eq!((c1, c2), (0, 0), "{e1}");
+    // The same objects, zones and points, to rounding.
+    fn same(a: &Value, b: &Value) -> bool {
+        match (a, b) {
+            (Value::Number(x), Value::Number(y)) => (x.as_f64().unwrap() - y.as_f64().unwrap()).abs() < 1e-9,
+            (Value::Array(x), Value::Array(y)) => {
+                x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same(p, q))
+            }
+            (Value::Object(x), Value::Object(y)) => {
+                x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+            }
+            _ => a == b,
+        }
+    }
+    let (a, b): (Value, Value) = (serde_json::from_str(&a).unwrap(), serde_json::from_str(&b).unwrap());
+    assert!(same(&a, &b), "the URDF twin detects differently:\n{a}\n{b}");
+    assert!(a["within_threshold"].as_array().unwrap().len() >= 3, "something is near: {a}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -130,3 +130,41 @@ fn kin_help_explains_every_option() {
         assert!(out.contains(opt), "{opt} missing from help");
     }
 }
+
+#[test]
+fn a_urdf_arm_is_taken_where_a_model_is_and_matches_its_toml() {
+    // arms/iiwa14.urdf is the DH chain of arms/iiwa14.toml written as URDF
+    // (its radii and home beside it, arms/iiwa14.standoff.toml).
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../arms/iiwa14.urdf");
+    for q in ["0.1,0.2,0.3,-0.4,0.5,0.6,0.7", "-2.5,1.9,-0.3,2.0,2.8,-1.5,3.0"] {
+        let (c1, a) = json(&["kin", "--arm", urdf, "--q", q, "--json"]);
+        let (c2, b) = json(&["kin", "--arm", "iiwa14", "--q", q, "--json"]);
+        assert_eq!((c1, c2), (0, 0));
+        for key in ["S", "E", "W", "T"] {
+            let (x, y) = (vec3(&a[key]), vec3(&b[key]));
+            let d = (0..3).map(|i| (x[i] - y[i]).powi(2)).sum::<f64>().sqrt();
+            assert!(d < 1e-9, "{key} at {q}: {x:?} vs {y:?}");
+        }
+    }
+    // Configuration control runs on it too: back to a pose it showed.
+    let (_, a) = json(&["kin", "--arm", urdf, "--q", "0.1,0.2,0.3,-0.4,0.5,0.6,0.7", "--json"]);
+    let (t, r) = (vec3(&a["T"]), vec3(&a["rpy"]));
+    let pose = format!("{},{},{},{},{},{}", t[0], t[1], t[2], r[0], r[1], r[2]);
+    let phi = a["phi"].as_f64().unwrap().to_string();
+    let (code, v) = json(&["kin", "--arm", urdf, "--pose", &pose, "--phi", &phi, "--json"]);
+    assert_eq!(code, 0, "{v}");
+    assert!(v["residual"].as_f64().unwrap() < 1e-6, "{v}");
+    // A URDF that is not an arm says why and where.
+    let dir = std::env::temp_dir().join(format!("standoff-kin-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("two.urdf");
+    std::fs::write(
+        &bad,
+        r#"<robot name="two"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>"#,
+    )
+    .unwrap();
+    let (code, _, err) = bridge(&["kin", "--arm", bad.to_str().unwrap(), "--q", "0,0,0,0,0,0,0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("two.urdf") && err.contains("(the most is 1): not a 7-DOF arm"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

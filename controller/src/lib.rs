@@ -39,6 +39,7 @@ pub mod scene;
 pub mod singularity;
 pub mod so3;
 pub mod trajectory;
+pub mod urdf;
 
 /// Number of joints of every arm this crate handles.
 pub const N_JOINTS: usize = 7;

@@ -61,7 +61,7 @@ pub enum ModelError {
     },
     /// A name that is neither a built-in model nor a file.
     #[error(
-        "unknown arm model `{0}`: use one of {names} or a path to a model file",
+        "unknown arm model `{0}`: use one of {names} or a path to a model file (TOML or URDF)",
         names = BUILTIN_NAMES.join(", ")
     )]
     Unknown(String),
@@ -259,14 +259,17 @@ impl ArmModel {
             return Self::from_toml_str(text, &format!("arms/{name}.toml"));
         }
         let path = Path::new(name_or_path);
-        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+        if path.extension().is_some_and(|e| e == "toml" || e.eq_ignore_ascii_case("urdf")) || path.exists() {
             return Self::from_file(path);
         }
         Err(ModelError::Unknown(name_or_path.to_owned()))
     }
 
-    /// Load a model file.
+    /// Load a model file: TOML, or URDF (`.urdf`, [`crate::urdf`]).
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+            return crate::urdf::from_file(path);
+        }
         let file = path.display().to_string();
         let text =
             std::fs::read_to_string(path).map_err(|source| ModelError::Io { file: file.clone(), source })?;

@@ -18,7 +18,7 @@ use std::time::Duration;
 #[derive(Debug, Parser)]
 #[command(name = "sim-arm", version)]
 struct Cli {
-    /// Arm model to simulate: `rrc-k1207i`, `iiwa14`, `panda`, or a model TOML file.
+    /// Arm model to simulate: `rrc-k1207i`, `iiwa14`, `panda`, or a model TOML file or URDF (`.urdf`).
     #[arg(long, default_value = "rrc-k1207i")]
     arm: String,
     /// Start configuration, 7 joint angles (rad); default: the model's home pose.

@@ -183,3 +183,23 @@ fn it_streams_status_at_rate_tracks_commands_refuses_jumps_and_counts_garbage() 
     assert!((3580..=3610).contains(&periods), "{stats}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn it_simulates_an_arm_given_as_urdf() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../arms/iiwa14.urdf");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
+        .args(["--arm", urdf, "--lcm-url", "udpm://239.255.76.67:17902?ttl=0", "--duration", "0.3"])
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("iiwa14-urdf at 400 Hz"), "{err}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_sim-arm"))
+        .args(["--arm", "/nonexistent/arm.urdf"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(err.contains("/nonexistent/arm.urdf: cannot read"), "{err}");
+}

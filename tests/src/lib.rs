@@ -205,6 +205,26 @@ pub fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// The Drake venv's python (`STANDOFF_DRAKE_PYTHON`, else where
+/// `tools/test` installs PyPI drake 1.51.1), or `None` (the caller says
+/// SKIPPED) when it is not installed; with `STANDOFF_REQUIRE_DRAKE` set (as
+/// `tools/test` sets it) a missing Drake fails instead.
+pub fn drake_python() -> Option<PathBuf> {
+    let p = std::env::var_os("STANDOFF_DRAKE_PYTHON").map(PathBuf::from).or_else(|| {
+        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/standoff/drake-1.51.1/bin/python"))
+    })?;
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var_os("STANDOFF_REQUIRE_DRAKE").is_none(),
+        "{} is missing: tools/test installs PyPI drake 1.51.1 there",
+        p.display()
+    );
+    eprintln!("SKIPPED: no Drake at {} (tools/test installs it)", p.display());
+    None
+}
+
 /// The real LCM for Python: the venv `tools/test` installs (PyPI `lcm`)
 /// and lcm-gen's Python for `lcmtypes/` in `out` (under `target/`).
 /// Returns the venv's python and the PYTHONPATH to run a node with.

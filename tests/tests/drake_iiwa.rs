@@ -18,26 +18,9 @@ use controller::detection::Detector;
 use controller::scene::Scene;
 use standoff_lcm::codec::LcmType;
 use standoff_lcm::types::{IiwaCommand, IiwaStatus};
-use standoff_tests::{Monitor, Proc, spawn, tmp, workspace};
+use standoff_tests::{Monitor, Proc, drake_python, spawn, tmp, workspace};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
-
-/// The Drake venv's python, or `None` (SKIPPED) when it is not installed.
-fn drake_python() -> Option<PathBuf> {
-    let p = std::env::var_os("STANDOFF_DRAKE_PYTHON").map(PathBuf::from).or_else(|| {
-        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/standoff/drake-1.51.1/bin/python"))
-    })?;
-    if p.exists() {
-        return Some(p);
-    }
-    assert!(
-        std::env::var_os("STANDOFF_REQUIRE_DRAKE").is_none(),
-        "{} is missing: tools/test installs PyPI drake 1.51.1 there",
-        p.display()
-    );
-    eprintln!("SKIPPED: no Drake at {} (tools/test installs it)", p.display());
-    None
-}
 
 fn urdf() -> String {
     workspace().join("arms/iiwa14.urdf").display().to_string()

@@ -19,7 +19,7 @@ use std::process::ExitCode;
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose"])))]
 pub struct KinArgs {
-    /// Arm model: `rrc-k1207i`, `iiwa14`, `panda`, or a path to a model TOML file.
+    /// Arm model: `rrc-k1207i`, `iiwa14`, `panda`, or a path to a model TOML file or a URDF (`.urdf`).
     #[arg(long)]
     pub arm: String,
     /// Forward kinematics of these 7 joint angles (rad), e.g. `0,0.3,0,-1.2,0,0.9,0`.
