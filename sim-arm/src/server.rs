@@ -174,6 +174,22 @@ struct Inbox {
     guard_violation: bool,
 }
 
+impl Inbox {
+    fn new() -> Self {
+        Inbox {
+            queue: Queue::new(),
+            bad_messages: 0,
+            other_channels: 0,
+            overflowed: 0,
+            foreign_commands: 0,
+            new_peer: false,
+            drops: DropCounts::default(),
+            ignored: 0,
+            guard_violation: false,
+        }
+    }
+}
+
 /// Serve until `stop` is set or the duration elapses.
 pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     anyhow::ensure!(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0, "rate must be > 0 Hz");
@@ -182,17 +198,7 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     let udp = Udp::open(&cfg.url)?;
     let rx_socket = LcmSocket::new(udp.try_clone()?);
     let mut socket = LcmSocket::new(udp);
-    let inbox = Arc::new(Mutex::new(Inbox {
-        queue: Queue::new(),
-        bad_messages: 0,
-        other_channels: 0,
-        overflowed: 0,
-        foreign_commands: 0,
-        new_peer: false,
-        drops: DropCounts::default(),
-        ignored: 0,
-        guard_violation: false,
-    }));
+    let inbox = Arc::new(Mutex::new(Inbox::new()));
     let rx = spawn_receiver(&cfg, rx_socket, Arc::clone(&inbox), Arc::clone(&stop))?;
     if cfg.realtime {
         standoff_runtime::rt::apply(85, "sim-arm");
@@ -217,15 +223,10 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
                 "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
             );
         }
+        let t = stats.cycles as f64 * dt;
         match cfg.sweep {
-            Some(s) => sweep(&cfg, &mut unit, s, stats.cycles as f64 * dt, out.seq, dt),
-            None => {
-                for c in &pending.slots[..pending.len] {
-                    if let Err(r) = unit.command(c, dt) {
-                        said.refused(stats.cycles as f64 * dt, c.sequence, &r);
-                    }
-                }
-            }
+            Some(s) => sweep(&cfg, &mut unit, s, t, out.seq, dt),
+            None => apply(&mut unit, &pending, &mut said, t, dt),
         }
         pending.len = 0;
         let trips = unit.counts.watchdog_trips;
@@ -251,6 +252,21 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         Ok(g) => g,
         Err(p) => p.into_inner(),
     };
+    tally(&mut stats, &pacer, &unit, &ib, &socket);
+    Ok(stats)
+}
+
+/// The period's commands, in arrival order (each checked by the unit).
+fn apply(unit: &mut ArmUnit, pending: &Queue, said: &mut Said, t: f64, dt: f64) {
+    for c in &pending.slots[..pending.len] {
+        if let Err(r) = unit.command(c, dt) {
+            said.refused(t, c.sequence, &r);
+        }
+    }
+}
+
+/// The run's counts from the pacer, the unit, the receiver and the socket.
+fn tally(stats: &mut Stats, pacer: &Pacer, unit: &ArmUnit, ib: &Inbox, socket: &LcmSocket) {
     stats.overruns = pacer.overruns;
     stats.skipped_periods = pacer.skipped;
     stats.commands_accepted = unit.counts.accepted;
@@ -264,7 +280,6 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
     stats.stale_commands = unit.counts.stale;
     stats.ignored_commands = ib.ignored;
     stats.send_errors += socket.send_errors;
-    Ok(stats)
 }
 
 /// What the servo thread says in the log, each kind at most once a second
