@@ -168,3 +168,25 @@ fn a_urdf_arm_is_taken_where_a_model_is_and_matches_its_toml() {
     assert!(err.contains("two.urdf") && err.contains("(the most is 1): not a 7-DOF arm"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn model_prints_what_was_loaded_from_a_toml_or_a_urdf() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../arms/iiwa14.urdf");
+    let (c1, u) = json(&["kin", "--arm", urdf, "--model", "--json"]);
+    let (c2, t) = json(&["kin", "--arm", "iiwa14", "--model", "--json"]);
+    assert_eq!((c1, c2), (0, 0));
+    // The radii and home given beside the URDF, its limits equal the TOML's.
+    assert_eq!(u["radii"]["forearm"], 0.07);
+    assert_eq!(u["name"], "iiwa14-urdf");
+    for k in ["q_min", "q_max", "v_max", "home"] {
+        let (a, b): (Vec<f64>, Vec<f64>) =
+            (serde_json::from_value(u[k].clone()).unwrap(), serde_json::from_value(t[k].clone()).unwrap());
+        assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9), "{k}: {a:?} vs {b:?}");
+    }
+    assert!(u["source"].as_str().unwrap().contains("radii given in"), "{u}");
+    // Text: degrees and centimetres.
+    let (code, out, _) = bridge(&["kin", "--arm", "iiwa14", "--model"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("radii: upper arm 7.5 cm, forearm 7.0 cm, tool link 6.0 cm"), "{out}");
+    assert!(out.contains("    4   -120.0     120.0          75.0      -70.0"), "{out}");
+}

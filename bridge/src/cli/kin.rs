@@ -17,7 +17,7 @@ use std::process::ExitCode;
 
 /// `bridge kin`'s options.
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose"])))]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose", "model"])))]
 pub struct KinArgs {
     /// Arm model: `rrc-k1207i`, `iiwa14`, `panda`, or a path to a model TOML file or a URDF (`.urdf`).
     #[arg(long)]
@@ -41,7 +41,13 @@ pub struct KinArgs {
     /// Iteration budget of configuration control for --pose.
     #[arg(long, default_value_t = 2000)]
     pub iterations: usize,
-    /// Print JSON (keys S, E, W, T, R, rpy, phi, q, residual, singular) instead of text.
+    /// Print the model as loaded instead: joint and speed limits, the three
+    /// radii, S, E, W and T at home, where the numbers come from (what a
+    /// URDF gave, or what was derived from it).
+    #[arg(long)]
+    pub model: bool,
+    /// Print JSON (keys S, E, W, T, R, rpy, phi, q, residual, singular; with
+    /// --model: name, source, q_min, q_max, v_max, radii, home, S, E, W, T) instead of text.
     #[arg(long)]
     pub json: bool,
 }
@@ -52,6 +58,10 @@ pub const REACHED: f64 = 1e-6;
 /// Print forward kinematics or the configuration-control solution.
 pub fn run(args: &KinArgs) -> anyhow::Result<ExitCode> {
     let model = ArmModel::load(&args.arm)?;
+    if args.model {
+        print_model(&model, args.json)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let v = match args.v {
         Some(v) => so3::unit(&Vec3::from(v)).context("--v must be a non-zero vector")?.into_inner(),
         None => model.arm_angle_reference,
@@ -201,4 +211,48 @@ fn print_text(f: &Found<'_>) {
         );
     }
     println!("singular: {}", if singular.is_empty() { "none".to_owned() } else { singular.join(", ") });
+}
+
+/// `--model`: the model as loaded (SI units in JSON; cm and degrees in text).
+fn print_model(m: &ArmModel, as_json: bool) -> anyhow::Result<()> {
+    let home = forward(m, &Isometry3::identity(), &m.home_q);
+    let v = |x: &Vec3| [x.x, x.y, x.z];
+    let list = |x: &JointVector| x.iter().copied().collect::<Vec<f64>>();
+    if as_json {
+        let j = json!({
+            "name": m.name, "description": m.description, "source": m.source,
+            "q_min": list(&m.q_min), "q_max": list(&m.q_max), "v_max": list(&m.v_max),
+            "radii": {"upper_arm": m.radii.upper_arm, "forearm": m.radii.forearm, "tool": m.radii.tool,
+                      "published": m.radii_published},
+            "home": list(&m.home_q), "arm_angle_reference": v(&m.arm_angle_reference),
+            "S": v(&home.s), "E": v(&home.e), "W": v(&home.w), "T": v(&home.t),
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+        return Ok(());
+    }
+    println!("arm {} ({})", m.name, m.description);
+    println!("source: {}", m.source.trim());
+    println!("joint  min (°)   max (°)   speed (°/s)   home (°)");
+    for i in 0..controller::N_JOINTS {
+        println!(
+            "{:>5}  {:>7.1}   {:>7.1}   {:>11.1}   {:>8.1}",
+            i + 1,
+            m.q_min[i].to_degrees(),
+            m.q_max[i].to_degrees(),
+            m.v_max[i].to_degrees(),
+            m.home_q[i].to_degrees()
+        );
+    }
+    let r = &m.radii;
+    println!(
+        "radii: upper arm {:.1} cm, forearm {:.1} cm, tool link {:.1} cm ({})",
+        r.upper_arm * 100.0,
+        r.forearm * 100.0,
+        r.tool * 100.0,
+        if m.radii_published { "published" } else { "not published: estimates or derived" }
+    );
+    for (name, p) in [("S", home.s), ("E", home.e), ("W", home.w), ("T", home.t)] {
+        println!("{name} at home = [{:8.4}, {:8.4}, {:8.4}] m", p.x, p.y, p.z);
+    }
+    Ok(())
 }
