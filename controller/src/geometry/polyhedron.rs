@@ -8,6 +8,10 @@
 //! segment point x lies in front of the nearest face, and x is a convex
 //! combination of the end points); and a face whose bounding sphere is
 //! farther than the best found so far (or the caller's cut-off) is skipped.
+//!
+//! A polyhedron of [`GJK_MIN_FACES`] faces or more (a triangulated hull) is
+//! first asked of GJK ([`super::gjk`]), which answers only what it can
+//! certify within 1e-13 m; the face/edge method takes the rest.
 
 use super::polygon::{ConvexPolygon, PolygonError};
 use super::segment::{point_segment, segment_segment};
@@ -58,6 +62,10 @@ pub enum PolyhedronError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConvexPolyhedron {
     faces: Vec<ConvexPolygon>,
+    /// The vertices the faces use, each once (GJK's support points).
+    vertices: Vec<Vec3>,
+    /// Their mean: a point inside (GJK's first aim).
+    center: Vec3,
     /// Each edge once, with the two faces it borders.
     edges: Vec<(LineSegment, [usize; 2])>,
 }
@@ -109,7 +117,22 @@ impl ConvexPolyhedron {
             }
         }
         let edges = edges.into_iter().map(|(_, s, adj)| (s, adj)).collect();
-        Ok(ConvexPolyhedron { faces: out, edges })
+        let mut idx: Vec<usize> = faces.iter().flatten().copied().collect();
+        idx.sort_unstable();
+        idx.dedup();
+        let vertices: Vec<Vec3> = idx.into_iter().map(|i| vertices[i]).collect();
+        let center = vertices.iter().sum::<Vec3>() / vertices.len().max(1) as f64;
+        Ok(ConvexPolyhedron { faces: out, vertices, center, edges })
+    }
+
+    /// The vertices the faces use, each once.
+    pub fn vertices(&self) -> &[Vec3] {
+        &self.vertices
+    }
+
+    /// The mean of the vertices (inside the solid).
+    pub fn center(&self) -> Vec3 {
+        self.center
     }
 
     /// The faces, each wound counter-clockwise seen from outside.
@@ -139,6 +162,10 @@ impl ConvexPolyhedron {
     }
 }
 
+/// Polyhedra with at least this many faces are queried by GJK first
+/// (a triangulated hull of 12 points has about 20).
+pub const GJK_MIN_FACES: usize = 16;
+
 /// Exact nearest pair between `seg` and the solid `poly`.
 pub fn segment_polyhedron(seg: &LineSegment, poly: &ConvexPolyhedron) -> Closest {
     segment_polyhedron_within(seg, poly, f64::INFINITY)
@@ -151,6 +178,26 @@ pub fn segment_polyhedron(seg: &LineSegment, poly: &ConvexPolyhedron) -> Closest
 /// end points over front faces and the segment against each edge that
 /// borders a front face — each shared edge once.
 pub fn segment_polyhedron_within(seg: &LineSegment, poly: &ConvexPolyhedron, cutoff: f64) -> Closest {
+    // Inside (distance 0): the clip says so at once, and GJK could not.
+    if let Some(t) = poly.clip(seg) {
+        let x = seg.at(t);
+        return Closest { distance: 0.0, s: t, on_segment: x, on_obstacle: x };
+    }
+    // Apart, many faces: GJK, when it can certify its answer (super::gjk).
+    // Few faces: the face/edge method is cheaper, and with a cut-off it
+    // stops sooner (Ranger's 10-face prism: 3.2 µs for the busiest
+    // detection with it, 5.1 µs with GJK).
+    if poly.faces.len() >= GJK_MIN_FACES
+        && let Some(c) = super::gjk::segment_hull(seg, &poly.vertices, &poly.center, cutoff)
+    {
+        return if c.distance >= cutoff { Closest::far() } else { c };
+    }
+    exact_within(seg, poly, cutoff)
+}
+
+/// The face/edge method (the module's doc), exact in every case: what GJK
+/// falls back to, and its oracle in the tests.
+pub fn exact_within(seg: &LineSegment, poly: &ConvexPolyhedron, cutoff: f64) -> Closest {
     if let Some(t) = poly.clip(seg) {
         let x = seg.at(t);
         return Closest { distance: 0.0, s: t, on_segment: x, on_obstacle: x };
