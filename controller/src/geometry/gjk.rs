@@ -65,7 +65,7 @@ impl Simplex {
 }
 
 /// The certified nearest pair of `seg` and the convex hull of `vertices`
-/// when the two are apart, else `None`; [`Closest::far`] as soon as the
+/// when the two are apart, else `None`; an infinitely far answer as soon as the
 /// lower bound v·w / |v| reaches `cutoff` (nothing nearer than that).
 /// `center`, a point inside the hull, aims the first step (from it toward
 /// the segment's middle).
