@@ -1095,6 +1095,43 @@ impl Cycle {
         Ok(&self.command)
     }
 
+    /// A throwaway pass over the cycle's hot path, to be run shortly before
+    /// the next status is due so that it finds code and data in cache
+    /// (after a 2.5 ms idle gap the first pass runs several times slower
+    /// than the next: docs/performance.md). Nothing it computes is kept or
+    /// sent: forward kinematics and detection at the joints the database
+    /// already holds (the same results again), an avoidance step on a copy
+    /// of the controller, configuration control into a scratch result, and
+    /// the guard's trial step (its state put back).
+    pub fn prewarm(&mut self) {
+        let arm = self.config.arm;
+        let q = self.db.arms[arm].pose.q;
+        if self.db.set_joints(arm, &q).is_err() {
+            return;
+        }
+        self.detector.detect(&self.db, arm, &[]);
+        let Some(reference) = self.reference else { return };
+        let zones = self.detector.report().zones;
+        let a = &self.db.arms[arm];
+        let mut avoidance = self.avoidance;
+        let Some(cmd) = avoidance.step(self.period, &zones, &ArmPoints::from(&a.pose), &reference) else {
+            return;
+        };
+        let params = Params {
+            reference: a.base.rotation * a.model.arm_angle_reference,
+            ..Params::servo(&a.model, self.period, self.config.iterations)
+        };
+        let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
+        let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
+        std::hint::black_box(self.guard.trial_step(
+            &self.db,
+            &self.q_cmd,
+            &out.q,
+            Some(nearest),
+            self.period,
+        ));
+    }
+
     /// A HOLD at the measured pose `q` (it makes the unit's setpoint where
     /// it stands).
     fn hold(&mut self, q: JointVector) -> &JointCommand {

@@ -186,6 +186,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         allow: AllowList::local(),
         unit: "standoff".into(),
         progress: None,
+        prewarm: true,
     }
 }
 
@@ -359,11 +360,13 @@ fn a_steady_link_logs_its_start_and_nothing_per_cycle() {
     let (mut cycle, mut socket, clock) = setup(CycleConfig::default());
     let (s, lines) = logged("info", || run(&config(2.0, 10), &mut cycle, &mut socket, &clock));
     assert!(s.cycles > 790, "{s:?}");
-    // The first status and the re-sync to it: two lines in 800 cycles (the
-    // unit holds Ready: nothing moves the reference).
-    assert_eq!(lines.len(), 2, "{lines:#?}");
+    // The first status, the re-sync to it, the unit taking our commands a
+    // moment later (not held back by the throttle): three lines in 800
+    // cycles.
+    assert_eq!(lines.len(), 3, "{lines:#?}");
     assert!(lines[0].contains("INFO") && lines[0].contains("first status: the unit is Ready"), "{lines:#?}");
     assert!(lines[1].contains("re-synced at status 0"), "{lines:#?}");
+    assert!(lines[2].contains("the unit went Ready → Servoing"), "{lines:#?}");
 }
 
 #[test]
@@ -405,4 +408,54 @@ fn a_flood_of_bad_statuses_is_said_once_a_second_with_its_count() {
     // At warn, the start-up's info lines are gone and the refusals stay.
     let (_, lines) = flood("warn");
     assert_eq!(lines.len(), 3, "{lines:#?}");
+}
+
+#[test]
+fn the_prewarm_pass_runs_once_per_status_and_changes_no_command() {
+    let run_with = |prewarm: bool| {
+        let (mut cycle, mut socket, clock) = setup(CycleConfig::default());
+        // Teleop down at 25 cm/s from 0.2 to 4.2 s, into the stand-off of
+        // what lies below the tool, then back up for 1 s (avoidance
+        // unwinding: its state matters): avoidance, configuration control
+        // and the guard all work.
+        for k in 0..=500u32 {
+            let tc = TeleopCommand {
+                sequence: i64::from(k),
+                enable: true,
+                mode: TeleopCommand::MODE_RATE,
+                tool: [0.0, 0.0, if k < 400 { -0.25 } else { 0.15 }, 0.0, 0.0, 0.0],
+                arm_angle: 0.05,
+                ..Default::default()
+            };
+            socket.link_mut().operator(
+                Duration::from_millis(200 + 10 * u64::from(k)),
+                "TELEOP",
+                &tc.to_bytes(),
+            );
+        }
+        let cfg = ServoConfig { prewarm, ..config(5.5, 10) };
+        let s = run(&cfg, &mut cycle, &mut socket, &clock);
+        let cmds: Vec<Vec<u8>> = socket.link().on("COMMAND").iter().map(|m| m.data.clone()).collect();
+        let perturbed = socket
+            .link()
+            .on("R_AVOIDANCE")
+            .iter()
+            .filter(|m| {
+                let r: AvoidanceReport = decode(&m.data).unwrap();
+                r.commanded.iter().zip(&r.reference).any(|(c, x)| (c - x).abs() > 1e-4)
+            })
+            .count();
+        (s, cmds, perturbed)
+    };
+    let (on, with, perturbed) = run_with(true);
+    let (off, without, _) = run_with(false);
+    // One pass per status answered (the first status has no period yet).
+    assert!(on.prewarms + 1 >= on.cycles && on.prewarms <= on.cycles, "{on:?}");
+    assert_eq!(off.prewarms, 0);
+    // Avoidance did perturb the command (every 10th cycle reported): the
+    // comparison is not of idle cycles.
+    assert!(perturbed > 20, "{perturbed} perturbed reports; least clearance {:?}", on.min_clearance_m);
+    // The commands, byte for byte: the pass leaves nothing behind.
+    assert_eq!(with.len(), without.len());
+    assert!(with == without, "the pre-warm pass changed a command");
 }

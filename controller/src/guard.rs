@@ -374,6 +374,23 @@ impl Guard {
         }
     }
 
+    /// [`Guard::step`] as a trial: the same work, then the guard's state
+    /// (its cache of the last accepted step, its outcome) put back as it
+    /// was, so the next real step does what it would have done.
+    pub fn trial_step(
+        &mut self,
+        db: &Database,
+        q_from: &JointVector,
+        q_to: &JointVector,
+        nearest: Option<f64>,
+        dt: f64,
+    ) -> JointVector {
+        let (last, outcome) = (self.last, self.outcome);
+        let q = self.step(db, q_from, q_to, nearest, dt);
+        (self.last, self.outcome) = (last, outcome);
+        q
+    }
+
     /// The fast path: far enough from everything that no step of this size
     /// matters (the swept bounds from the measured pose to the last
     /// command, and from that to the new one, cover every point). The

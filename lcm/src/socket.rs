@@ -84,12 +84,18 @@ impl Link for Udp {
         }
     }
 
+    /// `ppoll` with the timeout to the microsecond (`poll`'s milliseconds
+    /// would wake a 400 Hz loop's pre-warm up to 1 ms late).
     fn wait(&mut self, timeout: Duration) {
         use std::os::fd::AsRawFd;
-        let ms = i32::try_from(timeout.as_millis().max(1)).unwrap_or(i32::MAX);
+        let ts = libc::timespec {
+            tv_sec: libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX),
+            tv_nsec: libc::c_long::from(timeout.subsec_nanos()),
+        };
         let mut fds = libc::pollfd { fd: self.rx.as_raw_fd(), events: libc::POLLIN, revents: 0 };
-        // SAFETY: one valid pollfd, owned by this frame, for the duration of the call.
-        let _ = unsafe { libc::poll(&mut fds, 1, ms) };
+        // SAFETY: one valid pollfd and one timespec, owned by this frame for
+        // the duration of the call; no signal mask (null).
+        let _ = unsafe { libc::ppoll(&mut fds, 1, &ts, std::ptr::null()) };
     }
 
     fn send(&mut self, datagram: &[u8]) -> std::io::Result<()> {

@@ -294,6 +294,8 @@ mod serve_loop {
             unit: "standoff".into(),
             // With the progress counters on: their stores allocate nothing either.
             progress: Some(std::sync::Arc::new(bridge::servo::Progress::new())),
+            // The pre-warm pass runs in the window too: it allocates nothing.
+            prewarm: true,
         };
         // With the log on at its default level, as the binaries run: the
         // loop says its first status and re-sync before the window and

@@ -45,6 +45,9 @@ pub struct DemoArgs {
     /// nearly touches the sides).
     #[arg(long)]
     pub no_guard: bool,
+    /// No throwaway pass of the cycle before each status (see `bridge run --help`).
+    #[arg(long)]
+    pub no_prewarm: bool,
     /// Diamond half-diagonal (m); the window's half-width is 0.30 m.
     #[arg(long, default_value_t = 0.2)]
     pub size: f64,
@@ -163,6 +166,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         stats_json: None,
         realtime: false,
         quiet: true,
+        no_prewarm: args.no_prewarm,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
     }

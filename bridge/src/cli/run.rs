@@ -108,6 +108,11 @@ pub struct RunArgs {
     /// No status line every second on stderr (cycles, missed, least clearance, guard, time left).
     #[arg(long, short)]
     pub quiet: bool,
+    /// No throwaway pass of the cycle before each status is due. With it
+    /// (the default) the status finds caches warm: about one cycle's compute
+    /// more CPU per period, a shorter compute after it (docs/performance.md).
+    #[arg(long)]
+    pub no_prewarm: bool,
     /// The hard clearance guard's settings.
     #[command(flatten)]
     pub safety: SafetyArgs,
@@ -418,6 +423,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         },
         record: args.record.clone(),
         progress: None,
+        prewarm: !args.no_prewarm,
     })
 }
 

@@ -221,15 +221,20 @@ impl Events {
 
     /// The unit's state changed (`None`: its first status).
     pub(super) fn unit_state(&mut self, t: f64, from: Option<UnitState>, to: UnitState) {
+        // The first status is said apart from the throttle, so that the
+        // first change (READY → SERVOING a moment later) is said too.
+        let Some(from) = from else {
+            info!("first status: the unit is {to:?}");
+            return;
+        };
         // Rare by nature (a unit changes state on a watchdog, a fault, a
         // restart), but a forged stream could flip it every status.
         if let Some(n) = self.state.hit(t) {
             match (from, to) {
-                (None, _) => info!("first status: the unit is {to:?}"),
                 (_, UnitState::Fault) => {
                     warn!("the unit reports a fault: the bridge holds the arm{}", more(n, EVERY))
                 }
-                (Some(f), _) => info!("the unit went {f:?} → {to:?}{}", more(n, EVERY)),
+                (f, _) => info!("the unit went {f:?} → {to:?}{}", more(n, EVERY)),
             }
         }
     }

@@ -74,7 +74,14 @@ pub struct ServoConfig {
     /// Counters the loop keeps current for a watcher on another thread
     /// (`bridge run`'s once-a-second status line).
     pub progress: Option<std::sync::Arc<Progress>>,
+    /// Run a throwaway pass of the cycle ([`Cycle::prewarm`]) shortly
+    /// before each status is due, so that the status finds caches warm
+    /// (`--no-prewarm` turns it off).
+    pub prewarm: bool,
 }
+
+/// How long before the next status is due the pre-warm pass runs.
+pub const PREWARM_LEAD: Duration = Duration::from_micros(300);
 
 /// What a run has done so far, kept current by the servo loop (a few
 /// relaxed atomic stores per cycle: no lock, no allocation, no formatting)
@@ -209,6 +216,8 @@ pub struct ServoStats {
     pub send_errors: u64,
     /// See `send_errors`.
     pub record_errors: u64,
+    /// Pre-warm passes run (about one per status while on).
+    pub prewarms: u64,
 }
 
 /// One object's record over a run, for the end-of-run report.

@@ -7,8 +7,8 @@ use super::inputs::{Applied, Inputs};
 use super::record::{Out, Recorder, Timeline};
 use super::reports::{parameter_state, pct, reports};
 use super::{
-    CONTESTED_HOLD, Clearances, LOCK_SILENCE, MAX_MISSED_RUN, OLD_RUN_RESTART, ObjectClearance, ServoConfig,
-    ServoStats,
+    CONTESTED_HOLD, Clearances, LOCK_SILENCE, MAX_MISSED_RUN, OLD_RUN_RESTART, ObjectClearance, PREWARM_LEAD,
+    ServoConfig, ServoStats,
 };
 use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use controller::detection::Category;
@@ -49,7 +49,7 @@ pub fn serve<L: Link, C: Clock>(
             Some((at, t)) => lp.answer(cycle, at, t),
             None => {
                 lp.warn_if_silent();
-                lp.socket.wait(IDLE_WAIT);
+                lp.idle(cycle);
             }
         }
     }
@@ -114,6 +114,8 @@ struct Loop<'a, L: Link, C: Clock> {
     send_errors_seen: u64,
     /// The unit's state in the last status answered.
     unit_state: Option<crate::protocol::UnitState>,
+    /// The pre-warm pass of this period has run.
+    warmed: bool,
 }
 
 impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
@@ -164,6 +166,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             warned: false,
             events: Events::new(),
             unit_state: None,
+            warmed: false,
         })
     }
 
@@ -185,6 +188,28 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             self.cfg.status_channel,
             SILENCE_WARNING.as_secs()
         );
+    }
+
+    /// Nothing waiting: wait for the next datagram, but first, when the
+    /// next status is due within [`PREWARM_LEAD`], run the cycle's
+    /// throwaway pass once ([`Cycle::prewarm`]), waking for it if need be.
+    fn idle(&mut self, cycle: &mut Cycle) {
+        let period = Duration::from_nanos(self.last_period_ns);
+        if let (true, false, Some(last)) = (self.cfg.prewarm, self.warmed, self.last_status_at)
+            && period < IDLE_WAIT
+        {
+            let due = last + period;
+            let now = self.clock.now();
+            if now + PREWARM_LEAD < due {
+                self.socket.wait(due - PREWARM_LEAD - now);
+                return;
+            }
+            cycle.prewarm();
+            self.warmed = true;
+            self.stats.prewarms += 1;
+            return;
+        }
+        self.socket.wait(IDLE_WAIT);
     }
 
     fn stamp_now(&self) -> i64 {
@@ -310,6 +335,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             let _ = self.hist.period.record(self.last_period_ns);
         }
         self.last_status_at = Some(at);
+        self.warmed = false;
         let s = self.inputs.status.sequence;
         if let Some(l) = self.last_answered
             && let Some(d) = s.checked_sub(l)

@@ -169,8 +169,9 @@ struct ZoneState {
     out: Vec3,
 }
 
-/// The whole-arm avoidance controller (docs/method.md §6).
-#[derive(Debug, Clone)]
+/// The whole-arm avoidance controller (docs/method.md §6). `Copy`: its
+/// state is a few numbers, so a trial step can be taken on a copy.
+#[derive(Debug, Clone, Copy)]
 pub struct Avoidance {
     params: AvoidanceParams,
     zones: [ZoneState; 3],
