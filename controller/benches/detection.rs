@@ -12,6 +12,8 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use parry3d_f64::na as pna;
 use std::hint::black_box;
 
+mod shapes;
+
 fn pairs() -> Vec<(LineSegment, LineSegment)> {
     // A fixed spread of generic pairs (deterministic LCG).
     let mut x: u64 = 12345;
@@ -117,31 +119,7 @@ fn whole_detection(c: &mut Criterion) {
 
 /// A UV sphere of radius 0.5 with about `n` triangles.
 fn uv_sphere(n: usize) -> TriangleMesh {
-    let rings = ((n as f64 / 2.0).sqrt().round() as usize).max(2);
-    let sectors = (n / (2 * rings)).max(3);
-    let mut v = Vec::new();
-    for i in 0..=rings {
-        let th = std::f64::consts::PI * i as f64 / rings as f64;
-        for j in 0..sectors {
-            let ph = std::f64::consts::TAU * j as f64 / sectors as f64;
-            v.push(Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * 0.5);
-        }
-    }
-    let mut t = Vec::new();
-    for i in 0..rings {
-        for j in 0..sectors {
-            let a = i * sectors + j;
-            let b = i * sectors + (j + 1) % sectors;
-            let c2 = (i + 1) * sectors + j;
-            let d = (i + 1) * sectors + (j + 1) % sectors;
-            if i > 0 {
-                t.push([a, c2, b]);
-            }
-            if i + 1 < rings {
-                t.push([b, c2, d]);
-            }
-        }
-    }
+    let (v, t) = shapes::uv_sphere(n, Vec3::zeros(), 0.5);
     TriangleMesh::new(&v, &t).unwrap()
 }
 

@@ -20,6 +20,8 @@ use parry3d_f64::query;
 use parry3d_f64::shape as ps;
 use std::hint::black_box;
 
+mod shapes;
+
 const N: usize = 256;
 
 fn lcg(seed: u64) -> impl FnMut() -> f64 {
@@ -202,53 +204,23 @@ fn versus(c: &mut Criterion) {
         })
     });
 
-    // Segment–triangle mesh (a 1 000-triangle sphere, BVH against parry's TriMesh).
-    let (v, t) = uv_sphere(1_000);
+    // Segment–triangle mesh (a 924-triangle UV sphere, our BVH against parry's TriMesh).
+    let (v, t) = shapes::uv_sphere(1_000, Vec3::new(0.5, 0.0, 0.0), 0.3);
     let ours_mesh = TriangleMesh::new(&v, &t).unwrap();
     let pmesh = ps::TriMesh::new(
         v.iter().map(pt).collect(),
         t.iter().map(|f| [f[0] as u32, f[1] as u32, f[2] as u32]).collect(),
     )
     .unwrap();
-    g.bench_function("segment–1000-triangle mesh / standoff", |b| {
+    g.bench_function("segment–924-triangle mesh / standoff", |b| {
         b.iter(|| {
             segs.iter().map(|s| ours_mesh.segment_distance(black_box(s), f64::INFINITY).distance).sum::<f64>()
         })
     });
-    g.bench_function("segment–1000-triangle mesh / parry query::distance", |b| {
+    g.bench_function("segment–924-triangle mesh / parry query::distance", |b| {
         b.iter(|| psegs.iter().map(|s| query::distance(&id, black_box(s), &id, &pmesh).unwrap()).sum::<f64>())
     });
     g.finish();
-}
-
-/// A UV sphere of about `n` triangles (radius 0.3 around (0.5, 0, 0)).
-fn uv_sphere(n: usize) -> (Vec<Vec3>, Vec<[usize; 3]>) {
-    let sectors = ((n as f64 / 2.0).sqrt().ceil() as usize).max(3);
-    let rings = sectors;
-    let mut v = Vec::new();
-    for i in 0..=rings {
-        let th = std::f64::consts::PI * i as f64 / rings as f64;
-        for j in 0..sectors {
-            let ph = std::f64::consts::TAU * j as f64 / sectors as f64;
-            v.push(Vec3::new(0.5 + 0.3 * th.sin() * ph.cos(), 0.3 * th.sin() * ph.sin(), 0.3 * th.cos()));
-        }
-    }
-    let mut t = Vec::new();
-    for i in 0..rings {
-        for j in 0..sectors {
-            let a = i * sectors + j;
-            let b = i * sectors + (j + 1) % sectors;
-            let c2 = (i + 1) * sectors + j;
-            let d = (i + 1) * sectors + (j + 1) % sectors;
-            if i > 0 {
-                t.push([a, c2, b]);
-            }
-            if i + 1 < rings {
-                t.push([b, c2, d]);
-            }
-        }
-    }
-    (v, t)
 }
 
 criterion_group! {

@@ -87,23 +87,8 @@ impl Events {
         from: SocketAddr,
         verdict: Option<&Result<(), E>>,
     ) {
-        match verdict {
-            None => {
-                debug!(t, %from, "parameter command undecodable");
-                if let Some(n) = self.bad_parameters.hit(t) {
-                    warn!("parameter command from {from} did not decode{}", more(n, EVERY));
-                }
-            }
-            Some(v) => {
-                debug!(t, %from, ok = v.is_ok(), "parameter command");
-                if let Some(n) = self.parameters.hit(t) {
-                    match v {
-                        Ok(()) => info!("parameters from {from} applied{}", more(n, EVERY)),
-                        Err(why) => warn!("parameters from {from} refused: {why}{}", more(n, EVERY)),
-                    }
-                }
-            }
-        }
+        let kind = Verdicts { what: "parameter", taken: "applied" };
+        kind.say(&mut self.bad_parameters, &mut self.parameters, t, from, verdict);
     }
 
     /// A trajectory command: did not decode (`None`), taken or refused.
@@ -113,23 +98,8 @@ impl Events {
         from: SocketAddr,
         verdict: Option<&Result<(), E>>,
     ) {
-        match verdict {
-            None => {
-                debug!(t, %from, "trajectory command undecodable");
-                if let Some(n) = self.bad_trajectory.hit(t) {
-                    warn!("trajectory command from {from} did not decode{}", more(n, EVERY));
-                }
-            }
-            Some(v) => {
-                debug!(t, %from, ok = v.is_ok(), "trajectory command");
-                if let Some(n) = self.trajectory.hit(t) {
-                    match v {
-                        Ok(()) => info!("trajectory from {from} taken{}", more(n, EVERY)),
-                        Err(why) => warn!("trajectory from {from} refused: {why}{}", more(n, EVERY)),
-                    }
-                }
-            }
-        }
+        let kind = Verdicts { what: "trajectory", taken: "taken" };
+        kind.say(&mut self.bad_trajectory, &mut self.trajectory, t, from, verdict);
     }
 
     /// An operator input from an address not on the allow-list.
@@ -247,6 +217,44 @@ impl Events {
                 "overrun: the cycle took {compute_us:.0} µs in a {period_us:.0} µs period{}",
                 more(n, EVERY)
             );
+        }
+    }
+}
+
+/// How an operator command's verdict is said: what it is and the word for
+/// taking it.
+struct Verdicts {
+    what: &'static str,
+    taken: &'static str,
+}
+
+impl Verdicts {
+    /// Undecodable (`None`), taken or refused, each kind through its throttle.
+    fn say<E: std::fmt::Display>(
+        &self,
+        bad: &mut Throttle,
+        decoded: &mut Throttle,
+        t: f64,
+        from: SocketAddr,
+        verdict: Option<&Result<(), E>>,
+    ) {
+        let (what, taken) = (self.what, self.taken);
+        match verdict {
+            None => {
+                debug!(t, %from, what, "command undecodable");
+                if let Some(n) = bad.hit(t) {
+                    warn!("{what} command from {from} did not decode{}", more(n, EVERY));
+                }
+            }
+            Some(v) => {
+                debug!(t, %from, what, ok = v.is_ok(), "command");
+                if let Some(n) = decoded.hit(t) {
+                    match v {
+                        Ok(()) => info!("{what} command from {from} {taken}{}", more(n, EVERY)),
+                        Err(why) => warn!("{what} command from {from} refused: {why}{}", more(n, EVERY)),
+                    }
+                }
+            }
         }
     }
 }

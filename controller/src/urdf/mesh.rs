@@ -86,9 +86,15 @@ fn finite3(x: [f64; 3]) -> Option<Vec3> {
 fn obj(bytes: &[u8]) -> Result<Vec<Vec3>, String> {
     let text = String::from_utf8_lossy(bytes);
     let mut out = Vec::new();
+    text_vertices(&text, "v", &mut out)?;
+    Ok(out)
+}
+
+/// Every line `KEYWORD x y z` of a text mesh, into `out`.
+fn text_vertices(text: &str, keyword: &str, out: &mut Vec<Vec3>) -> Result<(), String> {
     for (n, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();
-        if it.next() != Some("v") {
+        if it.next() != Some(keyword) {
             continue;
         }
         let mut c = [0.0; 3];
@@ -104,7 +110,7 @@ fn obj(bytes: &[u8]) -> Result<Vec<Vec3>, String> {
         }
         out.push(v);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// STL: ASCII (`vertex x y z` lines) when it reads as such, else binary
@@ -146,23 +152,7 @@ fn stl(bytes: &[u8]) -> Result<Vec<Vec3>, String> {
 
 fn stl_ascii(text: &str) -> Result<Vec<Vec3>, String> {
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let mut it = line.split_whitespace();
-        if it.next() != Some("vertex") {
-            continue;
-        }
-        let mut c = [0.0; 3];
-        for x in &mut c {
-            *x = it
-                .next()
-                .and_then(|s| s.parse::<f64>().ok())
-                .ok_or_else(|| format!("line {}: a vertex needs three numbers", n + 1))?;
-        }
-        if out.len() == MAX_VERTICES {
-            return Err(format!("more than {MAX_VERTICES} vertices"));
-        }
-        out.push(finite3(c).ok_or_else(|| format!("line {}: a vertex is not finite", n + 1))?);
-    }
+    text_vertices(text, "vertex", &mut out)?;
     Ok(out)
 }
 
