@@ -452,8 +452,12 @@ fn the_prewarm_pass_runs_once_per_status_and_changes_no_command() {
     // One pass per status answered (the first status has no period yet).
     assert!(on.prewarms + 1 >= on.cycles && on.prewarms <= on.cycles, "{on:?}");
     assert_eq!(off.prewarms, 0);
-    // Avoidance did perturb the command (every 10th cycle reported): the
-    // comparison is not of idle cycles.
+    // Avoidance computed perturbations (every 10th cycle reported), so the
+    // pass had work to do. (In this run, pushed at full speed, they do not
+    // reach the joints: the per-joint reach of the applied setpoint clamps
+    // every step, and with avoidance off the commands are the same. A pass
+    // that stepped the real avoidance twice would go unseen here; one that
+    // leaks into the commanded configuration does not.)
     assert!(perturbed > 20, "{perturbed} perturbed reports; least clearance {:?}", on.min_clearance_m);
     // The commands, byte for byte: the pass leaves nothing behind.
     assert_eq!(with.len(), without.len());
