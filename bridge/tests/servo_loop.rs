@@ -453,11 +453,12 @@ fn the_prewarm_pass_runs_once_per_status_and_changes_no_command() {
     assert!(on.prewarms + 1 >= on.cycles && on.prewarms <= on.cycles, "{on:?}");
     assert_eq!(off.prewarms, 0);
     // Avoidance computed perturbations (every 10th cycle reported), so the
-    // pass had work to do. (In this run, pushed at full speed, they do not
-    // reach the joints: the per-joint reach of the applied setpoint clamps
-    // every step, and with avoidance off the commands are the same. A pass
-    // that stepped the real avoidance twice would go unseen here; one that
-    // leaks into the commanded configuration does not.)
+    // pass had work to do. (They are of the arm angle only, and they do not
+    // reach the joints: after ≈ 3.5 s joint 2 is at its limit and
+    // configuration control no longer converges, so with avoidance off the
+    // commands are the same. A pass that stepped the real avoidance twice
+    // would go unseen here; one that leaks into the commanded configuration
+    // does not.)
     assert!(perturbed > 20, "{perturbed} perturbed reports; least clearance {:?}", on.min_clearance_m);
     // The commands, byte for byte: the pass leaves nothing behind.
     assert_eq!(with.len(), without.len());
