@@ -410,57 +410,41 @@ fn a_flood_of_bad_statuses_is_said_once_a_second_with_its_count() {
     assert_eq!(lines.len(), 3, "{lines:#?}");
 }
 
+/// A loop on iiwa-table with the arm's tool 9.7 cm from the window's
+/// frame, inside its 10 cm stand-off: avoidance works from the first cycle.
+fn near_the_window(cc: CycleConfig) -> (Cycle, LcmSocket<Scripted>, ManualClock) {
+    let mut db = Scene::load("iiwa-table").unwrap().database;
+    let q = controller::JointVector::from([0.2, 0.9, 0.0, -0.9, 0.0, 1.2, 0.0]);
+    db.set_joints(0, &q).unwrap();
+    let unit = ArmUnit::new(db.arms[0].model.clone(), q, UnitParams::default());
+    let clock = ManualClock::new();
+    let cycle = Cycle::new(db, cc).unwrap();
+    (cycle, LcmSocket::new(Scripted::new(clock.clone(), unit)), clock)
+}
+
 #[test]
 fn the_prewarm_pass_runs_once_per_status_and_changes_no_command() {
-    let run_with = |prewarm: bool| {
-        let (mut cycle, mut socket, clock) = setup(CycleConfig::default());
-        // Teleop down at 25 cm/s from 0.2 to 4.2 s, into the stand-off of
-        // what lies below the tool, then back up for 1 s (avoidance
-        // unwinding: its state matters): avoidance, configuration control
-        // and the guard all work.
-        for k in 0..=500u32 {
-            let tc = TeleopCommand {
-                sequence: i64::from(k),
-                enable: true,
-                mode: TeleopCommand::MODE_RATE,
-                tool: [0.0, 0.0, if k < 400 { -0.25 } else { 0.15 }, 0.0, 0.0, 0.0],
-                arm_angle: 0.05,
-                ..Default::default()
-            };
-            socket.link_mut().operator(
-                Duration::from_millis(200 + 10 * u64::from(k)),
-                "TELEOP",
-                &tc.to_bytes(),
-            );
-        }
-        let cfg = ServoConfig { prewarm, ..config(5.5, 10) };
+    let run_with = |prewarm: bool, avoidance: bool| {
+        let mut cc = CycleConfig::default();
+        cc.avoidance.enabled = avoidance;
+        let (mut cycle, mut socket, clock) = near_the_window(cc);
+        let cfg = ServoConfig { prewarm, ..config(2.0, 10) };
         let s = run(&cfg, &mut cycle, &mut socket, &clock);
         let cmds: Vec<Vec<u8>> = socket.link().on("COMMAND").iter().map(|m| m.data.clone()).collect();
-        let perturbed = socket
-            .link()
-            .on("R_AVOIDANCE")
-            .iter()
-            .filter(|m| {
-                let r: AvoidanceReport = decode(&m.data).unwrap();
-                r.commanded.iter().zip(&r.reference).any(|(c, x)| (c - x).abs() > 1e-4)
-            })
-            .count();
-        (s, cmds, perturbed)
+        (s, cmds)
     };
-    let (on, with, perturbed) = run_with(true);
-    let (off, without, _) = run_with(false);
+    let (on, with) = run_with(true, true);
+    let (off, without) = run_with(false, true);
     // One pass per status answered (the first status has no period yet).
     assert!(on.prewarms + 1 >= on.cycles && on.prewarms <= on.cycles, "{on:?}");
     assert_eq!(off.prewarms, 0);
-    // Avoidance computed perturbations (every 10th cycle reported), so the
-    // pass had work to do. (They are of the arm angle only, and they do not
-    // reach the joints: after ≈ 3.5 s joint 2 is at its limit and
-    // configuration control no longer converges, so with avoidance off the
-    // commands are the same. A pass that stepped the real avoidance twice
-    // would go unseen here; one that leaks into the commanded configuration
-    // does not.)
-    assert!(perturbed > 20, "{perturbed} perturbed reports; least clearance {:?}", on.min_clearance_m);
     // The commands, byte for byte: the pass leaves nothing behind.
     assert_eq!(with.len(), without.len());
     assert!(with == without, "the pre-warm pass changed a command");
+    // The comparison has teeth: avoidance moves the arm here (its commands
+    // differ from a run without it), so a pass that stepped the real
+    // controller, or leaked into the commanded configuration, would show.
+    let (_, no_avoidance) = run_with(true, false);
+    assert!(with != no_avoidance, "avoidance did nothing in this run");
+    assert!(on.min_clearance_m.is_some_and(|d| d < 0.1), "{:?}", on.min_clearance_m);
 }
