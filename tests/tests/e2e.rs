@@ -183,11 +183,12 @@ fn demo_progress(text: &str) -> Vec<[f64; 4]> {
     text.lines()
         .filter_map(|l| {
             let w: Vec<&str> = l.split_whitespace().collect();
-            if w.first() != Some(&"t") || w.get(3) != Some(&"reference") || w.get(9) != Some(&"achieved") {
+            // `t 0.1 of 34 s reference y … z … cm achieved y … z … cm …`
+            if w.first() != Some(&"t") || w.get(5) != Some(&"reference") || w.get(11) != Some(&"achieved") {
                 return None;
             }
             let f = |i: usize| w.get(i).and_then(|x| x.parse::<f64>().ok());
-            Some([f(5)?, f(7)?, f(11)?, f(13)?])
+            Some([f(7)?, f(9)?, f(13)?, f(15)?])
         })
         .collect()
 }

@@ -106,7 +106,7 @@ fn wait_for_report(lcm: &mut LcmSocket, stop: &AtomicBool) {
 /// each datagram: a thread woken by every status and command the servo
 /// thread sends preempts it inside its send (that cost the loop ≈ 30 µs of
 /// response time at p50).
-fn progress(lcm: &mut LcmSocket, stop: &AtomicBool) {
+fn progress(lcm: &mut LcmSocket, stop: &AtomicBool, total: f64) {
     let started = Instant::now();
     let mut report = AvoidanceReport::default();
     let mut last_print = Instant::now() - Duration::from_secs(1);
@@ -118,7 +118,7 @@ fn progress(lcm: &mut LcmSocket, stop: &AtomicBool) {
         }
         if fresh && last_print.elapsed() >= Duration::from_millis(500) {
             last_print = Instant::now();
-            print_progress(started.elapsed().as_secs_f64(), &report);
+            print_progress(started.elapsed().as_secs_f64(), total, &report);
         }
     }
 }
@@ -232,7 +232,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         "hand-controller",
         &["--profile", "diamond", "--size", &size, "--speed", &speed, "--lcm-url", &url_text],
     )?;
-    progress(&mut lcm, &stop);
+    progress(&mut lcm, &stop, duration);
     let (stats, clear) = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
     drop(hand);
     println!("done.");
@@ -269,14 +269,14 @@ fn summarize(
     Ok(())
 }
 
-/// One progress line: the reference and the achieved tool position, and
-/// whether avoidance is acting.
-fn print_progress(t: f64, report: &AvoidanceReport) {
+/// One progress line: the time of the run's `total`, the reference and the
+/// achieved tool position, and whether avoidance is acting.
+fn print_progress(t: f64, total: f64, report: &AvoidanceReport) {
     let r = &report.reference;
     let c = &report.achieved;
     let worst = report.intrusion.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x));
     println!(
-        "  t {t:5.1} s  reference y {:6.1} z {:6.1} cm  achieved y {:6.1} z {:6.1} cm  {}",
+        "  t {t:5.1} of {total:.0} s  reference y {:6.1} z {:6.1} cm  achieved y {:6.1} z {:6.1} cm  {}",
         r[1] * 100.0,
         r[2] * 100.0,
         c[1] * 100.0,
