@@ -102,6 +102,61 @@ fn versus(c: &mut Criterion) {
         })
     });
 
+    // Batched: the arm's 3 segments against 64 obstacle segments (192
+    // pairs), structure-of-arrays, against the scalar routine and parry's
+    // like-for-like one on the same pairs.
+    let arm3 = &segs[..3];
+    let obstacles = &others[..64];
+    let soa = controller::geometry::segment_batch::Segments::new(obstacles);
+    let mut out = [0.0f64; 64];
+    g.bench_function("segment–segment ×192 batched / standoff segment_batch", |b| {
+        b.iter(|| {
+            let mut sum = 0.0;
+            for p in arm3 {
+                controller::geometry::segment_batch::distances(black_box(p), &soa, &mut out);
+                sum += out.iter().sum::<f64>();
+            }
+            sum
+        })
+    });
+    g.bench_function("segment–segment ×192 batched / standoff scalar", |b| {
+        b.iter(|| {
+            arm3.iter()
+                .map(|p| {
+                    obstacles
+                        .iter()
+                        .map(|q| segment_segment(black_box(p), black_box(q)).distance)
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+        })
+    });
+    let parry_obs: Vec<_> = obstacles.iter().map(pseg).collect();
+    let parry_arm: Vec<_> = arm3.iter().map(pseg).collect();
+    g.bench_function(
+        "segment–segment ×192 batched / parry closest_points_segment_segment_with_locations_nD",
+        |b| {
+            b.iter(|| {
+                parry_arm
+                    .iter()
+                    .map(|p| {
+                        parry_obs
+                            .iter()
+                            .map(|q| {
+                                let (l1, l2) =
+                                    query::details::closest_points_segment_segment_with_locations_nD(
+                                        (black_box(&p.a), &p.b),
+                                        (black_box(&q.a), &q.b),
+                                    );
+                                (p.point_at(&l1) - q.point_at(&l2)).norm()
+                            })
+                            .sum::<f64>()
+                    })
+                    .sum::<f64>()
+            })
+        },
+    );
+
     // Capsule–capsule: ours is segment–segment less the radii.
     let caps: Vec<_> = segs
         .iter()

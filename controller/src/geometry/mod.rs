@@ -15,6 +15,7 @@ pub mod obb;
 pub mod polygon;
 pub mod polyhedron;
 pub mod segment;
+pub mod segment_batch;
 pub mod sphere;
 
 use crate::Vec3;
