@@ -64,6 +64,14 @@ pub fn hull(n: usize, seed: u64) -> (ConvexPolyhedron, ps::ConvexPolyhedron) {
     (ours, ps::ConvexPolyhedron::from_convex_hull(&pts).unwrap())
 }
 
+/// parry's own segment–segment routine, as its `query::distance` would
+/// finish it: the distance between the two points it locates.
+fn like_for_like(p: &ps::Segment, q: &ps::Segment) -> f64 {
+    let (l1, l2) =
+        query::details::closest_points_segment_segment_with_locations_nD((&p.a, &p.b), (&q.a, &q.b));
+    (p.point_at(&l1) - q.point_at(&l2)).norm()
+}
+
 fn versus(c: &mut Criterion) {
     let segs = segments(1);
     let others = segments(2);
@@ -88,18 +96,7 @@ fn versus(c: &mut Criterion) {
         })
     });
     g.bench_function("segment–segment / parry closest_points_segment_segment_with_locations_nD", |b| {
-        b.iter(|| {
-            pp.iter()
-                .map(|(p, q)| {
-                    let (l1, l2) = query::details::closest_points_segment_segment_with_locations_nD(
-                        (black_box(&p.a), &p.b),
-                        (black_box(&q.a), &q.b),
-                    );
-                    let d = p.point_at(&l1) - q.point_at(&l2);
-                    d.norm()
-                })
-                .sum::<f64>()
-        })
+        b.iter(|| pp.iter().map(|(p, q)| like_for_like(black_box(p), black_box(q))).sum::<f64>())
     });
 
     // Batched: the arm's 3 segments against 64 obstacle segments (192
@@ -139,19 +136,7 @@ fn versus(c: &mut Criterion) {
             b.iter(|| {
                 parry_arm
                     .iter()
-                    .map(|p| {
-                        parry_obs
-                            .iter()
-                            .map(|q| {
-                                let (l1, l2) =
-                                    query::details::closest_points_segment_segment_with_locations_nD(
-                                        (black_box(&p.a), &p.b),
-                                        (black_box(&q.a), &q.b),
-                                    );
-                                (p.point_at(&l1) - q.point_at(&l2)).norm()
-                            })
-                            .sum::<f64>()
-                    })
+                    .map(|p| parry_obs.iter().map(|q| like_for_like(black_box(p), black_box(q))).sum::<f64>())
                     .sum::<f64>()
             })
         },
