@@ -381,7 +381,7 @@ mod tests {
         assert_eq!(st.sequence, m2 + 1);
         // The command's utime is then 0, never the driver's "no command" −1.
         for k in 1..80 {
-            a.read(&status(-1, &q, &q), t + 0.02 + k as f64 * STATUS_PERIOD, &mut st).unwrap();
+            a.read(&status(-1, &q, &q), t + 0.02 + k as f64 * STATUS_PERIOD, &mut st).unwrap(); // ok: unit test
         }
         assert_eq!(st.state, UnitState::Ready);
         let mut out = Vec::new();
@@ -412,7 +412,7 @@ mod tests {
         assert_eq!(st.state, UnitState::Idle);
         // Silence longer than SILENCE, then statuses: a new stream too.
         let t3 = t + 1.0;
-        a.read(&status(10_000_000, &q, &q), t3, &mut st).unwrap();
+        a.read(&status(10_000_000, &q, &q), t3, &mut st).unwrap(); // ok: unit test
         assert_eq!(a.counts.restarts, 2);
     }
 

@@ -540,7 +540,7 @@ mod tests {
         // radius 2.5 cm in the plane x = 115 cm. A ball of the tool's
         // radius r in that plane meets it at y = −30 + 2.5 + r, and is
         // d_r = 10 cm from it 10 cm further in (away from the corners).
-        let s = crate::scenario::builtin("exp6").unwrap();
+        let s = crate::scenario::builtin("exp6").unwrap(); // ok: unit test
         let (cycle, _, _) = crate::scenario::run::setup(&s.spec, None, true).unwrap();
         let scene = SceneView { db: &cycle.db, arm: cycle.config.arm };
         let r = cycle.db.arms[scene.arm].model.radii.tool * 100.0;

@@ -131,8 +131,8 @@ mod tests {
     fn a_crossing_plot_has_labelled_ticks_the_crossing_point_and_the_popov_line() {
         // The worked example of docs/method.md §7: a = 10, b = 25, k_p = 0,
         // k_i = 2 crosses at ω_o = 5 with Re W = −0.2, so −1/k_max = −0.2.
-        let l = Loop::new(10.0, 25.0, 0.0, 2.0).unwrap();
-        let svg = draw(&l, &l.popov()).unwrap();
+        let l = Loop::new(10.0, 25.0, 0.0, 2.0).unwrap(); // ok: unit test
+        let svg = draw(&l, &l.popov()).unwrap(); // ok: unit test
         let t = texts(&svg);
         let numbers = t.iter().filter(|s| s.trim().parse::<f64>().is_ok()).count();
         assert!(numbers >= 8, "tick labels on both axes: {t:?}");
@@ -148,7 +148,7 @@ mod tests {
     fn the_popov_line_is_the_tangent_at_the_crossing_and_stays_inside_the_view() {
         // Worked example: the tangent at ω_o = 5 has slope 2.5 (so q = 0.4
         // in Re W − q·ω·Im W + 1/k > 0), and the plot lies right of it.
-        let l = Loop::new(10.0, 25.0, 0.0, 2.0).unwrap();
+        let l = Loop::new(10.0, 25.0, 0.0, 2.0).unwrap(); // ok: unit test
         let (xr, yr) = view(&samples(&l), Some(-0.2));
         let [(x0, y0), (x1, y1)] = popov_line(&l, -0.2, 5.0, &xr, &yr);
         assert!(((y1 - y0) / (x1 - x0) - 2.5).abs() < 1e-6);
@@ -164,8 +164,8 @@ mod tests {
 
     #[test]
     fn a_plot_that_never_crosses_has_no_popov_line() {
-        let l = Loop::new(10.0, 25.0, 2.0, 2.0).unwrap();
-        let svg = draw(&l, &l.popov()).unwrap();
+        let l = Loop::new(10.0, 25.0, 2.0, 2.0).unwrap(); // ok: unit test
+        let svg = draw(&l, &l.popov()).unwrap(); // ok: unit test
         assert!(texts(&svg).iter().any(|s| s.contains("never crosses")));
         assert!(!svg.contains("<circle") && !svg.contains("#C0392B"));
     }
