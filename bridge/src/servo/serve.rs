@@ -216,6 +216,13 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         self.timeline.stamp(self.clock.now())
     }
 
+    /// Now on the cycle's clock (s since the first datagram), the time
+    /// base of the cycle and of the log's throttles.
+    fn cycle_time(&self) -> f64 {
+        let ts = self.stamp_now();
+        (ts - self.first_us.unwrap_or(ts)) as f64 * 1e-6
+    }
+
     /// Take in one message if one is waiting: record it, check who sent
     /// it, hand it to the cycle. Whether there was one.
     fn receive(&mut self, cycle: &mut Cycle) -> bool {
@@ -473,7 +480,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             }
             Err(e) => {
                 self.unframed += 1;
-                let t = self.clock.now().as_secs_f64();
+                let t = self.cycle_time();
                 self.events.send_failed(t, channel, &e);
             }
         }
