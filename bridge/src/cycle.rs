@@ -1068,10 +1068,7 @@ impl Cycle {
         let Some(cmd) = cmd else {
             return Ok(self.hold(q));
         };
-        let params = Params {
-            reference: a.base.rotation * a.model.arm_angle_reference,
-            ..Params::servo(&a.model, dt, self.config.iterations)
-        };
+        let params = self.solve_params(dt);
         let mut out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
         // Within reach of the setpoint the unit last applied, so that a
         // command lost on the way never makes this one a jump.
@@ -1086,7 +1083,7 @@ impl Cycle {
         }
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
-        let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
+        let nearest = self.nearest_distance(&zones);
         self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, Some(nearest), dt);
         self.outcome.guard = self.guard.outcome;
         self.command.hold = false;
@@ -1117,12 +1114,9 @@ impl Cycle {
         let Some(cmd) = avoidance.step(self.period, &zones, &ArmPoints::from(&a.pose), &reference) else {
             return;
         };
-        let params = Params {
-            reference: a.base.rotation * a.model.arm_angle_reference,
-            ..Params::servo(&a.model, self.period, self.config.iterations)
-        };
+        let params = self.solve_params(self.period);
         let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
-        let nearest = zones.nearest().map_or(self.db.threshold, |p| p.distance);
+        let nearest = self.nearest_distance(&zones);
         std::hint::black_box(self.guard.trial_step(
             &self.db,
             &self.q_cmd,
@@ -1130,6 +1124,22 @@ impl Cycle {
             Some(nearest),
             self.period,
         ));
+    }
+
+    /// Configuration control's parameters for a step of `dt` (the arm
+    /// angle's reference vector turned into the world by the arm's base).
+    fn solve_params(&self, dt: f64) -> Params {
+        let a = &self.db.arms[self.config.arm];
+        Params {
+            reference: a.base.rotation * a.model.arm_angle_reference,
+            ..Params::servo(&a.model, dt, self.config.iterations)
+        }
+    }
+
+    /// The least distance detection found (the threshold when nothing was
+    /// within it): the guard's fast-path bound.
+    fn nearest_distance(&self, zones: &controller::detection::Zones) -> f64 {
+        zones.nearest().map_or(self.db.threshold, |p| p.distance)
     }
 
     /// A HOLD at the measured pose `q` (it makes the unit's setpoint where
