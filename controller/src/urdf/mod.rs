@@ -107,14 +107,7 @@ pub fn from_file(path: &Path) -> Result<ArmModel, ModelError> {
     let text =
         std::fs::read_to_string(path).map_err(|source| ModelError::Io { file: file.clone(), source })?;
     let side = beside_path(path);
-    let beside = match std::fs::read_to_string(&side) {
-        Ok(t) => toml::from_str::<Beside>(&t).map_err(|e| ModelError::Parse {
-            file: side.display().to_string(),
-            message: e.to_string().trim_end().to_owned(),
-        })?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Beside::default(),
-        Err(source) => return Err(ModelError::Io { file: side.display().to_string(), source }),
-    };
+    let beside = read_beside(&side)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     from_str_with(&text, &file, dir, &beside, &side.display().to_string())
 }
@@ -131,16 +124,25 @@ pub fn chain_links(path: &Path) -> Result<Vec<(String, Isometry3<f64>)>, ModelEr
         .map_err(|e| ModelError::Parse { file: file.clone(), message: e.to_string() })?;
     let invalid = |reason: String| ModelError::Invalid { file: file.clone(), field: "chain".into(), reason };
     let tree = Tree::new(robot).map_err(invalid)?;
-    let beside = match std::fs::read_to_string(beside_path(path)) {
-        Ok(t) => toml::from_str::<Beside>(&t).unwrap_or_default(),
-        Err(_) => Beside::default(),
-    };
+    let beside = read_beside(&beside_path(path))?;
     let chain = tree.chain(beside.tip.as_deref()).map_err(invalid)?;
     let frames = tree.link_frames(&chain, &JointVector::zeros());
     let mut names: Vec<String> =
         chain.movable.iter().map(|&j| tree.robot.joints[j].child.link.clone()).collect();
     names.push(chain.tip.clone());
     Ok(names.into_iter().map(|n| (n.clone(), frames[&n])).collect())
+}
+
+/// What is given beside a URDF (`side`): nothing when there is no such
+/// file, an error naming it when it does not read or parse.
+fn read_beside(side: &Path) -> Result<Beside, ModelError> {
+    let file = || side.display().to_string();
+    match std::fs::read_to_string(side) {
+        Ok(t) => toml::from_str::<Beside>(&t)
+            .map_err(|e| ModelError::Parse { file: file(), message: e.to_string().trim_end().to_owned() }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Beside::default()),
+        Err(source) => Err(ModelError::Io { file: file(), source }),
+    }
 }
 
 /// The arm of URDF text; meshes are looked for from `dir`.
