@@ -242,6 +242,89 @@ impl Default for Sim1 {
     }
 }
 
+/// What one iteration of a simulation shows the controller: the zones,
+/// the arm's points, the reference task target, and the intrusion
+/// d_r − d_m for the trace.
+struct View {
+    zones: Zones,
+    points: ArmPoints,
+    reference: TaskTarget,
+    intrusion: f64,
+}
+
+/// The simulations' shared loop: one coordinate x (a position, an arm
+/// angle or a pitch) through the inner loop's plant, toward its
+/// out-and-back reference, with avoidance on or off.
+struct Sweep<'a> {
+    params: &'a AvoidanceParams,
+    rate_hz: f64,
+    a: f64,
+    b: f64,
+    reference: &'a OutAndBack,
+}
+
+impl Sweep<'_> {
+    /// Until 2 s after the reference is back: `view(x, x_ref)` says what
+    /// the detector would at x, `read(cmd)` takes the commanded coordinate
+    /// from the perturbed task target. One trace row per iteration, with
+    /// the zone's spring and damper parts.
+    fn go(
+        &self,
+        avoidance: bool,
+        zone: Zone,
+        view: impl Fn(f64, f64) -> View,
+        read: impl Fn(&TaskTarget) -> f64,
+    ) -> Result<Trace, AvoidanceError> {
+        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..*self.params })?;
+        let zi = Zone::ALL.iter().position(|z| *z == zone).unwrap_or(0);
+        let mut clock = Clock::new(self.rate_hz);
+        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
+        let mut trace = Trace::default();
+        let end = self.reference.end() + 2.0;
+        while clock.now() <= end {
+            let t = clock.now();
+            let x = plant.x;
+            let xr = self.reference.sample(t);
+            let v = view(x, xr);
+            let cmd = av.step(clock.dt, &v.zones, &v.points, &v.reference).map_or(xr, |c| read(&c));
+            let st = av.status().zones[zi];
+            trace.push(t, xr, cmd, x, v.intrusion, st.spring, st.damper);
+            plant.step(cmd, clock.dt);
+            clock.tick();
+        }
+        Ok(trace)
+    }
+}
+
+/// A link's contact with a bar as the detector reports it: Q on the link,
+/// P on the bar's surface toward Q.
+#[allow(clippy::too_many_arguments)]
+fn bar_contact(
+    bar: Vec3,
+    bar_radius: f64,
+    q: Vec3,
+    distance: f64,
+    segment: Segment,
+    zone: Zone,
+    link_radius: f64,
+    stand_off: f64,
+) -> Proximity {
+    let away = q - bar;
+    Proximity {
+        object: 0,
+        feature: 0,
+        category: Category::ArmVehicle,
+        segment,
+        s: 0.0,
+        distance,
+        p: bar + away * (bar_radius / away.norm()),
+        q,
+        link_radius,
+        stand_off,
+        zone,
+    }
+}
+
 impl Sim1 {
     /// The stand-off distance d_r this geometry implies.
     pub fn stand_off(&self) -> f64 {
@@ -250,42 +333,46 @@ impl Sim1 {
 
     /// Run with avoidance on or off.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
-        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
-        let mut clock = Clock::new(self.rate_hz);
-        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
-        let mut trace = Trace::default();
         let d_r = self.stand_off();
-        let end = self.reference.end() + 2.0;
-        while clock.now() <= end {
-            let t = clock.now();
-            let x = plant.x;
-            let q = Vec3::new(x, 0.0, 1.0);
-            let distance = self.wall_x - x - self.link_radius;
-            let prox = Proximity {
-                object: 0,
-                feature: 1,
-                category: Category::ArmBoundingBox,
-                segment: Segment::Tool,
-                s: 1.0,
-                distance,
-                p: Vec3::new(self.wall_x, 0.0, 1.0),
-                q,
-                link_radius: self.link_radius,
-                stand_off: d_r,
-                zone: Zone::ToolTip,
-            };
-            let zones = Zones { tool_tip: Some(prox), ..Zones::default() };
-            let xr = self.reference.sample(t);
-            let reference =
-                TaskTarget { position: Vec3::new(xr, 0.0, 1.0), rotation: Matrix3::identity(), phi: 0.0 };
-            let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(x - 0.2, 0.0, 1.0), t: q };
-            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(xr, |c| c.position.x);
-            let st = av.status().zones[0];
-            trace.push(t, xr, cmd, x, d_r - distance, st.spring, st.damper);
-            plant.step(cmd, clock.dt);
-            clock.tick();
-        }
-        Ok(trace)
+        let run = Sweep {
+            params: &self.params,
+            rate_hz: self.rate_hz,
+            a: self.a,
+            b: self.b,
+            reference: &self.reference,
+        };
+        run.go(
+            avoidance,
+            Zone::ToolTip,
+            |x, xr| {
+                let q = Vec3::new(x, 0.0, 1.0);
+                let distance = self.wall_x - x - self.link_radius;
+                let prox = Proximity {
+                    object: 0,
+                    feature: 1,
+                    category: Category::ArmBoundingBox,
+                    segment: Segment::Tool,
+                    s: 1.0,
+                    distance,
+                    p: Vec3::new(self.wall_x, 0.0, 1.0),
+                    q,
+                    link_radius: self.link_radius,
+                    stand_off: d_r,
+                    zone: Zone::ToolTip,
+                };
+                View {
+                    zones: Zones { tool_tip: Some(prox), ..Zones::default() },
+                    points: ArmPoints { s: Vec3::zeros(), w: Vec3::new(x - 0.2, 0.0, 1.0), t: q },
+                    reference: TaskTarget {
+                        position: Vec3::new(xr, 0.0, 1.0),
+                        rotation: Matrix3::identity(),
+                        phi: 0.0,
+                    },
+                    intrusion: d_r - distance,
+                }
+            },
+            |c| c.position.x,
+        )
     }
 }
 
@@ -361,43 +448,40 @@ impl Sim2 {
 
     /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
-        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
-        let mut clock = Clock::new(self.rate_hz);
-        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
-        let mut trace = Trace::default();
         let bar = self.bar();
         let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.0, 0.0, 1.0), t: Vec3::new(0.0, 0.0, 1.2) };
-        let end = self.reference.end() + 2.0;
-        while clock.now() <= end {
-            let t = clock.now();
-            let phi = plant.x;
-            let q = self.elbow(phi);
-            let qb = q - bar;
-            let n = qb.norm();
-            let distance = n - self.link_radius - self.bar_radius;
-            let prox = Proximity {
-                object: 0,
-                feature: 0,
-                category: Category::ArmVehicle,
-                segment: Segment::Forearm,
-                s: 0.0,
-                distance,
-                p: bar + qb * (self.bar_radius / n),
-                q,
-                link_radius: self.link_radius,
-                stand_off: self.stand_off,
-                zone: Zone::Elbow,
-            };
-            let zones = Zones { elbow: Some(prox), ..Zones::default() };
-            let pr = self.reference.sample(t);
-            let reference = TaskTarget { position: points.t, rotation: Matrix3::identity(), phi: pr };
-            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(pr, |c| c.phi);
-            let st = av.status().zones[2];
-            trace.push(t, pr, cmd, phi, self.stand_off - distance, st.spring, st.damper);
-            plant.step(cmd, clock.dt);
-            clock.tick();
-        }
-        Ok(trace)
+        let run = Sweep {
+            params: &self.params,
+            rate_hz: self.rate_hz,
+            a: self.a,
+            b: self.b,
+            reference: &self.reference,
+        };
+        run.go(
+            avoidance,
+            Zone::Elbow,
+            |phi, pr| {
+                let q = self.elbow(phi);
+                let distance = (q - bar).norm() - self.link_radius - self.bar_radius;
+                let prox = bar_contact(
+                    bar,
+                    self.bar_radius,
+                    q,
+                    distance,
+                    Segment::Forearm,
+                    Zone::Elbow,
+                    self.link_radius,
+                    self.stand_off,
+                );
+                View {
+                    zones: Zones { elbow: Some(prox), ..Zones::default() },
+                    points,
+                    reference: TaskTarget { position: points.t, rotation: Matrix3::identity(), phi: pr },
+                    intrusion: self.stand_off - distance,
+                }
+            },
+            |c| c.phi,
+        )
     }
 }
 
@@ -508,40 +592,37 @@ impl Sim3 {
 
     /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
-        let mut av = Avoidance::new(AvoidanceParams { enabled: avoidance, ..self.params })?;
-        let mut clock = Clock::new(self.rate_hz);
-        let mut plant = AxisPlant::new(self.a, self.b, self.reference.start);
-        let mut trace = Trace::default();
         let bar = self.bar();
-        let end = self.reference.end() + 2.0;
-        while clock.now() <= end {
-            let t = clock.now();
-            let theta = plant.x;
-            let (q, distance) = self.nearest(theta);
-            let away = q - bar;
-            let points = ArmPoints { s: Vec3::new(0.0, 0.0, 0.0), w: self.wrist(theta), t: Self::TIP };
-            let prox = Proximity {
-                object: 0,
-                feature: 0,
-                category: Category::ArmVehicle,
-                segment: Segment::Tool,
-                s: 0.0,
-                distance,
-                p: bar + away * (self.bar_radius / away.norm()),
-                q,
-                link_radius: self.link_radius,
-                stand_off: self.stand_off,
-                zone: Zone::Wrist,
-            };
-            let zones = Zones { wrist: Some(prox), ..Zones::default() };
-            let pr = self.reference.sample(t);
-            let reference = TaskTarget { position: Self::TIP, rotation: Self::rot(pr), phi: 0.0 };
-            let cmd = av.step(clock.dt, &zones, &points, &reference).map_or(pr, |c| Self::pitch(&c.rotation));
-            let st = av.status().zones[1];
-            trace.push(t, pr, cmd, theta, self.stand_off - distance, st.spring, st.damper);
-            plant.step(cmd, clock.dt);
-            clock.tick();
-        }
-        Ok(trace)
+        let run = Sweep {
+            params: &self.params,
+            rate_hz: self.rate_hz,
+            a: self.a,
+            b: self.b,
+            reference: &self.reference,
+        };
+        run.go(
+            avoidance,
+            Zone::Wrist,
+            |theta, pr| {
+                let (q, distance) = self.nearest(theta);
+                let prox = bar_contact(
+                    bar,
+                    self.bar_radius,
+                    q,
+                    distance,
+                    Segment::Tool,
+                    Zone::Wrist,
+                    self.link_radius,
+                    self.stand_off,
+                );
+                View {
+                    zones: Zones { wrist: Some(prox), ..Zones::default() },
+                    points: ArmPoints { s: Vec3::new(0.0, 0.0, 0.0), w: self.wrist(theta), t: Self::TIP },
+                    reference: TaskTarget { position: Self::TIP, rotation: Self::rot(pr), phi: 0.0 },
+                    intrusion: self.stand_off - distance,
+                }
+            },
+            |c| Self::pitch(&c.rotation),
+        )
     }
 }
