@@ -117,6 +117,97 @@ fn whole_detection(c: &mut Criterion) {
     }
 }
 
+/// A slowly moving arm: 4 000 cycles (10 s at 400 Hz) of a smooth joint
+/// path (each joint ≤ 0.25 rad/s) through the busiest stretch, detection
+/// carrying bounds from cycle to cycle against detection afresh.
+fn moving_detection(c: &mut Criterion) {
+    let mut db = Scene::load("ranger").unwrap().database;
+    let arm = db.arm_index("left").unwrap();
+    let home = db.arms[arm].pose.q;
+    let model = db.arms[arm].model.clone();
+    let poses: Vec<_> = (0..4_000)
+        .map(|n| {
+            let t = n as f64 * 0.0025;
+            let q = controller::JointVector::from_fn(|i, _| {
+                let k = i as f64;
+                (home[i] + 0.5 * (0.5 * t + k).sin()).clamp(model.q_min[i], model.q_max[i])
+            });
+            db.set_joints(arm, &q).unwrap();
+            db.arms[arm].pose
+        })
+        .collect();
+    let mut fresh = Detector::new(&db);
+    fresh.set_coherent(false);
+    let within: usize = poses
+        .iter()
+        .map(|p| {
+            db.arms[arm].pose = *p;
+            fresh.detect(&db, arm, &[]).within.len()
+        })
+        .sum();
+    let mut g = c.benchmark_group(format!(
+        "ranger left arm, moving (4 000 cycles, {:.1} objects within threshold on average)",
+        within as f64 / poses.len() as f64
+    ));
+    for (name, coherent) in [("coherent", true), ("fresh", false)] {
+        let mut det = Detector::new(&db);
+        det.set_coherent(coherent);
+        let mut i = 0;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                db.arms[arm].pose = poses[i];
+                i = (i + 1) % poses.len();
+                black_box(det.detect(black_box(&db), arm, &[]).zones.nearest().map(|p| p.distance))
+            })
+        });
+    }
+    // The pose copy alone, to subtract.
+    let mut i = 0;
+    g.bench_function("pose copy only", |b| {
+        b.iter(|| {
+            db.arms[arm].pose = poses[i];
+            i = (i + 1) % poses.len();
+            black_box(db.arms[arm].pose.t)
+        })
+    });
+    g.finish();
+}
+
+/// A segment sweeping past a 10 000-triangle sphere (radius 0.5) at
+/// 1 mm per query, within the 0.4 m cut-off throughout: the search seeded
+/// with the last nearest triangle against the unseeded one.
+fn moving_mesh(c: &mut Criterion) {
+    let m = uv_sphere(10_000);
+    let segs: Vec<_> = (0..2_000)
+        .map(|n| {
+            let a = n as f64 * 0.001;
+            let (s, co) = a.sin_cos();
+            let p = Vec3::new(0.7 * co, 0.7 * s, 0.1 * (3.0 * a).sin());
+            let along = Vec3::new(-s, co, 0.4).normalize() * 0.3;
+            LineSegment::new(p - along, p + along)
+        })
+        .collect();
+    let mut g = c.benchmark_group(format!("segment–mesh, moving ({} triangles)", m.len()));
+    for cutoff in [0.4, f64::INFINITY] {
+        let mut i = 0;
+        let mut hint = u32::MAX;
+        g.bench_function(format!("seeded, cut-off {cutoff} m"), |b| {
+            b.iter(|| {
+                i = (i + 1) % segs.len();
+                black_box(m.segment_distance_hinted(black_box(&segs[i]), cutoff, &mut hint).distance)
+            })
+        });
+        let mut i = 0;
+        g.bench_function(format!("unseeded, cut-off {cutoff} m"), |b| {
+            b.iter(|| {
+                i = (i + 1) % segs.len();
+                black_box(m.segment_distance(black_box(&segs[i]), cutoff).distance)
+            })
+        });
+    }
+    g.finish();
+}
+
 /// A UV sphere of radius 0.5 with about `n` triangles.
 fn uv_sphere(n: usize) -> TriangleMesh {
     let (v, t) = shapes::uv_sphere(n, Vec3::zeros(), 0.5);
@@ -144,5 +235,5 @@ fn mesh_scaling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, segment_pairs, whole_detection, mesh_scaling);
+criterion_group!(benches, segment_pairs, whole_detection, moving_detection, moving_mesh, mesh_scaling);
 criterion_main!(benches);

@@ -203,6 +203,10 @@ pub struct Database {
     pub face_method: FaceMethod,
     /// How a proximity is assigned to a zone.
     pub zone_rule: ZoneRule,
+    /// Bumped by every method that changes objects, features or lists, so
+    /// that a [`super::Detector`] knows its bounds from earlier cycles no
+    /// longer hold ([`Database::revision`]).
+    revision: u64,
 }
 
 /// Obstacle lists hold feature indices as `u32`; [`Database::add_object`]
@@ -245,6 +249,7 @@ impl Database {
             stand_off: nonneg("stand_off", stand_off)?,
             face_method: FaceMethod::Exact,
             zone_rule: ZoneRule::Portions,
+            revision: 0,
         };
         if db.stand_off > db.threshold {
             return Err(DatabaseError::StandOffBeyondThreshold {
@@ -288,6 +293,7 @@ impl Database {
         q: JointVector,
         stand_off: Option<f64>,
     ) -> Result<usize, DatabaseError> {
+        self.revision += 1;
         self.check_name(name)?;
         model.check_joints(&q).map_err(|source| DatabaseError::Joints { arm: name.to_owned(), source })?;
         let pose = forward(&model, &base, &q);
@@ -333,6 +339,7 @@ impl Database {
         stand_off: Option<f64>,
         shapes: Vec<FeatureShape>,
     ) -> Result<usize, DatabaseError> {
+        self.revision += 1;
         self.check_name(name)?;
         if shapes.is_empty() {
             return Err(DatabaseError::BadObject { object: name.into(), reason: "has no features".into() });
@@ -373,6 +380,7 @@ impl Database {
         bounds: HollowBox,
         stand_off: Option<f64>,
     ) -> Result<usize, DatabaseError> {
+        self.revision += 1;
         for k in 0..3 {
             if !(bounds.min[k].is_finite() && bounds.max[k].is_finite() && bounds.min[k] < bounds.max[k]) {
                 return Err(DatabaseError::BadObject {
@@ -388,6 +396,7 @@ impl Database {
     /// Build every arm's obstacle lists from reach (segments whose list was
     /// set by hand keep it).
     pub fn build_lists(&mut self) {
+        self.revision += 1;
         let n = self.arms.len();
         self.lists.resize_with(n, ObstacleLists::default);
         for arm in 0..n {
@@ -454,6 +463,7 @@ impl Database {
         segment: Segment,
         objects: &[String],
     ) -> Result<(), DatabaseError> {
+        self.revision += 1;
         let a = self.arm_index(arm)?;
         self.lists.resize_with(self.arms.len(), ObstacleLists::default);
         let mut list = Vec::new();
@@ -495,6 +505,13 @@ impl Database {
     /// The index of the object named `name`, if there is one.
     pub fn object_index(&self, name: &str) -> Option<usize> {
         self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// How many times objects, features or obstacle lists have been
+    /// changed through this database's methods. Edit those fields directly
+    /// and a detector must be told ([`super::Detector::forget`]).
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// Move an arm (forward kinematics; allocation-free). Refuses non-finite

@@ -3,7 +3,6 @@
 use super::Category;
 use super::database::{Database, FaceMethod, FeatureShape, ZoneRule, sphere_lower_bound};
 use crate::Vec3;
-use crate::geometry::mesh::TriangleMesh;
 use crate::geometry::obb::segment_box;
 use crate::geometry::polygon::{paper_endpoint_projection, segment_polygon};
 use crate::geometry::polyhedron::segment_polyhedron_within;
@@ -134,10 +133,123 @@ pub struct DetectionReport {
 
 /// Runs queries against a [`Database`], with all scratch space allocated
 /// once ([`Detector::new`]).
+///
+/// ## Temporal coherence
+/// Between two 2.5 ms cycles the arm moves millimetres, and almost every
+/// feature stays far beyond the threshold (or behind a nearer one). The
+/// detector therefore keeps, per obstacle-list entry and arm portion, a
+/// **lower bound** on their surface distance from the last time it was
+/// measured: the distance itself, or the bounding-sphere bound or the
+/// cut-off that let the query skip it. Every point of a portion moves at
+/// most as far as the farther of its two end points (a segment's points
+/// are affine in its ends), so a portion that has travelled δ since can be
+/// no nearer than `bound − δ`; the pair is measured again only when that
+/// could beat the threshold or the zone's best so far. The bound is
+/// conservative, so the report is the one a fresh query gives (tests
+/// compare the two on moving sequences). A mesh also keeps its last
+/// nearest triangle per portion, which seeds its tree search
+/// ([`crate::geometry::mesh::TriangleMesh::segment_distance_hinted`]).
+///
+/// Arm links (another arm's, or the arm's own upper arm against its tool
+/// link) move too: their bound is lowered by both sides' travel, the
+/// link's counted like a portion's. Not carried over: faces under the
+/// paper's face test (it answers for some poses only, so its answer bounds
+/// nothing). The bounds are dropped when the arm changes, when the
+/// database's [`Database::revision`] changes, or on [`Detector::forget`].
 #[derive(Debug, Clone)]
 pub struct Detector {
     per_object: Vec<Option<Proximity>>,
     report: DetectionReport,
+    coherence: Coherence,
+}
+
+/// What the detector carries from one query to the next.
+#[derive(Debug, Clone)]
+struct Coherence {
+    /// Whether bounds are used at all ([`Detector::set_coherent`]).
+    enabled: bool,
+    /// Whether `bound` and `hint` hold anything (for `arm`, `revision`).
+    valid: bool,
+    arm: usize,
+    revision: u64,
+    /// Each portion's end points at the last query.
+    ends: [Option<(Vec3, Vec3)>; 4],
+    /// How far each portion has travelled since the bounds were reset (m):
+    /// the sum of the larger end-point displacement per query.
+    travel: [f64; 4],
+    /// Every arm's three links: their end points at the last query, and
+    /// their travel since the reset, likewise.
+    link_ends: Vec<[(Vec3, Vec3); 3]>,
+    link_travel: Vec<[f64; 3]>,
+    /// Per list entry and portion: a lower bound on the surface distance,
+    /// plus the portion's `travel` (and for an arm link, the link's) when
+    /// it was taken (so that the bound now is `bound − travel`).
+    bound: Vec<[f64; 4]>,
+    /// Per list entry and portion: a mesh's last nearest triangle.
+    hint: Vec<[u32; 4]>,
+}
+
+/// Rounding allowance of a carried bound (m): a pair is skipped only when
+/// its bound beats the limit by more than this.
+const BOUND_SLACK: f64 = 1e-9;
+
+impl Coherence {
+    /// Line the bounds up with `db`'s lists for `arm`, and advance each
+    /// portion's travel to `portions`. Allocates only when the lists grew.
+    fn advance(&mut self, db: &Database, arm: usize, portions: &[Option<(usize, LineSegment, Zone)>; 4]) {
+        let n = db.lists.get(arm).map_or(0, |l| l.features.len());
+        let same = self.valid
+            && self.arm == arm
+            && self.revision == db.revision()
+            && self.bound.len() == n
+            && self.link_ends.len() == db.arms.len();
+        let mut moved = [0.0; 4];
+        let mut ok = same;
+        for (i, p) in portions.iter().enumerate() {
+            let now = p.map(|(_, s, _)| (s.a, s.b));
+            match (self.ends[i], now) {
+                (Some((a0, b0)), Some((a1, b1))) => moved[i] = (a1 - a0).norm().max((b1 - b0).norm()),
+                (None, None) => {}
+                _ => ok = false,
+            }
+            self.ends[i] = now;
+        }
+        ok &= moved.iter().all(|m| m.is_finite());
+        if ok {
+            for (t, m) in self.travel.iter_mut().zip(moved) {
+                *t += m;
+            }
+        }
+        // Every arm's links (the lists hold no more arms than these).
+        self.link_ends.resize(db.arms.len(), [(Vec3::zeros(), Vec3::zeros()); 3]);
+        self.link_travel.resize(db.arms.len(), [0.0; 3]);
+        for ((a, ends), travel) in db.arms.iter().zip(&mut self.link_ends).zip(&mut self.link_travel) {
+            for (k, seg) in Segment::ALL.iter().enumerate() {
+                let c = a.pose.capsule(*seg, &a.model);
+                let (a0, b0) = ends[k];
+                let m = (c.a - a0).norm().max((c.b - b0).norm());
+                if m.is_finite() {
+                    travel[k] += m;
+                } else {
+                    ok = false;
+                }
+                ends[k] = (c.a, c.b);
+            }
+        }
+        if ok {
+            return;
+        }
+        // Start afresh: no bound known.
+        self.valid = self.enabled;
+        self.arm = arm;
+        self.revision = db.revision();
+        self.travel = [0.0; 4];
+        self.link_travel.iter_mut().for_each(|t| *t = [0.0; 3]);
+        self.bound.clear();
+        self.bound.resize(n, [f64::NEG_INFINITY; 4]);
+        self.hint.clear();
+        self.hint.resize(n, [u32::MAX; 4]);
+    }
 }
 
 /// Room for sensor readings in the report beyond the objects.
@@ -146,6 +258,7 @@ pub const MAX_SENSORS: usize = 32;
 impl Detector {
     /// A detector with scratch space for `db`'s objects (the one allocation).
     pub fn new(db: &Database) -> Self {
+        let n = db.lists.iter().map(|l| l.features.len()).max().unwrap_or(0);
         Detector {
             per_object: vec![None; db.objects.len()],
             report: DetectionReport {
@@ -153,7 +266,35 @@ impl Detector {
                 within: Vec::with_capacity(db.objects.len() + MAX_SENSORS),
                 rejected_sensors: 0,
             },
+            coherence: Coherence {
+                enabled: true,
+                valid: false,
+                arm: usize::MAX,
+                revision: 0,
+                ends: [None; 4],
+                travel: [0.0; 4],
+                link_ends: Vec::with_capacity(db.arms.len()),
+                link_travel: Vec::with_capacity(db.arms.len()),
+                bound: Vec::with_capacity(n),
+                hint: Vec::with_capacity(n),
+            },
         }
+    }
+
+    /// Use the bounds carried from earlier queries (the default), or
+    /// measure every pair afresh each query (`false`: the reference the
+    /// tests and benchmarks compare against). Either way the report is
+    /// the same.
+    pub fn set_coherent(&mut self, on: bool) {
+        self.coherence.enabled = on;
+        self.forget();
+    }
+
+    /// Drop the bounds carried from earlier queries: call it after editing
+    /// a [`Database`]'s features, objects or lists directly rather than
+    /// through its methods.
+    pub fn forget(&mut self) {
+        self.coherence.valid = false;
     }
 
     /// The last report.
@@ -177,9 +318,35 @@ impl Detector {
         let Some(lists) = db.lists.get(arm) else { return &self.report };
         let caps = a.pose.capsules(&a.model);
         let portions = portions(&caps, db.tool_zone);
-        for &(f, mask) in &lists.features {
+        let co = &mut self.coherence;
+        co.advance(db, arm, &portions);
+        for (i, &(f, mask)) in lists.features.iter().enumerate() {
             let feat = &db.features[f as usize];
-            let mut best = nearest_per_zone(db, feat, mask, &caps, &portions);
+            // An arm link moves on its own: its travel counts too.
+            let link = match feat.shape {
+                FeatureShape::ArmLink { arm: a, segment } => {
+                    co.link_travel.get(a).map_or(f64::NAN, |t| t[segment as usize])
+                }
+                _ => 0.0,
+            };
+            let carried = match (co.valid, co.bound.get_mut(i), co.hint.get_mut(i)) {
+                (true, Some(bound), Some(hint)) => Some(Carried { bound, hint, travel: &co.travel, link }),
+                _ => None,
+            };
+            // Most entries, most cycles: every portion it is listed for is
+            // still bounded beyond the threshold.
+            if let Some(c) = &carried
+                && bounded(db, feat)
+                && portions.iter().enumerate().all(|(pi, p)| match p {
+                    Some((k, _, _)) if mask & (1 << k) != 0 => {
+                        c.bound[pi] - c.travel[pi] - c.link > db.threshold + BOUND_SLACK
+                    }
+                    _ => true,
+                })
+            {
+                continue;
+            }
+            let mut best = nearest_per_zone(db, feat, mask, &caps, &portions, carried);
             if db.zone_rule == ZoneRule::NearestPoint {
                 keep_nearest_zone(&mut best);
             }
@@ -208,17 +375,37 @@ impl Detector {
 /// (d_m, the closest pair, capsule index, the feature's extra radius).
 type Best = (f64, Closest, usize, f64);
 
+/// Whether a carried bound holds for this feature's answers: not for a
+/// face under the paper's test, which answers for some poses only.
+fn bounded(db: &Database, feat: &super::Feature) -> bool {
+    !matches!(feat.shape, FeatureShape::Face(_)) || db.face_method == FaceMethod::Exact
+}
+
+/// One list entry's bounds carried between queries ([`Coherence`]).
+struct Carried<'a> {
+    bound: &'a mut [f64; 4],
+    hint: &'a mut [u32; 4],
+    /// Each portion's travel.
+    travel: &'a [f64; 4],
+    /// The feature's own travel (an arm link's; 0 for a fixed obstacle).
+    link: f64,
+}
+
 /// Per zone, feature `feat`'s nearest approach to the zone's part of the
-/// arm (only the capsules in `mask`; docs/method.md §2).
+/// arm (only the capsules in `mask`; docs/method.md §2), skipping a portion
+/// whose carried bound shows it cannot matter, and updating the bounds.
 fn nearest_per_zone(
     db: &Database,
     feat: &super::Feature,
     mask: u8,
     caps: &[crate::kinematics::Capsule; 3],
     portions: &[Option<(usize, LineSegment, Zone)>; 4],
+    mut carried: Option<Carried<'_>>,
 ) -> [Option<Best>; 3] {
     let mut best: [Option<Best>; 3] = [None; 3];
-    for (k, seg, zone) in portions.iter().flatten() {
+    let bounded = bounded(db, feat);
+    for (pi, portion) in portions.iter().enumerate() {
+        let Some((k, seg, zone)) = portion else { continue };
         let (k, zi) = (*k, *zone as usize);
         if mask & (1 << k) == 0 {
             continue;
@@ -230,7 +417,14 @@ fn nearest_per_zone(
             ZoneRule::NearestPoint => best.iter().flatten().map(|b| b.0).reduce(f64::min),
         };
         let limit = so_far.map_or(db.threshold, |b| b.min(db.threshold));
-        let Some((c, extra)) = nearest(
+        if let Some(c) = carried.as_ref()
+            && bounded
+            && c.bound[pi] - c.travel[pi] - c.link > limit + BOUND_SLACK
+        {
+            continue;
+        }
+        let hint = carried.as_mut().map(|c| &mut c.hint[pi]);
+        let found = nearest(
             db,
             db.face_method,
             &feat.shape,
@@ -240,12 +434,21 @@ fn nearest_per_zone(
             &feat.center,
             feat.radius,
             None,
-        ) else {
-            continue;
+            hint,
+        );
+        let lower = match found {
+            Ok((c, extra)) => {
+                let d = c.distance - caps[k].radius - extra;
+                if best[zi].is_none_or(|b| d < b.0) {
+                    best[zi] = Some((d, c, k, extra));
+                }
+                d
+            }
+            Err(lower) => lower,
         };
-        let d = c.distance - caps[k].radius - extra;
-        if best[zi].is_none_or(|b| d < b.0) {
-            best[zi] = Some((d, c, k, extra));
+        if let Some(c) = carried.as_mut() {
+            let key = lower + c.travel[pi] + c.link;
+            c.bound[pi] = if bounded && key.is_finite() { key } else { f64::NEG_INFINITY };
         }
     }
     best
@@ -389,10 +592,12 @@ fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, L
 }
 
 /// The nearest pair between `seg` and a feature, with the feature's own
-/// radius (bars, other capsules); `None` when it cannot be within `threshold`
-/// (surface distance; the caller passes the feature's best so far when
-/// that is smaller), or, for the paper's face test, when the face does not
-/// apply.
+/// radius (bars, other capsules). `Err(lower)` when it cannot be within
+/// `threshold` (surface distance; the caller passes the feature's best so
+/// far when that is smaller): `lower` bounds the surface distance from
+/// below (the bounding-sphere bound, or the threshold itself when an exact
+/// search stopped at it), or is −∞ for the paper's face test when the face
+/// does not apply. `hint`: a mesh's last nearest triangle, updated.
 #[allow(clippy::too_many_arguments)]
 fn nearest(
     db: &Database,
@@ -404,36 +609,43 @@ fn nearest(
     center: &Vec3,
     bound: f64,
     own: Option<(usize, &[crate::kinematics::Capsule; 3])>,
-) -> Option<(Closest, f64)> {
+    hint: Option<&mut u32>,
+) -> Result<(Closest, f64), f64> {
     let cutoff = threshold + r;
-    let culled = |extra: f64| sphere_lower_bound(seg, center, bound) > cutoff + extra;
+    // The bounding sphere's bound on the surface distance, when it rules
+    // the feature out.
+    let culled = |extra: f64| {
+        let lower = sphere_lower_bound(seg, center, bound);
+        if lower > cutoff + extra { Err(lower - r - extra) } else { Ok(()) }
+    };
     match shape {
         FeatureShape::Edge { segment, radius } => {
-            if culled(*radius) {
-                return None;
-            }
-            Some((segment_segment(seg, segment), *radius))
+            culled(*radius)?;
+            Ok((segment_segment(seg, segment), *radius))
         }
         FeatureShape::Face(poly) => {
-            if culled(0.0) {
-                return None;
-            }
+            culled(0.0)?;
             match face_method {
-                FaceMethod::Exact => Some((segment_polygon(seg, poly), 0.0)),
-                FaceMethod::PaperEndpoint => paper_endpoint_projection(seg, poly).map(|c| (c, 0.0)),
+                FaceMethod::Exact => Ok((segment_polygon(seg, poly), 0.0)),
+                FaceMethod::PaperEndpoint => {
+                    paper_endpoint_projection(seg, poly).map(|c| (c, 0.0)).ok_or(f64::NEG_INFINITY)
+                }
             }
         }
         FeatureShape::Polyhedron(p) => {
-            if culled(0.0) {
-                return None;
-            }
+            culled(0.0)?;
             let c = segment_polyhedron_within(seg, p, cutoff);
-            c.distance.is_finite().then_some((c, 0.0))
+            if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
         }
-        FeatureShape::Sphere(s) => (!culled(0.0)).then(|| (segment_sphere(seg, s), 0.0)),
-        FeatureShape::Box(b) => (!culled(0.0)).then(|| (segment_box(seg, b), 0.0)),
-        FeatureShape::Mesh(m) => mesh(m, seg, cutoff),
-        FeatureShape::Wall { bounds, wall } => Some((bounds.wall(seg, *wall), 0.0)),
+        FeatureShape::Sphere(s) => culled(0.0).map(|()| (segment_sphere(seg, s), 0.0)),
+        FeatureShape::Box(b) => culled(0.0).map(|()| (segment_box(seg, b), 0.0)),
+        FeatureShape::Mesh(m) => {
+            culled(0.0)?;
+            let mut none = u32::MAX;
+            let c = m.segment_distance_hinted(seg, cutoff, hint.unwrap_or(&mut none));
+            if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
+        }
+        FeatureShape::Wall { bounds, wall } => Ok((bounds.wall(seg, *wall), 0.0)),
         FeatureShape::ArmLink { arm, segment } => {
             let o = &db.arms[*arm];
             // The querying arm's own links are where its query puts them.
@@ -443,7 +655,7 @@ fn nearest(
             };
             let other = LineSegment::new(cap.a, cap.b);
             let c = segment_segment(seg, &other);
-            Some((c, cap.radius))
+            Ok((c, cap.radius))
         }
     }
 }
@@ -469,17 +681,13 @@ pub fn point_distance(db: &Database, object: usize, p: &Vec3, radius: f64) -> f6
             &feat.center,
             f64::INFINITY,
             None,
+            None,
         );
-        if let Some((c, r)) = near {
+        if let Ok((c, r)) = near {
             d = d.min(c.distance - r - radius);
         }
     }
     d
-}
-
-fn mesh(m: &TriangleMesh, seg: &LineSegment, cutoff: f64) -> Option<(Closest, f64)> {
-    let c = m.segment_distance(seg, cutoff);
-    c.distance.is_finite().then_some((c, 0.0))
 }
 
 /// The clearance margins of one arm configuration, for the hard guard
@@ -540,7 +748,7 @@ pub fn margins(
             };
             // Only a margin below the best so far matters.
             let limit = *slot + floor;
-            let Some((c, extra)) = nearest(
+            let Ok((c, extra)) = nearest(
                 db,
                 FaceMethod::Exact,
                 &feat.shape,
@@ -550,6 +758,7 @@ pub fn margins(
                 &feat.center,
                 feat.radius,
                 Some((arm, caps)),
+                None,
             ) else {
                 continue;
             };

@@ -3,14 +3,17 @@
 //!
 //! The BVH is an axis-aligned box tree built once at load (median split of
 //! triangle centroids along the longest axis, leaves of ≤ 4 triangles).
-//! A query is branch and bound: a node is opened only if the distance
-//! between the segment's box and the node's box — a lower bound on the
-//! distance to anything inside — is below the best distance found so far
-//! (or the caller's cut-off), nearer child first, on a fixed-size stack.
+//! A query is branch and bound: a node is opened only if a lower bound on
+//! the distance from the segment to anything inside — the larger of the
+//! gap between the segment's box and the node's box and the segment's
+//! distance to the node's centre less its half diagonal — is below the
+//! best distance found so far (or the caller's cut-off), nearer child
+//! first, on a fixed-size stack.
 //! Cost therefore grows with the number of triangles *near* the segment,
 //! roughly logarithmically in the mesh size.
 
 use super::polygon::{ConvexPolygon, PolygonError, segment_polygon};
+use super::segment::point_segment;
 use super::{Closest, LineSegment};
 use crate::Vec3;
 
@@ -78,6 +81,20 @@ impl Aabb {
     fn distance(&self, o: &Aabb) -> f64 {
         let gap = (o.min - self.max).sup(&(self.min - o.max)).sup(&Vec3::zeros());
         gap.norm()
+    }
+
+    /// A lower bound on the distance from `seg` (whose box is `sb`) to
+    /// anything in this box: the larger of the gap between the boxes and
+    /// `|seg − c| − h` (c the box's centre, h its half diagonal: every
+    /// point of the box lies within h of c). The first is tight for a
+    /// short segment, the second for a long one passing a small box
+    /// diagonally, where the boxes overlap and the gap says nothing.
+    #[inline]
+    fn segment_bound(&self, seg: &LineSegment, sb: &Aabb) -> f64 {
+        let gap = self.distance(sb);
+        let c = (self.min + self.max) * 0.5;
+        let h = (self.max - self.min).norm() * 0.5;
+        gap.max(point_segment(seg, &c).distance - h)
     }
 }
 
@@ -185,35 +202,62 @@ impl TriangleMesh {
     /// triangles closer than `cutoff` (use ∞ for the exact nearest).
     /// Returns distance ∞ when nothing is within the cut-off.
     pub fn segment_distance(&self, seg: &LineSegment, cutoff: f64) -> Closest {
+        let mut no_hint = u32::MAX;
+        self.segment_distance_hinted(seg, cutoff, &mut no_hint)
+    }
+
+    /// [`Self::segment_distance`] seeded with a triangle: `hint` (a
+    /// triangle index, or anything out of range for none) is measured
+    /// first, so that when it is still the nearest or nearly so — as
+    /// last cycle's nearest triangle usually is, 2.5 ms later — the bound
+    /// it gives prunes almost the whole tree. On return `hint` holds the
+    /// nearest triangle's index (unchanged when nothing is within the
+    /// cut-off). The answer is the same as without a hint: the hint only
+    /// tightens the bound a node must beat, and a node is still opened
+    /// whenever its box could hold something nearer.
+    pub fn segment_distance_hinted(&self, seg: &LineSegment, cutoff: f64, hint: &mut u32) -> Closest {
         let mut sb = Aabb::empty();
         sb.grow(&seg.a);
         sb.grow(&seg.b);
         let mut best = Closest::far();
         best.distance = cutoff;
-        let mut found = false;
-        let mut stack = [0u32; STACK];
+        let mut found = None;
+        if let Some(t) = self.triangles.get(*hint as usize) {
+            let r = segment_polygon(seg, t);
+            if r.distance < best.distance {
+                best = r;
+                found = Some(*hint);
+            }
+        }
+        // Nodes to open, each with its bound (computed once, when pushed).
+        let mut stack = [(0u32, 0.0f64); STACK];
         let mut top = 1usize;
         while top > 0 {
             top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            if sb.distance(&node.bounds) >= best.distance {
+            let (ni, lower) = stack[top];
+            if lower >= best.distance {
                 continue;
             }
+            let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 let (f, c) = (node.first as usize, node.count as usize);
-                for t in &self.triangles[f..f + c] {
+                for (i, t) in self.triangles[f..f + c].iter().enumerate() {
+                    let i = index(f + i);
+                    if Some(i) == found {
+                        continue;
+                    }
                     let r = segment_polygon(seg, t);
                     if r.distance < best.distance {
                         best = r;
-                        found = true;
+                        found = Some(i);
                     }
                 }
             } else {
                 let (l, r) = (node.first, node.first + 1);
-                let dl = sb.distance(&self.nodes[l as usize].bounds);
-                let dr = sb.distance(&self.nodes[r as usize].bounds);
+                let dl = self.nodes[l as usize].bounds.segment_bound(seg, &sb);
+                let dr = self.nodes[r as usize].bounds.segment_bound(seg, &sb);
                 // Push the farther first so the nearer is opened first.
-                let (far, near) = if dl < dr { (r, l) } else { (l, r) };
+                let (far, near) = if dl < dr { ((r, dr), (l, dl)) } else { ((l, dl), (r, dr)) };
                 if top + 2 <= STACK {
                     stack[top] = far;
                     stack[top + 1] = near;
@@ -221,10 +265,13 @@ impl TriangleMesh {
                 }
             }
         }
-        if !found {
-            best = Closest::far();
+        match found {
+            Some(i) => {
+                *hint = i;
+                best
+            }
+            None => Closest::far(),
         }
-        best
     }
 
     /// The same answer by testing every triangle (for tests and benchmarks).

@@ -1,0 +1,234 @@
+//! Temporal coherence in detection: a detector that carries bounds from
+//! cycle to cycle reports exactly what a fresh query reports, on moving
+//! sequences through every shipped scene (zone hand-overs, objects
+//! entering and leaving the threshold, jumps), on a 10 000-triangle mesh
+//! against every-triangle search, and it goes wrong — as the check shows —
+//! when the database is edited behind its back.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::float_cmp)] // test code
+
+#[path = "../benches/shapes/mod.rs"]
+mod shapes;
+
+use controller::JointVector;
+use controller::detection::{
+    Category, Database, DetectionReport, Detector, FaceMethod, FeatureShape, Zone, ZoneRule,
+};
+use controller::geometry::LineSegment;
+use controller::geometry::mesh::TriangleMesh;
+use controller::geometry::sphere::Sphere;
+use controller::scene::{BUILTIN_NAMES, Scene};
+
+/// A smooth joint path through the middle of the limits: each joint a sum
+/// of two sines (amplitude up to 45 % of its range), `t` in seconds.
+fn wander(db: &Database, arm: usize, seed: f64, t: f64) -> JointVector {
+    let m = &db.arms[arm].model;
+    JointVector::from_fn(|i, _| {
+        let (lo, hi) = (m.q_min[i].max(-3.0), m.q_max[i].min(3.0));
+        let (mid, half) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+        let k = i as f64 + seed;
+        mid + half * (0.3 * (1.4 * t * (1.0 + 0.13 * k) + k).sin() + 0.15 * (3.8 * t + 2.0 * k).sin())
+    })
+}
+
+/// How two reports differ, if they do (distances to 1e-12 m, points to 1e-9 m).
+fn differ(a: &DetectionReport, b: &DetectionReport) -> Option<String> {
+    for z in Zone::ALL {
+        match (a.zones.get(z), b.zones.get(z)) {
+            (None, None) => {}
+            (Some(x), Some(y)) => {
+                let same = x.object == y.object
+                    && (x.distance - y.distance).abs() <= 1e-12
+                    && (x.p - y.p).norm() <= 1e-9
+                    && (x.q - y.q).norm() <= 1e-9;
+                if !same {
+                    return Some(format!("{}: {x:?} against {y:?}", z.name()));
+                }
+            }
+            (x, y) => return Some(format!("{}: {x:?} against {y:?}", z.name())),
+        }
+    }
+    if a.within.len() != b.within.len() {
+        return Some(format!("{} objects within against {}", a.within.len(), b.within.len()));
+    }
+    for (x, y) in a.within.iter().zip(&b.within) {
+        if x.object != y.object || (x.distance - y.distance).abs() > 1e-12 {
+            return Some(format!("within: {x:?} against {y:?}"));
+        }
+    }
+    None
+}
+
+/// What a moving sequence went through (to show the comparison had
+/// something to compare).
+#[derive(Debug, Default)]
+struct Seen {
+    cycles: usize,
+    /// Cycles where a zone's nearest feature changed (or appeared, or left).
+    handovers: usize,
+    /// Cycles with something within the threshold.
+    busy: usize,
+}
+
+/// Run `arm` of `db` (every other arm moving too) along [`wander`] at
+/// 400 Hz for `steps` cycles, with a jump every 250 cycles, comparing a
+/// coherent detector against a fresh one each cycle.
+fn run_sequence(db: &mut Database, arm: usize, steps: usize, seed: f64) -> Seen {
+    let mut warm = Detector::new(db);
+    let mut fresh = Detector::new(db);
+    fresh.set_coherent(false);
+    let mut seen = Seen::default();
+    let mut last: [Option<usize>; 3] = [None; 3];
+    for n in 0..steps {
+        // A jump: a second of path skipped in one cycle.
+        let t = n as f64 * 0.0025 + (n / 250) as f64;
+        for a in 0..db.arms.len() {
+            let q = wander(db, a, seed + a as f64 * 3.1, t);
+            db.set_joints(a, &q).unwrap();
+        }
+        let r = warm.detect(db, arm, &[]).clone();
+        let f = fresh.detect(db, arm, &[]);
+        if let Some(d) = differ(&r, f) {
+            panic!("cycle {n} (t = {t:.4} s): coherent and fresh reports differ: {d}");
+        }
+        let now = Zone::ALL.map(|z| r.zones.get(z).map(|p| p.feature));
+        seen.handovers += usize::from(now != last);
+        seen.busy += usize::from(!r.within.is_empty());
+        last = now;
+        seen.cycles += 1;
+    }
+    seen
+}
+
+#[test]
+fn on_every_shipped_scene_a_coherent_query_reports_what_a_fresh_one_does() {
+    for name in BUILTIN_NAMES {
+        for (rule, faces) in [
+            (ZoneRule::Portions, FaceMethod::Exact),
+            (ZoneRule::NearestPoint, FaceMethod::Exact),
+            (ZoneRule::Portions, FaceMethod::PaperEndpoint),
+        ] {
+            let mut db = Scene::load(name).unwrap().database;
+            db.zone_rule = rule;
+            db.face_method = faces;
+            for arm in 0..db.arms.len() {
+                let seen = run_sequence(&mut db, arm, 3_000, arm as f64);
+                eprintln!("{name} arm {arm} {rule:?} {faces:?}: {seen:?}");
+                assert!(seen.busy > 100, "{name} arm {arm}: the path hardly came near anything: {seen:?}");
+                assert!(
+                    seen.handovers > 5,
+                    "{name} arm {arm}: no zone changed its nearest feature: {seen:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_coherent_query_survives_changes_of_threshold_and_tool_zone_between_cycles() {
+    let mut db = Scene::load("ranger").unwrap().database;
+    let arm = db.arm_index("left").unwrap();
+    let mut warm = Detector::new(&db);
+    let mut fresh = Detector::new(&db);
+    fresh.set_coherent(false);
+    for n in 0..1_500 {
+        let t = n as f64 * 0.0025;
+        db.set_joints(arm, &wander(&db, arm, 0.5, t)).unwrap();
+        // The threshold and D are plain fields: change them under way.
+        db.threshold = 0.3 + 0.2 * (t * 3.0).sin();
+        db.tool_zone = 0.02 + 0.05 * (t * 2.0).cos().abs();
+        let r = warm.detect(&db, arm, &[]).clone();
+        if let Some(d) = differ(&r, fresh.detect(&db, arm, &[])) {
+            panic!("cycle {n}: {d}");
+        }
+    }
+}
+
+/// The iiwa-table scene with, 25 cm beyond the wrist along S–W, a ball
+/// of radius 15 cm as a UV sphere of `n` triangles.
+fn mesh_db(n: usize) -> (Database, usize) {
+    let mut db = Scene::load("iiwa-table").unwrap().database;
+    let a = &db.arms[0];
+    let centre = a.pose.w + (a.pose.w - a.pose.s).normalize() * 0.25;
+    let (v, t) = shapes::uv_sphere(n, centre, 0.15);
+    let mesh = TriangleMesh::new(&v, &t).unwrap();
+    let obj = db.add_object("ball", Category::ArmVehicle, None, vec![FeatureShape::Mesh(mesh)]).unwrap();
+    db.build_lists();
+    (db, obj)
+}
+
+#[test]
+fn against_a_10k_triangle_mesh_the_seeded_search_finds_every_triangles_nearest() {
+    let (mut db, obj) = mesh_db(10_000);
+    let FeatureShape::Mesh(mesh) = &db.features[db.objects[obj].features.start].shape else { panic!() };
+    let mesh = mesh.clone();
+    assert!(mesh.len() > 9_000, "{} triangles", mesh.len());
+    let mut warm = Detector::new(&db);
+    let mut fresh = Detector::new(&db);
+    fresh.set_coherent(false);
+    let q0 = db.arms[0].pose.q;
+    let mut hint = [u32::MAX; 3];
+    let (mut checked, mut near) = (0, 0);
+    for n in 0..1_200 {
+        let t = n as f64 * 0.0025;
+        let q = JointVector::from_fn(|i, _| q0[i] + 0.35 * (1.3 * t + i as f64).sin());
+        if db.set_joints(0, &q).is_err() {
+            continue;
+        }
+        let r = warm.detect(&db, 0, &[]).clone();
+        if let Some(d) = differ(&r, fresh.detect(&db, 0, &[])) {
+            panic!("cycle {n}: {d}");
+        }
+        // The mesh query alone, seeded by its own last answer, against
+        // every triangle.
+        for (k, cap) in db.arms[0].pose.capsules(&db.arms[0].model).iter().enumerate() {
+            let seg = LineSegment::new(cap.a, cap.b);
+            let seeded = mesh.segment_distance_hinted(&seg, f64::INFINITY, &mut hint[k]);
+            let brute = mesh.segment_distance_brute(&seg);
+            assert!(
+                (seeded.distance - brute.distance).abs() <= 1e-12,
+                "cycle {n} segment {k}: {seeded:?} {brute:?}"
+            );
+            assert!((seeded.on_segment - brute.on_segment).norm() <= 1e-9, "cycle {n} segment {k}");
+            checked += 1;
+        }
+        near += usize::from(r.within.iter().any(|p| p.object == obj));
+    }
+    assert!(checked > 3_000, "{checked} mesh queries");
+    assert!(near > 600, "the ball was within the threshold in only {near} cycles");
+}
+
+#[test]
+fn a_database_edited_behind_the_detectors_back_gives_stale_answers_until_it_is_told() {
+    // The planted defect the comparisons above would catch: move an
+    // obstacle by writing its feature directly (no revision bump).
+    let mut db = Scene::load("ranger").unwrap().database;
+    let arm = db.arm_index("left").unwrap();
+    db.set_joints(arm, &wander(&db, arm, 0.0, 0.0)).unwrap();
+    let pose = db.arms[arm].pose;
+    let (near, out) = (pose.e, (pose.e - pose.s).cross(&(pose.w - pose.e)).normalize());
+    let obj = db
+        .add_object(
+            "probe",
+            Category::ArmVehicle,
+            None,
+            vec![FeatureShape::Sphere(Sphere { center: near + out * (db.threshold + 0.2), radius: 0.01 })],
+        )
+        .unwrap();
+    db.build_lists();
+    let f = db.objects[obj].features.start;
+    assert!(db.lists[arm].features.iter().any(|e| e.0 as usize == f), "the probe is in the arm's list");
+    let mut warm = Detector::new(&db);
+    let mut fresh = Detector::new(&db);
+    fresh.set_coherent(false);
+    assert!(differ(warm.detect(&db, arm, &[]), fresh.detect(&db, arm, &[])).is_none());
+    assert!(!fresh.report().within.iter().any(|p| p.object == obj), "the probe starts beyond the threshold");
+    // Teleport the probe onto the elbow without telling anyone.
+    db.features[f].shape = FeatureShape::Sphere(Sphere { center: near + out * 0.15, radius: 0.01 });
+    db.features[f].center = near + out * 0.15;
+    let stale = warm.detect(&db, arm, &[]).clone();
+    let truth = fresh.detect(&db, arm, &[]).clone();
+    assert!(truth.within.iter().any(|p| p.object == obj), "the fresh query sees the probe");
+    assert!(differ(&stale, &truth).is_some(), "the carried bound hid the probe, and the check sees it");
+    warm.forget();
+    assert!(differ(warm.detect(&db, arm, &[]), &truth).is_none(), "told, it sees the probe");
+}
