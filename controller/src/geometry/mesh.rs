@@ -111,6 +111,10 @@ struct Node {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TriangleMesh {
     triangles: Vec<ConvexPolygon>,
+    /// Per triangle (same order): a bounding sphere, centre and radius,
+    /// kept contiguous so that a leaf rules out a triangle without
+    /// touching its vertices.
+    spheres: Vec<(Vec3, f64)>,
     nodes: Vec<Node>,
 }
 
@@ -136,8 +140,9 @@ impl TriangleMesh {
             }
             tris.push(ConvexPolygon::new(vs).map_err(|source| MeshError::Triangle { triangle: t, source })?);
         }
-        let mut mesh = TriangleMesh { triangles: tris, nodes: Vec::new() };
+        let mut mesh = TriangleMesh { triangles: tris, spheres: Vec::new(), nodes: Vec::new() };
         mesh.build();
+        mesh.spheres = mesh.triangles.iter().map(|t| (t.centroid(), t.radius())).collect();
         Ok(mesh)
     }
 
@@ -241,9 +246,11 @@ impl TriangleMesh {
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 let (f, c) = (node.first as usize, node.count as usize);
-                for (i, t) in self.triangles[f..f + c].iter().enumerate() {
+                for (i, (t, (sc, sr))) in
+                    self.triangles[f..f + c].iter().zip(&self.spheres[f..f + c]).enumerate()
+                {
                     let i = index(f + i);
-                    if Some(i) == found {
+                    if Some(i) == found || point_segment(seg, sc).distance - sr >= best.distance {
                         continue;
                     }
                     let r = segment_polygon(seg, t);
