@@ -141,6 +141,10 @@ pub struct CycleConfig {
     /// Whether a parameter command may turn avoidance off (the bridge's
     /// `--allow-remote-avoidance-off`; refused by default).
     pub allow_remote_avoidance_off: bool,
+    /// Detection carries bounds from cycle to cycle (the default; the same
+    /// report, less work: `controller::detection::Detector`), or queries
+    /// every pair afresh (`--fresh-detection`, for comparison).
+    pub coherent_detection: bool,
 }
 
 impl Default for CycleConfig {
@@ -161,6 +165,7 @@ impl Default for CycleConfig {
             nullify_teleop: true,
             guard: GuardParams::default(),
             allow_remote_avoidance_off: false,
+            coherent_detection: true,
         }
     }
 }
@@ -407,7 +412,8 @@ impl Cycle {
     /// A cycle on `db` (validated settings; nothing commanded before the first status).
     pub fn new(db: Database, config: CycleConfig) -> Result<Self, CycleError> {
         config.validate()?;
-        let detector = Detector::new(&db);
+        let mut detector = Detector::new(&db);
+        detector.set_coherent(config.coherent_detection);
         let avoidance = Avoidance::new(config.avoidance)?;
         let guard = Guard::new(&db, config.arm, config.avoidance.stand_off, config.guard)?;
         let q = db.arms[config.arm].pose.q;

@@ -108,6 +108,9 @@ fn whole_detection(c: &mut Criterion) {
             busiest = (n, q);
         }
     }
+    // Each query afresh (the same pose again would otherwise be answered
+    // from the bounds carried over: `moving_detection` measures that).
+    det.set_coherent(false);
     for (name, q) in [("home", home), ("busiest", busiest.1)] {
         db.set_joints(arm, &q).unwrap();
         let n = det.detect(&db, arm, &[]).within.len();

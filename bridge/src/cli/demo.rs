@@ -48,6 +48,9 @@ pub struct DemoArgs {
     /// No throwaway pass of the cycle before each status (see `bridge run --help`).
     #[arg(long)]
     pub no_prewarm: bool,
+    /// Query every obstacle pair afresh each cycle (see `bridge run --help`).
+    #[arg(long)]
+    pub fresh_detection: bool,
     /// Diamond half-diagonal (m); the window's half-width is 0.30 m.
     #[arg(long, default_value_t = 0.2)]
     pub size: f64,
@@ -167,6 +170,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         realtime: false,
         quiet: true,
         no_prewarm: args.no_prewarm,
+        fresh_detection: args.fresh_detection,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
     }

@@ -113,6 +113,11 @@ pub struct RunArgs {
     /// more CPU per period, a shorter compute after it (docs/performance.md).
     #[arg(long)]
     pub no_prewarm: bool,
+    /// Query every obstacle pair afresh each cycle instead of carrying
+    /// bounds from the last cycle (the same report either way; for timing
+    /// the difference: docs/performance.md).
+    #[arg(long)]
+    pub fresh_detection: bool,
     /// The hard clearance guard's settings.
     #[command(flatten)]
     pub safety: SafetyArgs,
@@ -317,6 +322,7 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
             max_angular_rate: args.safety.max_tool_turn_rate,
             max_arm_angle_rate: args.safety.max_arm_angle_rate,
             leash: args.safety.leash,
+            coherent_detection: !args.fresh_detection,
             ..CycleConfig::default()
         },
     )?;

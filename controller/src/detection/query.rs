@@ -319,7 +319,9 @@ impl Detector {
         let caps = a.pose.capsules(&a.model);
         let portions = portions(&caps, db.tool_zone);
         let co = &mut self.coherence;
-        co.advance(db, arm, &portions);
+        if co.enabled {
+            co.advance(db, arm, &portions);
+        }
         for (i, &(f, mask)) in lists.features.iter().enumerate() {
             let feat = &db.features[f as usize];
             // An arm link moves on its own: its travel counts too.
@@ -329,7 +331,7 @@ impl Detector {
                 }
                 _ => 0.0,
             };
-            let carried = match (co.valid, co.bound.get_mut(i), co.hint.get_mut(i)) {
+            let carried = match (co.enabled && co.valid, co.bound.get_mut(i), co.hint.get_mut(i)) {
                 (true, Some(bound), Some(hint)) => Some(Carried { bound, hint, travel: &co.travel, link }),
                 _ => None,
             };
