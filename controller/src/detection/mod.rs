@@ -40,6 +40,12 @@
 //! threshold is listed too, once, at its nearest.
 //! Features whose bounding sphere is beyond the threshold are skipped, and
 //! that cut-off is passed down to the mesh BVH.
+//!
+//! ## From cycle to cycle
+//! A [`Detector`] carries a lower bound per list entry and arm portion from
+//! one query to the next, lowered by how far the portion (and an arm link)
+//! has moved since, and measures a pair again only when it could matter;
+//! the report is the fresh query's ([`Detector`]'s docs, docs/performance.md).
 
 mod database;
 mod query;
