@@ -14,6 +14,7 @@
 
 use super::polygon::{ConvexPolygon, PolygonError, segment_polygon};
 use super::segment::point_segment;
+use super::triangle::{FlatTriangle, segment_triangle};
 use super::{Closest, LineSegment};
 use crate::Vec3;
 
@@ -115,6 +116,8 @@ pub struct TriangleMesh {
     /// kept contiguous so that a leaf rules out a triangle without
     /// touching its vertices.
     spheres: Vec<(Vec3, f64)>,
+    /// Per triangle (same order): the triangle by value, for the exact test.
+    flat: Vec<FlatTriangle>,
     nodes: Vec<Node>,
 }
 
@@ -140,9 +143,16 @@ impl TriangleMesh {
             }
             tris.push(ConvexPolygon::new(vs).map_err(|source| MeshError::Triangle { triangle: t, source })?);
         }
-        let mut mesh = TriangleMesh { triangles: tris, spheres: Vec::new(), nodes: Vec::new() };
+        let mut mesh =
+            TriangleMesh { triangles: tris, spheres: Vec::new(), flat: Vec::new(), nodes: Vec::new() };
         mesh.build();
         mesh.spheres = mesh.triangles.iter().map(|t| (t.centroid(), t.radius())).collect();
+        for (i, t) in mesh.triangles.iter().enumerate() {
+            mesh.flat.push(
+                FlatTriangle::of(t)
+                    .ok_or(MeshError::Triangle { triangle: i, source: PolygonError::TooFew(3) })?,
+            );
+        }
         Ok(mesh)
     }
 
@@ -227,8 +237,8 @@ impl TriangleMesh {
         let mut best = Closest::far();
         best.distance = cutoff;
         let mut found = None;
-        if let Some(t) = self.triangles.get(*hint as usize) {
-            let r = segment_polygon(seg, t);
+        if let Some(t) = self.flat.get(*hint as usize) {
+            let r = segment_triangle(seg, t);
             if r.distance < best.distance {
                 best = r;
                 found = Some(*hint);
@@ -246,14 +256,13 @@ impl TriangleMesh {
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 let (f, c) = (node.first as usize, node.count as usize);
-                for (i, (t, (sc, sr))) in
-                    self.triangles[f..f + c].iter().zip(&self.spheres[f..f + c]).enumerate()
+                for (i, (t, (sc, sr))) in self.flat[f..f + c].iter().zip(&self.spheres[f..f + c]).enumerate()
                 {
                     let i = index(f + i);
                     if Some(i) == found || point_segment(seg, sc).distance - sr >= best.distance {
                         continue;
                     }
-                    let r = segment_polygon(seg, t);
+                    let r = segment_triangle(seg, t);
                     if r.distance < best.distance {
                         best = r;
                         found = Some(i);

@@ -17,6 +17,7 @@ pub mod polyhedron;
 pub mod segment;
 pub mod segment_batch;
 pub mod sphere;
+pub mod triangle;
 
 use crate::Vec3;
 

@@ -138,6 +138,17 @@ impl ConvexPolygon {
         self.radius
     }
 
+    /// Each edge's outward unit normal in the face's plane (edge i runs
+    /// from vertex i to vertex i + 1).
+    pub fn edge_normals(&self) -> &[Vec3] {
+        &self.edge_normals
+    }
+
+    /// The plane's offset: n̂·x = offset on the face's plane.
+    pub fn offset(&self) -> f64 {
+        self.offset
+    }
+
     /// Signed distance of `p` from the face's plane (eq. 29–30), + outside.
     #[inline]
     pub fn plane_distance(&self, p: &Vec3) -> f64 {
