@@ -176,35 +176,45 @@ fn moving_detection(c: &mut Criterion) {
     g.finish();
 }
 
-/// A segment sweeping past a 10 000-triangle sphere (radius 0.5) at
-/// 1 mm per query, within the 0.4 m cut-off throughout: the search seeded
-/// with the last nearest triangle against the unseeded one.
+/// A 0.6 m segment sweeping past a 10 000-triangle sphere (radius 0.5),
+/// 0.2 m off its surface, within the 0.4 m cut-off throughout, at two
+/// speeds (its ends move ≈ 1 mm and ≈ 0.25 mm per query: 0.4 and 0.1 m/s
+/// at 400 Hz): the plain search, the search seeded with the last nearest
+/// triangle, and the carried near set.
 fn moving_mesh(c: &mut Criterion) {
+    use controller::geometry::mesh::NearSet;
     let m = uv_sphere(10_000);
-    let segs: Vec<_> = (0..2_000)
-        .map(|n| {
-            let a = n as f64 * 0.001;
-            let (s, co) = a.sin_cos();
-            let p = Vec3::new(0.7 * co, 0.7 * s, 0.1 * (3.0 * a).sin());
-            let along = Vec3::new(-s, co, 0.4).normalize() * 0.3;
-            LineSegment::new(p - along, p + along)
-        })
-        .collect();
     let mut g = c.benchmark_group(format!("segment–mesh, moving ({} triangles)", m.len()));
-    for cutoff in [0.4, f64::INFINITY] {
+    for (speed, step) in [("1 mm", 0.001), ("0.25 mm", 0.00025)] {
+        let segs: Vec<_> = (0..4_000)
+            .map(|n| {
+                let a = n as f64 * step;
+                let (s, co) = a.sin_cos();
+                let p = Vec3::new(0.7 * co, 0.7 * s, 0.1 * (3.0 * a).sin());
+                let along = Vec3::new(-s, co, 0.4).normalize() * 0.3;
+                LineSegment::new(p - along, p + along)
+            })
+            .collect();
+        let cutoff = 0.4;
         let mut i = 0;
-        let mut hint = u32::MAX;
-        g.bench_function(format!("seeded, cut-off {cutoff} m"), |b| {
+        g.bench_function(format!("{speed} per query, plain"), |b| {
+            b.iter(|| {
+                i = (i + 1) % segs.len();
+                black_box(m.segment_distance(black_box(&segs[i]), cutoff).distance)
+            })
+        });
+        let (mut i, mut hint) = (0, u32::MAX);
+        g.bench_function(format!("{speed} per query, seeded"), |b| {
             b.iter(|| {
                 i = (i + 1) % segs.len();
                 black_box(m.segment_distance_hinted(black_box(&segs[i]), cutoff, &mut hint).distance)
             })
         });
-        let mut i = 0;
-        g.bench_function(format!("unseeded, cut-off {cutoff} m"), |b| {
+        let (mut i, mut set) = (0, NearSet::default());
+        g.bench_function(format!("{speed} per query, near set"), |b| {
             b.iter(|| {
                 i = (i + 1) % segs.len();
-                black_box(m.segment_distance(black_box(&segs[i]), cutoff).distance)
+                black_box(m.segment_distance_near(black_box(&segs[i]), cutoff, &mut set).distance)
             })
         });
     }

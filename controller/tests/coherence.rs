@@ -10,11 +10,12 @@
 mod shapes;
 
 use controller::JointVector;
+use controller::Vec3;
 use controller::detection::{
     Category, Database, DetectionReport, Detector, FaceMethod, FeatureShape, Zone, ZoneRule,
 };
 use controller::geometry::LineSegment;
-use controller::geometry::mesh::TriangleMesh;
+use controller::geometry::mesh::{NearSet, TriangleMesh};
 use controller::geometry::sphere::Sphere;
 use controller::scene::{BUILTIN_NAMES, Scene};
 
@@ -143,13 +144,13 @@ fn a_coherent_query_survives_changes_of_threshold_and_tool_zone_between_cycles()
     }
 }
 
-/// The iiwa-table scene with, 25 cm beyond the wrist along S–W, a ball
-/// of radius 15 cm as a UV sphere of `n` triangles.
+/// The iiwa-table scene with a ball of radius 40 cm (a UV sphere of `n`
+/// triangles) whose surface is 15 cm beyond the tool tip along S–T.
 fn mesh_db(n: usize) -> (Database, usize) {
     let mut db = Scene::load("iiwa-table").unwrap().database;
     let a = &db.arms[0];
-    let centre = a.pose.w + (a.pose.w - a.pose.s).normalize() * 0.25;
-    let (v, t) = shapes::uv_sphere(n, centre, 0.15);
+    let centre = a.pose.t + (a.pose.t - a.pose.s).normalize() * 0.55;
+    let (v, t) = shapes::uv_sphere(n, centre, 0.40);
     let mesh = TriangleMesh::new(&v, &t).unwrap();
     let obj = db.add_object("ball", Category::ArmVehicle, None, vec![FeatureShape::Mesh(mesh)]).unwrap();
     db.build_lists();
@@ -157,7 +158,7 @@ fn mesh_db(n: usize) -> (Database, usize) {
 }
 
 #[test]
-fn against_a_10k_triangle_mesh_the_seeded_search_finds_every_triangles_nearest() {
+fn against_a_10k_triangle_mesh_the_carried_search_finds_every_triangles_nearest() {
     let (mut db, obj) = mesh_db(10_000);
     let FeatureShape::Mesh(mesh) = &db.features[db.objects[obj].features.start].shape else { panic!() };
     let mesh = mesh.clone();
@@ -170,7 +171,9 @@ fn against_a_10k_triangle_mesh_the_seeded_search_finds_every_triangles_nearest()
     let (mut checked, mut near) = (0, 0);
     for n in 0..1_200 {
         let t = n as f64 * 0.0025;
-        let q = JointVector::from_fn(|i, _| q0[i] + 0.35 * (1.3 * t + i as f64).sin());
+        // Up to 0.15 rad/s per joint: the tool moves ≈ 0.1–0.3 mm a cycle.
+        let q =
+            JointVector::from_fn(|i, _| q0[i] + 0.3 * (0.5 * t + i as f64).sin() - 0.3 * (i as f64).sin());
         if db.set_joints(0, &q).is_err() {
             continue;
         }
@@ -231,4 +234,50 @@ fn a_database_edited_behind_the_detectors_back_gives_stale_answers_until_it_is_t
     assert!(differ(&stale, &truth).is_some(), "the carried bound hid the probe, and the check sees it");
     warm.forget();
     assert!(differ(warm.detect(&db, arm, &[]), &truth).is_none(), "told, it sees the probe");
+}
+
+#[test]
+fn a_carried_near_set_gives_every_triangles_nearest_on_a_moving_segment() {
+    // A 9 800-triangle ball; a segment sweeping past it slowly, fast, with
+    // jumps and with pauses, queried with and without a cut-off.
+    let (v, t) = shapes::uv_sphere(10_000, Vec3::zeros(), 0.5);
+    let mesh = TriangleMesh::new(&v, &t).unwrap();
+    let mut sets = [NearSet::default(); 2];
+    let (mut reused, mut far) = (0, 0);
+    let mut a: f64 = 0.0;
+    for n in 0..4_000 {
+        // 0.1–2 mm per query, a pause every 300, a jump every 500.
+        a += match n % 500 {
+            0 => 0.3,
+            k if k % 300 < 20 => 0.0,
+            k => 0.0001 + 0.002 * ((k as f64) * 0.01).sin().abs(),
+        };
+        let (s, c) = a.sin_cos();
+        let r = 0.62 + 0.1 * (a * 2.0).sin();
+        let p = Vec3::new(r * c, r * s, 0.15 * (3.0 * a).sin());
+        let along = Vec3::new(-s, c, 0.4 * (a * 1.7).cos()).normalize() * 0.3;
+        let seg = LineSegment::new(p - along, p + along);
+        let brute = mesh.segment_distance_brute(&seg);
+        for (k, cutoff) in [f64::INFINITY, 0.15].into_iter().enumerate() {
+            let before = sets[k];
+            let got = mesh.segment_distance_near(&seg, cutoff, &mut sets[k]);
+            reused += usize::from(before == sets[k] && !before.is_empty());
+            if brute.distance < cutoff {
+                assert!(
+                    (got.distance - brute.distance).abs() <= 1e-12,
+                    "query {n} cut-off {cutoff}: {got:?} against {brute:?}"
+                );
+                assert!((got.on_segment - brute.on_segment).norm() <= 1e-9, "query {n} cut-off {cutoff}");
+            } else {
+                assert!(
+                    got.distance.is_infinite(),
+                    "query {n}: {got:?} beyond the cut-off {cutoff} (nearest {brute:?})"
+                );
+                far += 1;
+            }
+        }
+    }
+    // The set was used, and the cut-off case came up.
+    assert!(reused > 2_000, "the set was reused in only {reused} queries");
+    assert!(far > 200, "the cut-off ruled out only {far} queries");
 }

@@ -3,6 +3,7 @@
 use super::Category;
 use super::database::{Database, FaceMethod, FeatureShape, ZoneRule, sphere_lower_bound};
 use crate::Vec3;
+use crate::geometry::mesh::NearSet;
 use crate::geometry::obb::segment_box;
 use crate::geometry::polygon::{paper_endpoint_projection, segment_polygon};
 use crate::geometry::polyhedron::segment_polyhedron_within;
@@ -146,9 +147,10 @@ pub struct DetectionReport {
 /// no nearer than `bound − δ`; the pair is measured again only when that
 /// could beat the threshold or the zone's best so far. The bound is
 /// conservative, so the report is the one a fresh query gives (tests
-/// compare the two on moving sequences). A mesh also keeps its last
-/// nearest triangle per portion, which seeds its tree search
-/// ([`crate::geometry::mesh::TriangleMesh::segment_distance_hinted`]).
+/// compare the two on moving sequences). A mesh also keeps, per portion,
+/// the set of triangles that can hold the nearest point while the portion
+/// stays within a few millimetres of where the set was taken, and measures
+/// only those meanwhile ([`crate::geometry::mesh::NearSet`]).
 ///
 /// Arm links (another arm's, or the arm's own upper arm against its tool
 /// link) move too: their bound is lowered by both sides' travel, the
@@ -168,7 +170,7 @@ pub struct Detector {
 struct Coherence {
     /// Whether bounds are used at all ([`Detector::set_coherent`]).
     enabled: bool,
-    /// Whether `bound` and `hint` hold anything (for `arm`, `revision`).
+    /// Whether `bound` and `near` hold anything (for `arm`, `revision`).
     valid: bool,
     arm: usize,
     revision: u64,
@@ -185,8 +187,10 @@ struct Coherence {
     /// plus the portion's `travel` (and for an arm link, the link's) when
     /// it was taken (so that the bound now is `bound − travel`).
     bound: Vec<[f64; 4]>,
-    /// Per list entry and portion: a mesh's last nearest triangle.
-    hint: Vec<[u32; 4]>,
+    /// Per mesh among the list's entries, per portion: its near set.
+    near: Vec<[NearSet; 4]>,
+    /// Per list entry: its index in `near` (`u32::MAX`: not a mesh).
+    near_of: Vec<u32>,
 }
 
 /// Rounding allowance of a carried bound (m): a pair is skipped only when
@@ -247,8 +251,22 @@ impl Coherence {
         self.link_travel.iter_mut().for_each(|t| *t = [0.0; 3]);
         self.bound.clear();
         self.bound.resize(n, [f64::NEG_INFINITY; 4]);
-        self.hint.clear();
-        self.hint.resize(n, [u32::MAX; 4]);
+        self.near_of.clear();
+        self.near.clear();
+        if let Some(lists) = db.lists.get(arm) {
+            for &(f, _) in &lists.features {
+                let mesh =
+                    matches!(db.features.get(f as usize).map(|x| &x.shape), Some(FeatureShape::Mesh(_)));
+                self.near_of.push(if mesh {
+                    u32::try_from(self.near.len()).unwrap_or(u32::MAX)
+                } else {
+                    u32::MAX
+                });
+                if mesh {
+                    self.near.push([NearSet::default(); 4]);
+                }
+            }
+        }
     }
 }
 
@@ -259,6 +277,17 @@ impl Detector {
     /// A detector with scratch space for `db`'s objects (the one allocation).
     pub fn new(db: &Database) -> Self {
         let n = db.lists.iter().map(|l| l.features.len()).max().unwrap_or(0);
+        let meshes = db
+            .lists
+            .iter()
+            .map(|l| {
+                let mesh = |f: &&(u32, u8)| {
+                    matches!(db.features.get(f.0 as usize).map(|x| &x.shape), Some(FeatureShape::Mesh(_)))
+                };
+                l.features.iter().filter(mesh).count()
+            })
+            .max()
+            .unwrap_or(0);
         Detector {
             per_object: vec![None; db.objects.len()],
             report: DetectionReport {
@@ -276,7 +305,8 @@ impl Detector {
                 link_ends: Vec::with_capacity(db.arms.len()),
                 link_travel: Vec::with_capacity(db.arms.len()),
                 bound: Vec::with_capacity(n),
-                hint: Vec::with_capacity(n),
+                near: Vec::with_capacity(meshes),
+                near_of: Vec::with_capacity(n),
             },
         }
     }
@@ -331,8 +361,9 @@ impl Detector {
                 }
                 _ => 0.0,
             };
-            let carried = match (co.enabled && co.valid, co.bound.get_mut(i), co.hint.get_mut(i)) {
-                (true, Some(bound), Some(hint)) => Some(Carried { bound, hint, travel: &co.travel, link }),
+            let near = co.near_of.get(i).and_then(|&k| co.near.get_mut(k as usize));
+            let carried = match (co.enabled && co.valid, co.bound.get_mut(i)) {
+                (true, Some(bound)) => Some(Carried { bound, near, travel: &co.travel, link }),
                 _ => None,
             };
             // Most entries, most cycles: every portion it is listed for is
@@ -386,7 +417,8 @@ fn bounded(db: &Database, feat: &super::Feature) -> bool {
 /// One list entry's bounds carried between queries ([`Coherence`]).
 struct Carried<'a> {
     bound: &'a mut [f64; 4],
-    hint: &'a mut [u32; 4],
+    /// A mesh's near sets, one per portion.
+    near: Option<&'a mut [NearSet; 4]>,
     /// Each portion's travel.
     travel: &'a [f64; 4],
     /// The feature's own travel (an arm link's; 0 for a fixed obstacle).
@@ -425,7 +457,7 @@ fn nearest_per_zone(
         {
             continue;
         }
-        let hint = carried.as_mut().map(|c| &mut c.hint[pi]);
+        let near = carried.as_mut().and_then(|c| c.near.as_mut()).map(|n| &mut n[pi]);
         let found = nearest(
             db,
             db.face_method,
@@ -436,7 +468,7 @@ fn nearest_per_zone(
             &feat.center,
             feat.radius,
             None,
-            hint,
+            near,
         );
         let lower = match found {
             Ok((c, extra)) => {
@@ -599,7 +631,7 @@ fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, L
 /// far when that is smaller): `lower` bounds the surface distance from
 /// below (the bounding-sphere bound, or the threshold itself when an exact
 /// search stopped at it), or is −∞ for the paper's face test when the face
-/// does not apply. `hint`: a mesh's last nearest triangle, updated.
+/// does not apply. `near`: a mesh's near set for this segment, carried.
 #[allow(clippy::too_many_arguments)]
 fn nearest(
     db: &Database,
@@ -611,7 +643,7 @@ fn nearest(
     center: &Vec3,
     bound: f64,
     own: Option<(usize, &[crate::kinematics::Capsule; 3])>,
-    hint: Option<&mut u32>,
+    near: Option<&mut NearSet>,
 ) -> Result<(Closest, f64), f64> {
     let cutoff = threshold + r;
     // The bounding sphere's bound on the surface distance, when it rules
@@ -643,8 +675,10 @@ fn nearest(
         FeatureShape::Box(b) => culled(0.0).map(|()| (segment_box(seg, b), 0.0)),
         FeatureShape::Mesh(m) => {
             culled(0.0)?;
-            let mut none = u32::MAX;
-            let c = m.segment_distance_hinted(seg, cutoff, hint.unwrap_or(&mut none));
+            let c = match near {
+                Some(set) => m.segment_distance_near(seg, cutoff, set),
+                None => m.segment_distance(seg, cutoff),
+            };
             if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
         }
         FeatureShape::Wall { bounds, wall } => Ok((bounds.wall(seg, *wall), 0.0)),

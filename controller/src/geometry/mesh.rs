@@ -31,6 +31,80 @@ fn index(i: usize) -> u32 {
 /// Stack depth of a query; a median-split tree of 2^40 triangles fits.
 const STACK: usize = 64;
 
+/// How many triangles a [`NearSet`] holds.
+pub const NEAR_SET: usize = 64;
+
+/// The margins a [`NearSet`] is tried with, widest first (m).
+const NEAR_MARGINS: [f64; 3] = [0.005, 0.0025, 0.0005];
+
+/// Room for the candidates a refresh gathers before it picks a margin.
+const NEAR_GATHER: usize = 256;
+
+/// The triangles that can hold a moving segment's nearest point, carried
+/// from one query to the next ([`TriangleMesh::segment_distance_near`]).
+///
+/// Taken with the segment at `at`, nearest distance d*, it holds every
+/// triangle within d* + 2m. While the segment stays within m of `at`
+/// (each end point), every point of it has moved at most m, so a triangle
+/// outside the set is still farther than d* + 2m − m = d* + m, while the
+/// old nearest triangle is within d* + m: the nearest is in the set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NearSet {
+    at: LineSegment,
+    /// m (m); negative: no set.
+    margin: f64,
+    len: usize,
+    tris: [u32; NEAR_SET],
+}
+
+impl Default for NearSet {
+    fn default() -> Self {
+        NearSet {
+            at: LineSegment::new(Vec3::zeros(), Vec3::zeros()),
+            margin: -1.0,
+            len: 0,
+            tris: [0; NEAR_SET],
+        }
+    }
+}
+
+impl NearSet {
+    /// How many triangles it holds (0: none taken, or the last query
+    /// found nothing within its cut-off, or too many were near).
+    pub fn len(&self) -> usize {
+        if self.margin >= 0.0 { self.len } else { 0 }
+    }
+
+    /// Whether it holds nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// From the triangles a search gathered (index, distance: every one
+    /// within d* + 2·NEAR_MARGINS[0]), the set of the widest margin whose
+    /// triangles fit, the nearest first (so that a tie keeps the search's
+    /// choice); none if no margin's do.
+    fn fill(&mut self, gathered: &[(u32, f64)], nearest: u32, d: f64, seg: &LineSegment) {
+        for m in NEAR_MARGINS {
+            let within = |(_, di): &&(u32, f64)| *di <= d + 2.0 * m;
+            if gathered.iter().filter(within).count() > NEAR_SET {
+                continue;
+            }
+            self.tris[0] = nearest;
+            self.len = 1;
+            for (i, _) in gathered.iter().filter(within) {
+                if *i != nearest && self.len < NEAR_SET {
+                    self.tris[self.len] = *i;
+                    self.len += 1;
+                }
+            }
+            self.margin = m;
+            self.at = *seg;
+            return;
+        }
+    }
+}
+
 /// Why a triangle list is not a valid mesh.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MeshError {
@@ -231,26 +305,92 @@ impl TriangleMesh {
     /// tightens the bound a node must beat, and a node is still opened
     /// whenever its box could hold something nearer.
     pub fn segment_distance_hinted(&self, seg: &LineSegment, cutoff: f64, hint: &mut u32) -> Closest {
+        let (best, found) = self.search(seg, cutoff, *hint, None);
+        if let Some(i) = found {
+            *hint = i;
+        }
+        best
+    }
+
+    /// [`Self::segment_distance`] for a segment that moves a little
+    /// between queries: while it stays within the set's margin of where
+    /// `set` was taken, only the set's triangles are measured (the nearest
+    /// is among them: [`NearSet`]); else the tree is searched and the set
+    /// taken again, with the widest margin whose triangles fit. The answer
+    /// is the tree search's (the same distance; where two triangles tie,
+    /// either's pair).
+    pub fn segment_distance_near(&self, seg: &LineSegment, cutoff: f64, set: &mut NearSet) -> Closest {
+        let moved = (seg.a - set.at.a).norm().max((seg.b - set.at.b).norm());
+        if moved <= set.margin {
+            let mut best = Closest::far();
+            for &i in &set.tris[..set.len] {
+                if let Some(t) = self.flat.get(i as usize) {
+                    let r = segment_triangle(seg, t);
+                    if r.distance < best.distance {
+                        best = r;
+                    }
+                }
+            }
+            return if best.distance < cutoff { best } else { Closest::far() };
+        }
+        set.margin = -1.0;
+        let hint = if set.len > 0 { set.tris[0] } else { u32::MAX };
+        self.search(seg, cutoff, hint, Some(set)).0
+    }
+
+    /// The tree search (branch and bound, nearer child first), seeded
+    /// with triangle `hint`. With `gather`, it also opens every node and
+    /// measures every triangle that could lie within
+    /// `best + 2·NEAR_MARGINS[0]` of the segment (best: the nearest so
+    /// far), keeps those that do, and then makes the set the triangles
+    /// within `d* + 2m` for the widest margin m whose triangles fit. The
+    /// nearest comes out the same either way: the wider bound only opens
+    /// more. Returns the nearest pair (distance ∞ when nothing is within
+    /// the cut-off) and its triangle.
+    fn search(
+        &self,
+        seg: &LineSegment,
+        cutoff: f64,
+        hint: u32,
+        gather: Option<&mut NearSet>,
+    ) -> (Closest, Option<u32>) {
+        let w = if gather.is_some() { 2.0 * NEAR_MARGINS[0] } else { 0.0 };
         let mut sb = Aabb::empty();
         sb.grow(&seg.a);
         sb.grow(&seg.b);
         let mut best = Closest::far();
         best.distance = cutoff;
         let mut found = None;
-        if let Some(t) = self.flat.get(*hint as usize) {
+        let mut gathered = [(0u32, 0.0f64); NEAR_GATHER];
+        let (mut n, mut overflow) = (0usize, false);
+        let mut measure = |i: u32, t: &FlatTriangle, best: &mut Closest, found: &mut Option<u32>| {
             let r = segment_triangle(seg, t);
-            if r.distance < best.distance {
-                best = r;
-                found = Some(*hint);
+            if w > 0.0 && r.distance <= best.distance + w {
+                if n < NEAR_GATHER {
+                    gathered[n] = (i, r.distance);
+                    n += 1;
+                } else {
+                    overflow = true;
+                }
             }
+            if r.distance < best.distance {
+                *best = r;
+                *found = Some(i);
+            }
+        };
+        if let Some(t) = self.flat.get(hint as usize) {
+            measure(hint, t, &mut best, &mut found);
         }
-        // Nodes to open, each with its bound (computed once, when pushed).
+        // A bound that rules a node or triangle out: nothing in it can be
+        // nearer than the best (or, gathering, within w of it).
+        let beyond = |lower: f64, best: f64| if w > 0.0 { lower > best + w } else { lower >= best };
         let mut stack = [(0u32, 0.0f64); STACK];
         let mut top = 1usize;
+        let mut dropped = false;
         while top > 0 {
             top -= 1;
             let (ni, lower) = stack[top];
-            if lower >= best.distance {
+            if beyond(lower, best.distance) {
                 continue;
             }
             let node = &self.nodes[ni as usize];
@@ -259,14 +399,10 @@ impl TriangleMesh {
                 for (i, (t, (sc, sr))) in self.flat[f..f + c].iter().zip(&self.spheres[f..f + c]).enumerate()
                 {
                     let i = index(f + i);
-                    if Some(i) == found || point_segment(seg, sc).distance - sr >= best.distance {
+                    if i == hint || beyond(point_segment(seg, sc).distance - sr, best.distance) {
                         continue;
                     }
-                    let r = segment_triangle(seg, t);
-                    if r.distance < best.distance {
-                        best = r;
-                        found = Some(i);
-                    }
+                    measure(i, t, &mut best, &mut found);
                 }
             } else {
                 let (l, r) = (node.first, node.first + 1);
@@ -278,16 +414,19 @@ impl TriangleMesh {
                     stack[top] = far;
                     stack[top + 1] = near;
                     top += 2;
+                } else {
+                    dropped = true;
                 }
             }
         }
-        match found {
-            Some(i) => {
-                *hint = i;
-                best
-            }
-            None => Closest::far(),
+        let Some(nearest) = found else { return (Closest::far(), None) };
+        if let Some(set) = gather
+            && !overflow
+            && !dropped
+        {
+            set.fill(&gathered[..n], nearest, best.distance, seg);
         }
+        (best, found)
     }
 
     /// The same answer by testing every triangle (for tests and benchmarks).
