@@ -174,7 +174,10 @@ fn chart(
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(e)?;
-    for (_, d, style) in lines {
+    // The reference last, dashed over the runs: where a run follows it
+    // exactly (avoidance off, most of the time) it still shows.
+    let (reference, runs): (Vec<&Line>, Vec<&Line>) = lines.iter().partition(|l| matches!(l.2, Style::Reference));
+    for (_, d, style) in runs.into_iter().chain(reference) {
         let s = style.color().stroke_width(style.width());
         if style.dashed() {
             c.draw_series(DashedLineSeries::new(d.iter().copied(), 6, 4, s)).map_err(e)?;
