@@ -176,7 +176,8 @@ fn chart(
         .map_err(e)?;
     // The reference last, dashed over the runs: where a run follows it
     // exactly (avoidance off, most of the time) it still shows.
-    let (reference, runs): (Vec<&Line>, Vec<&Line>) = lines.iter().partition(|l| matches!(l.2, Style::Reference));
+    let (reference, runs): (Vec<&Line>, Vec<&Line>) =
+        lines.iter().partition(|l| matches!(l.2, Style::Reference));
     for (_, d, style) in runs.into_iter().chain(reference) {
         let s = style.color().stroke_width(style.width());
         if style.dashed() {

@@ -11,6 +11,13 @@
 //! Held by value (vertices, edge normals, normal and offset side by side)
 //! it reads one cache line pair instead of chasing the polygon's vertex
 //! list, and its answers are the polygon routine's bit for bit (tested).
+//!
+//! The body repeats the polygon routine's on purpose: one routine generic
+//! over both faces measured 1.6× slower in the mesh benchmark (16.8 µs
+//! against 10.8 µs, `cargo bench -p controller --bench detection --
+//! "mesh, moving"`), as the compiler then no longer inlines the three
+//! segment–segment tests into the triangle test. The bit-for-bit test
+//! keeps the two together.
 
 use super::polygon::ConvexPolygon;
 use super::segment::segment_segment;
