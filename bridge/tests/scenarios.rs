@@ -201,8 +201,8 @@ fn exp4_the_tool_detours_smoothly_around_the_pedestal_in_the_horizontal_plane() 
 fn exp5_the_tool_detours_around_its_own_upper_arm() {
     let (_, off, on) = eval("exp5");
     let (c_off, c_on) = (clearance(&off, "arm0/links"), clearance(&on, "arm0/links"));
-    assert!(c_off < 0.16, "without avoidance {c_off} m");
-    assert!(c_on > 0.19, "with avoidance {c_on} m (d_r 20 cm here)");
+    assert!(c_off < 0.03, "without avoidance {c_off} m");
+    assert!(c_on > 0.095, "with avoidance {c_on} m (d_r 10 cm)");
 }
 
 #[test]
