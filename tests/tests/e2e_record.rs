@@ -211,19 +211,20 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
     assert_eq!(code, Some(1), "{text}");
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let first = v["first_difference"].as_i64().unwrap();
-    // The first command to differ answers a status after the removed message.
+    // The first command to differ was sent after the removed message came
+    // in. (It may answer a status from just before it: a message that
+    // arrives between a status and its answer is taken in that cycle, as
+    // the loop reads everything waiting before it answers.)
     let removed_at = log[cut].utime;
-    let first_at = log
+    let first_sent = log
         .iter()
-        .filter(|e| e.channel == "STANDOFF_STATUS")
-        .filter_map(|e| {
-            standoff_lcm::decode::<standoff_lcm::types::ServoStatus>(&e.data).ok().map(|s| (e.utime, s))
-        })
-        .find(|(_, s)| s.sequence == first)
+        .filter(|e| e.channel == "STANDOFF_COMMAND")
+        .filter_map(|e| standoff_lcm::decode::<ServoCommand>(&e.data).ok().map(|c| (e.utime, c)))
+        .find(|(_, c)| c.status_sequence == first)
         .map(|(t, _)| t)
         .unwrap();
     assert!(
-        first_at > removed_at,
-        "first difference at {first_at} µs, the message removed at {removed_at} µs"
+        first_sent > removed_at,
+        "the first differing command was sent at {first_sent} µs, the message removed came in at {removed_at} µs"
     );
 }
