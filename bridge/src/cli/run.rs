@@ -559,28 +559,28 @@ mod tests {
     }
 
     fn args(a: &[&str]) -> RunArgs {
-        Cli::try_parse_from(std::iter::once("bridge").chain(a.iter().copied())).unwrap().run
+        Cli::try_parse_from(std::iter::once("bridge").chain(a.iter().copied())).unwrap().run // ok: unit test
     }
 
     #[test]
     fn the_unit_comes_from_the_flag_else_the_scene_else_standoff() {
         let dir = std::env::temp_dir().join(format!("standoff-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let text = controller::scene::builtin_text("iiwa-table").unwrap();
+        std::fs::create_dir_all(&dir).unwrap(); // ok: unit test
+        let text = controller::scene::builtin_text("iiwa-table").unwrap(); // ok: unit test
         let with = dir.join("iiwa.toml");
         std::fs::write(
             &with,
             text.replacen("model = \"iiwa14\"", "model = \"iiwa14\"\nunit = \"drake-iiwa\"", 1),
         )
-        .unwrap();
+        .unwrap(); // ok: unit test
         let bad = dir.join("bad.toml");
         std::fs::write(&bad, text.replacen("model = \"iiwa14\"", "model = \"iiwa14\"\nunit = \"franka\"", 1))
-            .unwrap();
+            .unwrap(); // ok: unit test
         let unit = |a: &RunArgs| {
-            let cycle = cycle_from(a).unwrap();
+            let cycle = cycle_from(a).unwrap(); // ok: unit test
             a.unit(&cycle)
         };
-        let scene = with.to_str().unwrap();
+        let scene = with.to_str().unwrap(); // ok: unit test
         assert_eq!(unit(&args(&["--scene", scene])).unwrap(), "drake-iiwa");
         assert_eq!(args(&["--scene", scene]).channels("drake-iiwa").0, "IIWA_STATUS");
         assert_eq!(unit(&args(&["--scene", scene, "--unit", "standoff"])).unwrap(), "standoff");

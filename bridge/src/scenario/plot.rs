@@ -545,7 +545,7 @@ mod tests {
         // radius r in that plane meets it at y = −30 + 2.5 + r, and is
         // d_r = 10 cm from it 10 cm further in (away from the corners).
         let s = crate::scenario::builtin("exp6").unwrap(); // ok: unit test
-        let (cycle, _, _) = crate::scenario::run::setup(&s.spec, None, true).unwrap();
+        let (cycle, _, _) = crate::scenario::run::setup(&s.spec, None, true).unwrap(); // ok: unit test
         let scene = SceneView { db: &cycle.db, arm: cycle.config.arm };
         let r = cycle.db.arms[scene.arm].model.radii.tool * 100.0;
         let lines =
