@@ -263,6 +263,19 @@ struct Sweep<'a> {
     reference: &'a OutAndBack,
 }
 
+/// The [`Sweep`] of a simulation: every `SimN` holds the same five fields.
+macro_rules! sweep_of {
+    ($sim:expr) => {
+        Sweep {
+            params: &$sim.params,
+            rate_hz: $sim.rate_hz,
+            a: $sim.a,
+            b: $sim.b,
+            reference: &$sim.reference,
+        }
+    };
+}
+
 impl Sweep<'_> {
     /// Until 2 s after the reference is back: `view(x, x_ref)` says what
     /// the detector would at x, `read(cmd)` takes the commanded coordinate
@@ -334,13 +347,7 @@ impl Sim1 {
     /// Run with avoidance on or off.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
         let d_r = self.stand_off();
-        let run = Sweep {
-            params: &self.params,
-            rate_hz: self.rate_hz,
-            a: self.a,
-            b: self.b,
-            reference: &self.reference,
-        };
+        let run = sweep_of!(self);
         run.go(
             avoidance,
             Zone::ToolTip,
@@ -450,13 +457,7 @@ impl Sim2 {
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
         let bar = self.bar();
         let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.0, 0.0, 1.0), t: Vec3::new(0.0, 0.0, 1.2) };
-        let run = Sweep {
-            params: &self.params,
-            rate_hz: self.rate_hz,
-            a: self.a,
-            b: self.b,
-            reference: &self.reference,
-        };
+        let run = sweep_of!(self);
         run.go(
             avoidance,
             Zone::Elbow,
@@ -593,13 +594,7 @@ impl Sim3 {
     /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
         let bar = self.bar();
-        let run = Sweep {
-            params: &self.params,
-            rate_hz: self.rate_hz,
-            a: self.a,
-            b: self.b,
-            reference: &self.reference,
-        };
+        let run = sweep_of!(self);
         run.go(
             avoidance,
             Zone::Wrist,
