@@ -67,6 +67,22 @@ impl TaskTarget {
     }
 }
 
+/// The tolerance of a servo cycle (m for the position, rad for the
+/// orientation and the arm angle): 1 µm, 1 µrad.
+///
+/// Each cycle starts from the last command, so what one cycle leaves of the
+/// task error is not carried forward as a sum: the next cycle's target
+/// includes it, and its first Newton step removes it with the new motion.
+/// A cycle's step is small (at 5 cm/s, 0.125 mm in 2.5 ms), and one
+/// damped-least-squares step from there leaves an error quadratic in it:
+/// measured over `bridge demo` (diamond teleop at 5 cm/s, avoidance
+/// acting), one iteration left 8·10⁻⁹ at the median and 1·10⁻⁷ at most,
+/// where the default 10⁻¹⁰ took a second iteration in every moving cycle.
+/// So a moving cycle now costs one iteration, not two (docs/performance.md
+/// § The servo loop); a larger step (a re-sync, a jump of the reference)
+/// still takes as many as the budget allows.
+pub const SERVO_TOLERANCE: f64 = 1e-6;
+
 /// Tuning of configuration control.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Params {
@@ -111,9 +127,15 @@ impl Params {
         }
     }
 
-    /// Servo-cycle settings: speed limits for period `dt`, a small budget.
+    /// Servo-cycle settings: speed limits for period `dt`, a small budget,
+    /// and the servo tolerance [`SERVO_TOLERANCE`].
     pub fn servo(model: &ArmModel, dt: f64, iterations: usize) -> Self {
-        Params { dt: Some(dt), max_iterations: iterations, ..Self::for_model(model) }
+        Params {
+            dt: Some(dt),
+            max_iterations: iterations,
+            tolerance: SERVO_TOLERANCE,
+            ..Self::for_model(model)
+        }
     }
 }
 

@@ -102,3 +102,52 @@ fn near_singular_targets_are_damped_not_exploded() {
     assert!(!out.singular.is_empty());
     assert!(out.q.iter().all(|x| x.is_finite()));
 }
+
+/// The servo tolerance (`config_control::SERVO_TOLERANCE`, 1 µm / 1 µrad)
+/// against the tight default (10⁻¹⁰) on a reference moving as teleop moves
+/// it (5 cm/s on a 3 cm circle, 0.2 rad/s of rotation, 0.1 rad/s of arm
+/// angle), each cycle starting from the last command: the loose one stays
+/// within 1 µm / 1 µrad of every target (by forward kinematics, not its own
+/// report) and within 2 µm of the tight one's path, and takes one iteration
+/// a cycle where the tight one takes two.
+#[test]
+fn the_servo_tolerance_tracks_a_moving_reference_in_one_iteration() {
+    let base = Isometry3::identity();
+    let mut rng = common::rng(8);
+    let dt = 0.0025;
+    for model in common::models() {
+        let v = model.arm_angle_reference;
+        let q0 = common::random_regular_q(&model, &mut rng, 0.2, 0.1);
+        let start = TaskTarget::of(&forward(&model, &base, &q0), &v);
+        let loose = Params::servo(&model, dt, 3);
+        let tight = Params { tolerance: 1e-10, ..loose };
+        let (mut qa, mut qb) = (q0, q0);
+        let (mut iters_a, mut iters_b, mut worst, mut apart) = (0, 0, 0.0_f64, 0.0_f64);
+        let n = 1600;
+        for k in 1..=n {
+            let t = k as f64 * dt;
+            let w = 0.05 / 0.03; // 5 cm/s on a 3 cm circle
+            let target = TaskTarget {
+                position: start.position
+                    + controller::Vec3::new(0.03 * ((w * t).cos() - 1.0), 0.03 * (w * t).sin(), 0.0),
+                rotation: so3::exp(&controller::Vec3::new(0.2 * t, 0.0, 0.0)) * start.rotation,
+                phi: start.phi + 0.1 * t,
+            };
+            let a = config_control::solve(&model, &base, &qa, &target, &loose);
+            let b = config_control::solve(&model, &base, &qb, &target, &tight);
+            (qa, qb) = (a.q, b.q);
+            iters_a += a.iterations;
+            iters_b += b.iterations;
+            let (pa, pb) = (forward(&model, &base, &qa), forward(&model, &base, &qb));
+            let dp = (pa.t - target.position).norm();
+            let dr = so3::log(&(pa.rotation() * target.rotation.transpose())).norm();
+            let dphi = controller::arm_angle::wrap(pa.arm_angle(&v).phi - target.phi).abs();
+            worst = worst.max(dp).max(dr).max(dphi);
+            apart = apart.max((pa.t - pb.t).norm());
+        }
+        let (mean_a, mean_b) = (iters_a as f64 / n as f64, iters_b as f64 / n as f64);
+        assert!(worst <= 1e-6, "{}: worst task error {worst:e}", model.name);
+        assert!(apart <= 2e-6, "{}: paths {apart:e} m apart", model.name);
+        assert!(mean_a <= 1.05 && mean_b >= 1.9, "{}: {mean_a} vs {mean_b} iterations a cycle", model.name);
+    }
+}
