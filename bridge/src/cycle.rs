@@ -103,8 +103,13 @@ pub struct CycleConfig {
     pub arm: usize,
     /// The avoidance controller's gains and loops (docs/method.md §6).
     pub avoidance: AvoidanceParams,
-    /// Configuration-control iterations per cycle.
+    /// Configuration-control iterations per cycle (at most).
     pub iterations: usize,
+    /// Configuration control stops when the task error is below this (m;
+    /// rad for the orientation and arm angle):
+    /// `controller::config_control::SERVO_TOLERANCE` by default, one
+    /// iteration per moving cycle.
+    pub tolerance: f64,
     /// A teleop command older than this (s) moves nothing (the dead-man).
     pub teleop_timeout: f64,
     /// A gap between statuses longer than this (s) re-syncs the cycle.
@@ -153,6 +158,7 @@ impl Default for CycleConfig {
             arm: 0,
             avoidance: AvoidanceParams::default(),
             iterations: 3,
+            tolerance: controller::config_control::SERVO_TOLERANCE,
             teleop_timeout: 0.1,
             status_timeout: 0.1,
             max_linear_rate: 0.25,
@@ -196,7 +202,8 @@ impl CycleConfig {
     /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
     /// largest increment at most 10 m (no limit within an arm's reach).
     pub fn validate(&self) -> Result<(), CycleError> {
-        let checks: [(&'static str, f64, f64, &'static str); 8] = [
+        let checks: [(&'static str, f64, f64, &'static str); 9] = [
+            ("the configuration-control tolerance", self.tolerance, 1e-3, "(0, 1e-3] m"),
             ("the tool speed limit", self.max_linear_rate, 10.0, "(0, 10] m/s"),
             ("the tool turn-rate limit", self.max_angular_rate, 10.0, "(0, 10] rad/s"),
             ("the arm-angle rate limit", self.max_arm_angle_rate, 10.0, "(0, 10] rad/s"),
@@ -1138,6 +1145,7 @@ impl Cycle {
         let a = &self.db.arms[self.config.arm];
         Params {
             reference: a.base.rotation * a.model.arm_angle_reference,
+            tolerance: self.config.tolerance,
             ..Params::servo(&a.model, dt, self.config.iterations)
         }
     }

@@ -70,3 +70,30 @@ fn rust_log_sets_what_is_logged_and_a_bad_value_is_said() {
     assert!(err.contains("RUST_LOG=\"bridge=loud\" is not a filter"), "{err}");
     assert!(err.contains("serving arm"), "the default is used: {err}");
 }
+
+#[test]
+fn a_cpu_the_process_may_not_use_is_refused_before_the_loop_starts() {
+    let url = "udpm://239.255.76.67:17993?ttl=0";
+    let (code, _, err) = bridge(&[
+        "run",
+        "--scene",
+        "rrc-lab",
+        "--lcm-url",
+        url,
+        "--duration",
+        "1",
+        "--cpu",
+        "1000",
+        "--busy-poll",
+    ]);
+    assert!(err.contains("--cpu 1000: this process may run on CPUs [0"), "{err}");
+    assert_ne!(code, 0, "{err}");
+    // A bad tolerance is refused too.
+    let (code, _, err) =
+        bridge(&["run", "--scene", "rrc-lab", "--lcm-url", url, "--duration", "1", "--tolerance", "0"]);
+    assert!(
+        err.contains("the configuration-control tolerance must be finite and in (0, 1e-3] m, got 0"),
+        "{err}"
+    );
+    assert_ne!(code, 0, "{err}");
+}

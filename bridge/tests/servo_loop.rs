@@ -57,6 +57,8 @@ struct Scripted {
     /// Sends that fail, by their index among all sends.
     fail_sends: std::ops::Range<usize>,
     sends: usize,
+    /// Busy-poll steps taken on it.
+    spins: u64,
     sent: Vec<Sent>,
     lcm_seq: u32,
 }
@@ -75,6 +77,7 @@ impl Scripted {
             stalls: Vec::new(),
             fail_sends: 0..0,
             sends: 0,
+            spins: 0,
             sent: Vec::new(),
             lcm_seq: 0,
         }
@@ -152,6 +155,15 @@ impl Link for Scripted {
         self.clock.advance_to(next.min(now + timeout).max(now));
     }
 
+    /// A busy-poll step takes 1 µs of the script's time (never past what
+    /// is due next).
+    fn spin(&mut self) {
+        let now = self.clock.now();
+        let next = self.queue.front().map_or(self.next_at, |(t, _, _)| (*t).min(self.next_at));
+        self.clock.advance_to((now + Duration::from_micros(1)).min(next.max(now)));
+        self.spins += 1;
+    }
+
     fn send(&mut self, d: &[u8]) -> std::io::Result<()> {
         let i = self.sends;
         self.sends += 1;
@@ -187,6 +199,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         unit: "standoff".into(),
         progress: None,
         prewarm: true,
+        busy_poll: false,
     }
 }
 
@@ -420,6 +433,29 @@ fn near_the_window(cc: CycleConfig) -> (Cycle, LcmSocket<Scripted>, ManualClock)
     let clock = ManualClock::new();
     let cycle = Cycle::new(db, cc).unwrap();
     (cycle, LcmSocket::new(Scripted::new(clock.clone(), unit)), clock)
+}
+
+#[test]
+fn busy_polling_never_sleeps_and_changes_no_command() {
+    let run_with = |busy_poll: bool| {
+        let (mut cycle, mut socket, clock) = near_the_window(CycleConfig::default());
+        let cfg = ServoConfig { busy_poll, ..config(2.0, 10) };
+        let s = run(&cfg, &mut cycle, &mut socket, &clock);
+        let cmds: Vec<Vec<u8>> = socket.link().on("COMMAND").iter().map(|m| m.data.clone()).collect();
+        (s, cmds, socket.link().spins)
+    };
+    let (busy, with, spins) = run_with(true);
+    let (asleep, without, no_spins) = run_with(false);
+    // Busy: the loop polled between every two statuses, about once per µs
+    // of the script's time (each step takes 1 µs of it), and still
+    // pre-warmed once per status; asleep, it never polled.
+    assert_eq!(spins, busy.spins);
+    assert!(busy.spins > busy.cycles * 1000, "{busy:?}");
+    assert_eq!((asleep.spins, no_spins), (0, 0));
+    assert!(busy.prewarms + 1 >= busy.cycles && busy.prewarms <= busy.cycles, "{busy:?}");
+    // The same commands, byte for byte, and every status answered.
+    assert_eq!(busy.cycles, asleep.cycles);
+    assert!(with == without, "busy polling changed a command");
 }
 
 #[test]

@@ -29,6 +29,12 @@ pub trait Link {
     fn try_recv(&mut self, buf: &mut [u8]) -> Option<(usize, SocketAddr)>;
     /// Block until a datagram may be waiting, at most `timeout`.
     fn wait(&mut self, timeout: Duration);
+    /// One step of a busy poll: return at once, without sleeping (a
+    /// simulated link lets its clock move on, so that a loop polling it
+    /// makes progress). The default is the CPU's spin-loop hint.
+    fn spin(&mut self) {
+        std::hint::spin_loop();
+    }
     /// Send one datagram to the link's destination.
     fn send(&mut self, datagram: &[u8]) -> std::io::Result<()>;
 }
@@ -194,6 +200,11 @@ impl<L: Link> LcmSocket<L> {
     /// Block until a datagram may be waiting, at most `timeout`.
     pub fn wait(&mut self, timeout: Duration) {
         self.link.wait(timeout);
+    }
+
+    /// One step of a busy poll ([`Link::spin`]): no sleep.
+    pub fn spin(&mut self) {
+        self.link.spin();
     }
 
     /// The next whole message, waiting for one at most about `timeout`

@@ -1,6 +1,7 @@
-//! Opt-in real-time settings for servo threads: SCHED_FIFO and locked
-//! memory. Both need privileges (root or CAP_SYS_NICE / CAP_IPC_LOCK, or an
-//! rtprio/memlock limit); when refused, the caller warns and runs on.
+//! Opt-in real-time settings for servo threads: SCHED_FIFO, locked
+//! memory and CPU affinity. The first two need privileges (root or
+//! CAP_SYS_NICE / CAP_IPC_LOCK, or an rtprio/memlock limit); when refused,
+//! the caller warns and runs on.
 
 /// Put the calling thread under SCHED_FIFO at `priority` (1–99).
 pub fn fifo(priority: i32) -> Result<(), String> {
@@ -15,6 +16,40 @@ pub fn lock_memory() -> Result<(), String> {
     // SAFETY: mlockall has no memory-safety preconditions.
     let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if r == 0 { Ok(()) } else { Err(format!("mlockall refused: {}", std::io::Error::last_os_error())) }
+}
+
+/// The CPUs the calling thread may run on (its affinity mask), ascending.
+pub fn allowed_cpus() -> Result<Vec<usize>, String> {
+    // SAFETY: cpu_set_t is plain bits: all zeros is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: the calling thread (0); the kernel writes at most the size given.
+    let r = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if r != 0 {
+        return Err(format!("sched_getaffinity failed: {}", std::io::Error::last_os_error()));
+    }
+    // SAFETY: CPU_ISSET reads the set for indices below CPU_SETSIZE.
+    Ok((0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect())
+}
+
+/// Keep the calling thread to `cpus` (threads and processes it starts
+/// afterwards inherit the mask).
+pub fn pin(cpus: &[usize]) -> Result<(), String> {
+    if cpus.is_empty() || cpus.iter().any(|&c| c >= libc::CPU_SETSIZE as usize) {
+        return Err(format!("no CPUs to pin to, or one beyond {}: {cpus:?}", libc::CPU_SETSIZE));
+    }
+    // SAFETY: cpu_set_t is plain bits: all zeros is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus {
+        // SAFETY: c < CPU_SETSIZE, checked above.
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    // SAFETY: the calling thread (0) and a set of the size given.
+    let r = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(format!("pinning to CPUs {cpus:?} refused: {}", std::io::Error::last_os_error()))
+    }
 }
 
 /// Both, warning on stderr for what was refused; returns what took effect.
@@ -109,5 +144,23 @@ mod tests {
         // A context over a cause it does not hold: both, in order.
         let e = anyhow::anyhow!("bad number").context("--q0");
         assert_eq!(causes(&e), "--q0: bad number");
+    }
+
+    #[test]
+    fn a_thread_pinned_to_one_cpu_may_run_there_only() {
+        // On a thread of its own: the mask stays with it.
+        std::thread::spawn(|| {
+            let all = allowed_cpus().unwrap(); // ok: unit test
+            assert!(!all.is_empty());
+            let last = *all.last().unwrap(); // ok: unit test
+            pin(&[last]).unwrap(); // ok: unit test
+            assert_eq!(allowed_cpus().unwrap(), vec![last]); // ok: unit test
+            assert!(pin(&[]).is_err());
+            assert!(pin(&[libc::CPU_SETSIZE as usize]).is_err());
+            // A CPU the machine does not have is refused by the kernel.
+            assert!(pin(&[libc::CPU_SETSIZE as usize - 1]).is_err());
+        })
+        .join()
+        .unwrap(); // ok: unit test
     }
 }

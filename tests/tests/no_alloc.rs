@@ -296,6 +296,7 @@ mod serve_loop {
             progress: Some(std::sync::Arc::new(bridge::servo::Progress::new())),
             // The pre-warm pass runs in the window too: it allocates nothing.
             prewarm: true,
+            busy_poll: false,
         };
         // With the log on at its default level, as the binaries run: the
         // loop says its first status and re-sync before the window and

@@ -48,6 +48,13 @@ pub struct DemoArgs {
     /// No throwaway pass of the cycle before each status (see `bridge run --help`).
     #[arg(long)]
     pub no_prewarm: bool,
+    /// Do not sleep between statuses: poll in a loop (one core at 100 %;
+    /// see `bridge run --help`).
+    #[arg(long)]
+    pub busy_poll: bool,
+    /// Configuration control's tolerance (see `bridge run --help`).
+    #[arg(long, default_value_t = controller::config_control::SERVO_TOLERANCE)]
+    pub tolerance: f64,
     /// Query every obstacle pair afresh each cycle (see `bridge run --help`).
     #[arg(long)]
     pub fresh_detection: bool,
@@ -164,16 +171,46 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         no_nullify: false,
         no_avoidance: args.no_avoidance,
         iterations: 3,
+        tolerance: args.tolerance,
         duration: Some(duration),
         record: None,
         stats_json: None,
         realtime: false,
+        cpu: None,
         quiet: true,
         no_prewarm: args.no_prewarm,
+        busy_poll: args.busy_poll,
         fresh_detection: args.fresh_detection,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
     }
+}
+
+/// With `--busy-poll`, the servo thread polls one CPU at 100 %: give it the
+/// last allowed CPU to itself, and keep this thread (and so the simulated
+/// arm and the hand controller it starts, which inherit its mask) to the
+/// others. Without a second CPU nothing is pinned. The servo thread's CPU.
+fn split_cpus() -> Option<usize> {
+    let cpus = match standoff_runtime::rt::allowed_cpus() {
+        Ok(c) if c.len() >= 2 => c,
+        Ok(_) => {
+            println!("  busy polling on one CPU: nothing pinned (the arm and the hand controller share it)");
+            return None;
+        }
+        Err(e) => {
+            tracing::warn!("demo: {e}; nothing pinned");
+            return None;
+        }
+    };
+    let (last, rest) = cpus.split_last()?;
+    if let Err(e) = standoff_runtime::rt::pin(rest) {
+        tracing::warn!("demo: {e}; nothing pinned");
+        return None;
+    }
+    println!(
+        "  busy polling: the servo thread has CPU {last} to itself; the arm and hand controller run on {rest:?}"
+    );
+    Some(*last)
 }
 
 /// Run the embedded demo: sim-arm, the scripted hand controller and the servo loop on loopback.
@@ -204,6 +241,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         if args.no_avoidance { "OFF" } else { "on" }
     );
     println!("  LCM on {url_text} — any LCM tool on this host sees the traffic (lcm-spy, lcm-logger)");
+    let servo_cpu = if args.busy_poll { split_cpus() } else { None };
     let _arm = spawn_child(
         "sim-arm",
         &[
@@ -224,6 +262,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     let servo = {
         let stop = Arc::clone(&stop);
         std::thread::Builder::new().name("bridge-servo".into()).spawn(move || {
+            if let Some(c) = servo_cpu
+                && let Err(e) = standoff_runtime::rt::pin(&[c])
+            {
+                tracing::warn!("demo: {e}");
+            }
             let r = run_with_clearances(&cfg, &mut cycle, &stop);
             stop.store(true, Ordering::Relaxed);
             r

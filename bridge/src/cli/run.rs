@@ -87,9 +87,15 @@ pub struct RunArgs {
     /// intruded tool-tip zone (avoidance alone keeps the arm off).
     #[arg(long)]
     pub no_nullify: bool,
-    /// Configuration-control iterations per cycle.
+    /// Configuration-control iterations per cycle (at most).
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,
+    /// Configuration control stops at this task error (m; rad for the
+    /// orientation and arm angle). The default, 1e-6, takes one iteration
+    /// in a moving cycle (its error there: ≈ 1e-8); 1e-10 takes two
+    /// (docs/performance.md § The servo loop).
+    #[arg(long, default_value_t = controller::config_control::SERVO_TOLERANCE)]
+    pub tolerance: f64,
     /// Stop after this many seconds (default: run until Ctrl-C).
     #[arg(long, value_parser = standoff_runtime::parse::seconds_arg)]
     pub duration: Option<f64>,
@@ -105,6 +111,11 @@ pub struct RunArgs {
     /// Opt in to SCHED_FIFO (priority 80) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     pub realtime: bool,
+    /// Keep the servo thread to this CPU (with `--busy-poll`, give it one
+    /// to itself: the other threads and processes stay off it only if they
+    /// are pinned elsewhere too, e.g. with `taskset`).
+    #[arg(long)]
+    pub cpu: Option<usize>,
     /// No status line every second on stderr (cycles, missed, least clearance, guard, time left).
     #[arg(long, short)]
     pub quiet: bool,
@@ -113,6 +124,11 @@ pub struct RunArgs {
     /// more CPU per period, a shorter compute after it (docs/performance.md).
     #[arg(long)]
     pub no_prewarm: bool,
+    /// Do not sleep between statuses: poll the socket in a loop, keeping
+    /// one core at 100 % for a shorter, steadier compute (the CPU never
+    /// idles, so caches stay warm; docs/performance.md § The servo loop).
+    #[arg(long)]
+    pub busy_poll: bool,
     /// Query every obstacle pair afresh each cycle instead of carrying
     /// bounds from the last cycle (the same report either way; for timing
     /// the difference: docs/performance.md).
@@ -315,6 +331,7 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
             arm,
             avoidance,
             iterations: args.iterations,
+            tolerance: args.tolerance,
             nullify_teleop: !args.no_nullify,
             guard: args.safety.guard()?,
             allow_remote_avoidance_off: args.safety.allow_remote_avoidance_off,
@@ -430,6 +447,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         record: args.record.clone(),
         progress: None,
         prewarm: !args.no_prewarm,
+        busy_poll: args.busy_poll,
     })
 }
 
@@ -514,10 +532,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)?;
     tracing::info!("{} gives: {}", unit.name(), unit.provides());
     let realtime = args.realtime;
+    let cpu = args.cpu;
+    if let Some(c) = cpu {
+        let allowed = standoff_runtime::rt::allowed_cpus().map_err(anyhow::Error::msg)?;
+        anyhow::ensure!(allowed.contains(&c), "--cpu {c}: this process may run on CPUs {allowed:?} only");
+    }
     let heard_on = format!("{} at {}", cfg.status_channel, cfg.url);
     let servo = std::thread::Builder::new().name("bridge-servo".into()).spawn(move || {
         if realtime {
             standoff_runtime::rt::apply(80, "bridge");
+        }
+        if let Some(c) = cpu {
+            match standoff_runtime::rt::pin(&[c]) {
+                Ok(()) => tracing::info!("the servo thread runs on CPU {c}"),
+                Err(e) => tracing::warn!("bridge: {e}; the servo thread runs where the kernel puts it"),
+            }
         }
         let r = serve(&cfg, &mut cycle, &stop);
         stop.store(true, Ordering::Relaxed);

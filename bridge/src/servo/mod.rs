@@ -78,6 +78,12 @@ pub struct ServoConfig {
     /// before each status is due, so that the status finds caches warm
     /// (`--no-prewarm` turns it off).
     pub prewarm: bool,
+    /// Never sleep while statuses come in: poll the socket in a loop
+    /// between them (`--busy-poll`). One core is kept at 100 %, and in
+    /// exchange the CPU never idles, so the status finds caches (and, on
+    /// a VM, the vCPU) as the last cycle left them (docs/performance.md
+    /// § The servo loop). Off by default: the loop sleeps in `ppoll`.
+    pub busy_poll: bool,
 }
 
 /// How long before the next status is due the pre-warm pass runs.
@@ -218,6 +224,8 @@ pub struct ServoStats {
     pub record_errors: u64,
     /// Pre-warm passes run (about one per status while on).
     pub prewarms: u64,
+    /// Busy-poll steps taken between statuses (`busy_poll`; 0 when off).
+    pub spins: u64,
 }
 
 /// One object's record over a run, for the end-of-run report.

@@ -193,23 +193,31 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
     /// Nothing waiting: wait for the next datagram, but first, when the
     /// next status is due within [`PREWARM_LEAD`], run the cycle's
     /// throwaway pass once ([`Cycle::prewarm`]), waking for it if need be.
+    /// With `busy_poll`, while statuses come in, do not sleep at all: one
+    /// busy-poll step ([`LcmSocket::spin`]) and back to the socket.
     fn idle(&mut self, cycle: &mut Cycle) {
         let period = Duration::from_nanos(self.last_period_ns);
-        if let (true, false, Some(last)) = (self.cfg.prewarm, self.warmed, self.last_status_at)
-            && period < IDLE_WAIT
-        {
-            let due = last + period;
-            let now = self.clock.now();
-            if now + PREWARM_LEAD < due {
-                self.socket.wait(due - PREWARM_LEAD - now);
-                return;
-            }
+        let Some(last) = self.last_status_at.filter(|_| period < IDLE_WAIT) else {
+            self.socket.wait(IDLE_WAIT);
+            return;
+        };
+        let due = last + period;
+        let now = self.clock.now();
+        let flowing = now < last + IDLE_WAIT;
+        if self.cfg.prewarm && !self.warmed && now + PREWARM_LEAD >= due {
             cycle.prewarm();
             self.warmed = true;
             self.stats.prewarms += 1;
             return;
         }
-        self.socket.wait(IDLE_WAIT);
+        if self.cfg.busy_poll && flowing {
+            self.socket.spin();
+            self.stats.spins += 1;
+        } else if self.cfg.prewarm && !self.warmed {
+            self.socket.wait(due - PREWARM_LEAD - now);
+        } else {
+            self.socket.wait(IDLE_WAIT);
+        }
     }
 
     fn stamp_now(&self) -> i64 {
