@@ -144,6 +144,15 @@ impl UnitProtocol for DrakeIiwa {
         }
     }
 
+    /// The decode buffer is overwritten by every `read` before it is
+    /// looked at: decoding into it again leaves nothing behind (the
+    /// stream's state is not touched).
+    fn warm(&mut self, payload: &[u8]) {
+        if self.status.decode_into(payload).is_ok() {
+            let _ = std::hint::black_box(joints(&self.status.joint_position_measured));
+        }
+    }
+
     fn read(&mut self, payload: &[u8], t: f64, out: &mut ArmStatus) -> Result<(), StatusRefused> {
         self.status.decode_into(payload).map_err(|_| StatusRefused::Decode)?;
         let s = &self.status;
@@ -353,6 +362,41 @@ mod tests {
         // A HOLD is said by silence.
         let hold = JointCommand { hold: true, ..command(q, 101) };
         assert!(!a.write(&st, &hold, &mut out));
+    }
+
+    /// The pre-warm pass decodes the last payload again between reads: an
+    /// adapter warmed so (with the last payload, another one, and bytes
+    /// that do not decode) reads and writes exactly as one never warmed,
+    /// through the start guard, servoing and a lost status.
+    #[test]
+    fn warming_between_reads_changes_no_status_and_no_command() {
+        let m = model();
+        let (mut cold, mut warm) = (DrakeIiwa::new(&m), DrakeIiwa::new(&m));
+        let (mut st_c, mut st_w) = (ArmStatus::default(), ArmStatus::default());
+        let (mut out_c, mut out_w) = (Vec::new(), Vec::new());
+        let mut q = m.home_q;
+        let other = status(7, &m.q_max, &m.q_min);
+        let mut states = std::collections::BTreeSet::new();
+        for k in 0..200_i64 {
+            let lost = k == 150;
+            let p = status(1_000_000 + k * 5000, &q, &q);
+            let t = k as f64 * STATUS_PERIOD;
+            if !lost {
+                assert_eq!(cold.read(&p, t, &mut st_c), warm.read(&p, t, &mut st_w));
+            }
+            warm.warm(&p);
+            warm.warm(&other);
+            warm.warm(&[1, 2, 3]);
+            assert_eq!(st_c, st_w, "status {k}");
+            states.insert(format!("{:?}", st_c.state));
+            q[0] += 1e-4;
+            let cmd = command(q, k + 1);
+            assert_eq!(cold.write(&st_c, &cmd, &mut out_c), warm.write(&st_w, &cmd, &mut out_w));
+            assert_eq!(out_c, out_w, "command {k}");
+        }
+        assert_eq!(cold.counts(), warm.counts());
+        // The run went through the start guard into servoing.
+        assert!(states.len() >= 3, "{states:?}");
     }
 
     #[test]

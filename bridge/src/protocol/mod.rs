@@ -171,6 +171,11 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     /// first). `false`: send nothing this time (the unit must not be
     /// commanded now, or a HOLD is better said by silence).
     fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool;
+    /// Decode `payload` as [`UnitProtocol::read`] would, changing nothing
+    /// that a later `read` or `write` depends on: the pre-warm pass's touch
+    /// of the decode path (docs/performance.md § The servo loop). The
+    /// default does nothing.
+    fn warm(&mut self, _payload: &[u8]) {}
     /// What it refused or changed so far.
     fn counts(&self) -> AdapterCounts {
         AdapterCounts::default()

@@ -69,6 +69,15 @@ impl UnitProtocol for Standoff {
         status_from(&self.status, out)
     }
 
+    /// The decode buffer is overwritten by every `read`: decoding into it
+    /// again leaves nothing behind.
+    fn warm(&mut self, payload: &[u8]) {
+        if self.status.decode_into(payload).is_ok() {
+            let mut scratch = ArmStatus::default();
+            let _ = status_from(&self.status, std::hint::black_box(&mut scratch));
+        }
+    }
+
     fn write(&mut self, _status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool {
         command_into(cmd, &mut self.command);
         payload.clear();

@@ -21,7 +21,14 @@ pub(crate) struct Inputs {
     /// The last parameter command (valid after [`Applied::Parameters`]).
     pub parameters: ParameterCommand,
     pub trajectory: TrajectoryCommand,
+    /// The last status payload, for the pre-warm pass to decode again
+    /// (its capacity is reserved once: a larger payload is not kept).
+    last_status: Vec<u8>,
 }
+
+/// The largest status payload kept for the pre-warm pass (bytes): a
+/// 7-joint status is a few hundred.
+const WARM_PAYLOAD: usize = 4096;
 
 /// What one input message did to the cycle.
 #[derive(Debug)]
@@ -55,7 +62,16 @@ impl Inputs {
             other: ServoStatus::default(),
             parameters: ParameterCommand::default(),
             trajectory: TrajectoryCommand::default(),
+            last_status: Vec::with_capacity(WARM_PAYLOAD),
         }
+    }
+
+    /// The pre-warm pass's part: decode and check the last status payload
+    /// again into scratch (the adapter's [`UnitProtocol::warm`]); nothing
+    /// the loop keeps changes.
+    pub(crate) fn warm(&mut self, cycle: &Cycle) {
+        self.unit.warm(&self.last_status);
+        let _ = std::hint::black_box(cycle.check_status(&self.status));
     }
 
     /// Put back the status the last valid one replaced (it is not to be taken).
@@ -74,6 +90,10 @@ impl Inputs {
         t: f64,
     ) -> Applied {
         if channel == cfg.status_channel {
+            self.last_status.clear();
+            if data.len() <= self.last_status.capacity() {
+                self.last_status.extend_from_slice(data);
+            }
             let valid = self.unit.read(data, t, &mut self.previous).is_ok()
                 && cycle.check_status(&self.previous).is_ok();
             if valid {

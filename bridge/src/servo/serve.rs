@@ -191,8 +191,9 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
     }
 
     /// Nothing waiting: wait for the next datagram, but first, when the
-    /// next status is due within [`PREWARM_LEAD`], run the cycle's
-    /// throwaway pass once ([`Cycle::prewarm`]), waking for it if need be.
+    /// next status is due within [`PREWARM_LEAD`], run the throwaway pass
+    /// once (the last status decoded again, then [`Cycle::prewarm`]),
+    /// waking for it if need be.
     /// With `busy_poll`, while statuses come in, do not sleep at all: one
     /// busy-poll step ([`LcmSocket::spin`]) and back to the socket.
     fn idle(&mut self, cycle: &mut Cycle) {
@@ -205,6 +206,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         let now = self.clock.now();
         let flowing = now < last + IDLE_WAIT;
         if self.cfg.prewarm && !self.warmed && now + PREWARM_LEAD >= due {
+            self.inputs.warm(cycle);
             cycle.prewarm();
             self.warmed = true;
             self.stats.prewarms += 1;
