@@ -79,7 +79,7 @@ impl TaskTarget {
 /// acting), one iteration left 8·10⁻⁹ at the median and 1·10⁻⁷ at most,
 /// where the default 10⁻¹⁰ took a second iteration in every moving cycle.
 /// So a moving cycle now costs one iteration, not two (docs/performance.md
-/// § The servo loop); a larger step (a re-sync, a jump of the reference)
+/// § A warm cycle); a larger step (a re-sync, a jump of the reference)
 /// still takes as many as the budget allows.
 pub const SERVO_TOLERANCE: f64 = 1e-6;
 

@@ -93,7 +93,7 @@ pub struct RunArgs {
     /// Configuration control stops at this task error (m; rad for the
     /// orientation and arm angle). The default, 1e-6, takes one iteration
     /// in a moving cycle (its error there: ≈ 1e-8); 1e-10 takes two
-    /// (docs/performance.md § The servo loop).
+    /// (docs/performance.md § A warm cycle).
     #[arg(long, default_value_t = controller::config_control::SERVO_TOLERANCE)]
     pub tolerance: f64,
     /// Stop after this many seconds (default: run until Ctrl-C).
@@ -126,7 +126,7 @@ pub struct RunArgs {
     pub no_prewarm: bool,
     /// Do not sleep between statuses: poll the socket in a loop, keeping
     /// one core at 100 % for a shorter, steadier compute (the CPU never
-    /// idles, so caches stay warm; docs/performance.md § The servo loop).
+    /// idles, so caches stay warm; docs/performance.md § A warm cycle).
     #[arg(long)]
     pub busy_poll: bool,
     /// Query every obstacle pair afresh each cycle instead of carrying

@@ -173,7 +173,7 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool;
     /// Decode `payload` as [`UnitProtocol::read`] would, changing nothing
     /// that a later `read` or `write` depends on: the pre-warm pass's touch
-    /// of the decode path (docs/performance.md § The servo loop). The
+    /// of the decode path (docs/performance.md § A warm cycle). The
     /// default does nothing.
     fn warm(&mut self, _payload: &[u8]) {}
     /// What it refused or changed so far.

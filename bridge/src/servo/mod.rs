@@ -82,7 +82,7 @@ pub struct ServoConfig {
     /// between them (`--busy-poll`). One core is kept at 100 %, and in
     /// exchange the CPU never idles, so the status finds caches (and, on
     /// a VM, the vCPU) as the last cycle left them (docs/performance.md
-    /// § The servo loop). Off by default: the loop sleeps in `ppoll`.
+    /// § A warm cycle). Off by default: the loop sleeps in `ppoll`.
     pub busy_poll: bool,
 }
 
