@@ -60,7 +60,30 @@ impl Segments {
 
 /// The distance from `p` to each of `qs`, into `out[..qs.len()]` (no
 /// allocation). `out` shorter than `qs` gets the first `out.len()`.
+///
+/// On x86-64 CPUs with AVX2 (detected at run time, once) the fast pass is
+/// compiled for four f64 lanes instead of the baseline's two; the
+/// arithmetic is the same.
 pub fn distances(p: &LineSegment, qs: &Segments, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { distances_avx2(p, qs, out) };
+        return;
+    }
+    distances_in(p, qs, out);
+}
+
+/// [`distances_in`] compiled with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn distances_avx2(p: &LineSegment, qs: &Segments, out: &mut [f64]) {
+    distances_in(p, qs, out);
+}
+
+/// The fast pass, then the scalar routine for the pairs it leaves.
+#[inline(always)]
+fn distances_in(p: &LineSegment, qs: &Segments, out: &mut [f64]) {
     let n = qs.len().min(out.len());
     let d1 = p.b - p.a;
     let a = d1.dot(&d1);
@@ -158,6 +181,11 @@ mod tests {
             let soa = Segments::new(&qs);
             let mut out = [0.0; 37];
             distances(&p, &soa, &mut out);
+            // The baseline build of the fast pass gives the same bits as
+            // the one `distances` chose for this CPU (AVX2 where it has it).
+            let mut portable = [0.0; 37];
+            distances_in(&p, &soa, &mut portable);
+            assert_eq!(out.map(f64::to_bits), portable.map(f64::to_bits), "round {round}");
             for (q, d) in qs.iter().zip(&out) {
                 let want = segment_segment(&p, q).distance;
                 worst = worst.max((d - want).abs());
