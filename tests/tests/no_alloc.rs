@@ -236,6 +236,14 @@ mod serve_loop {
             ON.store(self.counting(), Ordering::Relaxed);
         }
 
+        /// A busy-poll step takes 10 µs of the clock (never past the next status).
+        fn spin(&mut self) {
+            ON.store(false, Ordering::Relaxed);
+            let now = self.clock.now();
+            self.clock.advance_to(self.next_at.min(now + Duration::from_micros(10)).max(now));
+            ON.store(self.counting(), Ordering::Relaxed);
+        }
+
         fn send(&mut self, d: &[u8]) -> std::io::Result<()> {
             ON.store(false, Ordering::Relaxed);
             if let Ok(Datagram::Short { channel: "COMMAND", payload, .. }) = datagram::parse(d)
@@ -250,6 +258,13 @@ mod serve_loop {
 
     #[test]
     fn two_thousand_cycles_of_the_servo_loop_allocate_nothing() {
+        // Sleeping between statuses (the default), then busy polling.
+        for busy_poll in [false, true] {
+            window(busy_poll);
+        }
+    }
+
+    fn window(busy_poll: bool) {
         let db = Scene::load("rrc-lab").unwrap().database;
         let unit = ArmUnit::new(db.arms[0].model.clone(), db.arms[0].pose.q, UnitParams::default());
         let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
@@ -296,7 +311,7 @@ mod serve_loop {
             progress: Some(std::sync::Arc::new(bridge::servo::Progress::new())),
             // The pre-warm pass runs in the window too: it allocates nothing.
             prewarm: true,
-            busy_poll: false,
+            busy_poll,
         };
         // With the log on at its default level, as the binaries run: the
         // loop says its first status and re-sync before the window and
@@ -314,6 +329,7 @@ mod serve_loop {
         let n = COUNT.load(Ordering::Relaxed) - before;
         assert!(stats.cycles >= 2590, "{stats:?}");
         assert!(stats.teleop_messages > 300 && stats.bad_teleop == 0, "{stats:?}");
-        assert_eq!(n, 0, "{n} allocations in 2 000 cycles of the servo loop");
+        assert_eq!(stats.spins > 0, busy_poll, "{stats:?}");
+        assert_eq!(n, 0, "{n} allocations in 2 000 cycles of the servo loop (busy polling: {busy_poll})");
     }
 }
