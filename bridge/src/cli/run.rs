@@ -610,11 +610,11 @@ mod tests {
             a.unit(&cycle)
         };
         let scene = with.to_str().unwrap(); // ok: unit test
-        assert_eq!(unit(&args(&["--scene", scene])).unwrap(), "drake-iiwa");
+        assert_eq!(unit(&args(&["--scene", scene])).unwrap(), "drake-iiwa"); // ok: unit test
         assert_eq!(args(&["--scene", scene]).channels("drake-iiwa").0, "IIWA_STATUS");
-        assert_eq!(unit(&args(&["--scene", scene, "--unit", "standoff"])).unwrap(), "standoff");
-        assert_eq!(unit(&args(&["--scene", "iiwa-table"])).unwrap(), "standoff");
-        let e = unit(&args(&["--scene", bad.to_str().unwrap()])).unwrap_err().to_string();
+        assert_eq!(unit(&args(&["--scene", scene, "--unit", "standoff"])).unwrap(), "standoff"); // ok: unit test
+        assert_eq!(unit(&args(&["--scene", "iiwa-table"])).unwrap(), "standoff"); // ok: unit test
+        let e = unit(&args(&["--scene", bad.to_str().unwrap()])).unwrap_err().to_string(); // ok: unit test
         assert!(e.contains("known are standoff, drake-iiwa"), "{e}");
         assert!(Cli::try_parse_from(["bridge", "--unit", "franka"]).is_err());
     }

@@ -22,7 +22,8 @@ pub(crate) struct Inputs {
     pub parameters: ParameterCommand,
     pub trajectory: TrajectoryCommand,
     /// The last status payload, for the pre-warm pass to decode again
-    /// (its capacity is reserved once: a larger payload is not kept).
+    /// (kept only with the pass on; its capacity is reserved once: a
+    /// larger payload is not kept).
     last_status: Vec<u8>,
 }
 
@@ -90,9 +91,11 @@ impl Inputs {
         t: f64,
     ) -> Applied {
         if channel == cfg.status_channel {
-            self.last_status.clear();
-            if data.len() <= self.last_status.capacity() {
-                self.last_status.extend_from_slice(data);
+            if cfg.prewarm {
+                self.last_status.clear();
+                if data.len() <= self.last_status.capacity() {
+                    self.last_status.extend_from_slice(data);
+                }
             }
             let valid = self.unit.read(data, t, &mut self.previous).is_ok()
                 && cycle.check_status(&self.previous).is_ok();
