@@ -19,3 +19,4 @@ pub mod protocol;
 pub mod replay;
 pub mod scenario;
 pub mod servo;
+pub mod view;

@@ -193,6 +193,9 @@ impl Replayer<'_> {
         let same = match cycle.on_status(&status, ts) {
             Ok(cmd) => {
                 let cmd = *cmd;
+                if let Some(tap) = &self.cfg.view {
+                    tap.send(&crate::view::frame(cycle, ts, f64::NAN));
+                }
                 self.inputs.unit.write(&status, &cmd, &mut self.bytes);
                 if self.bytes == data {
                     true

@@ -200,6 +200,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         progress: None,
         prewarm: true,
         busy_poll: false,
+        view: None,
     }
 }
 

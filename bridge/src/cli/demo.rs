@@ -58,6 +58,9 @@ pub struct DemoArgs {
     /// Query every obstacle pair afresh each cycle (see `bridge run --help`).
     #[arg(long)]
     pub fresh_detection: bool,
+    /// The 3-D view (`--rerun`, `--rrd FILE`).
+    #[command(flatten)]
+    pub view: crate::view::ViewArgs,
     /// Diamond half-diagonal (m); the window's half-width is 0.30 m.
     #[arg(long, default_value_t = 0.2)]
     pub size: f64,
@@ -183,6 +186,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         fresh_detection: args.fresh_detection,
         follow: Vec::new(),
         safety: super::run::SafetyArgs { no_guard: args.no_guard, ..Default::default() },
+        view: args.view.clone(),
     }
 }
 
@@ -255,7 +259,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
             &format!("{}", duration + 1.5),
         ],
     )?;
-    let cfg = servo_config(&run_args, &cycle)?;
+    let mut cfg = servo_config(&run_args, &cycle)?;
+    let view = crate::view::ViewSession::open(&args.view, &cycle.db, &["live"])?;
+    cfg.view = view.as_ref().map(|v| v.tap(0, false));
     // The bridge's own reports, for the start and the progress lines.
     let mut lcm = LcmSocket::open(&LcmUrl::parse(&url_text)?)?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -284,6 +290,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     drop(hand);
     println!("done.");
     print_summary(&stats);
+    super::run::finish_view(view)?;
     summarize(&stats, &clear, args.stats_json.as_deref())?;
     Ok(ExitCode::SUCCESS)
 }

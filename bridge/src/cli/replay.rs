@@ -22,8 +22,12 @@ pub struct ReplayArgs {
 /// Replay the log and compare; the exit code is 1 when a command differs.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(&args.run)?;
-    let cfg = servo_config(&args.run, &cycle)?;
+    let mut cfg = servo_config(&args.run, &cycle)?;
+    let view = crate::view::ViewSession::open(&args.run.view, &cycle.db, &["replay"])?;
+    cfg.view = view.as_ref().map(|v| v.tap(0, true));
     let o = crate::replay::replay(&args.log, &cfg, &mut cycle)?;
+    drop(cfg);
+    super::run::finish_view(view)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&o)?);
     } else {

@@ -137,6 +137,9 @@ pub struct RunArgs {
     /// The hard clearance guard's settings.
     #[command(flatten)]
     pub safety: SafetyArgs,
+    /// The 3-D view (`--rerun`, `--rrd FILE`).
+    #[command(flatten)]
+    pub view: crate::view::ViewArgs,
 }
 
 /// The hard clearance guard and what may be changed over the wire
@@ -448,6 +451,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         progress: None,
         prewarm: !args.no_prewarm,
         busy_poll: args.busy_poll,
+        view: None,
     })
 }
 
@@ -502,10 +506,29 @@ pub fn print_summary(s: &ServoStats) {
     }
 }
 
+/// Close the view (if any) and say what it drew.
+pub(crate) fn finish_view(view: Option<crate::view::ViewSession>) -> anyhow::Result<()> {
+    if let Some(v) = view {
+        let what = v.what().to_owned();
+        let s = v.finish()?;
+        if s.dropped == 0 {
+            eprintln!("3-D view: {} frames to {what}", s.frames);
+        } else {
+            eprintln!(
+                "3-D view: {} frames to {what}; {} cycles not drawn (the view fell behind the loop)",
+                s.frames, s.dropped
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Run the bridge until `--duration` passes or a signal stops it.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut cycle = cycle_from(args)?;
     let mut cfg = servo_config(args, &cycle)?;
+    let view = crate::view::ViewSession::open(&args.view, &cycle.db, &["live"])?;
+    cfg.view = view.as_ref().map(|v| v.tap(0, false));
     let progress = std::sync::Arc::new(Progress::new());
     cfg.progress = Some(progress.clone());
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
@@ -564,6 +587,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let stats = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
     let _ = watcher.join();
     print_summary(&stats);
+    finish_view(view)?;
     if let Some(p) = &args.stats_json {
         std::fs::write(p, serde_json::to_string_pretty(&stats)?)
             .with_context(|| format!("writing {}", p.display()))?;

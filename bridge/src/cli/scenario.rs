@@ -37,6 +37,10 @@ pub struct ScenarioArgs {
     /// LCM URL for --realtime (default: LCM_DEFAULT_URL, else the LCM default).
     #[arg(long)]
     pub lcm_url: Option<String>,
+    /// The 3-D view of one arm scenario, both runs in one recording
+    /// (`avoidance_off/…`, `avoidance_on/…`): `--rerun` or `--rrd FILE`.
+    #[command(flatten)]
+    pub view: crate::view::ViewArgs,
 }
 
 fn verdict(s: &scenario::metrics::Summary) {
@@ -125,6 +129,26 @@ fn evaluate(
     s: &Loaded,
     everything: bool,
 ) -> anyhow::Result<Option<(scenario::metrics::Summary, scenario::run::Run, scenario::run::Run)>> {
+    if args.view.wanted() {
+        anyhow::ensure!(!everything, "--rerun/--rrd: name one scenario, not `all`");
+        anyhow::ensure!(
+            !args.realtime,
+            "--rerun/--rrd: not with --realtime (run `bridge run --rrd FILE` in that loop)"
+        );
+        anyhow::ensure!(
+            s.spec.kind == scenario::spec::Kind::Arm,
+            "--rerun/--rrd: {} is a single-coordinate simulation without an arm: nothing to show in 3-D (its plots are in --out)",
+            s.spec.name
+        );
+        let (cycle, _, _) = scenario::run::setup(&s.spec, s.base.as_deref(), true)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", s.spec.name))?;
+        let view = crate::view::ViewSession::open(&args.view, &cycle.db, &["avoidance_off", "avoidance_on"])?;
+        let taps = view.as_ref().map(|v| (v.tap(0, true), v.tap(1, true)));
+        let out = scenario::evaluate_viewed(s, taps.as_ref().map(|(a, b)| (a, b)))?;
+        drop(taps);
+        super::run::finish_view(view)?;
+        return Ok(Some(out));
+    }
     if !args.realtime {
         return Ok(Some(scenario::evaluate(s)?));
     }

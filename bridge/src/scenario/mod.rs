@@ -89,8 +89,16 @@ pub fn from_file(path: &Path) -> Result<Loaded, ScenarioError> {
 
 /// Run a scenario both ways and summarise it.
 pub fn evaluate(s: &Loaded) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
+    evaluate_viewed(s, None)
+}
+
+/// [`evaluate`], the runs also handed to a view (see [`run::run_viewed`]).
+pub fn evaluate_viewed(
+    s: &Loaded,
+    view: Option<(&standoff_view::Tap, &standoff_view::Tap)>,
+) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
     let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
-    let (off, on) = run::run(&s.spec, s.base.as_deref()).map_err(|e| err(e.to_string()))?;
+    let (off, on) = run::run_viewed(&s.spec, s.base.as_deref(), view).map_err(|e| err(e.to_string()))?;
     let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
     Ok((summary, off, on))
 }

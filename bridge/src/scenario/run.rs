@@ -214,7 +214,12 @@ fn start_pose(
 }
 
 /// Run an arm scenario with avoidance on or off.
-fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool) -> Result<Run, RunError> {
+fn run_arm(
+    spec: &ScenarioFile,
+    base: Option<&std::path::Path>,
+    avoidance: bool,
+    view: Option<&standoff_view::Tap>,
+) -> Result<Run, RunError> {
     let (mut cycle, mut unit, _) = setup(spec, base, avoidance)?;
     let dt = 1.0 / spec.rate_hz;
     let objects: Vec<String> = cycle.db.objects.iter().map(|o| o.name.clone()).collect();
@@ -261,6 +266,9 @@ fn run_arm(spec: &ScenarioFile, base: Option<&std::path::Path>, avoidance: bool)
         }
         unit.step(dt);
         run.guard_cycles += u64::from(cycle.outcome.guard.acted);
+        if let Some(tap) = view {
+            tap.send(&crate::view::frame(&cycle, t, f64::NAN));
+        }
         let a = &cycle.db.arms[arm];
         let achieved = TaskTarget::of(&a.pose, &v);
         let st = cycle.avoidance().status();
@@ -333,8 +341,22 @@ fn both(
 
 /// Both runs of a scenario: (without avoidance, with avoidance).
 pub fn run(spec: &ScenarioFile, base: Option<&std::path::Path>) -> Result<(Run, Run), RunError> {
+    run_viewed(spec, base, None)
+}
+
+/// [`run`], each cycle of an arm scenario also handed to a view: the run
+/// without avoidance as run 0 of `view`'s session, the run with it as run 1
+/// (the taps wait for the view, so the recording holds every cycle).
+pub fn run_viewed(
+    spec: &ScenarioFile,
+    base: Option<&std::path::Path>,
+    view: Option<(&standoff_view::Tap, &standoff_view::Tap)>,
+) -> Result<(Run, Run), RunError> {
     match spec.kind {
-        Kind::Arm => Ok((run_arm(spec, base, false)?, run_arm(spec, base, true)?)),
+        Kind::Arm => Ok((
+            run_arm(spec, base, false, view.map(|v| v.0))?,
+            run_arm(spec, base, true, view.map(|v| v.1))?,
+        )),
         Kind::Sim1 => {
             let mut sim = Sim1::default();
             sim.params.gains = Gains::uniform(spec.gains.kp, spec.gains.ki);

@@ -84,6 +84,10 @@ pub struct ServoConfig {
     /// a VM, the vCPU) as the last cycle left them (docs/performance.md
     /// § A warm cycle). Off by default: the loop sleeps in `ppoll`.
     pub busy_poll: bool,
+    /// `--rerun`/`--rrd`: each answered cycle is handed to the view's
+    /// thread as a frame (after the command is sent, outside the timed
+    /// window; dropped and counted when the view is behind).
+    pub view: Option<standoff_view::Tap>,
 }
 
 /// How long before the next status is due the pre-warm pass runs.

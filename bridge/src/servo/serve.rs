@@ -409,6 +409,11 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         self.stats.cycles += 1;
         self.tally(cycle, t);
+        if let Some(tap) = &self.cfg.view {
+            // µs for display: u64 ns to f64 is exact below 2⁵³ ns.
+            #[allow(clippy::cast_precision_loss)]
+            tap.send(&crate::view::frame(cycle, t, c_ns as f64 * 1e-3));
+        }
         if let Some(p) = &self.cfg.progress {
             p.cycles.store(self.stats.cycles, Ordering::Relaxed);
             p.missed.store(self.stats.missed, Ordering::Relaxed);
