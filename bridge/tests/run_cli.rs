@@ -97,3 +97,27 @@ fn a_cpu_the_process_may_not_use_is_refused_before_the_loop_starts() {
     );
     assert_ne!(code, 0, "{err}");
 }
+
+/// The 3-D view is a cargo feature: a bridge built without it refuses
+/// `--rrd` and `--rerun` on every command that takes them, saying how to
+/// build it, before it runs anything.
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn without_the_view_feature_the_view_options_are_refused_with_the_build_command() {
+    let dir = std::env::temp_dir().join(format!("standoff-noview-{}", std::process::id()));
+    let rrd = dir.join("x.rrd");
+    let rrd = rrd.to_str().unwrap();
+    for args in [
+        vec!["scenario", "exp4", "--no-plots", "--out", dir.to_str().unwrap(), "--rrd", rrd],
+        vec!["run", "--scene", "rrc-lab", "--duration", "0.5", "--rerun"],
+        vec!["demo", "--duration", "2", "--rrd", rrd],
+    ] {
+        let (code, _, err) = bridge(&args);
+        assert_ne!(code, 0, "{args:?}: {err}");
+        assert!(err.contains("cargo build --release -p bridge --features rerun"), "{args:?}: {err}");
+        assert!(!std::path::Path::new(rrd).exists(), "{args:?} wrote a recording");
+    }
+    // The two options together are refused by the parser.
+    let (code, _, err) = bridge(&["scenario", "exp4", "--rerun", "--rrd", rrd]);
+    assert_eq!(code, 2, "{err}");
+}

@@ -292,6 +292,11 @@ mod serve_loop {
             operator_addr: "127.0.0.1:7002".parse().unwrap(),
         };
         let mut socket = LcmSocket::new(link);
+        // With a 3-D view attached: the frame copied out each cycle and
+        // handed to the view's thread (which is not counted) allocates
+        // nothing on the loop's side. The queue is made before the window.
+        let (tap, frames) = standoff_view::Tap::new(standoff_view::tap::CAPACITY);
+        let drain = std::thread::spawn(move || frames.iter().count());
         let cfg = ServoConfig {
             url: LcmUrl::parse("udpm://239.255.76.67:7667?ttl=0").unwrap(),
             status_channel: "STATUS".into(),
@@ -312,6 +317,7 @@ mod serve_loop {
             // The pre-warm pass runs in the window too: it allocates nothing.
             prewarm: true,
             busy_poll,
+            view: Some(tap.for_run(0, false)),
         };
         // With the log on at its default level, as the binaries run: the
         // loop says its first status and re-sync before the window and
@@ -331,5 +337,9 @@ mod serve_loop {
         assert!(stats.teleop_messages > 300 && stats.bad_teleop == 0, "{stats:?}");
         assert_eq!(stats.spins > 0, busy_poll, "{stats:?}");
         assert_eq!(n, 0, "{n} allocations in 2 000 cycles of the servo loop (busy polling: {busy_poll})");
+        let handed = tap.stats().sent.load(Ordering::Relaxed);
+        drop((cfg, tap));
+        let drawn = drain.join().unwrap();
+        assert!(handed >= 2590 && drawn as u64 == handed, "{handed} frames handed over, {drawn} received");
     }
 }

@@ -246,6 +246,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     );
     println!("  LCM on {url_text} — any LCM tool on this host sees the traffic (lcm-spy, lcm-logger)");
     let servo_cpu = if args.busy_poll { split_cpus() } else { None };
+    // The view first: a refusal comes before any process is started.
+    let view = crate::view::ViewSession::open(&args.view, &cycle.db, &["live"])?;
     let _arm = spawn_child(
         "sim-arm",
         &[
@@ -260,7 +262,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         ],
     )?;
     let mut cfg = servo_config(&run_args, &cycle)?;
-    let view = crate::view::ViewSession::open(&args.view, &cycle.db, &["live"])?;
     cfg.view = view.as_ref().map(|v| v.tap(0, false));
     // The bridge's own reports, for the start and the progress lines.
     let mut lcm = LcmSocket::open(&LcmUrl::parse(&url_text)?)?;
