@@ -126,6 +126,9 @@ impl RerunView {
         // two recordings of one run differ.
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
+        layout(runs)
+            .send(&rec, re_sdk::blueprint::BlueprintActivation { make_active: true, make_default: true })
+            .map_err(|source| ViewError::Log { entity: "the blueprint".into(), source })?;
         let view = RerunView {
             rec,
             arms: db.arms.iter().map(|a| (a.name.clone(), a.model.clone(), a.base)).collect(),
@@ -339,6 +342,38 @@ impl RerunView {
         self.rec.flush_blocking().map_err(|e| ViewError::Flush(e.to_string()))?;
         Ok(self.frames)
     }
+}
+
+/// The viewer's layout: the 3-D scene on the left, the time series on the
+/// right (zone distances, perturbations, joints, the loop's timing).
+fn layout(runs: &[&str]) -> re_sdk::blueprint::Blueprint {
+    use re_sdk::blueprint::{
+        Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial3DView, TimeSeriesView,
+        Vertical,
+    };
+    use re_sdk_types::blueprint::components::PanelState;
+    let each = |parts: &[&str]| -> Vec<String> {
+        runs.iter().flat_map(|r| parts.iter().map(move |p| format!("/{r}/{p}/**"))).collect()
+    };
+    let mut space = vec!["/scene/**".to_owned()];
+    space.extend(each(&["arms", "zones", "tool"]));
+    let series = |name: &str, parts: &[&str]| -> ContainerLike {
+        TimeSeriesView::new(name).with_contents(each(parts)).into()
+    };
+    let plots = Vertical::new([
+        series("zone clearance d_m (cm)", &["plots/distance_cm"]),
+        series("perturbation: commanded − reference (cm, °)", &["plots/perturbation"]),
+        series("joints (°)", &["plots/joints_deg"]),
+        series("loop compute (µs), guard", &["plots/compute_us", "plots/guard_acted"]),
+    ]);
+    let root = Horizontal::new([
+        Spatial3DView::new("arm, obstacles, zone lines").with_origin("/").with_contents(space).into(),
+        plots.into(),
+    ])
+    .with_column_shares([0.6, 0.4]);
+    Blueprint::new(root)
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
 }
 
 /// Log every frame that comes in on `rx` until all its senders are gone,
