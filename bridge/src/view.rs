@@ -102,14 +102,22 @@ impl ViewSession {
         }
         #[cfg(feature = "rerun")]
         {
-            use standoff_view::rerun::{RerunView, Target, spawn};
+            use standoff_view::rerun::{RerunView, Target, drain};
             let (target, what) = match &args.rrd {
                 Some(p) => (Target::File(p.clone()), format!("recording {}", p.display())),
                 None => (Target::Viewer, "the Rerun viewer".to_owned()),
             };
             let view = RerunView::new("standoff", &target, db, runs)?;
             let (tap, rx) = Tap::new(standoff_view::tap::CAPACITY);
-            Ok(Some(ViewSession { tap, thread: spawn(view, rx), what }))
+            // At nice 10: on a small machine the view's bursts (Rerun
+            // encodes and writes in batches) yield to the servo loop.
+            let thread = std::thread::Builder::new().name("bridge-view".into()).spawn(move || {
+                if let Err(e) = standoff_runtime::rt::nice(10) {
+                    tracing::debug!("the view's thread keeps its priority: {e}");
+                }
+                drain(view, &rx)
+            })?;
+            Ok(Some(ViewSession { tap, thread, what }))
         }
     }
 

@@ -52,6 +52,18 @@ pub fn pin(cpus: &[usize]) -> Result<(), String> {
     }
 }
 
+/// Lower the calling thread's scheduling priority to nice `n` (0..=19):
+/// for helper threads that must yield the CPU to the servo loop.
+pub fn nice(n: i32) -> Result<(), String> {
+    let n = n.clamp(0, 19);
+    // SAFETY: gettid has no preconditions.
+    let tid = unsafe { libc::gettid() };
+    let who = libc::id_t::try_from(tid).map_err(|_| format!("thread id {tid}"))?;
+    // SAFETY: setpriority on this thread's own id.
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, who, n) };
+    if r == 0 { Ok(()) } else { Err(format!("nice {n} refused: {}", std::io::Error::last_os_error())) }
+}
+
 /// Both, warning on stderr for what was refused; returns what took effect.
 pub fn apply(priority: i32, who: &str) -> (bool, bool) {
     let f = fifo(priority);

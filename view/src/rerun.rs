@@ -1,6 +1,6 @@
 //! The 3-D view in Rerun (feature `rerun`): streamed to a viewer or saved
 //! as an `.rrd` recording, fed from the loop's frames on a thread of its
-//! own ([`spawn`]).
+//! own ([`drain`]).
 //!
 //! Entities (`{run}` is the run's name, e.g. `avoidance_on`):
 //! - `scene/obstacles/{object}/{k}`: the static obstacles in their real
@@ -377,22 +377,17 @@ fn layout(runs: &[&str]) -> re_sdk::blueprint::Blueprint {
 }
 
 /// Log every frame that comes in on `rx` until all its senders are gone,
-/// then finish, on a thread of its own. A failing row is logged once
+/// then finish: the body of the view's thread. A failing row is logged once
 /// (tracing) and the view goes on.
-pub fn spawn(
-    mut view: RerunView,
-    rx: Receiver<(u8, Frame)>,
-) -> std::thread::JoinHandle<Result<u64, ViewError>> {
-    std::thread::spawn(move || {
-        let mut warned = false;
-        for (run, f) in rx.iter() {
-            if let Err(e) = view.frame(usize::from(run), &f)
-                && !warned
-            {
-                warned = true;
-                tracing::warn!("the Rerun view: {e}");
-            }
+pub fn drain(mut view: RerunView, rx: &Receiver<(u8, Frame)>) -> Result<u64, ViewError> {
+    let mut warned = false;
+    for (run, f) in rx.iter() {
+        if let Err(e) = view.frame(usize::from(run), &f)
+            && !warned
+        {
+            warned = true;
+            tracing::warn!("the Rerun view: {e}");
         }
-        view.finish()
-    })
+    }
+    view.finish()
 }
