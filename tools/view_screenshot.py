@@ -4,13 +4,15 @@ Chromium driven over the DevTools protocol (software WebGL, no GPU).
     python view_screenshot.py RECORDING.rrd OUT.png AT
 
 Serves RECORDING with Rerun's own server (PyPI rerun-sdk), with the
-bridge's layout less the plot legends, waits for it to load, clicks the
+bridge's layout less the plot legends and with the camera placed for
+Exp. 2's arm (EyeControls3D), waits for it to load, clicks the
 time ruler at AT seconds (the cursor lands within
 a second of it: read the time off the picture), and saves the page. Used by
 tools/view-screenshot (needs PyPI websocket-client)."""
 import base64
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -34,7 +36,9 @@ def layout(runs):
 
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="arm, obstacles, zone lines", origin="/", contents=space),
+            rrb.Spatial3DView(name="arm, obstacles, zone lines", origin="/", contents=space,
+                              eye_controls=rrb.EyeControls3D(position=[2.6, -2.0, 2.1], look_target=[0.8, 0.0, 1.1],
+                                                             eye_up=[0, 0, 1])),
             rrb.Vertical(
                 series("zone clearance d_m (cm)", ["plots/distance_cm"]),
                 series("perturbation: commanded − reference (cm, °)", ["plots/perturbation"]),
@@ -93,7 +97,8 @@ def main(rrd, out, at):
     server = subprocess.Popen(
         [os.path.join(os.path.dirname(sys.executable), "rerun"), "--serve-web", "--web-viewer-port", "19090",
          "--port", "19876", rrd, rbl],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ, RERUN_ANALYTICS="off"))
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ, RERUN_ANALYTICS="off"),
+        start_new_session=True)
     chrome = None
     try:
         for _ in range(100):
@@ -119,7 +124,9 @@ def main(rrd, out, at):
     finally:
         if chrome:
             chrome.kill()
-        server.kill()
+        # `rerun` is a launcher that starts the viewer binary as a child:
+        # end the whole group, or the server outlives the picture.
+        os.killpg(server.pid, signal.SIGTERM)
 
 
 if __name__ == "__main__":

@@ -188,6 +188,7 @@ fn a_scenario_recording_holds_the_scene_the_arms_and_zone_lines_that_bridge_dete
     for run in ["avoidance_off", "avoidance_on"] {
         for e in [
             "arms/arm0/links",
+            "arms/arm0/frames",
             "arms/arm0/joints",
             "arms/arm0/points",
             "plots/joints_deg/arm0",

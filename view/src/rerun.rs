@@ -5,10 +5,12 @@
 //! Entities (`{run}` is the run's name, e.g. `avoidance_on`):
 //! - `scene/obstacles/{object}/{k}`: the static obstacles in their real
 //!   shapes ([`crate::shapes`]), logged once;
-//! - `{run}/arms/{arm}/links`: the three capsules S–E, E–W, W–T (eq. (9)'s
-//!   points) from the frame's joints; `{run}/arms/{arm}/joints`: each
-//!   joint's axis ω̂ᵢ at its point ĉᵢ, 10 cm long; `{run}/arms/{arm}/points`:
-//!   S, E, W, T;
+//! - `{run}/arms/{arm}/links`: the three capsules S–E, E–W, W–T (the points
+//!   of docs/method.md §1) from the frame's joints; `{run}/arms/{arm}/joints`:
+//!   each joint's axis ω̂ᵢ at its point ĉᵢ, 10 cm long;
+//!   `{run}/arms/{arm}/frames`: each link's frame at its joint (x, y, z
+//!   red, green, blue, 5 cm; the base frame's axes turned with the link);
+//!   `{run}/arms/{arm}/points`: S, E, W, T;
 //! - `{run}/zones/{tool_tip|wrist|elbow}`: a line from the zone's nearest
 //!   arm point (on the capsule's surface) to the obstacle point P, coloured
 //!   by [`ZoneState`] (green clear, amber within the threshold, red inside
@@ -250,6 +252,24 @@ impl RerunView {
                 &Arrows3D::from_vectors(pose.axes.iter().map(|a| v32(&(a * 0.1))))
                     .with_origins(pose.axis_points.iter().map(v32))
                     .with_colors([color([230, 120, 30, 255])]),
+            )?;
+            // Link i's frame: the base frame's axes turned with the link
+            // (pose.link[i + 1] maps its q = 0 place to where it is).
+            let mut origins = Vec::with_capacity(21);
+            let mut vectors = Vec::with_capacity(21);
+            let mut colors = Vec::with_capacity(21);
+            for (i, at) in pose.axis_points.iter().enumerate() {
+                let r = pose.link[i + 1].rotation;
+                for (k, c) in [[220, 40, 40, 255], [40, 180, 60, 255], [50, 90, 230, 255]].iter().enumerate()
+                {
+                    origins.push(v32(at));
+                    vectors.push(v32(&(r * Vec3::ith(k, 0.05))));
+                    colors.push(color(*c));
+                }
+            }
+            self.log(
+                &format!("{name}/arms/{arm}/frames"),
+                &Arrows3D::from_vectors(vectors).with_origins(origins).with_colors(colors),
             )?;
             self.log(&format!("{name}/plots/joints_deg/{arm}"), &Scalars::new(q.map(f64::to_degrees)))?;
             self.log(

@@ -8,7 +8,7 @@ pub enum ZoneState {
     Clear,
     /// Within the threshold but outside the stand-off distance d_r.
     Within,
-    /// At or inside d_r: the spring-damper force acts (eq. (1)).
+    /// At or inside d_r: the perturbation acts (paper eq. 2, docs/method.md §3).
     Inside,
 }
 
