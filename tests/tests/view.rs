@@ -271,7 +271,9 @@ fn a_live_run_and_its_replay_draw_the_same_zone_lines() {
     let out = bridge.wait_with_output().unwrap();
     let said = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "bridge run --rrd: {said}");
-    assert!(said.contains("3-D view:") && !said.contains("not drawn"), "{said}");
+    // Frames the view could not keep up with are dropped (and said), not
+    // waited for: how many is a matter of speed, not asserted here.
+    assert!(said.contains("3-D view:"), "{said}");
 
     let out = Command::new(binary("bridge"))
         .arg("replay")
@@ -299,7 +301,8 @@ fn a_live_run_and_its_replay_draw_the_same_zone_lines() {
             *states.entry(*colour).or_insert(0) += 1;
         }
     }
-    // The replay answers every recorded command, the live view drew every cycle.
+    // Most of the live run's cycles (about 3 × 3 000 lines) are compared:
+    // the replay answers each status the live run answered.
     assert!(compared > 3 * 1500, "{compared} lines compared");
     assert!(
         states.contains_key(&AMBER) && states.contains_key(&RED),
