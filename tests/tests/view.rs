@@ -48,38 +48,18 @@ fn read(rrd: &Path) -> Recording {
     let p3 = |v: &Value| -> [f64; 3] { std::array::from_fn(|i| v[i].as_f64().unwrap()) };
     let entities =
         v["entities"].as_object().unwrap().iter().map(|(k, n)| (k.clone(), n.as_u64().unwrap())).collect();
-    let zones = v["zones"]
-        .as_object()
-        .unwrap()
-        .iter()
-        .map(|(k, rows)| {
-            let rows = rows
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| {
-                    let c: [u8; 4] =
-                        std::array::from_fn(|i| u8::try_from(r[2][i].as_u64().unwrap()).unwrap());
-                    (r[0].as_f64().unwrap(), [p3(&r[1][0]), p3(&r[1][1])], c)
-                })
-                .collect();
-            (k.clone(), rows)
-        })
-        .collect();
-    let joints = v["joints"]
-        .as_object()
-        .unwrap()
-        .iter()
-        .map(|(k, rows)| {
-            let rows = rows
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| (r[0].as_f64().unwrap(), std::array::from_fn(|i| r[1][i].as_f64().unwrap())))
-                .collect();
-            (k.clone(), rows)
-        })
-        .collect();
+    // Per entity of `v[key]`, its rows through `row`.
+    fn per_entity<T>(v: &Value, key: &str, row: impl Fn(&Value) -> T) -> HashMap<String, Vec<T>> {
+        let entities = v[key].as_object().unwrap().iter();
+        entities.map(|(k, rows)| (k.clone(), rows.as_array().unwrap().iter().map(&row).collect())).collect()
+    }
+    let zones = per_entity(&v, "zones", |r| {
+        let c: [u8; 4] = std::array::from_fn(|i| u8::try_from(r[2][i].as_u64().unwrap()).unwrap());
+        (r[0].as_f64().unwrap(), [p3(&r[1][0]), p3(&r[1][1])], c)
+    });
+    let joints = per_entity(&v, "joints", |r| {
+        (r[0].as_f64().unwrap(), std::array::from_fn(|i| r[1][i].as_f64().unwrap()))
+    });
     let scene = v["scene"]
         .as_object()
         .unwrap()

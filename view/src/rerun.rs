@@ -396,12 +396,29 @@ fn layout(runs: &[&str]) -> re_sdk::blueprint::Blueprint {
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
 }
 
+/// How long the view's thread sleeps when the queue is empty.
+const POLL: std::time::Duration = std::time::Duration::from_millis(5);
+
 /// Log every frame that comes in on `rx` until all its senders are gone,
 /// then finish: the body of the view's thread. A failing row is logged once
 /// (tracing) and the view goes on.
+///
+/// The thread polls (sleeping [`POLL`] when the queue is empty) instead of
+/// blocking in `recv`: a receiver blocked on the channel is woken by every
+/// send, a lock and a futex call on the servo thread each cycle; a polling
+/// one costs the sender nothing but the copy.
 pub fn drain(mut view: RerunView, rx: &Receiver<(u8, Frame)>) -> Result<u64, ViewError> {
+    use std::sync::mpsc::TryRecvError;
     let mut warned = false;
-    for (run, f) in rx.iter() {
+    loop {
+        let (run, f) = match rx.try_recv() {
+            Ok(x) => x,
+            Err(TryRecvError::Empty) => {
+                std::thread::sleep(POLL);
+                continue;
+            }
+            Err(TryRecvError::Disconnected) => break,
+        };
         if let Err(e) = view.frame(usize::from(run), &f)
             && !warned
         {
