@@ -12,7 +12,7 @@ use controller::geometry::mesh::TriangleMesh;
 use controller::geometry::obb::{Obb, segment_box};
 use controller::geometry::polygon::{ConvexPolygon, segment_polygon};
 use controller::geometry::polyhedron::{ConvexPolyhedron, segment_polyhedron};
-use controller::geometry::segment::segment_segment;
+use controller::geometry::segment::{PreparedSegment, prepared_segment_segment, segment_segment};
 use controller::geometry::sphere::{Sphere, segment_sphere};
 use criterion::{Criterion, criterion_group, criterion_main};
 use parry3d_f64::na as pna;
@@ -72,6 +72,33 @@ fn like_for_like(p: &ps::Segment, q: &ps::Segment) -> f64 {
     (p.point_at(&l1) - q.point_at(&l2)).norm()
 }
 
+#[inline(never)]
+fn ss_bare(a: &[LineSegment], b: &[LineSegment]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| segment_segment(black_box(p), black_box(q)).distance).sum()
+}
+
+#[inline(never)]
+fn ss_prepared(a: &[PreparedSegment], b: &[PreparedSegment]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| prepared_segment_segment(black_box(p), black_box(q)).distance).sum()
+}
+
+/// The worst case for the prepared form: both sides prepared in every query.
+#[inline(never)]
+fn ss_preparing(a: &[LineSegment], b: &[LineSegment]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| {
+            let (p, q) = (PreparedSegment::new(black_box(p)), PreparedSegment::new(black_box(q)));
+            prepared_segment_segment(&p, &q).distance
+        })
+        .sum()
+}
+
+#[inline(never)]
+fn ss_parry(pp: &[(ps::Segment, ps::Segment)]) -> f64 {
+    pp.iter().map(|(p, q)| like_for_like(black_box(p), black_box(q))).sum()
+}
+
 fn versus(c: &mut Criterion) {
     let segs = segments(1);
     let others = segments(2);
@@ -80,13 +107,18 @@ fn versus(c: &mut Criterion) {
 
     // Segment–segment: parry's distance, and its like-for-like routine.
     let pp: Vec<_> = segs.iter().zip(&others).map(|(a, b)| (pseg(a), pseg(b))).collect();
-    g.bench_function("segment–segment / standoff", |b| {
-        b.iter(|| {
-            segs.iter()
-                .zip(&others)
-                .map(|(p, q)| segment_segment(black_box(p), black_box(q)).distance)
-                .sum::<f64>()
-        })
+    // Each loop is a function of its own, the same for every contender, so
+    // none is measured inlined into this long function's code.
+    g.bench_function("segment–segment / standoff, two bare segments", |b| {
+        b.iter(|| ss_bare(&segs, &others))
+    });
+    // As the detector queries: each arm piece prepared once per detection,
+    // a polyhedron's edges once at load (geometry::segment::PreparedSegment).
+    let (prep_a, prep_b): (Vec<_>, Vec<_>) =
+        segs.iter().zip(&others).map(|(p, q)| (PreparedSegment::new(p), PreparedSegment::new(q))).unzip();
+    g.bench_function("segment–segment / standoff, prepared", |b| b.iter(|| ss_prepared(&prep_a, &prep_b)));
+    g.bench_function("segment–segment / standoff, preparing both in each query", |b| {
+        b.iter(|| ss_preparing(&segs, &others))
     });
     g.bench_function("segment–segment / parry query::distance", |b| {
         b.iter(|| {
@@ -96,7 +128,7 @@ fn versus(c: &mut Criterion) {
         })
     });
     g.bench_function("segment–segment / parry closest_points_segment_segment_with_locations_nD", |b| {
-        b.iter(|| pp.iter().map(|(p, q)| like_for_like(black_box(p), black_box(q))).sum::<f64>())
+        b.iter(|| ss_parry(&pp))
     });
 
     // Batched: the arm's 3 segments against 64 obstacle segments (192

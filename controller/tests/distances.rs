@@ -9,7 +9,10 @@ mod common;
 use controller::Vec3;
 use controller::geometry::obb::{Obb, segment_box};
 use controller::geometry::polygon::{ConvexPolygon, segment_polygon};
-use controller::geometry::segment::{point_segment, segment_segment};
+use controller::geometry::segment::{
+    PreparedSegment, point_segment, prepared_segment_segment, prepared_segment_segment_params,
+    segment_segment, segment_segment_params,
+};
 use controller::geometry::sphere::{Sphere, segment_sphere};
 use controller::geometry::{Closest, LineSegment};
 use parry3d_f64::na as pna;
@@ -143,6 +146,40 @@ fn segment_segment_agrees_with_parry_and_brute_force_on_100k_pairs() {
     );
     assert!(worst_brute <= 1e-9, "brute force disagrees by {worst_brute:e}");
     assert!(parry_worse < 2_000, "{parry_worse} disagreements with parry");
+}
+
+/// The prepared form on the same awkward families: the same answer as
+/// the bare one to rounding (a reciprocal multiplies where the bare one
+/// divides), a real pair of points, and the same parameters as its own
+/// `_params` routine. Its special cases (points, nearly parallel) take
+/// the bare one's path, so there they agree bit for bit.
+#[test]
+fn prepared_segment_segment_is_the_bare_routine_to_rounding() {
+    let mut rng = common::rng(12);
+    let (mut worst, mut identical, mut special) = (0.0f64, 0, 0);
+    for _ in 0..100_000 {
+        let (p, q) = random_pair(&mut rng);
+        let (pp, qp) = (PreparedSegment::new(&p), PreparedSegment::new(&q));
+        let (bare, prep) = (segment_segment(&p, &q), prepared_segment_segment(&pp, &qp));
+        check_pair_realises(&prep, &p, point_segment(&q, &prep.on_obstacle).distance);
+        let (s, t) = prepared_segment_segment_params(&pp, &qp);
+        assert_eq!((s, qp.at(t)), (prep.s, prep.on_obstacle));
+        let off = (bare.distance - prep.distance).abs();
+        assert!(off <= 1e-12, "{p:?} {q:?}: bare {} prepared {}", bare.distance, prep.distance);
+        worst = worst.max(off);
+        if bare == prep {
+            identical += 1;
+        }
+        let (a, e) = ((p.b - p.a).norm_squared(), (q.b - q.a).norm_squared());
+        let b = (p.b - p.a).dot(&(q.b - q.a));
+        if a <= 1e-300 || e <= 1e-300 || a * e - b * b < 1e-6 * a * e {
+            special += 1;
+            assert_eq!(bare, prep, "special case {p:?} {q:?}");
+            assert_eq!(segment_segment_params(&p, &q), prepared_segment_segment_params(&pp, &qp));
+        }
+    }
+    eprintln!("prepared vs bare: worst {worst:e}, identical {identical} of 100 000, {special} special cases");
+    assert!(special > 10_000, "the awkward families are drawn: {special}");
 }
 
 #[test]

@@ -7,7 +7,7 @@ use crate::geometry::mesh::NearSet;
 use crate::geometry::obb::segment_box;
 use crate::geometry::polygon::{paper_endpoint_projection, segment_polygon};
 use crate::geometry::polyhedron::segment_polyhedron_within;
-use crate::geometry::segment::segment_segment;
+use crate::geometry::segment::{PreparedSegment, prepared_segment_segment};
 use crate::geometry::sphere::segment_sphere;
 use crate::geometry::{Closest, LineSegment};
 use crate::kinematics::Segment;
@@ -200,7 +200,7 @@ const BOUND_SLACK: f64 = 1e-9;
 impl Coherence {
     /// Line the bounds up with `db`'s lists for `arm`, and advance each
     /// portion's travel to `portions`. Allocates only when the lists grew.
-    fn advance(&mut self, db: &Database, arm: usize, portions: &[Option<(usize, LineSegment, Zone)>; 4]) {
+    fn advance(&mut self, db: &Database, arm: usize, portions: &[Option<Portion>; 4]) {
         let n = db.lists.get(arm).map_or(0, |l| l.features.len());
         let same = self.valid
             && self.arm == arm
@@ -210,7 +210,7 @@ impl Coherence {
         let mut moved = [0.0; 4];
         let mut ok = same;
         for (i, p) in portions.iter().enumerate() {
-            let now = p.map(|(_, s, _)| (s.a, s.b));
+            let now = p.map(|(_, s, _, _)| (s.a, s.b));
             match (self.ends[i], now) {
                 (Some((a0, b0)), Some((a1, b1))) => moved[i] = (a1 - a0).norm().max((b1 - b0).norm()),
                 (None, None) => {}
@@ -371,7 +371,7 @@ impl Detector {
             if let Some(c) = &carried
                 && bounded(db, feat)
                 && portions.iter().enumerate().all(|(pi, p)| match p {
-                    Some((k, _, _)) if mask & (1 << k) != 0 => {
+                    Some((k, _, _, _)) if mask & (1 << k) != 0 => {
                         c.bound[pi] - c.travel[pi] - c.link > db.threshold + BOUND_SLACK
                     }
                     _ => true,
@@ -433,13 +433,13 @@ fn nearest_per_zone(
     feat: &super::Feature,
     mask: u8,
     caps: &[crate::kinematics::Capsule; 3],
-    portions: &[Option<(usize, LineSegment, Zone)>; 4],
+    portions: &[Option<Portion>; 4],
     mut carried: Option<Carried<'_>>,
 ) -> [Option<Best>; 3] {
     let mut best: [Option<Best>; 3] = [None; 3];
     let bounded = bounded(db, feat);
     for (pi, portion) in portions.iter().enumerate() {
-        let Some((k, seg, zone)) = portion else { continue };
+        let Some((k, seg, prepared, zone)) = portion else { continue };
         let (k, zi) = (*k, *zone as usize);
         if mask & (1 << k) == 0 {
             continue;
@@ -463,6 +463,7 @@ fn nearest_per_zone(
             db.face_method,
             &feat.shape,
             seg,
+            prepared,
             caps[k].radius,
             limit,
             &feat.center,
@@ -600,26 +601,32 @@ fn add_sensors(
     }
 }
 
+/// One part of the arm a zone watches: (capsule index, centre-line
+/// piece, the piece prepared for segment–segment queries, zone).
+type Portion = (usize, LineSegment, PreparedSegment, Zone);
+
 /// The parts of the arm each zone watches (docs/method.md §2): the upper arm and the
 /// forearm (elbow zone), and the tool link W–T split at D from T into the
 /// wrist part and the tool-tip part (the whole tool link is tool tip when it
-/// is no longer than D). Each: (capsule index, centre-line piece, zone).
-fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, LineSegment, Zone)>; 4] {
+/// is no longer than D). Each piece is prepared once here, for every
+/// feature's segment–segment queries in this detection.
+fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<Portion>; 4] {
     let tool = &caps[2];
     let wt = tool.b - tool.a;
     let len = wt.norm();
+    let part = |k: usize, a: Vec3, b: Vec3, zone: Zone| {
+        let seg = LineSegment::new(a, b);
+        (k, seg, PreparedSegment::new(&seg), zone)
+    };
     let (wrist, tip) = if len > d {
         let split = tool.b - wt * (d / len);
-        (
-            Some((2, LineSegment::new(tool.a, split), Zone::Wrist)),
-            (2, LineSegment::new(split, tool.b), Zone::ToolTip),
-        )
+        (Some(part(2, tool.a, split, Zone::Wrist)), part(2, split, tool.b, Zone::ToolTip))
     } else {
-        (None, (2, LineSegment::new(tool.a, tool.b), Zone::ToolTip))
+        (None, part(2, tool.a, tool.b, Zone::ToolTip))
     };
     [
-        Some((0, LineSegment::new(caps[0].a, caps[0].b), Zone::Elbow)),
-        Some((1, LineSegment::new(caps[1].a, caps[1].b), Zone::Elbow)),
+        Some(part(0, caps[0].a, caps[0].b, Zone::Elbow)),
+        Some(part(1, caps[1].a, caps[1].b, Zone::Elbow)),
         wrist,
         Some(tip),
     ]
@@ -632,12 +639,15 @@ fn portions(caps: &[crate::kinematics::Capsule; 3], d: f64) -> [Option<(usize, L
 /// below (the bounding-sphere bound, or the threshold itself when an exact
 /// search stopped at it), or is −∞ for the paper's face test when the face
 /// does not apply. `near`: a mesh's near set for this segment, carried.
+/// `prepared` is `seg` prepared ([`PreparedSegment`]), for the edges and
+/// other arms' links.
 #[allow(clippy::too_many_arguments)]
 fn nearest(
     db: &Database,
     face_method: FaceMethod,
     shape: &FeatureShape,
     seg: &LineSegment,
+    prepared: &PreparedSegment,
     r: f64,
     threshold: f64,
     center: &Vec3,
@@ -655,7 +665,7 @@ fn nearest(
     match shape {
         FeatureShape::Edge { segment, radius } => {
             culled(*radius)?;
-            Ok((segment_segment(seg, segment), *radius))
+            Ok((prepared_segment_segment(prepared, &PreparedSegment::new(segment)), *radius))
         }
         FeatureShape::Face(poly) => {
             culled(0.0)?;
@@ -689,9 +699,8 @@ fn nearest(
                 Some((a, caps)) if a == *arm => caps[*segment as usize],
                 _ => o.pose.capsule(*segment, &o.model),
             };
-            let other = LineSegment::new(cap.a, cap.b);
-            let c = segment_segment(seg, &other);
-            Ok((c, cap.radius))
+            let other = PreparedSegment::new(&LineSegment::new(cap.a, cap.b));
+            Ok((prepared_segment_segment(prepared, &other), cap.radius))
         }
     }
 }
@@ -704,6 +713,7 @@ fn nearest(
 pub fn point_distance(db: &Database, object: usize, p: &Vec3, radius: f64) -> f64 {
     let Some(o) = db.objects.get(object) else { return f64::INFINITY };
     let seg = LineSegment::new(*p, *p);
+    let prepared = PreparedSegment::new(&seg);
     let mut d = f64::INFINITY;
     for f in o.features.clone() {
         let feat = &db.features[f];
@@ -712,6 +722,7 @@ pub fn point_distance(db: &Database, object: usize, p: &Vec3, radius: f64) -> f6
             FaceMethod::Exact,
             &feat.shape,
             &seg,
+            &prepared,
             radius,
             f64::INFINITY,
             &feat.center,
@@ -763,6 +774,8 @@ pub fn margins(
 ) -> Margins {
     let mut m = Margins::far(horizon);
     let Some(lists) = db.lists.get(arm) else { return m };
+    let segs = caps.map(|c| LineSegment::new(c.a, c.b));
+    let prepared = segs.map(|s| PreparedSegment::new(&s));
     for &(f, mask) in &lists.features {
         let feat = &db.features[f as usize];
         let floor = floors.get(feat.object).copied().unwrap_or(0.0);
@@ -774,7 +787,6 @@ pub fn margins(
             if mask & (1 << k) == 0 {
                 continue;
             }
-            let seg = LineSegment::new(cap.a, cap.b);
             let slot = if own {
                 &mut m.self_pair
             } else if other {
@@ -788,7 +800,8 @@ pub fn margins(
                 db,
                 FaceMethod::Exact,
                 &feat.shape,
-                &seg,
+                &segs[k],
+                &prepared[k],
                 cap.radius,
                 limit,
                 &feat.center,

@@ -14,7 +14,7 @@
 //! certify within 1e-13 m; the face/edge method takes the rest.
 
 use super::polygon::{ConvexPolygon, PolygonError};
-use super::segment::{point_segment, segment_segment};
+use super::segment::{PreparedSegment, point_segment, prepared_segment_segment};
 use super::{Closest, LineSegment};
 use crate::Vec3;
 
@@ -66,8 +66,9 @@ pub struct ConvexPolyhedron {
     vertices: Vec<Vec3>,
     /// Their mean: a point inside (GJK's first aim).
     center: Vec3,
-    /// Each edge once, with the two faces it borders.
-    edges: Vec<(LineSegment, [usize; 2])>,
+    /// Each edge once, prepared for segment–segment queries, with the two
+    /// faces it borders.
+    edges: Vec<(PreparedSegment, [usize; 2])>,
 }
 
 impl ConvexPolyhedron {
@@ -116,7 +117,7 @@ impl ConvexPolyhedron {
                 }
             }
         }
-        let edges = edges.into_iter().map(|(_, s, adj)| (s, adj)).collect();
+        let edges = edges.into_iter().map(|(_, s, adj)| (PreparedSegment::new(&s), adj)).collect();
         let mut idx: Vec<usize> = faces.iter().flatten().copied().collect();
         idx.sort_unstable();
         idx.dedup();
@@ -236,11 +237,12 @@ pub fn exact_within(seg: &LineSegment, poly: &ConvexPolyhedron, cutoff: f64) -> 
     if all_inside_some_face {
         return best;
     }
+    let prepared = PreparedSegment::new(seg);
     for (e, adj) in &poly.edges {
         if !(many || front[adj[0]] || front[adj[1]]) {
             continue;
         }
-        let c = segment_segment(seg, e);
+        let c = prepared_segment_segment(&prepared, e);
         if c.distance < best.distance {
             best = c;
         }
