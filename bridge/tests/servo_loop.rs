@@ -343,8 +343,37 @@ fn failed_sends_are_counted_in_the_stats_and_the_loop_goes_on() {
     assert_eq!(last.send_errors, 10);
 }
 
+/// The process-wide subscriber under the tests' scoped ones: it takes
+/// nothing, but asks to be asked at every event. tracing caches each call
+/// site's interest for all threads; without this, a test thread with no
+/// subscriber could cache "never" for a call site while a logging test's
+/// scoped subscriber waits for it, and that test saw no lines (6 runs in
+/// 60 at 9 test threads).
+struct AskEveryTime;
+
+impl tracing::Subscriber for AskEveryTime {
+    fn register_callsite(&self, _: &'static tracing::Metadata<'static>) -> tracing::subscriber::Interest {
+        tracing::subscriber::Interest::sometimes()
+    }
+    fn enabled(&self, _: &tracing::Metadata<'_>) -> bool {
+        false
+    }
+    fn new_span(&self, _: &tracing::span::Attributes<'_>) -> tracing::span::Id {
+        tracing::span::Id::from_u64(1)
+    }
+    fn record(&self, _: &tracing::span::Id, _: &tracing::span::Record<'_>) {}
+    fn record_follows_from(&self, _: &tracing::span::Id, _: &tracing::span::Id) {}
+    fn event(&self, _: &tracing::Event<'_>) {}
+    fn enter(&self, _: &tracing::span::Id) {}
+    fn exit(&self, _: &tracing::span::Id) {}
+}
+
 /// What the loop logged while `f` ran, at `filter` (a `RUST_LOG` value).
 fn logged<T>(filter: &str, f: impl FnOnce() -> T) -> (T, Vec<String>) {
+    static GLOBAL: std::sync::Once = std::sync::Once::new();
+    GLOBAL.call_once(|| {
+        let _ = tracing::subscriber::set_global_default(AskEveryTime);
+    });
     #[derive(Clone, Default)]
     struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
     impl std::io::Write for Buf {
