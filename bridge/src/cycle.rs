@@ -55,7 +55,7 @@
 //! obstacle lists were built for (raising it further would need new lists,
 //! which would allocate in the loop).
 
-use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitState};
+use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitProtocol, UnitState};
 use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector};
@@ -150,6 +150,15 @@ pub struct CycleConfig {
     /// report, less work: `controller::detection::Detector`), or queries
     /// every pair afresh (`--fresh-detection`, for comparison).
     pub coherent_detection: bool,
+    /// How long (s) the unit's measured joints may lag its setpoint
+    /// ([`crate::protocol::MAX_LAG`] by default): no command is sent that
+    /// leads the measured joints by more than `v_max · max_lag` plus the
+    /// periods a step may span (the last check, [`Cycle::answer`]).
+    pub max_lag: f64,
+    /// Commands stay this far inside the joint limits (rad; the unit's
+    /// own margin, where it clamps: 1° for Drake's iiwa driver, 0 for
+    /// standoff's protocol).
+    pub limit_margin: f64,
 }
 
 impl Default for CycleConfig {
@@ -172,6 +181,8 @@ impl Default for CycleConfig {
             guard: GuardParams::default(),
             allow_remote_avoidance_off: false,
             coherent_detection: true,
+            max_lag: crate::protocol::MAX_LAG,
+            limit_margin: 0.0,
         }
     }
 }
@@ -202,7 +213,15 @@ impl CycleConfig {
     /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
     /// largest increment at most 10 m (no limit within an arm's reach).
     pub fn validate(&self) -> Result<(), CycleError> {
-        let checks: [(&'static str, f64, f64, &'static str); 9] = [
+        if !(self.limit_margin >= 0.0 && self.limit_margin <= 0.1) {
+            return Err(CycleError::Limit {
+                name: "the joint-limit margin",
+                value: self.limit_margin,
+                range: "[0, 0.1] rad",
+            });
+        }
+        let checks: [(&'static str, f64, f64, &'static str); 10] = [
+            ("the unit's largest lag", self.max_lag, 10.0, "(0, 10] s"),
             ("the configuration-control tolerance", self.tolerance, 1e-3, "(0, 1e-3] m"),
             ("the tool speed limit", self.max_linear_rate, 10.0, "(0, 10] m/s"),
             ("the tool turn-rate limit", self.max_angular_rate, 10.0, "(0, 10] rad/s"),
@@ -352,6 +371,29 @@ pub struct CycleOutcome {
     pub guard: GuardOutcome,
     /// Teleop motion was dropped at the leash this cycle.
     pub leashed: bool,
+    /// The command to be sent failed the last check from the measured
+    /// joints, and a HOLD at the measured pose went instead.
+    pub unsent: Option<SentRefused>,
+}
+
+/// Why the last check refused what was to be sent ([`Cycle::answer`]).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum SentRefused {
+    /// A joint would lead the measured one by more than the unit can lag.
+    #[error(
+        "joint {joint} would lead the measured joint by {lead:.4} rad, more than the {allowed:.4} rad the unit can lag"
+    )]
+    Lead {
+        /// The joint (from 1).
+        joint: usize,
+        /// How far ahead (rad).
+        lead: f64,
+        /// How far ahead it may be (rad).
+        allowed: f64,
+    },
+    /// The path from the measured joints to it enters a floor.
+    #[error("the path from the measured joints to it enters an obstacle's hard floor")]
+    Floor,
 }
 
 /// The bridge's per-cycle state.
@@ -398,6 +440,8 @@ pub struct Cycle {
     outcome_last: Option<(TaskTarget, TaskTarget)>,
     /// The link is at fault (a second status stream): answer with HOLD.
     link_hold: bool,
+    /// Our commands the unit had not applied at the last status.
+    unapplied: i64,
 }
 
 /// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
@@ -451,6 +495,7 @@ impl Cycle {
             outcome: CycleOutcome::default(),
             outcome_last: None,
             link_hold: false,
+            unapplied: 0,
         })
     }
 
@@ -625,6 +670,11 @@ impl Cycle {
         }
     }
 
+    /// The last command, as checked (and, through [`Cycle::answer`], as sent).
+    pub fn last_command(&self) -> &JointCommand {
+        &self.command
+    }
+
     /// The last detection.
     pub fn detection(&self) -> &DetectionReport {
         self.detector.report()
@@ -755,6 +805,7 @@ impl Cycle {
         });
         // None of ours applied: as if none since the first.
         let unapplied = self.seq - s.command_sequence.unwrap_or(0);
+        self.unapplied = unapplied;
         self.seq += 1;
         self.command.utime = s.utime.unwrap_or(0);
         self.command.sequence = self.seq;
@@ -1096,13 +1147,100 @@ impl Cycle {
         }
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
+        // Inside the unit's own margin at its joint limits (never pushed
+        // out of where the last command already was).
+        let m = self.config.limit_margin;
+        if m > 0.0 {
+            for i in 0..N_JOINTS {
+                let lo = (a.model.q_min[i] + m).min(self.q_cmd[i]);
+                let hi = (a.model.q_max[i] - m).max(self.q_cmd[i]);
+                out.q[i] = out.q[i].clamp(lo, hi);
+            }
+        }
+        // The guard: whatever asked for this step, it may not carry any
+        // part of the arm nearer an obstacle than its floor.
         let nearest = self.nearest_distance(&zones);
         self.q_cmd = self.guard.step(&self.db, &self.q_cmd, &out.q, Some(nearest), dt);
         self.outcome.guard = self.guard.outcome;
+        // The last word: checked again from where the arm is.
+        if let Err(why) = self.check_sent(&q, &self.q_cmd) {
+            return Ok(self.refuse_sent(&q, why));
+        }
         self.command.hold = false;
         self.command.position = self.q_cmd;
         self.sent[sent_slot(self.seq)] = (self.seq, self.q_cmd);
         Ok(&self.command)
+    }
+
+    /// The last check on a joint setpoint about to be sent, from the
+    /// measured joints `q` (where the arm is, whatever the unit echoed):
+    /// no joint leads its measured value by more than the unit can lag at
+    /// its speed limit (`max_lag`) plus the periods a step may span from
+    /// the setpoint it applied, and the straight path from `q` keeps every
+    /// floor ([`Guard::clear_path`]).
+    fn check_sent(&self, q: &JointVector, position: &JointVector) -> Result<(), SentRefused> {
+        let a = &self.db.arms[self.config.arm];
+        let periods = APPLIED_ALLOWANCE + (self.unapplied.clamp(0, UNAPPLIED_HOLD)) as f64;
+        for i in 0..N_JOINTS {
+            let lead = (position[i] - q[i]).abs();
+            let allowed = a.model.v_max[i] * (self.config.max_lag + periods * self.period);
+            if !(lead <= allowed) {
+                return Err(SentRefused::Lead { joint: i + 1, lead, allowed });
+            }
+        }
+        let nearest = self.nearest_distance(&self.detector.report().zones);
+        if !self.guard.clear_path(&self.db, q, position, Some(nearest)) {
+            return Err(SentRefused::Floor);
+        }
+        Ok(())
+    }
+
+    /// What was to be sent failed the last check: a HOLD at the measured
+    /// pose `q` goes instead, and the cycle goes on from there (the
+    /// reference re-synced to where the arm is, as for a holding unit).
+    fn refuse_sent(&mut self, q: &JointVector, why: SentRefused) -> &JointCommand {
+        self.outcome.unsent = Some(why);
+        self.q_cmd = *q;
+        self.guard.reset();
+        self.resync_reference();
+        self.hold(*q)
+    }
+
+    /// Answer a status received at `t` through the unit's adapter: the
+    /// cycle's command ([`Cycle::on_status`], checked from the measured
+    /// joints as its last stage), the adapter's last change to it
+    /// ([`UnitProtocol::shape`]), checked again if that changed it, then
+    /// encoded into `payload` exactly as checked. `Ok(false)`: nothing is
+    /// to be sent.
+    pub fn answer(
+        &mut self,
+        unit: &mut dyn UnitProtocol,
+        s: &ArmStatus,
+        t: f64,
+        payload: &mut Vec<u8>,
+    ) -> Result<bool, Refused> {
+        let mut cmd = *self.on_status(s, t)?;
+        if !unit.shape(s, &mut cmd) {
+            return Ok(false);
+        }
+        if cmd.position != self.command.position && !cmd.hold {
+            match self.check_sent(&s.position, &cmd.position) {
+                Ok(()) => {
+                    // The unit's setpoint is what it was sent.
+                    self.q_cmd = cmd.position;
+                    self.command.position = cmd.position;
+                    self.sent[sent_slot(cmd.sequence)] = (cmd.sequence, cmd.position);
+                }
+                Err(why) => {
+                    cmd = *self.refuse_sent(&s.position, why);
+                    if !unit.shape(s, &mut cmd) {
+                        return Ok(false);
+                    }
+                }
+            }
+        }
+        unit.encode(s, &cmd, payload);
+        Ok(true)
     }
 
     /// A throwaway pass over the cycle's hot path, to be run shortly before

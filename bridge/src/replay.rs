@@ -121,6 +121,7 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
     // its recorded command.
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)
         .map_err(|e| ReplayError::Unit(e.to_string()))?;
+    cycle.config.limit_margin = unit.limit_margin();
     let mut r = Replayer {
         cfg,
         recorded,
@@ -190,13 +191,15 @@ impl Replayer<'_> {
         }
         let out = &mut self.out;
         out.answered += 1;
-        let same = match cycle.on_status(&status, ts) {
-            Ok(cmd) => {
-                let cmd = *cmd;
+        let same = match cycle.answer(self.inputs.unit.as_mut(), &status, ts, &mut self.bytes) {
+            Ok(speak) => {
+                let cmd = cycle.last_command();
                 if let Some(tap) = &self.cfg.view {
                     tap.send(&crate::view::frame(cycle, ts, f64::NAN));
                 }
-                self.inputs.unit.write(&status, &cmd, &mut self.bytes);
+                if !speak {
+                    self.bytes.clear();
+                }
                 if self.bytes == data {
                     true
                 } else {

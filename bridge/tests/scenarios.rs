@@ -165,7 +165,11 @@ fn exp2_under_the_papers_zone_rule_the_edge_is_handed_between_zones_and_the_turn
         tv > 10.0 * yaw_variation(&ours, 3.2, 6.0).to_degrees(),
         "paper's rule: the yaw moved {tv}° in all"
     );
-    assert!(c < clearance(&ours, "box_edge") - 0.003, "paper's rule kept {c} m");
+    // It keeps less than ours, and only with the fence's help: the wrist's
+    // cycling lags the arm far behind its command, the last check cannot
+    // clear the path from where the arm is, and holds it (guard cycles).
+    assert!(c < clearance(&ours, "box_edge"), "paper's rule kept {c} m");
+    assert!(paper.guard_cycles > 0 && ours.guard_cycles == 0, "{} {}", paper.guard_cycles, ours.guard_cycles);
 }
 
 #[test]

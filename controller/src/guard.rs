@@ -28,6 +28,29 @@
 //! δ_tool + δ_upper. Other arms' links may themselves move by
 //! `obstacle_speed·dt` in a cycle: subtracted from their margins.
 //!
+//! **Between the ends.** The Lipschitz bound above is tight only for a
+//! point that heads straight for an obstacle and turns back; for a step
+//! along an obstacle's surface it gives away δ/2, so an arm held at its
+//! floor could take no step longer than twice its margin there, and a
+//! slide along the floor shrank to nothing (it trapped the arm). A second
+//! bound is used where it is larger. Every obstacle is a union of convex
+//! pieces (faces, edges, boxes, polyhedra, capsules, triangles, the
+//! bounding box's half-spaces), and the distance f to a convex set, at a
+//! distance f > 0 from it, has a Hessian with eigenvalues in [0, 1/f].
+//! Along the step a point p(τ), τ ∈ [0, 1], has |p′| ≤ δ and
+//! |p″| ≤ κ = (Σ_{j<m} |Δq_j|)² ρ₀(p) (each ∂²p/∂q_i∂q_j is a double cross
+//! product with an axis, of norm at most the distance from that axis, so
+//! at most ρ₀). So g(τ) = f(p(τ)) has g″ ≤ δ²/D + κ, with D a lower bound
+//! of f along the step, and lies above its chord less (δ²/D + κ)/8. The
+//! chord of each piece is at least the chord of the end margins (each end
+//! margin is the least over the pieces), so the least margin during the
+//! step is at least `min(m₀, m₁) − (δ_k²/D + κ_k)/8 − e_servo`, with
+//! D = (the Lipschitz bound) + the least floor. A segment's distance is the
+//! least of its points', and a self pair's the norm of a difference
+//! (convex, with Hessian ≤ 1/|r|): the same bound holds with δ and κ of
+//! both sides added. For a slide of 1 mm at 5 cm the two bounds give
+//! away 0.5 mm and 2.5 µm.
+//!
 //! **Speed and separation.** With a stopping deceleration a the arm can be
 //! relied on for, a stop fits before the floor iff `v ≤ √(2 a m)`: the
 //! approach per step, `m₀ − m₁`, is capped at `dt·√(2 a m₁)`.
@@ -310,6 +333,18 @@ impl Guard {
         [d[0].max(d[1]), d[1].max(d[2]), d[2].max(d[3])]
     }
 
+    /// κ_k for the three capsules for a step `dq`: a bound on the second
+    /// derivative |p''| of any point of capsule k along the straight joint
+    /// path, (Σ_{j<m} |Δq_j|)² · ρ₀ (module docs, § Between the ends).
+    fn bends(&self, dq: &JointVector) -> [f64; 3] {
+        let b: [f64; 4] = std::array::from_fn(|i| {
+            let p = &self.points[i];
+            let turn: f64 = (0..p.link).map(|j| dq[j].abs()).sum();
+            turn * turn * p.rho[0]
+        });
+        [b[0].max(b[1]), b[1].max(b[2]), b[2].max(b[3])]
+    }
+
     fn margins_at(&mut self, db: &Database, pose: &ArmPose) -> Margins {
         self.outcome.queries += 1;
         let a = &db.arms[self.arm];
@@ -340,8 +375,8 @@ impl Guard {
         let e = self.params.servo_error;
         let a = &db.arms[self.arm];
         let start = forward(&a.model, &a.base, q_from);
-        let full = self.swept_capsules(&start, &dq);
-        if let Some(lower) = self.far_from_everything(db, q_from, &full, nearest, moving, dt) {
+        let full = Sweep { delta: self.swept_capsules(&start, &dq), bend: self.bends(&dq) };
+        if let Some(lower) = self.far_from_everything(db, q_from, &full.delta, nearest, moving, dt) {
             self.outcome.margin = lower;
             self.last = None;
             return *q_to;
@@ -451,20 +486,14 @@ impl Guard {
         (best, lo)
     }
 
-    /// Whether a step with end margins `m0`, `m1` and swept bounds `delta`
-    /// keeps every floor (see the module docs); the least margin bound if so.
-    fn passes(&self, m0: &Margins, m1: &Margins, delta: &[f64; 3], moving: f64, dt: f64) -> Option<f64> {
+    /// Whether a step with end margins `m0`, `m1`, swept bounds `delta`
+    /// and bends `bend` keeps every floor (see the module docs); the least
+    /// margin bound if so.
+    fn passes(&self, m0: &Margins, m1: &Margins, sweep: &Sweep, moving: f64, dt: f64) -> Option<f64> {
         let e = self.params.servo_error;
         let a = self.params.stop_deceleration;
         let mut least = f64::INFINITY;
-        // (start, end, swept) for each pair kind.
-        let mut pairs = [(0.0, 0.0, 0.0); 7];
-        for k in 0..3 {
-            pairs[k] = (m0.segment[k], m1.segment[k], delta[k]);
-            pairs[3 + k] = (m0.moving[k] - moving, m1.moving[k] - moving, delta[k]);
-        }
-        pairs[6] = (m0.self_pair, m1.self_pair, delta[2] + delta[0]);
-        for (s, t, d) in pairs {
+        for (s, t, ell, bend) in pairs(m0, m1, sweep, moving) {
             if s - e < 0.0 {
                 // At or below the floor already: back out, never deeper.
                 if t < s {
@@ -473,7 +502,7 @@ impl Guard {
                 least = least.min(t - e);
                 continue;
             }
-            let during = s.min(t).min(0.5 * (s + t - d)) - e;
+            let during = between(s, t, ell, bend, self.params.min_floor) - e;
             if during < 0.0 {
                 return None;
             }
@@ -486,6 +515,122 @@ impl Guard {
         }
         Some(least)
     }
+
+    /// Whether the straight joint path from `q_from` (where the arm is: the
+    /// measured joints, which `db` holds) to `q_to` (what is about to be
+    /// sent) keeps every floor: the margins at both ends, and between them
+    /// the bounds of § Between the ends, with no allowance for servo error
+    /// (`q_from` is the arm itself). The path from a lagging arm to its
+    /// command is long in joint space (0.2 rad summed over the joints at
+    /// the speed limits), where one piece's bounds give away far more than
+    /// the arm moves; a piece that does not pass is halved, its middle
+    /// queried, down to 1/16 of the path. A path that starts inside a
+    /// floor must get no deeper at any point queried. `nearest` as for
+    /// [`Guard::step`]: far from everything, no query is made. The guard's
+    /// own state is not changed. Always true with the guard off.
+    pub fn clear_path(
+        &self,
+        db: &Database,
+        q_from: &JointVector,
+        q_to: &JointVector,
+        nearest: Option<f64>,
+    ) -> bool {
+        if !self.params.enabled {
+            return true;
+        }
+        let a = &db.arms[self.arm];
+        let dq = q_to - q_from;
+        let start = forward(&a.model, &a.base, q_from);
+        if let Some(near) = nearest
+            && near.min(db.threshold) - self.max_floor - max3(&self.swept_capsules(&start, &dq)) >= 0.0
+        {
+            return true;
+        }
+        let m0 = margins(db, self.arm, &start.capsules(&a.model), &self.floors, self.horizon);
+        let m1 = match self.last {
+            Some((q, m)) if q == *q_to => m,
+            _ => {
+                let end = forward(&a.model, &a.base, q_to);
+                margins(db, self.arm, &end.capsules(&a.model), &self.floors, self.horizon)
+            }
+        };
+        let path = Path { db, q_from, dq };
+        self.clear_piece(&path, (0.0, &m0), (1.0, &m1), 0)
+    }
+
+    /// [`Guard::clear_path`] for the piece of `path` from fraction `a` to
+    /// `b` (with their margins), halved at most [`PATH_HALVINGS`] times.
+    fn clear_piece(
+        &self,
+        path: &Path<'_>,
+        (a, ma): (f64, &Margins),
+        (b, mb): (f64, &Margins),
+        depth: u32,
+    ) -> bool {
+        let arm = &path.db.arms[self.arm];
+        let piece = path.dq * (b - a);
+        let pose = forward(&arm.model, &arm.base, &(path.q_from + path.dq * a));
+        let sweep = Sweep { delta: self.swept_capsules(&pose, &piece), bend: self.bends(&piece) };
+        let clear = pairs(ma, mb, &sweep, 0.0).into_iter().all(|(s, t, ell, bend)| {
+            if s < 0.0 { t >= s } else { between(s, t, ell, bend, self.params.min_floor) >= 0.0 }
+        });
+        if clear {
+            return true;
+        }
+        if depth >= PATH_HALVINGS {
+            return false;
+        }
+        let mid = 0.5 * (a + b);
+        let pose = forward(&arm.model, &arm.base, &(path.q_from + path.dq * mid));
+        let mm = margins(path.db, self.arm, &pose.capsules(&arm.model), &self.floors, self.horizon);
+        self.clear_piece(path, (a, ma), (mid, &mm), depth + 1)
+            && self.clear_piece(path, (mid, &mm), (b, mb), depth + 1)
+    }
+}
+
+/// How often [`Guard::clear_path`] may halve a piece of the path (16
+/// pieces at most: 15 more margin queries).
+const PATH_HALVINGS: u32 = 4;
+
+/// A straight joint path being cleared: from `q_from` by fractions of `dq`.
+struct Path<'a> {
+    db: &'a Database,
+    q_from: &'a JointVector,
+    dq: JointVector,
+}
+
+/// The swept bounds δ_k and bends κ_k of the three capsules for one step.
+#[derive(Debug, Clone, Copy)]
+struct Sweep {
+    delta: [f64; 3],
+    bend: [f64; 3],
+}
+
+/// (start margin, end margin, swept bound, bend) of every pair kind: the
+/// three capsules against static obstacles, against other arms (their
+/// motion in the cycle, `moving`, taken off both ends), and the tool
+/// against its own upper arm (both sides move).
+fn pairs(m0: &Margins, m1: &Margins, sweep: &Sweep, moving: f64) -> [(f64, f64, f64, f64); 7] {
+    let (d, b) = (&sweep.delta, &sweep.bend);
+    let mut p = [(0.0, 0.0, 0.0, 0.0); 7];
+    for k in 0..3 {
+        p[k] = (m0.segment[k], m1.segment[k], d[k], b[k]);
+        p[3 + k] = (m0.moving[k] - moving, m1.moving[k] - moving, d[k], b[k]);
+    }
+    p[6] = (m0.self_pair, m1.self_pair, d[2] + d[0], b[2] + b[0]);
+    p
+}
+
+/// A lower bound of a margin along a step that starts at margin `s` and
+/// ends at `t`, every point moving at most `ell` and bending at most
+/// `bend` (module docs, § Between the ends): the larger of the Lipschitz
+/// bound `min(s, t, (s + t − ℓ)/2)` and, where that keeps the arm `floor`
+/// or more from every obstacle, the curvature bound
+/// `min(s, t) − (ℓ²/D + κ)/8` with D that distance.
+fn between(s: f64, t: f64, ell: f64, bend: f64, floor: f64) -> f64 {
+    let lipschitz = s.min(t).min(0.5 * (s + t - ell));
+    let distance = lipschitz + floor;
+    if distance > 0.0 { lipschitz.max(s.min(t) - (ell * ell / distance + bend) / 8.0) } else { lipschitz }
 }
 
 /// A fraction of the step that keeps every floor: the configuration, its
@@ -499,7 +644,7 @@ struct Trial<'a> {
     dq: JointVector,
     /// The pose at `q_from`, and the swept bounds of the whole step.
     start: ArmPose,
-    full: [f64; 3],
+    full: Sweep,
     /// The margins at `q_from`.
     m0: Margins,
     moving: f64,
@@ -513,10 +658,14 @@ impl Trial<'_> {
         let q = self.q_from + self.dq * alpha;
         let pose = forward(&a.model, &a.base, &q);
         let m1 = guard.margins_at(self.db, &pose);
-        // δ for the scaled step: the same sums with every |Δq| scaled.
-        let delta =
-            if alpha == 1.0 { self.full } else { guard.swept_capsules(&self.start, &(self.dq * alpha)) };
-        guard.passes(&self.m0, &m1, &delta, self.moving, self.dt).map(|least| (q, m1, least))
+        // δ and κ for the scaled step: the same sums with every |Δq| scaled.
+        let sweep = if alpha == 1.0 {
+            self.full
+        } else {
+            let dq = self.dq * alpha;
+            Sweep { delta: guard.swept_capsules(&self.start, &dq), bend: guard.bends(&dq) }
+        };
+        guard.passes(&self.m0, &m1, &sweep, self.moving, self.dt).map(|least| (q, m1, least))
     }
 }
 

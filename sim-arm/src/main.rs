@@ -66,6 +66,11 @@ struct Cli {
     /// Write the run's counters as JSON here at exit.
     #[arg(long)]
     stats_json: Option<std::path::PathBuf>,
+    /// For tests: a faulty drake-iiwa unit whose status echoes, as the
+    /// commanded position, the setpoint with OFFSET rad added on JOINT
+    /// (1-based): JOINT:OFFSET.
+    #[arg(long, allow_hyphen_values = true)]
+    lie_echo: Option<String>,
     /// Opt in to SCHED_FIFO (priority 85) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     realtime: bool,
@@ -91,6 +96,15 @@ fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
         "--sweep needs a finite amplitude and a period > 0"
     );
     Ok(Sweep { joint: joint - 1, amplitude, period })
+}
+
+fn parse_lie(s: &str) -> anyhow::Result<(usize, f64)> {
+    let (j, off) = s.split_once(':').context("--lie-echo takes JOINT:OFFSET")?;
+    let joint: usize = j.parse().context("--lie-echo joint")?;
+    let offset: f64 = off.parse().context("--lie-echo offset")?;
+    anyhow::ensure!((1..=7).contains(&joint), "--lie-echo joint must be 1..7");
+    anyhow::ensure!(offset.is_finite(), "--lie-echo offset must be finite");
+    Ok((joint - 1, offset))
 }
 
 /// Errors print as one line of causes, never a backtrace (whatever
@@ -130,6 +144,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => None,
     };
     let sweep = cli.sweep.as_deref().map(parse_sweep).transpose()?;
+    let lie_echo = cli.lie_echo.as_deref().map(parse_lie).transpose()?;
+    anyhow::ensure!(lie_echo.is_none() || iiwa, "--lie-echo is for --protocol drake-iiwa");
     let url = standoff_lcm::transport::LcmUrl::resolve(cli.lcm_url.as_deref())?;
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
     tracing::info!(
@@ -160,6 +176,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         duration,
         sweep,
         realtime: cli.realtime,
+        lie_echo,
     };
     let stats = sim_arm::server::run(cfg, Arc::clone(&stop))?;
     stop.store(true, Ordering::Relaxed);

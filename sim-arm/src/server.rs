@@ -80,6 +80,10 @@ pub struct Config {
     pub realtime: bool,
     /// The protocol spoken.
     pub protocol: Protocol,
+    /// A faulty or hostile unit, for tests: drake-iiwa statuses echo, as
+    /// the commanded position, the setpoint with this (joint, 0-based;
+    /// rad) added, as a driver restarted by someone else or a bug would.
+    pub lie_echo: Option<(usize, f64)>,
 }
 
 /// What a run counted.
@@ -369,7 +373,7 @@ impl StatusOut {
                 self.status.encode(&mut self.bytes);
             }
             Protocol::DrakeIiwa => {
-                iiwa_status_into(unit, utime(), &mut self.iiwa);
+                iiwa_status_into(unit, utime(), cfg.lie_echo, &mut self.iiwa);
                 self.iiwa.encode(&mut self.bytes);
             }
         }
@@ -512,7 +516,8 @@ impl Receiver {
 
 /// The iiwa driver's status of the unit: measured and commanded positions,
 /// velocities; the interpolator's position is the commanded one, torques 0.
-fn iiwa_status_into(unit: &ArmUnit, utime: i64, out: &mut IiwaStatus) {
+/// `lie`: a joint's echo off by so much (a test's faulty unit).
+fn iiwa_status_into(unit: &ArmUnit, utime: i64, lie: Option<(usize, f64)>, out: &mut IiwaStatus) {
     let fill = |v: &mut Vec<f64>, x: &JointVector| {
         v.clear();
         v.extend(x.iter());
@@ -522,6 +527,11 @@ fn iiwa_status_into(unit: &ArmUnit, utime: i64, out: &mut IiwaStatus) {
     fill(&mut out.joint_velocity_estimated, &unit.qd);
     fill(&mut out.joint_position_commanded, unit.setpoint());
     fill(&mut out.joint_position_ipo, unit.setpoint());
+    if let Some((j, off)) = lie
+        && let Some(x) = out.joint_position_commanded.get_mut(j)
+    {
+        *x += off;
+    }
     let zero = JointVector::zeros();
     fill(&mut out.joint_torque_measured, &zero);
     fill(&mut out.joint_torque_commanded, &zero);

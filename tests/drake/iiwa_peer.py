@@ -12,7 +12,9 @@ bridge's drake-iiwa adapter is proven against (tests/tests/drake_iiwa.rs).
     IiwaStatusSender -> LcmPublisherSystem IIWA_STATUS (drake.lcmt_iiwa_status)
       every kIiwaLcmStatusPeriod (5 ms)
 
-simulated in real time until --duration or SIGTERM. Prints one line,
+simulated in real time until --duration or SIGTERM. --lie-echo JOINT:OFFSET
+makes a faulty driver: the status's commanded position is the receiver's
+plus OFFSET on JOINT (an Adder before IiwaStatusSender). Prints one line,
 "ready", once the first status is out, and at exit a JSON line of what
 it did. --print-limits prints get_iiwa_max_joint_velocities() and exits;
 --fk "Q;Q;..." prints the URDF's tool position for each set of joints
@@ -39,6 +41,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
     Demultiplexer,
     StateInterpolatorWithDiscreteDerivative,
 )
@@ -78,6 +82,10 @@ def main():
     ap.add_argument("--command-channel", default="IIWA_COMMAND")
     ap.add_argument("--print-limits", action="store_true")
     ap.add_argument("--fk")
+    ap.add_argument(
+        "--lie-echo",
+        help="JOINT:OFFSET (1-based, rad): a faulty driver whose status echoes the commanded position off by OFFSET on JOINT",
+    )
     a = ap.parse_args()
     if a.print_limits:
         print(json.dumps(list(get_iiwa_max_joint_velocities())))
@@ -109,7 +117,17 @@ def main():
     builder.Connect(interp.get_output_port(), pid.get_input_port_desired_state())
     builder.Connect(pid.get_output_port_control(), plant.get_actuation_input_port(model))
     sender = builder.AddSystem(IiwaStatusSender())
-    builder.Connect(receiver.get_commanded_position_output_port(), sender.get_position_commanded_input_port())
+    if a.lie_echo:
+        joint, offset = a.lie_echo.split(":")
+        lie = np.zeros(7)
+        lie[int(joint) - 1] = float(offset)
+        add = builder.AddSystem(Adder(2, 7))
+        off = builder.AddSystem(ConstantVectorSource(lie))
+        builder.Connect(receiver.get_commanded_position_output_port(), add.get_input_port(0))
+        builder.Connect(off.get_output_port(), add.get_input_port(1))
+        builder.Connect(add.get_output_port(), sender.get_position_commanded_input_port())
+    else:
+        builder.Connect(receiver.get_commanded_position_output_port(), sender.get_position_commanded_input_port())
     builder.Connect(demux.get_output_port(0), sender.get_position_measured_input_port())
     builder.Connect(demux.get_output_port(1), sender.get_velocity_estimated_input_port())
     builder.Connect(receiver.get_commanded_torque_output_port(), sender.get_torque_commanded_input_port())

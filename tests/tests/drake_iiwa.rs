@@ -28,6 +28,11 @@ fn urdf() -> String {
 
 /// The Drake peer on `url`, the arm at `q0`; returns once it says ready.
 fn drake_peer(python: &PathBuf, url: &str, q0: &JointVector) -> Proc {
+    drake_peer_with(python, url, q0, &[])
+}
+
+/// [`drake_peer`] with more of its options.
+fn drake_peer_with(python: &PathBuf, url: &str, q0: &JointVector, extra: &[&str]) -> Proc {
     let q0 = q0.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
     let script = workspace().join("tests/drake/iiwa_peer.py");
     let mut child = Command::new(python)
@@ -42,6 +47,7 @@ fn drake_peer(python: &PathBuf, url: &str, q0: &JointVector) -> Proc {
             "--duration",
             "120",
         ])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -89,26 +95,30 @@ fn commands(m: &Monitor) -> Vec<(f64, IiwaCommand)> {
 /// (`STANDOFF_DRAKE_NO_AVOIDANCE=1`: with avoidance off, to see the
 /// clearance check fail).
 fn bridge(url: &str, stats: &std::path::Path) -> Proc {
+    bridge_with(url, stats, &[])
+}
+
+/// [`bridge`] with more options.
+fn bridge_with(url: &str, stats: &std::path::Path, extra: &[&str]) -> Proc {
     let off = std::env::var_os("STANDOFF_DRAKE_NO_AVOIDANCE").is_some();
-    spawn(
-        "bridge",
-        &[
-            "run",
-            if off { "--no-avoidance" } else { "--threshold=0.4" },
-            "--unit",
-            "drake-iiwa",
-            "--scene",
-            "iiwa-table",
-            "--arm",
-            "iiwa",
-            "--lcm-url",
-            url,
-            "--duration",
-            "60",
-            "--stats-json",
-            stats.to_str().unwrap(),
-        ],
-    )
+    let mut args = vec![
+        "run",
+        if off { "--no-avoidance" } else { "--threshold=0.4" },
+        "--unit",
+        "drake-iiwa",
+        "--scene",
+        "iiwa-table",
+        "--arm",
+        "iiwa",
+        "--lcm-url",
+        url,
+        "--duration",
+        "60",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    spawn("bridge", &args)
 }
 
 fn sigterm(p: &mut Proc) {
@@ -127,16 +137,28 @@ struct Push {
     speed: f64,
     /// Bridge response status → command (µs): p50, p99.
     response: (f64, f64),
+    /// The largest lead of a command over the measured joints of the
+    /// status it answers (its `utime`), in periods (5 ms) at the speed limit.
+    lead: f64,
+    /// Least clearance to any object on the unit's measured joints (m).
+    least_any: f64,
+    /// The bridge's stats.
+    json: serde_json::Value,
 }
 
 /// Teleop the tool +x at 5 cm/s for 5 s, under the window's top bar, with
 /// the unit `unit` (started by the caller on `url`).
 fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) -> Push {
+    push_with(url, tag, v_max, &[], start_unit)
+}
+
+/// [`push`] with more `bridge run` options.
+fn push_with(url: &str, tag: &str, v_max: &[f64], extra: &[&str], start_unit: impl FnOnce() -> Proc) -> Push {
     let dir = tmp(tag);
     let stats = dir.join("bridge.json");
     let monitor = Monitor::new(url);
     let mut unit = start_unit();
-    let mut br = bridge(url, &stats);
+    let mut br = bridge_with(url, &stats, extra);
     // The bridge keeps quiet for the driver's start guard, then commands.
     assert!(monitor.wait_for("IIWA_COMMAND", 20.0, |c| c.len() > 50), "{tag}: the bridge never commanded");
     let script = dir.join("push.toml");
@@ -155,13 +177,28 @@ fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) 
     let mut db = db;
     let mut det = Detector::new(&db);
     let mut least = f64::INFINITY;
-    for (_, s) in statuses(&monitor).iter().filter(|(t, _)| *t >= t0) {
+    let mut least_any = f64::INFINITY;
+    let sts = statuses(&monitor);
+    for (_, s) in sts.iter().filter(|(t, _)| *t >= t0) {
         db.set_joints(0, &JointVector::from_iterator(s.joint_position_measured.iter().copied())).unwrap();
-        for p in det.detect(&db, 0, &[]).within.iter().filter(|p| p.object == window) {
-            least = least.min(p.distance);
+        for p in &det.detect(&db, 0, &[]).within {
+            least_any = least_any.min(p.distance);
+            if p.object == window {
+                least = least.min(p.distance);
+            }
         }
     }
     let cmds = commands(&monitor);
+    // Each command against the measured joints of the status it answers.
+    let by_utime: std::collections::HashMap<i64, &IiwaStatus> =
+        sts.iter().map(|(_, s)| (s.utime, s)).collect();
+    let mut lead = 0.0f64;
+    for (_, c) in &cmds {
+        let Some(s) = by_utime.get(&c.utime) else { continue };
+        for ((x, q), v) in c.joint_position.iter().zip(&s.joint_position_measured).zip(v_max) {
+            lead = lead.max((x - q).abs() / (v * 0.005));
+        }
+    }
     let mut speed = 0.0f64;
     for w in cmds.windows(2) {
         let dt = (w[1].1.utime - w[0].1.utime) as f64 * 1e-6;
@@ -176,6 +213,7 @@ fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) 
     let response =
         (json["response_us"]["p50"].as_f64().unwrap(), json["response_us"]["p99"].as_f64().unwrap());
     assert_eq!(json["bad_status"], 0, "{tag}: {json}");
+    let json_kept = json.clone();
     if std::env::var_os("DRAKE_TRACE").is_some() {
         eprintln!("{tag}: bridge {json}");
         let sts = statuses(&monitor);
@@ -189,13 +227,14 @@ fn push(url: &str, tag: &str, v_max: &[f64], start_unit: impl FnOnce() -> Proc) 
         }
     }
     eprintln!(
-        "{tag}: least clearance to the window {:.2} cm, commanded joint speed {speed:.2} of the limit, {} commands, response p50 {:.1} µs p99 {:.1} µs",
+        "{tag}: least clearance to the window {:.2} cm (to anything {:.2} cm), commanded joint speed {speed:.2} of the limit, lead over the measured joints {lead:.1} periods at the limit, {} commands, response p50 {:.1} µs p99 {:.1} µs",
         least * 100.0,
+        least_any * 100.0,
         cmds.len(),
         response.0,
         response.1
     );
-    Push { least, speed, response }
+    Push { least, speed, response, lead, least_any, json: json_kept }
 }
 
 /// The shipped URDF is our iiwa14 model: Drake's forward kinematics of it
@@ -256,6 +295,56 @@ fn against_drakes_own_iiwa_the_stand_off_is_kept_as_against_the_stand_in() {
         drake.least * 100.0,
         sim.least * 100.0
     );
+}
+
+/// A unit that lies in its applied-command echo (the commanded position
+/// 1.1 rad off on joint 2, as a driver restarted by someone else, a second
+/// client or a bug would say): the bridge once stepped joint 2 by 1.085 rad
+/// in one period from it (146× the speed limit) and drove the arm into the
+/// table. Judged on the unit's own statuses and the commands sent: no
+/// command leads the measured joints by more than a few periods at the
+/// speed limit, none steps faster than the limit, the arm keeps its floor
+/// (5 cm), and the bridge says it did not believe the echo. Against
+/// sim-arm made to lie (and to follow any setpoint, as the hostile peer
+/// did), and against Drake's own systems with the same lie.
+#[test]
+fn a_lying_applied_command_echo_is_not_believed_and_never_jumps_the_arm() {
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    let v_max: Vec<f64> = model.v_max.iter().copied().collect();
+    let check = |name: &str, p: &Push| {
+        assert!(p.lead <= 4.0, "{name}: a command {:.1} periods at the speed limit ahead of the arm", p.lead);
+        assert!(p.speed <= 1.0 + 1e-6, "{name}: a commanded joint at {:.3} of its limit", p.speed);
+        assert!(p.least_any >= 0.05, "{name}: the arm came {:.2} cm from an obstacle", p.least_any * 100.0);
+        assert!(p.json["unit"]["echo_untrusted"].as_u64().unwrap() > 100, "{name}: {}", p.json);
+    };
+    let url = "udpm://239.255.76.67:18406?ttl=0";
+    let sim = push_with(url, "sim-arm-liar", &v_max, &[], || {
+        spawn(
+            "sim-arm",
+            &[
+                "--protocol",
+                "drake-iiwa",
+                "--arm",
+                "iiwa14",
+                "--lcm-url",
+                url,
+                "--duration",
+                "60",
+                "--lie-echo",
+                "2:1.1",
+                "--jump-periods",
+                "1e6",
+            ],
+        )
+    });
+    check("sim-arm", &sim);
+    let Some(python) = drake_python() else { return };
+    let url = "udpm://239.255.76.67:18407?ttl=0";
+    let q0 = model.home_q;
+    let drake = push_with(url, "drake-liar", &v_max, &[], || {
+        drake_peer_with(&python, url, &q0, &["--lie-echo", "2:1.1"])
+    });
+    check("Drake", &drake);
 }
 
 #[test]

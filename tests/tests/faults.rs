@@ -310,6 +310,7 @@ fn run(c: Case) {
     let (arm, br) = (json(&arm_stats), json(&bridge_stats));
     if std::env::var_os("FAULTS_TRACE").is_some() {
         eprintln!("sim-arm {arm}");
+        eprintln!("bridge {br}");
     }
     let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k} missing in {v}"));
     let counts = |d: &standoff_tests::proxy::Direction| {

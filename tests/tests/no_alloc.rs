@@ -112,8 +112,7 @@ fn two_thousand_cycles_allocate_nothing() {
         wire.clear();
         status.encode(&mut wire);
         adapter.read(&wire, t, &mut arm).unwrap();
-        let cmd = *cycle.on_status(&arm, t).unwrap();
-        assert!(adapter.write(&arm, &cmd, &mut payload));
+        assert!(cycle.answer(&mut adapter, &arm, t, &mut payload).unwrap());
         datagram::build_short_into(k as u32, "STANDOFF_COMMAND", &payload, &mut out).unwrap();
         to_unit.decode_into(&payload).unwrap();
         let _ = unit.command(&to_unit, dt);
@@ -139,8 +138,7 @@ fn two_thousand_cycles_allocate_nothing() {
         status.encode(&mut wire);
         ON.store(true, Ordering::Relaxed);
         adapter.read(&wire, t, &mut arm).unwrap();
-        let cmd = *cycle.on_status(&arm, t).unwrap();
-        assert!(adapter.write(&arm, &cmd, &mut payload));
+        assert!(cycle.answer(&mut adapter, &arm, t, &mut payload).unwrap());
         datagram::build_short_into(k as u32, "STANDOFF_COMMAND", &payload, &mut out).unwrap();
         n += COUNT.load(Ordering::Relaxed) - before;
         ON.store(false, Ordering::Relaxed);

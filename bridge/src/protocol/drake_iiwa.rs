@@ -29,14 +29,22 @@
 //! restart: it re-seeds from the measured pose, and keeps quiet for the
 //! start guard again.
 //!
+//! ## The echo
+//! `joint_position_commanded` is believed only while it is one of our
+//! recent commands and lies within `v_max · ECHO_LAG` of the measured
+//! joints; otherwise the status is READY (the arm is commanded from its
+//! measured pose) and, unless the echo is the driver's own hold where the
+//! arm stands, counted (`echo_untrusted`). No step is ever based on it.
+//!
 //! ## Commands
 //! `utime` echoes the status answered (0 while it has no clock: the
-//! driver ignores only −1). A step from the setpoint the driver holds is
-//! scaled back, along the step (so it stays on the path the guard
-//! checked), to stay [`LIMIT_MARGIN`] inside the arm's joint limits (the
-//! driver clamps there too, so what it echoes is what was sent) and within
-//! the arm's speed limits over the periods it may span. A HOLD is sent as nothing: in position mode the driver has
-//! no command timeout and holds the last command it had.
+//! driver ignores only −1). The cycle keeps every command
+//! [`LIMIT_MARGIN`] inside the arm's joint limits (the driver clamps there
+//! too, so what it echoes is what was sent) and within the speed limits of
+//! the setpoint it trusts; the adapter only clamps into that margin a
+//! start outside it, before the cycle's last check
+//! (`Cycle::answer`). A HOLD is sent as nothing: in position mode the
+//! driver has no command timeout and holds the last command it had.
 
 use super::{
     AdapterCounts, ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints,
@@ -65,6 +73,10 @@ pub const RESTART_JUMP: i64 = 1 << 22;
 pub const LIMIT_MARGIN: f64 = std::f64::consts::PI / 180.0;
 /// Our recent commands remembered, to know the one a status echoes.
 const RING: usize = 32;
+/// An echo farther than `v_max · ECHO_LAG` from the measured joints is not
+/// believed (s: the bridge's [`super::MAX_LAG`], and two status periods for
+/// the commands still on their way).
+pub const ECHO_LAG: f64 = super::MAX_LAG + 2.0 * STATUS_PERIOD;
 
 /// The adapter.
 #[derive(Debug, Clone)]
@@ -83,8 +95,7 @@ pub struct DrakeIiwa {
     started: bool,
     backwards_run: u32,
     backwards_last: i64,
-    /// What the last status echoed as commanded, and the sequence of ours it is.
-    echoed: Option<JointVector>,
+    /// The sequence of ours the last status echoed as commanded, when believed.
     echoed_seq: Option<i64>,
     sent: [(i64, JointVector); RING],
     /// What this adapter refused or changed, by cause.
@@ -109,7 +120,6 @@ impl DrakeIiwa {
             started: false,
             backwards_run: 0,
             backwards_last: 0,
-            echoed: None,
             echoed_seq: None,
             sent: [(-1, JointVector::zeros()); RING],
             counts: AdapterCounts::default(),
@@ -198,8 +208,11 @@ impl UnitProtocol for DrakeIiwa {
         self.sequence += if fresh { 1 } else { steps };
         self.last_utime = (u >= 0).then_some(u);
         self.last_t = Some(t);
-        self.echoed = commanded;
-        self.echoed_seq = commanded.and_then(|c| {
+        // The echo is believed only while it is one of ours and lies
+        // within what the arm can lag behind (MAX_LAG at the speed
+        // limits): a driver restarted by someone else, a second client or
+        // a bug can echo anything (docs/safety.md § What the bridge trusts).
+        let ours = commanded.and_then(|c| {
             let mut best: Option<i64> = None;
             for (n, q) in &self.sent {
                 if *n >= 0 && (q - c).amax() <= 1e-12 && best.is_none_or(|b| *n > b) {
@@ -208,6 +221,13 @@ impl UnitProtocol for DrakeIiwa {
             }
             best
         });
+        let near = commanded
+            .is_some_and(|c| (0..N_JOINTS).all(|i| (c[i] - position[i]).abs() <= self.v_max[i] * ECHO_LAG));
+        self.echoed_seq = ours.filter(|_| near);
+        // Not believed, and not the driver's own hold where the arm stands.
+        if !near {
+            self.counts.echo_untrusted += 1;
+        }
         let state = if t - self.stream_start < START_QUIET {
             UnitState::Idle
         } else if self.echoed_seq.is_some() {
@@ -230,7 +250,17 @@ impl UnitProtocol for DrakeIiwa {
         self.counts
     }
 
-    fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool {
+    fn limit_margin(&self) -> f64 {
+        LIMIT_MARGIN
+    }
+
+    /// Nothing in the start guard, a HOLD as silence (in position mode the
+    /// driver holds the last command it had), and every joint inside the
+    /// limits' margin, as the driver clamps (the cycle keeps its commands
+    /// there already: `CycleConfig::limit_margin`; this is for a start
+    /// outside it). No step is scaled here: the cycle's own step, from the
+    /// setpoint it trusts, is what the guard checked.
+    fn shape(&mut self, status: &ArmStatus, cmd: &mut JointCommand) -> bool {
         if status.state == UnitState::Idle {
             self.counts.start_quiet += 1;
             return false;
@@ -238,41 +268,18 @@ impl UnitProtocol for DrakeIiwa {
         if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
             return false;
         }
-        // Within the speed limits of the setpoint the driver holds: one
-        // period for this command, one more, and one for each of ours still
-        // on its way; and inside the joint limits' margin. Both by scaling
-        // the step back along itself, so the command stays on the path the
-        // guard checked.
-        let base = self.echoed.unwrap_or(status.position);
-        let in_flight = self.echoed_seq.map_or(0, |n| (cmd.sequence - n - 1).clamp(0, 14));
-        let periods = 2.0 + in_flight as f64;
-        let mut q = cmd.position;
-        let (mut speed, mut limit) = (1.0f64, 1.0f64);
+        let before = cmd.position;
         for i in 0..N_JOINTS {
-            let step = q[i] - base[i];
-            let allow = self.v_max[i] * STATUS_PERIOD * periods;
-            if step.abs() > allow {
-                speed = speed.min(allow / step.abs());
-            }
-            let room = if step > 0.0 { self.q_max[i] - base[i] } else { base[i] - self.q_min[i] };
-            if step.abs() > room.max(0.0) {
-                limit = limit.min(room.max(0.0) / step.abs());
-            }
+            cmd.position[i] = cmd.position[i].clamp(self.q_min[i], self.q_max[i]);
         }
-        if speed < 1.0 {
-            self.counts.speed_scaled += 1;
-        }
-        if limit < 1.0 {
+        if cmd.position != before {
             self.counts.limit_clamped += 1;
         }
-        let scale = speed.min(limit);
-        if scale < 1.0 {
-            q = base + (q - base) * scale;
-        }
-        // A base outside the margin (the driver's own hold): clamp as it would.
-        for i in 0..N_JOINTS {
-            q[i] = q[i].clamp(self.q_min[i], self.q_max[i]);
-        }
+        true
+    }
+
+    fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
+        let q = cmd.position;
         self.sent[usize::try_from(cmd.sequence.rem_euclid(RING as i64)).unwrap_or(0)] = (cmd.sequence, q);
         self.command.utime = status.utime.unwrap_or(0);
         self.command.joint_position.clear();
@@ -280,7 +287,6 @@ impl UnitProtocol for DrakeIiwa {
         self.command.joint_torque.clear();
         payload.clear();
         self.command.encode(payload);
-        true
     }
 }
 
@@ -309,6 +315,16 @@ mod tests {
         let mut b = Vec::new();
         s.encode(&mut b);
         b
+    }
+
+    /// The adapter's part of an answer: shaped, then encoded as shaped.
+    fn write(a: &mut DrakeIiwa, st: &ArmStatus, cmd: &JointCommand, out: &mut Vec<u8>) -> bool {
+        let mut c = *cmd;
+        if !a.shape(st, &mut c) {
+            return false;
+        }
+        a.encode(st, &c, out);
+        true
     }
 
     fn command(q: JointVector, sequence: i64) -> JointCommand {
@@ -343,7 +359,7 @@ mod tests {
         for k in 0..60 {
             a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap(); // ok: unit test
             assert_eq!(st.state, UnitState::Idle, "status {k}");
-            assert!(!a.write(&st, &command(q, k + 1), &mut out));
+            assert!(!write(&mut a, &st, &command(q, k + 1), &mut out));
         }
         assert_eq!(a.counts.start_quiet, 60);
         // After it: READY (the driver holds its own setpoint), and answered.
@@ -351,7 +367,7 @@ mod tests {
         assert_eq!((st.state, st.command_sequence, st.sequence), (UnitState::Ready, None, 61));
         let mut q1 = q;
         q1[0] += 0.001;
-        assert!(a.write(&st, &command(q1, 100), &mut out));
+        assert!(write(&mut a, &st, &command(q1, 100), &mut out));
         let c = sent(&out);
         assert_eq!(c.utime, 1_300_000, "the command echoes the status's utime");
         assert_eq!(c.joint_position, q1.iter().copied().collect::<Vec<_>>());
@@ -361,7 +377,7 @@ mod tests {
         assert_eq!((st.state, st.command_sequence), (UnitState::Servoing, Some(100)));
         // A HOLD is said by silence.
         let hold = JointCommand { hold: true, ..command(q, 101) };
-        assert!(!a.write(&st, &hold, &mut out));
+        assert!(!write(&mut a, &st, &hold, &mut out));
     }
 
     /// The pre-warm pass decodes the last payload again between reads: an
@@ -391,7 +407,7 @@ mod tests {
             states.insert(format!("{:?}", st_c.state));
             q[0] += 1e-4;
             let cmd = command(q, k + 1);
-            assert_eq!(cold.write(&st_c, &cmd, &mut out_c), warm.write(&st_w, &cmd, &mut out_w));
+            assert_eq!(write(&mut cold, &st_c, &cmd, &mut out_c), write(&mut warm, &st_w, &cmd, &mut out_w));
             assert_eq!(out_c, out_w, "command {k}");
         }
         assert_eq!(cold.counts(), warm.counts());
@@ -429,7 +445,7 @@ mod tests {
         }
         assert_eq!(st.state, UnitState::Ready);
         let mut out = Vec::new();
-        assert!(a.write(&st, &command(q, 7), &mut out));
+        assert!(write(&mut a, &st, &command(q, 7), &mut out));
         assert_eq!(sent(&out).utime, 0);
     }
 
@@ -491,36 +507,82 @@ mod tests {
         assert_eq!(st, before);
         // A command with a NaN is never sent.
         let mut out = Vec::new();
-        assert!(!a.write(&st, &command(nan, 9), &mut out));
+        assert!(!write(&mut a, &st, &command(nan, 9), &mut out));
     }
 
     #[test]
-    fn a_step_is_scaled_back_along_itself_to_the_speed_and_joint_limits() {
+    fn a_step_is_sent_as_the_cycle_made_it_and_only_a_start_outside_the_margin_is_clamped() {
         let m = model();
         let mut a = DrakeIiwa::new(&m);
         let q = m.home_q;
         let (st, _) = started(&mut a, &q);
         let mut out = Vec::new();
-        // 0.5 rad on joint 1 and 0.1 on joint 2 in one period: scaled to
-        // joint 1's 2 periods at its limit, joint 2 in proportion.
+        // Whatever the step, the adapter sends it unchanged: the cycle's
+        // step is what its checks passed (the old scaling from the echo
+        // was what let a lying echo jump the arm).
         let mut far = q;
         far[0] += 0.5;
         far[1] += 0.1;
-        assert!(a.write(&st, &command(far, 1), &mut out));
-        let c = sent(&out);
-        let d0 = c.joint_position[0] - q[0];
-        let d1 = c.joint_position[1] - q[1];
-        assert!((d0 - m.v_max[0] * STATUS_PERIOD * 2.0).abs() < 1e-12, "{d0}");
-        assert!((d1 / d0 - 0.2).abs() < 1e-9, "along the step: {d1} / {d0}");
-        assert_eq!(a.counts.speed_scaled, 1);
-        // Past a joint limit: stopped LIMIT_MARGIN inside it.
+        assert!(write(&mut a, &st, &command(far, 1), &mut out));
+        assert_eq!(sent(&out).joint_position, far.iter().copied().collect::<Vec<_>>());
+        // Past a joint limit: clamped LIMIT_MARGIN inside it, as the driver does.
         let mut at_limit = q;
         at_limit[1] = m.q_max[1] - 0.2 * LIMIT_MARGIN;
         let mut b = DrakeIiwa::new(&m);
         let (st, _) = started(&mut b, &at_limit);
         let mut past = at_limit;
         past[1] = m.q_max[1];
-        assert!(b.write(&st, &command(past, 1), &mut out));
+        assert!(write(&mut b, &st, &command(past, 1), &mut out));
         assert!((sent(&out).joint_position[1] - (m.q_max[1] - LIMIT_MARGIN)).abs() < 1e-12);
+        assert_eq!(b.counts.limit_clamped, 1);
+    }
+
+    /// The echo is believed only when it is ours and near the measured
+    /// joints: a lie is READY (commanded from the measured pose) and
+    /// counted; the driver's own hold where the arm stands is READY and
+    /// not counted.
+    #[test]
+    fn an_echo_is_believed_only_when_it_is_ours_and_near_the_measured_joints() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, t) = started(&mut a, &q);
+        assert_eq!((st.state, a.counts.echo_untrusted), (UnitState::Ready, 0), "its own hold");
+        let mut out = Vec::new();
+        let mut q1 = q;
+        q1[1] += 0.002;
+        assert!(write(&mut a, &st, &command(q1, 50), &mut out));
+        let mut k = 81;
+        let mut next = |a: &mut DrakeIiwa, measured: &JointVector, echo: &JointVector, st: &mut ArmStatus| {
+            k += 1;
+            a.read(&status(1_000_000 + k * 5000, measured, echo), t + (k - 80) as f64 * STATUS_PERIOD, st)
+                .unwrap(); // ok: unit test
+        };
+        // Ours, and the arm near it: believed.
+        next(&mut a, &q, &q1, &mut st);
+        assert_eq!((st.state, st.command_sequence), (UnitState::Servoing, Some(50)));
+        // Held + 1.1 rad on joint 2 (the lying unit of issue 29): not ours.
+        let mut lie = q;
+        lie[1] += 1.1;
+        next(&mut a, &q, &lie, &mut st);
+        assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));
+        assert_eq!(a.counts.echo_untrusted, 1);
+        // Ours, but the arm is 0.3 rad from it: more than it can lag.
+        let mut q2 = q;
+        q2[1] += 0.3;
+        assert!(write(&mut a, &st, &command(q2, 51), &mut out));
+        next(&mut a, &q, &q2, &mut st);
+        assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));
+        assert_eq!(a.counts.echo_untrusted, 2);
+        // A lag within v_max · ECHO_LAG: believed again.
+        let mut lagging = q2;
+        lagging[1] -= 0.9 * m.v_max[1] * ECHO_LAG;
+        next(&mut a, &lagging, &q2, &mut st);
+        assert_eq!((st.state, st.command_sequence), (UnitState::Servoing, Some(51)));
+        // NaN in the echo: no echo at all, counted.
+        let mut nan = q;
+        nan[4] = f64::NAN;
+        next(&mut a, &q, &nan, &mut st);
+        assert_eq!((st.state, a.counts.echo_untrusted), (UnitState::Ready, 3));
     }
 }

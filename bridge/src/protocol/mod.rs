@@ -5,8 +5,11 @@
 //! Each arm unit's protocol is one adapter behind [`UnitProtocol`], in the
 //! spirit of ros2_control's `read` / `update` / `write`: `read` turns a
 //! status payload into an [`ArmStatus`] (refusing what is not sane), the
-//! cycle updates, `write` turns its [`JointCommand`] into the unit's
-//! command payload, or into nothing when the unit must not be sent one.
+//! cycle updates, `shape` makes the adapter's last change to its
+//! [`JointCommand`] (or says that nothing is to be sent), the cycle checks
+//! what is then to be sent from the measured joints, and `encode` writes
+//! exactly that as the unit's command payload
+//! ([`crate::cycle::Cycle::answer`] runs the three).
 //!
 //! Everything the cycle's re-sync and watchdog logic needs is either given
 //! by the unit or derived by the adapter from what it does give; each
@@ -153,9 +156,22 @@ pub struct AdapterCounts {
     pub start_quiet: u64,
     /// Commands moved inside the joint limits' margin.
     pub limit_clamped: u64,
-    /// Commands scaled back to the speed limits.
-    pub speed_scaled: u64,
+    /// Statuses whose applied-command echo was not believed: it matched
+    /// none of our recent commands, or lay farther from the measured
+    /// joints than the unit can lag ([`MAX_LAG`]), and was not the unit's
+    /// own hold at the measured pose. The arm is then commanded from the
+    /// measured pose.
+    pub echo_untrusted: u64,
 }
+
+/// How long (s) a unit's measured joints may lag its setpoint: a joint
+/// servo tracking at its speed limit v_max stands at most `v_max · MAX_LAG`
+/// behind it (sim-arm's critically damped servo at ω = 30 rad/s lags by
+/// 2ζ/ω = 67 ms; a stiff industrial position loop, by far less). An
+/// applied-command echo farther than that from the measured joints is not
+/// believed, and no command is sent that leads the measured joints by more
+/// (`docs/safety.md` § What the bridge trusts).
+pub const MAX_LAG: f64 = 0.1;
 
 /// One arm unit protocol: the adapter between its wire messages and the
 /// cycle's typed values. Allocation-free after the first message.
@@ -167,15 +183,30 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     /// Decode a status payload received at `t` (s, the loop's clock) into
     /// `out`; a refused status leaves `out` as it was.
     fn read(&mut self, payload: &[u8], t: f64, out: &mut ArmStatus) -> Result<(), StatusRefused>;
-    /// Encode the cycle's answer to `status` into `payload` (cleared
-    /// first). `false`: send nothing this time (the unit must not be
-    /// commanded now, or a HOLD is better said by silence).
-    fn write(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool;
+    /// The adapter's last change to the cycle's answer to `status`, in the
+    /// cycle's terms (what the unit would change itself, such as a clamp
+    /// inside its joint limits), before the cycle checks it
+    /// ([`crate::cycle::Cycle::answer`]). `false`: send nothing this time
+    /// (the unit must not be commanded now, or a HOLD is better said by
+    /// silence). The default changes nothing.
+    fn shape(&mut self, _status: &ArmStatus, _cmd: &mut JointCommand) -> bool {
+        true
+    }
+    /// Encode exactly `cmd`, as shaped and checked, into `payload`
+    /// (cleared first): no change to it is made here, so what is sent is
+    /// what was checked.
+    fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>);
     /// Decode `payload` as [`UnitProtocol::read`] would, changing nothing
     /// that a later `read` or `write` depends on: the pre-warm pass's touch
     /// of the decode path (docs/performance.md § A warm cycle). The
     /// default does nothing.
     fn warm(&mut self, _payload: &[u8]) {}
+    /// How far inside the arm's joint limits the unit clamps its
+    /// setpoints (rad): the cycle keeps its commands there, so that the
+    /// unit never changes what was checked. The default is 0.
+    fn limit_margin(&self) -> f64 {
+        0.0
+    }
     /// What it refused or changed so far.
     fn counts(&self) -> AdapterCounts {
         AdapterCounts::default()

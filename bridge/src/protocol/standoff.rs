@@ -78,11 +78,10 @@ impl UnitProtocol for Standoff {
         }
     }
 
-    fn write(&mut self, _status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) -> bool {
+    fn encode(&mut self, _status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
         command_into(cmd, &mut self.command);
         payload.clear();
         self.command.encode(payload);
-        true
     }
 }
 

@@ -265,7 +265,8 @@ fn run_arm(
             run.refusals += 1;
         }
         unit.step(dt);
-        run.guard_cycles += u64::from(cycle.outcome.guard.acted);
+        // The fence: the guard cut the step, or the last check held the arm.
+        run.guard_cycles += u64::from(cycle.outcome.guard.acted || cycle.outcome.unsent.is_some());
         if let Some(tap) = view {
             tap.send(&crate::view::frame(&cycle, t, f64::NAN));
         }

@@ -32,6 +32,8 @@ pub(super) struct Events {
     guard: Throttle,
     inside: Throttle,
     leash: Throttle,
+    unsent: Throttle,
+    echo: Throttle,
     send: Throttle,
     overrun: Throttle,
     state: Throttle,
@@ -55,6 +57,8 @@ impl Events {
             guard: t,
             inside: t,
             leash: t,
+            unsent: t,
+            echo: t,
             send: t,
             overrun: t,
             state: t,
@@ -178,6 +182,28 @@ impl Events {
         debug!(t, "teleop held at the leash");
         if let Some(n) = self.leash.hit(t) {
             info!("teleop held: the reference is as far from the arm as the leash allows{}", more(n, EVERY));
+        }
+    }
+
+    /// The last check refused what was to be sent: a HOLD went instead.
+    pub(super) fn unsent(&mut self, t: f64, why: &crate::cycle::SentRefused) {
+        debug!(t, %why, "command refused by the last check");
+        if let Some(n) = self.unsent.hit(t) {
+            warn!(
+                "command not sent, the arm held where it stands: {why} (the unit's setpoint or echo is not what the bridge believed){}",
+                more(n, EVERY)
+            );
+        }
+    }
+
+    /// The unit's applied-command echo was not believed (`n` so far).
+    pub(super) fn echo_untrusted(&mut self, t: f64, n: u64) {
+        debug!(t, n, "echo not believed");
+        if let Some(k) = self.echo.hit(t) {
+            warn!(
+                "the unit's applied-command echo is none of our recent commands and not where the arm stands: not believed, the arm is commanded from its measured pose ({n} statuses so far){}",
+                more(k, EVERY)
+            );
         }
     }
 

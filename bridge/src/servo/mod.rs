@@ -207,6 +207,10 @@ pub struct ServoStats {
     pub guard_min_margin_m: Option<f64>,
     /// Cycles whose teleop motion was dropped at the leash.
     pub leashed: u64,
+    /// Commands the last check refused (they led the measured joints by
+    /// more than the unit can lag, or their path from the measured joints
+    /// entered a floor): a HOLD at the measured pose went instead.
+    pub sent_refused: u64,
     /// Statuses from a second source while the locked unit was alive (not
     /// answered; the arm is held while they last), and how often the lock
     /// moved to a new source after the unit fell silent.

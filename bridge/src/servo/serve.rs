@@ -38,6 +38,8 @@ pub fn serve<L: Link, C: Clock>(
     clock: &C,
 ) -> anyhow::Result<(ServoStats, Clearances)> {
     let mut lp = Loop::new(cfg, cycle, socket, clock)?;
+    // The cycle keeps its commands where the unit would not change them.
+    cycle.config.limit_margin = lp.inputs.unit.limit_margin();
     while !stop.load(Ordering::Relaxed) && cfg.duration.is_none_or(|e| lp.clock.now() < e) {
         if lp.receive(cycle) {
             continue;
@@ -112,6 +114,8 @@ struct Loop<'a, L: Link, C: Clock> {
     events: Events,
     /// The socket's send errors at the last look (a rise is logged).
     send_errors_seen: u64,
+    /// The adapter's `echo_untrusted` count last logged.
+    echo_untrusted_seen: u64,
     /// The unit's state in the last status answered.
     unit_state: Option<crate::protocol::UnitState>,
     /// The pre-warm pass of this period has run.
@@ -135,6 +139,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             cfg,
             send_errors_before: socket.send_errors,
             send_errors_seen: socket.send_errors,
+            echo_untrusted_seen: 0,
             unframed: 0,
             socket,
             clock,
@@ -368,15 +373,14 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             self.unit_state = Some(state);
         }
         cycle.set_link_hold(self.lock.contested(t, CONTESTED_HOLD));
-        let cmd = match cycle.on_status(&self.inputs.status, t) {
-            Ok(cmd) => cmd,
+        let speak = match cycle.answer(self.inputs.unit.as_mut(), &self.inputs.status, t, &mut self.payload) {
+            Ok(speak) => speak,
             Err(e) => {
                 self.stats.bad_status += 1;
                 tracing::debug!(t, "status refused by the cycle: {e}");
                 return;
             }
         };
-        let speak = self.inputs.unit.write(&self.inputs.status, cmd, &mut self.payload);
         let computed = self.clock.now();
         let seq = if speak {
             match self.socket.publish(&self.cfg.command_channel, &self.payload) {
@@ -441,6 +445,15 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         if cycle.outcome.leashed {
             self.events.leashed(t);
+        }
+        if let Some(why) = &cycle.outcome.unsent {
+            stats.sent_refused += 1;
+            self.events.unsent(t, why);
+        }
+        let untrusted = self.inputs.unit.counts().echo_untrusted;
+        if untrusted > self.echo_untrusted_seen {
+            self.echo_untrusted_seen = untrusted;
+            self.events.echo_untrusted(t, untrusted);
         }
         if g.margin.is_finite() {
             self.guard_margin = self.guard_margin.min(g.margin);
