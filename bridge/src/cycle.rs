@@ -1084,7 +1084,9 @@ impl Cycle {
 
     /// The leash: the commanded tool position (the reference at `position`
     /// plus the perturbation last applied) may not be taken farther than
-    /// `leash` from where the arm is; motion that would is dropped.
+    /// `leash` from where the arm is: motion outward from the arm is
+    /// dropped, motion across is kept on the leash's sphere, motion back
+    /// toward the arm is taken whole.
     fn leash(&mut self, position: Vec3, mut lin: Vec3) -> Vec3 {
         let achieved = self.db.arms[self.config.arm].pose.t;
         let perturbation = self.outcome_last.map_or(Vec3::zeros(), |(r0, c0)| c0.position - r0.position);
@@ -1099,8 +1101,14 @@ impl Cycle {
                     lin -= u * out;
                 }
             }
-            if (ahead + lin).norm() > self.config.leash.max(ahead.norm()) {
-                lin = Vec3::zeros();
+            // What is left may still lengthen the lead (a slide across it,
+            // to second order): kept, but on the leash's sphere, so that a
+            // held command still follows the operator across (it never
+            // pins the reference).
+            let r = self.config.leash.max(ahead.norm());
+            let to = ahead + lin;
+            if to.norm() > r {
+                lin = to * (r / to.norm()) - ahead;
             }
             self.outcome.leashed = true;
         }

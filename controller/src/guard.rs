@@ -62,6 +62,22 @@
 //! obstacle that moved, a re-seed) may only end no nearer, on every
 //! segment: the arm can back out, never go deeper.
 //!
+//! **Sliding.** A step that does not pass is not merely scaled: scaling
+//! a step along a floor only shrinks it, and an arm at its floor would be
+//! held there. Each pair kind near its floor (within twice the step's
+//! sweep) gets the gradient g of its margin over the joints (finite
+//! differences) and a least change r: an approach no deeper than
+//! [`CUSHION`] above floor + servo error and no faster than a stop
+//! allows, or, at or below that, a push away at [`PUSH_OUT_SPEED`]. The
+//! step nearest the asked one with g·Δq ≥ r for every near pair
+//! (Hildreth's method, a few sweeps) keeps the asked step's motion along
+//! the floor. Only steps of at most two periods at the speed limits are
+//! slid (a jump is scaled, as before); it moves no joint faster than the asked step does or than
+//! one step at that joint's speed limit (scaled down whole if it would),
+//! nor past a joint limit.
+//! It is checked like any step, whole, else scaled; only if no fraction of
+//! it passes is the asked step scaled.
+//!
 //! **Fast path.** From the last detection (at the measured joints q_m, any
 //! obstacle within its threshold is in some zone), the least distance L is
 //! a lower bound on every segment's clearance there; with the chain bounds
@@ -191,11 +207,40 @@ pub struct GuardOutcome {
     /// A lower bound of the least margin d − d_f at the commanded
     /// configuration (m; the horizon when nothing is near).
     pub margin: f64,
+    /// The step was slid along the floor (its approaching part taken out)
+    /// rather than only scaled; `scale` is then the fraction of the asked
+    /// step that was taken, along it.
+    pub slid: bool,
+    /// Where the least margin at the command lies, when margins were
+    /// queried: the pair kind ([`PAIR_NAMES`]) and the object (index into
+    /// the database's objects).
+    pub limit: Option<(usize, usize)>,
+}
+
+/// The guard's pair kinds, by index: each capsule against static
+/// obstacles, each against other arms' links, and the tool against its
+/// own upper arm.
+pub const PAIR_NAMES: [&str; 7] =
+    ["upper arm", "forearm", "tool", "upper arm", "forearm", "tool", "tool against its upper arm"];
+
+/// The pair kind and object of the least margin of `m`, if any is within
+/// the horizon.
+fn limit_of(m: &Margins, moving: f64) -> Option<(usize, usize)> {
+    let (k, _) = m.least(moving);
+    (m.object[k] != u32::MAX).then(|| (k, m.object[k] as usize))
 }
 
 impl Default for GuardOutcome {
     fn default() -> Self {
-        GuardOutcome { scale: 1.0, acted: false, inside: false, queries: 0, margin: f64::INFINITY }
+        GuardOutcome {
+            scale: 1.0,
+            acted: false,
+            inside: false,
+            queries: 0,
+            margin: f64::INFINITY,
+            slid: false,
+            limit: None,
+        }
     }
 }
 
@@ -389,24 +434,133 @@ impl Guard {
         let trial = Trial { db, q_from, dq, start, full, m0, moving, dt };
         if let Some((q, m1, least)) = trial.at(self, 1.0) {
             self.outcome.margin = least;
+            self.outcome.limit = limit_of(&m1, moving);
             self.last = Some((q, m1));
             return q;
         }
         self.outcome.acted = true;
+        // Slide: the step less what approaches a floor (and, at or inside
+        // one, a little away from it), whole if it passes, else scaled.
+        if let Some(slid) = self.slide(&trial) {
+            let start = trial.start;
+            let full = Sweep { delta: self.swept_capsules(&start, &slid), bend: self.bends(&slid) };
+            let t2 = Trial { dq: slid, full, ..trial };
+            let found = match t2.at(self, 1.0) {
+                Some(p) => Some(p),
+                None => self.largest_scale(&t2).0,
+            };
+            if let Some((q, m1, least)) = found {
+                let asked = dq.norm_squared();
+                let taken = (q - q_from).dot(&dq);
+                self.outcome.scale = if asked > 0.0 { (taken / asked).clamp(0.0, 1.0) } else { 1.0 };
+                self.outcome.slid = true;
+                self.outcome.margin = least;
+                self.outcome.limit = limit_of(&m1, moving);
+                self.last = Some((q, m1));
+                return q;
+            }
+        }
         let (best, scale) = self.largest_scale(&trial);
         self.outcome.scale = scale;
         match best {
             Some((q, m1, least)) => {
                 self.outcome.margin = least;
+                self.outcome.limit = limit_of(&m1, moving);
                 self.last = Some((q, m1));
                 q
             }
             None => {
                 self.outcome.margin = worst(&m0, moving) - e;
+                self.outcome.limit = limit_of(&m0, moving);
                 self.last = Some((*q_from, m0));
                 *q_from
             }
         }
+    }
+
+    /// The step of `trial` less its part that approaches a floor, to first
+    /// order (§ Sliding in the module docs): for each pair kind within
+    /// reach of its floor, the gradient g of its margin over the joints
+    /// (finite differences, 7 margin queries) and the least change r it
+    /// must get — down to [`CUSHION`] above its floor plus the servo
+    /// error, no faster than a stop allows, and, below that, up again at
+    /// [`PUSH_OUT_SPEED`] — then the joint step nearest the asked one with
+    /// g·Δq ≥ r for every such pair (Hildreth's method). `None` when no
+    /// pair is near (the step failed for another reason).
+    fn slide(&mut self, trial: &Trial<'_>) -> Option<JointVector> {
+        let e = self.params.servo_error;
+        let a = self.params.stop_deceleration;
+        let dt = trial.dt;
+        let values = |m: &Margins| -> [f64; 7] {
+            [
+                m.segment[0],
+                m.segment[1],
+                m.segment[2],
+                m.moving[0] - trial.moving,
+                m.moving[1] - trial.moving,
+                m.moving[2] - trial.moving,
+                m.self_pair,
+            ]
+        };
+        // Only a step the arm can take in a period or two is slid; a jump
+        // (a hostile or lost-in-transit step) is only scaled.
+        let arm = &trial.db.arms[self.arm];
+        if (0..N_JOINTS).any(|i| trial.dq[i].abs() > SLIDE_PERIODS * arm.model.v_max[i] * dt) {
+            return None;
+        }
+        let s0 = values(&trial.m0);
+        let band = 2.0 * max3(&trial.full.delta) + 2.0 * CUSHION;
+        let near: [bool; 7] = std::array::from_fn(|i| s0[i] - e < band);
+        if !near.iter().any(|n| *n) {
+            return None;
+        }
+        let mut grads = [JointVector::zeros(); 7];
+        for j in 0..N_JOINTS {
+            let mut q = *trial.q_from;
+            q[j] += GRADIENT_STEP;
+            let pose = forward(&arm.model, &arm.base, &q);
+            let sj = values(&self.margins_at(trial.db, &pose));
+            for i in 0..7 {
+                grads[i][j] = (sj[i] - s0[i]) / GRADIENT_STEP;
+            }
+        }
+        let need: [f64; 7] = std::array::from_fn(|i| {
+            let room = s0[i] - e - CUSHION;
+            if room >= 0.0 {
+                -(room.min(0.9 * dt * (2.0 * a * room).sqrt()))
+            } else {
+                (-room).min(PUSH_OUT_SPEED * dt)
+            }
+        });
+        // Hildreth: Δq = Δq₀ + Σ λᵢ gᵢ, λ ≥ 0, sweeping the constraints.
+        let mut lambda = [0.0f64; 7];
+        let mut step = trial.dq;
+        for _ in 0..SLIDE_SWEEPS {
+            for i in (0..7).filter(|i| near[*i]) {
+                let g2 = grads[i].norm_squared();
+                if !(g2 > 1e-12) {
+                    continue;
+                }
+                let d = ((need[i] - grads[i].dot(&step)) / g2).max(-lambda[i]);
+                lambda[i] += d;
+                step += grads[i] * d;
+            }
+        }
+        // No joint faster than asked, or than one step at its speed limit.
+        let mut scale = 1.0f64;
+        for i in 0..N_JOINTS {
+            let limit = trial.dq[i].abs().max(arm.model.v_max[i] * dt);
+            if step[i].abs() > limit {
+                scale = scale.min(limit / step[i].abs());
+            }
+        }
+        let mut step = step * scale;
+        // Within the joint limits (the asked step is).
+        for i in 0..N_JOINTS {
+            let q = trial.q_from[i];
+            step[i] = step[i].clamp(arm.model.q_min[i] - q, arm.model.q_max[i] - q);
+        }
+        step.iter().all(|x| x.is_finite()).then_some(step)
     }
 
     /// [`Guard::step`] as a trial: the same work, then the guard's state
@@ -587,6 +741,23 @@ impl Guard {
             && self.clear_piece(path, (mid, &mm), (b, mb), depth + 1)
     }
 }
+
+/// A slid step aims this far above the floor plus the servo error (m), so
+/// that the next step along the floor does not start exactly at it.
+pub const CUSHION: f64 = 0.0005;
+
+/// How fast a slid step leaves a floor it starts inside (m/s of margin).
+pub const PUSH_OUT_SPEED: f64 = 0.02;
+
+/// The joint step of the margins' finite-difference gradient (rad).
+const GRADIENT_STEP: f64 = 1e-6;
+
+/// A step is slid only if no joint moves more than this many periods at
+/// its speed limit.
+const SLIDE_PERIODS: f64 = 2.0;
+
+/// Sweeps of Hildreth's method over the near pairs.
+const SLIDE_SWEEPS: usize = 12;
 
 /// How often [`Guard::clear_path`] may halve a piece of the path (16
 /// pieces at most: 15 more margin queries).

@@ -1,8 +1,9 @@
 //! The hard clearance guard alone (`controller::guard`): random scenes,
 //! random arm states and random (hostile) steps; the guarded step, sampled
 //! densely along its joint path, never comes nearer any obstacle than its
-//! floor by parry3d's distances (an independent oracle), and is never
-//! larger than the step asked for. Plus the swept bound against the real
+//! floor by parry3d's distances (an independent oracle), and moves no
+//! joint further than the step asked for or one step at its speed limit
+//! (a step slid along a floor may turn a joint that was not asked to). Plus the swept bound against the real
 //! travel of the arm's points, and cases by hand.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed test
 
@@ -156,7 +157,9 @@ fn case(seed: u64, model_name: &str, max_step: f64, fast: bool) -> (f64, f64, bo
         det.detect(&w.db, 0, &[]).zones.nearest().map_or(w.db.threshold, |p| p.distance)
     });
     let qg = guard.step(&w.db, &q0, &q1, near, DT);
-    let within = (0..N_JOINTS).all(|i| (qg[i] - q0[i]).abs() <= (q1[i] - q0[i]).abs() + 1e-12);
+    // A slid step may move a joint as far as one step at its speed limit.
+    let within = (0..N_JOINTS)
+        .all(|i| (qg[i] - q0[i]).abs() <= (q1[i] - q0[i]).abs().max(model.v_max[i] * DT) + 1e-12);
     let end = oracle_margin(&w, &guard, &qg);
     (start, path_margin(&w, &guard, &q0, &qg), within, end)
 }
@@ -167,7 +170,7 @@ proptest! {
     /// From a start that keeps the floor, the guarded step's whole path keeps
     /// it; from a start inside the floor, it ends no nearer. Both to 20 µm,
     /// the oracle's precision (`ORACLE_TOLERANCE`).
-    /// Never larger than the step asked for.
+    /// No joint moved further than asked, or than one step at its speed limit.
     #[test]
     fn a_guarded_step_never_passes_nearer_than_the_floor(
         seed in any::<u64>(),
@@ -177,7 +180,7 @@ proptest! {
     ) {
         let name = ["rrc-k1207i", "iiwa14", "panda"][arm];
         let (start, during, within, end) = case(seed, name, if big { 0.5 } else { 0.02 }, fast);
-        prop_assert!(within, "the guarded step is larger than the asked one");
+        prop_assert!(within, "the guarded step is larger than the asked one and one step at the speed limit");
         if start >= 1e-6 {
             prop_assert!(during >= -ORACLE_TOLERANCE, "start margin {start}, least margin on the way {during}");
         } else {
@@ -365,4 +368,115 @@ fn a_hostile_jump_toward_the_box_is_cut_at_the_floor_and_stopping_room_is_kept()
             "approach {v} m/s at margin {m}"
         );
     }
+}
+
+/// An arm at a random pose with one ball placed so that the nearest
+/// capsule is `floor + u` from it (a margin of u), the ball square to that
+/// capsule at a random point of it; `None` if another capsule or the self
+/// pair is nearer than that.
+fn at_the_floor(model_name: &str, seed: u64, u: f64) -> Option<(World, JointVector)> {
+    let mut rng = common::rng(seed);
+    let model = ArmModel::load(model_name).unwrap();
+    let q = common::random_q(&model, &mut rng, 0.1);
+    let pose = forward(&model, &Isometry3::identity(), &q);
+    let caps = pose.capsules(&model);
+    let c = caps[rng.random_range(0..3)];
+    let axis = (c.b - c.a).normalize();
+    let on = c.a + (c.b - c.a) * rng.random_range(0.2..0.8);
+    let r = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+    let dir = (r - axis * r.dot(&axis)).try_normalize(1e-9)?;
+    let size = rng.random_range(0.03..0.15);
+    // Stand-off 10 cm: the floor is 5 cm.
+    let center = on + dir * (c.radius + 0.05 + u + size);
+    let mut db = Database::new(0.1, 0.5, 0.10).unwrap();
+    db.add_arm("arm", model.clone(), Isometry3::identity(), q, None).unwrap();
+    db.add_object(
+        "ball",
+        Category::ArmVehicle,
+        None,
+        vec![FeatureShape::Sphere(Sphere { center, radius: size })],
+    )
+    .unwrap();
+    db.build_lists();
+    let w = World { db, shapes: vec![Shape::Ball(center, size)], model };
+    let guard = Guard::new(&w.db, 0, None, GuardParams::default()).unwrap();
+    let m = oracle_margin(&w, &guard, &q);
+    ((m - u).abs() < 1e-6).then_some((w, q))
+}
+
+/// The oracle margin's gradient over the joints at `q` (central differences).
+fn oracle_gradient(w: &World, guard: &Guard, q: &JointVector) -> JointVector {
+    JointVector::from_fn(|j, _| {
+        let h = 1e-6;
+        let mut a = *q;
+        let mut b = *q;
+        a[j] += h;
+        b[j] -= h;
+        (oracle_margin(w, guard, &a) - oracle_margin(w, guard, &b)) / (2.0 * h)
+    })
+}
+
+/// Issue 28 item 1: the guard never traps the arm. From a state at its
+/// floor plus 0–2 mm (at or inside floor + servo error, where only backing
+/// out used to be allowed and a slide along the floor shrank to nothing),
+/// a step that does not approach the floor to first order — a slide along
+/// it, or one away from it, of up to one period at the speed limits — is
+/// followed, at least half of it along the asked step (by the fraction of
+/// the asked step it moves along it), and no margin on its path ends below
+/// the floor (parry3d's oracle, sampled densely).
+fn a_step_along_or_away_from_the_floor(model_name: &str, seed: u64, away: bool) -> Option<(f64, f64, f64)> {
+    let mut rng = common::rng(seed ^ 0x5eed);
+    let u = rng.random_range(0.0..0.002);
+    let (w, q0) = at_the_floor(model_name, seed, u)?;
+    let mut guard = Guard::new(&w.db, 0, None, GuardParams::default()).unwrap();
+    let g = oracle_gradient(&w, &guard, &q0);
+    let v = w.model.v_max * DT;
+    let mut dq = JointVector::from_fn(|i, _| rng.random_range(-1.0..1.0) * v[i]);
+    // Tangential: the part along g removed; away: a positive part of g added.
+    dq -= g * (g.dot(&dq) / g.norm_squared());
+    if away {
+        dq += g * (rng.random_range(0.2..1.0) * dq.norm() / g.norm());
+    }
+    let q1 = q0 + dq;
+    if (0..N_JOINTS).any(|i| q1[i] < w.model.q_min[i] || q1[i] > w.model.q_max[i]) {
+        return None;
+    }
+    let qg = guard.step(&w.db, &q0, &q1, None, DT);
+    assert!(
+        (0..N_JOINTS).all(|i| qg[i] >= w.model.q_min[i] && qg[i] <= w.model.q_max[i]),
+        "{model_name} seed {seed}: the guarded step left the joint limits"
+    );
+    let along = (qg - q0).dot(&dq) / dq.norm_squared();
+    let during = path_margin(&w, &guard, &q0, &qg);
+    Some((u, along, during))
+}
+
+#[test]
+fn from_the_floor_a_step_along_or_away_from_it_is_followed() {
+    let (mut n, mut worst_along, mut worst_during) = (0, f64::INFINITY, f64::INFINITY);
+    for (k, name) in ["rrc-k1207i", "iiwa14", "panda"].iter().enumerate() {
+        for seed in 0..150u64 {
+            let away = seed % 3 == 0;
+            let Some((u, along, during)) =
+                a_step_along_or_away_from_the_floor(name, seed * 7 + k as u64, away)
+            else {
+                continue;
+            };
+            n += 1;
+            worst_along = worst_along.min(along);
+            worst_during = worst_during.min(during);
+            assert!(
+                along >= 0.5,
+                "{name} seed {seed} (away {away}): from margin {u:.4} m only {along:.3} of the step"
+            );
+            assert!(
+                during >= -ORACLE_TOLERANCE,
+                "{name} seed {seed}: from margin {u:.4} m the path went to {during:.6} m"
+            );
+        }
+    }
+    eprintln!(
+        "{n} cases: least fraction followed {worst_along:.3}, least margin on the way {worst_during:.6} m"
+    );
+    assert!(n >= 200, "only {n} cases could be placed");
 }

@@ -753,12 +753,37 @@ pub struct Margins {
     pub moving: [f64; 3],
     /// The tool link against its own upper arm (m).
     pub self_pair: f64,
+    /// The object each margin is to, by pair kind: `segment` 0–2, `moving`
+    /// 3–5, `self_pair` 6 (index into the database's objects; `u32::MAX`
+    /// where nothing is within the horizon).
+    pub object: [u32; 7],
 }
 
 impl Margins {
     /// Everything at the horizon.
     pub fn far(horizon: f64) -> Self {
-        Margins { segment: [horizon; 3], moving: [horizon; 3], self_pair: horizon }
+        Margins { segment: [horizon; 3], moving: [horizon; 3], self_pair: horizon, object: [u32::MAX; 7] }
+    }
+
+    /// The pair kind (0–6, as [`Margins::object`]) with the least margin,
+    /// other arms' links taken `moving` nearer, and that margin.
+    pub fn least(&self, moving: f64) -> (usize, f64) {
+        let v = [
+            self.segment[0],
+            self.segment[1],
+            self.segment[2],
+            self.moving[0] - moving,
+            self.moving[1] - moving,
+            self.moving[2] - moving,
+            self.self_pair,
+        ];
+        let mut best = (0, v[0]);
+        for (i, x) in v.iter().enumerate().skip(1) {
+            if *x < best.1 {
+                best = (i, *x);
+            }
+        }
+        best
     }
 }
 
@@ -787,12 +812,12 @@ pub fn margins(
             if mask & (1 << k) == 0 {
                 continue;
             }
-            let slot = if own {
-                &mut m.self_pair
+            let (slot, which) = if own {
+                (&mut m.self_pair, 6)
             } else if other {
-                &mut m.moving[k]
+                (&mut m.moving[k], 3 + k)
             } else {
-                &mut m.segment[k]
+                (&mut m.segment[k], k)
             };
             // Only a margin below the best so far matters.
             let limit = *slot + floor;
@@ -815,6 +840,7 @@ pub fn margins(
             let margin = d - floor;
             if margin < *slot {
                 *slot = margin;
+                m.object[which] = u32::try_from(feat.object).unwrap_or(u32::MAX);
             }
         }
     }
