@@ -322,33 +322,24 @@ fn the_command_lists_runs_writes_json_and_font_free_plots() {
     }
 }
 
+/// Issue 28: Exp. 6's push into the window's side held 4.6 s (the paper's
+/// figure), 6, 8, 15 and 30 s: the soft loop alone keeps the stand-off
+/// within 5 mm, the guard never acts, and the slide up the side and the
+/// retreat are followed. With the integral capped at G_max·d_k (the loop
+/// before) the 8 s push ended at the guard's floor, 5.20 cm, the arm held
+/// there for the rest of the run (5 812 guard cycles).
 #[test]
-fn a_setting_the_real_loop_cannot_take_is_refused_for_realtime() {
-    let dir = tmp("realtime-refused");
-    std::fs::create_dir_all(&dir).unwrap();
-    let text = scenario::BUILTIN.iter().find(|(n, _)| *n == "exp4").unwrap().1;
-    let file = dir.join("gain.toml");
-    std::fs::write(&file, text.replace("[avoidance]", "[avoidance]\nmax_local_gain = 40.0")).unwrap();
-    // In process it runs (the setting is honoured there) …
-    let out = bridge()
-        .args(["scenario", "--no-plots", "--out"])
-        .arg(&dir)
-        .arg("--file")
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
-    // … through the real loop it is refused before anything starts.
-    let out = bridge()
-        .args(["scenario", "--realtime", "--no-plots", "--out"])
-        .arg(&dir)
-        .arg("--file")
-        .arg(&file)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "a setting it cannot run: {err}");
-    assert!(err.contains("max_local_gain has no `bridge run` flag"), "{err}");
+fn exp6_a_push_of_any_duration_is_countered_by_the_loop_alone() {
+    for push in [4.6, 6.0, 8.0, 15.0, 30.0] {
+        let mut spec = scenario::builtin("exp6").unwrap();
+        spec.spec.segments[0].duration = push;
+        let (summary, _, on) = scenario::evaluate(&spec).unwrap();
+        let c = clearance(&on, "window");
+        println!("exp6 pushed {push} s: clearance {c:.4} m, guard cycles {}", on.guard_cycles);
+        assert!(c >= 0.095, "pushed {push} s: {c} m of the 10 cm stand-off");
+        assert_eq!(on.guard_cycles, 0, "pushed {push} s: the guard acted");
+        assert!(summary.pass, "pushed {push} s: {summary:?}");
+    }
 }
 
 #[test]

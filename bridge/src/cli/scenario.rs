@@ -161,7 +161,6 @@ fn evaluate(
         eprintln!("{why}: skipped");
         return Ok(None);
     }
-    scenario::realtime::check(&s.spec)?;
     let url = args
         .lcm_url
         .clone()

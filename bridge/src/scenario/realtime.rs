@@ -93,24 +93,9 @@ fn script_file(l: &Loaded, dir: &Path) -> Result<PathBuf, RealtimeError> {
     Ok(p)
 }
 
-/// Whether `spec` can run through the real loop as it runs in process:
-/// every setting must reach `bridge run` (`avoidance.max_local_gain` has no
-/// flag there, so a scenario that sets it is refused, not run with
-/// another loop).
-pub fn check(spec: &ScenarioFile) -> Result<(), RealtimeError> {
-    if spec.avoidance.max_local_gain.is_some() {
-        return Err(RealtimeError::Setup(format!(
-            "{}: avoidance.max_local_gain has no `bridge run` flag; run it without --realtime",
-            spec.name
-        )));
-    }
-    Ok(())
-}
-
 /// One run over the wire, with avoidance on or off.
 fn one(l: &Loaded, avoidance: bool, url: &str, bins: &Path, dir: &Path) -> Result<Run, RealtimeError> {
     let spec = &l.spec;
-    check(spec)?;
     let (cycle, _, q0) =
         setup(spec, l.base.as_deref(), avoidance).map_err(|e| RealtimeError::Setup(e.to_string()))?;
     let arm = &cycle.db.arms[cycle.config.arm];

@@ -154,9 +154,6 @@ pub fn setup(
     if let Some(d) = a.d_k {
         params.loops.d_k = d;
     }
-    if let Some(g) = a.max_local_gain {
-        params.loops.max_local_gain = g;
-    }
     let q0 = start_pose(spec, &db.arms[arm])?;
     let inst = &db.arms[arm];
     let model = inst.model.clone();

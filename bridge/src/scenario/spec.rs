@@ -23,7 +23,7 @@
 //!
 //! [avoidance]                                  # all optional
 //! stand_off = 0.10                             # m, every object (default: the scene's)
-//! # d_k, threshold, tool_zone (m), max_local_gain, and
+//! # d_k, threshold, tool_zone (m), and
 //! # zone_rule = "portions" | "paper"            # which obstacles each zone sees
 //!
 //! [[segment]]                                  # rates: vx vy vz (m/s), wx wy wz (rad/s), φ̇ (rad/s)
@@ -112,8 +112,6 @@ pub struct AvoidanceSpec {
     pub threshold: Option<f64>,
     /// D (m): the tool-tip zone's length (default: the scene's).
     pub tool_zone: Option<f64>,
-    /// G_max: cap on the local gain k_i·|∫e|/d_k.
-    pub max_local_gain: Option<f64>,
     /// `"portions"` (default) or `"paper"`: which obstacles each zone sees
     /// (`controller::detection::ZoneRule`; default: the scene's).
     pub zone_rule: Option<String>,
@@ -378,7 +376,6 @@ impl ScenarioFile {
             ("avoidance.d_k", a.d_k),
             ("avoidance.threshold", a.threshold),
             ("avoidance.tool_zone", a.tool_zone),
-            ("avoidance.max_local_gain", a.max_local_gain),
         ] {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0)

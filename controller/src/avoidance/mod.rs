@@ -440,6 +440,7 @@ fn apply(
         limit
     };
     state.out = pi::rate_limit(&state.out, &t, limit);
+    state.lp.behind = (t - state.out).norm() > 1e-12;
     if near {
         st.intrusion = state.lp.e;
         st.gain = state.lp.k;

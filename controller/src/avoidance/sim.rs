@@ -220,7 +220,6 @@ impl Default for Sim1 {
         let mut params =
             AvoidanceParams { gains: super::Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
         params.loops.d_k = 0.002;
-        params.loops.max_local_gain = 50.0;
         params.loops.rate_limit = 0.0004;
         Sim1 {
             wall_x: 1.07,
