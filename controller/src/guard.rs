@@ -65,13 +65,17 @@
 //! **Sliding.** A step that does not pass is not merely scaled: scaling
 //! a step along a floor only shrinks it, and an arm at its floor would be
 //! held there. Each pair kind near its floor (within twice the step's
-//! sweep) gets the gradient g of its margin over the joints (finite
-//! differences) and a least change r: an approach no deeper than
-//! [`CUSHION`] above floor + servo error and no faster than a stop
-//! allows, or, at or below that, a push away at [`PUSH_OUT_SPEED`]. The
-//! step nearest the asked one with g·Δq ≥ r for every near pair
-//! (Hildreth's method, a few sweeps) keeps the asked step's motion along
-//! the floor. Only steps of at most two periods at the speed limits are
+//! sweep), at its nearest arm point p with unit normal n from the
+//! obstacle, gets the gradient of its margin over the joints, g = J_pᵀn,
+//! the joint motion that changes that margin with the least motion of the
+//! task coordinates (tool position, rotation, arm angle), h = M⁻¹g with
+//! M = J_xᵀJ_x, and a least
+//! change r: an approach no deeper than [`CUSHION`] above floor + servo
+//! error and no faster than a stop allows, or, at or below that, a push
+//! away at [`PUSH_OUT_SPEED`]. The asked step gets motion along the h's
+//! added (λ ≥ 0, Hildreth's sweeps) until g·Δq ≥ r for every near pair:
+//! a step straight into a floor is taken out whole, not turned into a
+//! drift sideways, and one along it is kept as asked. Only steps of at most two periods at the speed limits are
 //! slid (a jump is scaled, as before); it moves no joint faster than the asked step does or than
 //! one step at that joint's speed limit (scaled down whole if it would),
 //! nor past a joint limit.
@@ -479,71 +483,97 @@ impl Guard {
     }
 
     /// The step of `trial` less its part that approaches a floor, to first
-    /// order (§ Sliding in the module docs): for each pair kind within
-    /// reach of its floor, the gradient g of its margin over the joints
-    /// (finite differences, 7 margin queries) and the least change r it
-    /// must get — down to [`CUSHION`] above its floor plus the servo
-    /// error, no faster than a stop allows, and, below that, up again at
-    /// [`PUSH_OUT_SPEED`] — then the joint step nearest the asked one with
-    /// g·Δq ≥ r for every such pair (Hildreth's method). `None` when no
-    /// pair is near (the step failed for another reason).
-    fn slide(&mut self, trial: &Trial<'_>) -> Option<JointVector> {
+    /// order (§ Sliding in the module docs). For each pair kind within
+    /// reach of its floor, at its nearest point p (on capsule k, with the
+    /// unit normal n from the obstacle): the margin's gradient over the
+    /// joints g = J_pᵀn and the joint motion that changes it with the
+    /// least task motion, h = M⁻¹g (M = J_xᵀJ_x, J_x the 7×7 task
+    /// Jacobian: tool position, rotation and arm angle, the angles weighed
+    /// by [`TASK_LEVER`]); and the least change r it must get — down to [`CUSHION`]
+    /// above its floor plus the servo error, no faster than a stop allows,
+    /// and, below that, up again at [`PUSH_OUT_SPEED`]. Then the asked step
+    /// with motion along the h's added (λ ≥ 0, Hildreth's sweeps) until
+    /// g·Δq ≥ r for every such pair: a step straight into the floor is
+    /// taken out whole, one along it is kept as asked. `None` when no pair
+    /// is near or the step is not one to slide.
+    fn slide(&self, trial: &Trial<'_>) -> Option<JointVector> {
         let e = self.params.servo_error;
         let a = self.params.stop_deceleration;
         let dt = trial.dt;
-        let values = |m: &Margins| -> [f64; 7] {
-            [
-                m.segment[0],
-                m.segment[1],
-                m.segment[2],
-                m.moving[0] - trial.moving,
-                m.moving[1] - trial.moving,
-                m.moving[2] - trial.moving,
-                m.self_pair,
-            ]
-        };
         // Only a step the arm can take in a period or two is slid; a jump
         // (a hostile or lost-in-transit step) is only scaled.
         let arm = &trial.db.arms[self.arm];
         if (0..N_JOINTS).any(|i| trial.dq[i].abs() > SLIDE_PERIODS * arm.model.v_max[i] * dt) {
             return None;
         }
-        let s0 = values(&trial.m0);
+        let m = &trial.m0;
+        let s0 = [
+            m.segment[0],
+            m.segment[1],
+            m.segment[2],
+            m.moving[0] - trial.moving,
+            m.moving[1] - trial.moving,
+            m.moving[2] - trial.moving,
+            m.self_pair,
+        ];
         let band = 2.0 * max3(&trial.full.delta) + 2.0 * CUSHION;
-        let near: [bool; 7] = std::array::from_fn(|i| s0[i] - e < band);
-        if !near.iter().any(|n| *n) {
-            return None;
-        }
-        let mut grads = [JointVector::zeros(); 7];
-        for j in 0..N_JOINTS {
-            let mut q = *trial.q_from;
-            q[j] += GRADIENT_STEP;
-            let pose = forward(&arm.model, &arm.base, &q);
-            let sj = values(&self.margins_at(trial.db, &pose));
-            for i in 0..7 {
-                grads[i][j] = (sj[i] - s0[i]) / GRADIENT_STEP;
+        // The task metric: the tool's position (m), its rotation and the
+        // arm angle (rad, weighed by a lever so that they count as motion).
+        let pose = &trial.start;
+        let reference = arm.base.rotation * arm.model.arm_angle_reference;
+        let (_, phi_row) = pose.arm_angle_jacobian(&arm.model, &reference);
+        let jt = pose.pose_jacobian();
+        let mut jw = nalgebra::SMatrix::<f64, N_JOINTS, N_JOINTS>::zeros();
+        for c in 0..N_JOINTS {
+            for r in 0..6 {
+                jw[(r, c)] = jt[(r, c)] * if r < 3 { 1.0 } else { TASK_LEVER };
             }
+            jw[(6, c)] = phi_row[c] * TASK_LEVER;
         }
-        let need: [f64; 7] = std::array::from_fn(|i| {
+        // Plus a little joint motion, so that a motion the task barely sees
+        // (near a singularity) is not taken as free.
+        let metric =
+            jw.transpose() * jw + nalgebra::SMatrix::<f64, N_JOINTS, N_JOINTS>::identity() * JOINT_WEIGHT;
+        let chol = metric.cholesky()?;
+        let mut dirs = [(JointVector::zeros(), JointVector::zeros(), 0.0); 7];
+        let mut any = false;
+        for i in 0..7 {
+            let (sw, n) = m.witness[i];
+            if !(s0[i] - e < band) || n == Vec3::zeros() {
+                continue;
+            }
+            // The tool's side of the self pair (its upper arm moves too).
+            let k = if i == 6 { 2 } else { i % 3 };
+            let jp = self.point_jacobian(&trial.start, k, sw);
+            let g = jp.transpose() * n;
+            let h = chol.solve(&g);
+            let gh = g.dot(&h);
+            if !(gh > 1e-9) {
+                continue;
+            }
             let room = s0[i] - e - CUSHION;
-            if room >= 0.0 {
+            let need = if room >= 0.0 {
                 -(room.min(0.9 * dt * (2.0 * a * room).sqrt()))
             } else {
                 (-room).min(PUSH_OUT_SPEED * dt)
-            }
-        });
-        // Hildreth: Δq = Δq₀ + Σ λᵢ gᵢ, λ ≥ 0, sweeping the constraints.
+            };
+            dirs[i] = (g, h / gh, need);
+            any = true;
+        }
+        if !any {
+            return None;
+        }
+        // Hildreth: Δq = Δq₀ + Σ λᵢ hᵢ, λ ≥ 0, sweeping the constraints.
         let mut lambda = [0.0f64; 7];
         let mut step = trial.dq;
         for _ in 0..SLIDE_SWEEPS {
-            for i in (0..7).filter(|i| near[*i]) {
-                let g2 = grads[i].norm_squared();
-                if !(g2 > 1e-12) {
+            for (i, (g, h, need)) in dirs.iter().enumerate() {
+                if *h == JointVector::zeros() {
                     continue;
                 }
-                let d = ((need[i] - grads[i].dot(&step)) / g2).max(-lambda[i]);
+                let d = (need - g.dot(&step)).max(-lambda[i]);
                 lambda[i] += d;
-                step += grads[i] * d;
+                step += h * d;
             }
         }
         // No joint faster than asked, or than one step at its speed limit.
@@ -561,6 +591,25 @@ impl Guard {
             step[i] = step[i].clamp(arm.model.q_min[i] - q, arm.model.q_max[i] - q);
         }
         step.iter().all(|x| x.is_finite()).then_some(step)
+    }
+
+    /// The Jacobian of the point a fraction `s` along capsule `k` (from its
+    /// proximal chain point to its distal one) over the joints, at `pose`:
+    /// each end's columns w_j × (x − c_j) for the joints that move it,
+    /// blended.
+    fn point_jacobian(&self, pose: &ArmPose, k: usize, s: f64) -> nalgebra::SMatrix<f64, 3, N_JOINTS> {
+        let xs = [pose.s, pose.e, pose.w, pose.t];
+        let mut jac = nalgebra::SMatrix::<f64, 3, N_JOINTS>::zeros();
+        for (end, weight) in [(k, 1.0 - s), (k + 1, s)] {
+            let x = xs[end];
+            for j in 0..self.points[end].link {
+                let col = pose.axes[j].cross(&(x - pose.axis_points[j])) * weight;
+                for r in 0..3 {
+                    jac[(r, j)] += col[r];
+                }
+            }
+        }
+        jac
     }
 
     /// [`Guard::step`] as a trial: the same work, then the guard's state
@@ -749,8 +798,12 @@ pub const CUSHION: f64 = 0.0005;
 /// How fast a slid step leaves a floor it starts inside (m/s of margin).
 pub const PUSH_OUT_SPEED: f64 = 0.02;
 
-/// The joint step of the margins' finite-difference gradient (rad).
-const GRADIENT_STEP: f64 = 1e-6;
+/// The lever (m) by which the tool's rotation and the arm angle count as
+/// task motion in the slide's metric.
+const TASK_LEVER: f64 = 0.2;
+
+/// The weight (m²/rad²) of plain joint motion in the slide's metric.
+const JOINT_WEIGHT: f64 = 0.01;
 
 /// A step is slid only if no joint moves more than this many periods at
 /// its speed limit.

@@ -757,12 +757,23 @@ pub struct Margins {
     /// 3–5, `self_pair` 6 (index into the database's objects; `u32::MAX`
     /// where nothing is within the horizon).
     pub object: [u32; 7],
+    /// Where along each pair kind's arm capsule (0 at its proximal end, 1
+    /// at its distal end) the nearest point lies, and the unit normal from
+    /// the obstacle to it (zero where they touch or nothing is near): the
+    /// margin's gradient over the joints is nᵀ·J_p there.
+    pub witness: [(f64, Vec3); 7],
 }
 
 impl Margins {
     /// Everything at the horizon.
     pub fn far(horizon: f64) -> Self {
-        Margins { segment: [horizon; 3], moving: [horizon; 3], self_pair: horizon, object: [u32::MAX; 7] }
+        Margins {
+            segment: [horizon; 3],
+            moving: [horizon; 3],
+            self_pair: horizon,
+            object: [u32::MAX; 7],
+            witness: [(0.0, Vec3::zeros()); 7],
+        }
     }
 
     /// The pair kind (0–6, as [`Margins::object`]) with the least margin,
@@ -841,6 +852,9 @@ pub fn margins(
             if margin < *slot {
                 *slot = margin;
                 m.object[which] = u32::try_from(feat.object).unwrap_or(u32::MAX);
+                let n = c.on_segment - c.on_obstacle;
+                let len = n.norm();
+                m.witness[which] = (c.s, if len > 0.0 { n / len } else { Vec3::zeros() });
             }
         }
     }
