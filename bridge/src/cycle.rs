@@ -371,6 +371,9 @@ pub struct CycleOutcome {
     pub guard: GuardOutcome,
     /// Teleop motion was dropped at the leash this cycle.
     pub leashed: bool,
+    /// The operator asked for motion this cycle (a fresh, enabled teleop
+    /// command with a rate or an increment waiting), whatever became of it.
+    pub teleop_asked: bool,
     /// The command to be sent failed the last check from the measured
     /// joints, and a HOLD at the measured pose went instead.
     pub unsent: Option<SentRefused>,
@@ -981,6 +984,15 @@ impl Cycle {
         if !(fresh && self.teleop.enable) {
             self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
         }
+        let c = &self.teleop;
+        let (p, w, f) = &self.pending;
+        self.outcome.teleop_asked = fresh
+            && c.enable
+            && if c.mode == TeleopCommand::MODE_INCREMENT {
+                p.norm() > 0.0 || w.norm() > 0.0 || *f != 0.0
+            } else {
+                c.tool.iter().any(|x| *x != 0.0) || c.arm_angle != 0.0
+            };
         // Nor while commands are not being applied (lost on the way).
         let applying = unapplied <= UNAPPLIED_HOLD;
         let Some(position) = self.reference.as_ref().map(|r| r.position) else { return };

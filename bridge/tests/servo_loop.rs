@@ -514,3 +514,47 @@ fn the_prewarm_pass_runs_once_per_status_and_changes_no_command() {
     assert!(with != no_avoidance, "avoidance did nothing in this run");
     assert!(on.min_clearance_m.is_some_and(|d| d < 0.1), "{:?}", on.min_clearance_m);
 }
+
+/// A push at `v` (m/s, y and z) for 4 s, from the demo's start at the
+/// window's centre; the loop's stats.
+fn push_from_the_centre(cc: CycleConfig, v: [f64; 2]) -> ServoStats {
+    let db = Scene::load("rrc-lab").unwrap().database;
+    let mut cycle = Cycle::new(db, cc).unwrap();
+    let q0 = bridge::cli::demo::start_pose(&cycle).unwrap();
+    cycle.db.set_joints(0, &q0).unwrap();
+    let unit = ArmUnit::new(cycle.db.arms[0].model.clone(), q0, UnitParams::default());
+    let clock = ManualClock::new();
+    let mut socket = LcmSocket::new(Scripted::new(clock.clone(), unit));
+    for k in 0..=400u32 {
+        let tc = TeleopCommand {
+            sequence: i64::from(k),
+            enable: true,
+            mode: TeleopCommand::MODE_RATE,
+            tool: [0.0, v[0], v[1], 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
+        socket.link_mut().operator(Duration::from_millis(200 + 10 * u64::from(k)), "TELEOP", &tc.to_bytes());
+    }
+    run(&config(4.5, 100), &mut cycle, &mut socket, &clock)
+}
+
+/// Issue 28 item 6: a freeze while the operator commands motion, with the
+/// fence acting, is counted (`stalls`). Without avoidance the guard holds
+/// the tool at its floor in the window's upper left corner (7 cm/s up and
+/// to the left; a push into one side alone slides along it) while the
+/// operator goes on pushing: one stall. With avoidance a push into the
+/// left side stops at the stand-off, the guard never acts, and being held
+/// there by avoidance is not a stall. (Into the corner, avoidance alone
+/// does not hold it yet: the tool-tip zone sees one nearest obstacle point
+/// at a time, and this push ends at the floor, one stall; issue 28.)
+#[test]
+fn a_freeze_at_the_fence_while_the_operator_pushes_is_a_stall_and_a_stop_at_the_stand_off_is_not() {
+    let mut off = CycleConfig::default();
+    off.avoidance.enabled = false;
+    let s = push_from_the_centre(off, [-0.07, 0.07]);
+    assert!(s.guard_cycles > 100, "{s:?}");
+    assert_eq!(s.stalls, 1, "{s:?}");
+    let s = push_from_the_centre(CycleConfig::default(), [-0.10, 0.0]);
+    assert_eq!((s.guard_cycles, s.stalls), (0, 0), "{s:?}");
+    assert!(s.min_clearance_m.is_some_and(|c| c > 0.095), "{s:?}");
+}

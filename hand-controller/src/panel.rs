@@ -254,10 +254,12 @@ fn guard_line(s: &PanelState) -> Option<Line<'static>> {
     let l = if !a.guard_enabled {
         vec![Span::styled("hard guard OFF", Style::new().fg(Color::Red).add_modifier(bold))]
     } else {
-        let (c, w) = if a.guard_acting {
-            (Color::Red, "hard guard ACTING — step cut")
+        let (c, w) = if a.guard_acting && !a.guard_link.is_empty() {
+            (Color::Red, format!("held by the guard: {}, {}", a.guard_link, a.guard_object))
+        } else if a.guard_acting {
+            (Color::Red, "hard guard ACTING — step cut".to_owned())
         } else {
-            (Color::Green, "hard guard on")
+            (Color::Green, "hard guard on".to_owned())
         };
         vec![
             Span::styled(w, Style::new().fg(c).add_modifier(bold)),
@@ -452,6 +454,14 @@ mod tests {
         assert_eq!(fg_of(&buf, &text, "hard guard ACTING"), Color::Red);
         assert!(text.contains("  115.0"), "achieved x in cm: {text}");
         assert!(text.contains("   28.6"), "arm angle 0.5 rad in degrees: {text}");
+        // Where the guard holds the arm, named.
+        if let Some((a, _)) = s.avoidance.as_mut() {
+            a.guard_link = "forearm".into();
+            a.guard_object = "window".into();
+        }
+        let (text, buf) = screen(&s, &keys);
+        assert!(text.contains("held by the guard: forearm, window"), "{text}");
+        assert_eq!(fg_of(&buf, &text, "held by the guard"), Color::Red);
         let mut d = d;
         d.within.push(prox("pedestal", -0.01));
         s.detection = Some((d, 0.4));

@@ -336,7 +336,14 @@ fn print_progress(t: f64, total: f64, report: &AvoidanceReport) {
         r[2] * 100.0,
         c[1] * 100.0,
         c[2] * 100.0,
-        if report.applying {
+        if report.guard_acting && !report.guard_link.is_empty() {
+            format!(
+                "held by the guard: {}, {}, margin {:.2} cm",
+                report.guard_link,
+                report.guard_object,
+                report.guard_margin.max(0.0) * 100.0
+            )
+        } else if report.applying {
             format!("avoiding (intrusion {:.2} cm)", worst.max(0.0) * 100.0)
         } else {
             "clear".into()

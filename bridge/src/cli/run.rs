@@ -504,6 +504,15 @@ pub fn print_summary(s: &ServoStats) {
             s.guard_min_margin_m.unwrap_or(0.0) * 100.0
         );
     }
+    if s.stalls > 0 || s.sent_refused > 0 {
+        println!(
+            "stalls (the operator asked for motion, the fence held the arm over 0.5 s): {}  commands held by the last check: {}",
+            s.stalls, s.sent_refused
+        );
+    }
+    if s.unit.echo_untrusted > 0 {
+        println!("the unit's applied-command echo was not believed in {} statuses", s.unit.echo_untrusted);
+    }
 }
 
 /// Close the view (if any) and say what it drew.

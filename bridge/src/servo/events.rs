@@ -161,20 +161,31 @@ impl Events {
     }
 
     /// The guard cut this cycle's step (`inside`: the step started at or
-    /// below a floor); `margin` is d − d_f (m).
-    pub(super) fn guard(&mut self, t: f64, inside: bool, margin: f64) {
+    /// below a floor); `margin` is d − d_f (m); `limit`: the part of the
+    /// arm and the object whose floor it is.
+    pub(super) fn guard(&mut self, t: f64, inside: bool, margin: f64, limit: Option<(&str, &str)>) {
         debug!(t, inside, margin, "guard cut the step");
+        let (link, object) = limit.unwrap_or(("arm", "an obstacle"));
         if inside {
             if let Some(n) = self.inside.hit(t) {
                 warn!(
-                    "at or below the hard floor (margin {:.2} cm): the guard allows only backing out{}",
+                    "held by the guard: {link}, {object}, margin {:.2} cm (at or below the hard floor: only backing out is allowed){}",
                     margin * 100.0,
                     more(n, EVERY)
                 );
             }
         } else if let Some(n) = self.guard.hit(t) {
-            info!("the guard cut the commanded step (margin {:.2} cm){}", margin * 100.0, more(n, EVERY));
+            info!("held by the guard: {link}, {object}, margin {:.2} cm{}", margin * 100.0, more(n, EVERY));
         }
+    }
+
+    /// A stall: the operator has asked for motion for `secs` and the arm
+    /// has not moved, the fence acting.
+    pub(super) fn stall(&mut self, t: f64, secs: f64, limit: Option<(&str, &str)>) {
+        debug!(t, secs, "stall");
+        let why = limit
+            .map_or_else(|| "held by the guard".to_owned(), |(l, o)| format!("held by the guard: {l}, {o}"));
+        warn!("stalled: the operator has asked for motion for {secs:.1} s and the arm has not moved ({why})");
     }
 
     /// Teleop motion dropped at the leash.

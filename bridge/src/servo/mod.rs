@@ -211,6 +211,11 @@ pub struct ServoStats {
     /// more than the unit can lag, or their path from the measured joints
     /// entered a floor): a HOLD at the measured pose went instead.
     pub sent_refused: u64,
+    /// Stalls: the operator commanded motion (or a trajectory ran) for more
+    /// than 0.5 s (`STALL_TIME`) while the commanded joints did not move,
+    /// and the guard cut steps or the last check held the arm meanwhile:
+    /// the fence, not avoidance, stopped the arm. Each counted once.
+    pub stalls: u64,
     /// Statuses from a second source while the locked unit was alive (not
     /// answered; the arm is held while they last), and how often the lock
     /// moved to a new source after the unit fell silent.

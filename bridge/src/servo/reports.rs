@@ -20,6 +20,18 @@ pub(super) fn parameter_state(cycle: &Cycle, state: &mut ParameterState, utime: 
     state.to_bytes()
 }
 
+/// Where the guard holds the arm this cycle (it cut the step, or the step
+/// started inside a floor): the part of the arm and the object's name.
+pub(crate) fn guard_limit(cycle: &crate::cycle::Cycle) -> Option<(&'static str, &str)> {
+    let g = &cycle.outcome.guard;
+    if !(g.acted || g.inside) {
+        return None;
+    }
+    let (k, o) = g.limit?;
+    let name = cycle.db.objects.get(o).map_or("an obstacle", |x| x.name.as_str());
+    Some((controller::guard::PAIR_NAMES.get(k).copied().unwrap_or("arm"), name))
+}
+
 fn proximity(db: &controller::detection::Database, p: &controller::detection::Proximity) -> Proximity {
     Proximity {
         object: db.objects.get(p.object).map_or_else(|| "sensor".to_owned(), |o| o.name.clone()),
@@ -94,6 +106,8 @@ pub(super) fn reports(
         guard_margin: if cycle.outcome.guard.margin.is_finite() { cycle.outcome.guard.margin } else { -1.0 },
         guard_cycles: stats.guard_cycles as i64,
         teleop_held: cycle.outcome.leashed,
+        guard_link: guard_limit(cycle).map_or_else(String::new, |(l, _)| l.to_owned()),
+        guard_object: guard_limit(cycle).map_or_else(String::new, |(_, o)| o.to_owned()),
     };
     let p4 = |h: &Histogram<u64>| {
         let p = pct(h);

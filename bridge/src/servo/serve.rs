@@ -58,6 +58,26 @@ pub fn serve<L: Link, C: Clock>(
     Ok(lp.finish(cycle))
 }
 
+/// How long the commanded joints may stand still while the operator asks
+/// for motion, the fence acting, before it is a stall (s).
+pub const STALL_TIME: f64 = 0.5;
+
+/// Commanded motion below this (rad, every joint) is standing still.
+pub const STALL_MOTION: f64 = 1e-4;
+
+/// A possible stall being watched.
+#[derive(Debug, Clone, Copy)]
+struct Stall {
+    /// The command where the arm stands still.
+    q: controller::JointVector,
+    /// Since when (cycle time, s).
+    since: f64,
+    /// The guard cut a step, or the last check held the arm, meanwhile.
+    fenced: bool,
+    /// Already counted.
+    counted: bool,
+}
+
 fn new_hist() -> anyhow::Result<Histogram<u64>> {
     Ok(Histogram::new_with_bounds(1, 60_000_000_000, 3)?)
 }
@@ -116,6 +136,8 @@ struct Loop<'a, L: Link, C: Clock> {
     send_errors_seen: u64,
     /// The adapter's `echo_untrusted` count last logged.
     echo_untrusted_seen: u64,
+    /// The operator's motion since the commanded joints last moved.
+    stall: Option<Stall>,
     /// The unit's state in the last status answered.
     unit_state: Option<crate::protocol::UnitState>,
     /// The pre-warm pass of this period has run.
@@ -140,6 +162,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             send_errors_before: socket.send_errors,
             send_errors_seen: socket.send_errors,
             echo_untrusted_seen: 0,
+            stall: None,
             unframed: 0,
             socket,
             clock,
@@ -413,6 +436,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         self.stats.cycles += 1;
         self.tally(cycle, t);
+        self.watch_stall(cycle, t);
         if let Some(tap) = &self.cfg.view {
             // µs for display: u64 ns to f64 is exact below 2⁵³ ns.
             #[allow(clippy::cast_precision_loss)]
@@ -441,7 +465,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             self.events.reseeded(t, self.inputs.status.sequence);
         }
         if g.acted || g.inside {
-            self.events.guard(t, g.inside, g.margin);
+            self.events.guard(t, g.inside, g.margin, super::reports::guard_limit(cycle));
         }
         if cycle.outcome.leashed {
             self.events.leashed(t);
@@ -467,6 +491,27 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
                 *d = d.min(p.distance);
                 *i = i.max(e);
             }
+        }
+    }
+
+    /// A stall: the operator asks for motion, the commanded joints do not
+    /// move (by more than [`STALL_MOTION`] on any joint) for more than
+    /// [`STALL_TIME`], and the fence acted meanwhile. Counted and logged
+    /// once per stall.
+    fn watch_stall(&mut self, cycle: &Cycle, t: f64) {
+        let asking = cycle.outcome.teleop_asked || cycle.trajectory_active();
+        let q = cycle.last_command().position;
+        let fenced = cycle.outcome.guard.acted || cycle.outcome.unsent.is_some();
+        match &mut self.stall {
+            Some(s) if asking && (q - s.q).amax() <= STALL_MOTION => {
+                s.fenced |= fenced;
+                if !s.counted && s.fenced && t - s.since > STALL_TIME {
+                    s.counted = true;
+                    self.stats.stalls += 1;
+                    self.events.stall(t, t - s.since, super::reports::guard_limit(cycle));
+                }
+            }
+            _ => self.stall = asking.then_some(Stall { q, since: t, fenced, counted: false }),
         }
     }
 
