@@ -554,7 +554,9 @@ impl Cycle {
             // them would leave the PI loop nothing to work in.
             let floor = self.guard.max_floor();
             let min = floor + STAND_OFF_ABOVE_FLOOR;
-            if self.guard.params().enabled && d < min {
+            // 1 nm of slack: 0.05 + 0.01 is 0.060000000000000005 in binary,
+            // and 0.06 is what the docs say is the least.
+            if self.guard.params().enabled && d < min - 1e-9 {
                 return Err(ParameterRefused::StandOffNearFloor { stand_off: d, min, floor });
             }
             params.stand_off = Some(d);

@@ -229,6 +229,19 @@ fn parameters_from_the_network_cannot_take_the_floor_away() {
     let tiny =
         ParameterCommand { set: ParameterCommand::SET_STAND_OFF, stand_off: 1e-9, ..Default::default() };
     assert!(matches!(c.on_parameters(&tiny), Err(ParameterRefused::StandOffNearFloor { .. })));
+    // The least the docs allow: 1 cm above the largest floor (5 cm here),
+    // taken; a hair under it, refused (0.05 + 0.01 is 0.060000000000000005
+    // in binary: 0.06 itself was refused once, issue 29).
+    let at = |d: f64| ParameterCommand {
+        set: ParameterCommand::SET_STAND_OFF,
+        stand_off: d,
+        ..Default::default()
+    };
+    let least = c.guard().max_floor() + bridge::cycle::STAND_OFF_ABOVE_FLOOR;
+    assert!((least - 0.06).abs() < 1e-12, "{least}");
+    assert!(matches!(c.on_parameters(&at(0.0599)), Err(ParameterRefused::StandOffNearFloor { .. })));
+    assert_eq!(c.on_parameters(&at(0.06)), Ok(()));
+    assert_eq!(c.on_parameters(&at(0.10)), Ok(()));
     let t = ParameterCommand {
         set: ParameterCommand::SET_THRESHOLD,
         detection_threshold: 1e-9,
