@@ -86,19 +86,44 @@ pub struct ReplayOutcome {
     pub max_joint_difference: f64,
     /// The log ends inside an event (its recorder was killed): replayed up to it.
     pub truncated: bool,
+    /// What follows the last event is not an event (junk appended, a
+    /// damaged tail): why, and the events before it were replayed.
+    pub junk_tail: Option<String>,
+}
+
+/// How the log's events ended.
+#[derive(Debug, Clone, PartialEq)]
+enum Tail {
+    /// At the end of the file.
+    End,
+    /// Inside an event.
+    Truncated,
+    /// At bytes that are not an event, after at least one that was.
+    Junk(String),
 }
 
 /// Visit the log's events in order. A log that ends inside an event (its
-/// recorder was killed) is read up to that event; returns whether it did.
-fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<bool, ReplayError> {
+/// recorder was killed), or whose events are followed by bytes that are
+/// not events, is read up to there; how it ended is returned. Bytes that
+/// are not events before any event are an error (not an LCM log).
+fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<Tail, ReplayError> {
     let name = || path.display().to_string();
     let file = std::fs::File::open(path).map_err(|source| ReplayError::Open { path: name(), source })?;
     let mut reader = LogReader::new(BufReader::new(file));
+    let mut read = 0u64;
     loop {
         match reader.next_event() {
-            Ok(Some(e)) => f(e),
-            Ok(None) => return Ok(false),
-            Err(LogError::Truncated) => return Ok(true),
+            Ok(Some(e)) => {
+                read += 1;
+                f(e);
+            }
+            Ok(None) => return Ok(Tail::End),
+            Err(LogError::Truncated) => return Ok(Tail::Truncated),
+            Err(source @ (LogError::NoSync(_) | LogError::BadLengths { .. } | LogError::BadChannel(_)))
+                if read > 0 =>
+            {
+                return Ok(Tail::Junk(format!("after event {read}: {source}")));
+            }
             Err(source) => return Err(ReplayError::Log { path: name(), source }),
         }
     }
@@ -133,7 +158,7 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
         answered: std::collections::HashSet::new(),
     };
     let mut first_us = None;
-    let truncated = each_event(path, |e| {
+    let tail = each_event(path, |e| {
         r.out.events += 1;
         let t = (e.utime - *first_us.get_or_insert(e.utime)) as f64 * 1e-6;
         if e.channel == cfg.command_channel {
@@ -142,7 +167,10 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
             r.on_input(cycle, &e, t);
         }
     })?;
-    r.out.truncated = truncated;
+    r.out.truncated = tail == Tail::Truncated;
+    if let Tail::Junk(why) = tail {
+        r.out.junk_tail = Some(why);
+    }
     if r.out.events == 0 {
         return Err(ReplayError::Empty(name));
     }

@@ -188,6 +188,25 @@ fn a_recorded_run_is_what_lcm_logger_saw_and_replays_to_the_same_commands() {
     assert_eq!(v["identical"].as_u64(), Some(cycles), "{v}");
     assert_eq!(v["bad_inputs"], 0, "{v}");
 
+    // The same log with junk after it (issue 29): the events before the
+    // junk are replayed, and the output says what the tail was; junk alone
+    // is still no log.
+    let junk = dir.join("junk.lcmlog");
+    let mut bytes = std::fs::read(&ours).unwrap();
+    // More than the reader searches for a sync word (64 MiB): no event follows.
+    let n = usize::try_from(standoff_lcm::log::MAX_SYNC_SEARCH).unwrap() + 1024;
+    bytes.extend(std::iter::repeat_n(0x5au8, n));
+    std::fs::write(&junk, &bytes).unwrap();
+    let (code, text) = replay(&junk, &scene, &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["identical"].as_u64(), Some(cycles), "{v}");
+    assert!(v["junk_tail"].as_str().is_some_and(|w| w.contains("no event sync word")), "{v}");
+    let only = dir.join("only-junk.lcmlog");
+    std::fs::write(&only, &bytes[bytes.len() - n..]).unwrap();
+    let (code, text) = replay(&only, &scene, &[]);
+    assert_eq!(code, Some(2), "junk alone is not a log: {text}");
+
     // Other options: avoidance was acting, so without it the commands differ.
     let (code, text) = replay(&ours, &scene, &["--no-avoidance"]);
     assert_eq!(code, Some(1), "{text}");

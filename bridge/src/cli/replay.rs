@@ -43,6 +43,9 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
         if o.truncated {
             println!("the log ends inside an event (its recorder was killed?): replayed up to it");
         }
+        if let Some(why) = &o.junk_tail {
+            println!("the log's tail is not LCM events ({why}): the events before it were replayed");
+        }
         match o.first_difference {
             None => println!("{} of {} commands replayed byte for byte", o.identical, o.answered),
             Some(s) => println!(
