@@ -264,6 +264,9 @@ struct Partial {
     pieces: Vec<(usize, Vec<u8>)>,
     /// Bytes held in `pieces`.
     held: usize,
+    /// What the partial costs in memory: its bytes, and the bookkeeping of
+    /// each piece ([`PIECE_COST`]) and of `seen` (what the cap counts).
+    cost: usize,
     count: u16,
     seen: Vec<bool>,
     received: u16,
@@ -295,9 +298,15 @@ pub struct Reassembler {
 
 const MAX_PARTIALS: usize = 16;
 
-/// The most bytes all partial messages together may hold; beyond it the
-/// oldest are dropped (counted as stale).
+/// The most bytes all partial messages together may hold, with their
+/// bookkeeping; beyond it the oldest are dropped (counted as stale).
 pub const MAX_HELD_BYTES: usize = 16 * 1024 * 1024;
+
+/// What one received fragment costs besides its bytes: its entry in the
+/// pieces list (offset and a vector), twice for the list's growth by
+/// doubling, and the allocator's overhead for its bytes (a 1-byte fragment
+/// still takes a minimum-size block of 32 bytes).
+pub const PIECE_COST: usize = 2 * std::mem::size_of::<(usize, Vec<u8>)>() + 32;
 const STALE_AFTER: u64 = 4096;
 
 impl Reassembler {
@@ -334,6 +343,7 @@ impl Reassembler {
                 }
                 p.pieces.push((offset as usize, data.to_vec()));
                 p.held += data.len();
+                p.cost += data.len() + PIECE_COST;
                 if p.received == p.count {
                     let p = self.partials.remove(i)?;
                     self.complete(p)
@@ -369,6 +379,7 @@ impl Reassembler {
             size: msg_size as usize,
             pieces: Vec::new(),
             held: 0,
+            cost: count as usize + std::mem::size_of::<Partial>(),
             count,
             seen: vec![false; count as usize],
             received: 0,
@@ -401,20 +412,22 @@ impl Reassembler {
         }
     }
 
-    /// The memory cap over every partial message: oldest first.
+    /// The memory cap over every partial message, bookkeeping included:
+    /// oldest first, then (a single partial over the cap alone, of tiny
+    /// fragments) that one too.
     fn cap_memory(&mut self) {
-        let mut total: usize = self.partials.iter().map(|p| p.held).sum();
-        while total > MAX_HELD_BYTES && self.partials.len() > 1 {
-            if let Some(old) = self.partials.pop_front() {
-                total -= old.held;
-                self.counts.stale += 1;
-            }
+        let mut total: usize = self.partials.iter().map(|p| p.cost).sum();
+        while total > MAX_HELD_BYTES {
+            let Some(old) = self.partials.pop_front() else { break };
+            total -= old.cost;
+            self.counts.stale += 1;
         }
     }
 
-    /// Bytes all partial messages hold now.
+    /// Bytes all partial messages hold now, bookkeeping included (what the
+    /// cap, [`MAX_HELD_BYTES`], counts).
     pub fn held_bytes(&self) -> usize {
-        self.partials.iter().map(|p| p.held).sum()
+        self.partials.iter().map(|p| p.cost).sum()
     }
 }
 
@@ -487,7 +500,9 @@ mod tests {
             let from = SocketAddr::from(([127, 0, 0, 1], 9000 + k));
             assert!(r.push(from, &frags[0]).is_none());
         }
-        let one = frags[0].len();
+        // One fragment's bytes and its bookkeeping (the seen-list of its
+        // message's fragments, the partial's own header) each.
+        let one = frags[0].len() + PIECE_COST + frags.len() + std::mem::size_of::<Partial>();
         assert!(r.held_bytes() <= 16 * one, "{} bytes held", r.held_bytes());
         // All of one sender's fragments still make the message.
         let from = SocketAddr::from(([127, 0, 0, 1], 9000));
