@@ -31,6 +31,7 @@ pub mod arm_angle;
 pub mod avoidance;
 pub mod config_control;
 pub mod detection;
+pub mod files;
 pub mod geometry;
 pub mod guard;
 pub mod kinematics;

@@ -72,6 +72,9 @@ pub fn builtin_text(name: &str) -> Option<&'static str> {
     BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
 }
 
+/// The most `[[object]]` tables a scene may hold.
+pub const MAX_OBJECTS: usize = 1000;
+
 /// Why a scene could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -219,7 +222,7 @@ impl Scene {
         let path = Path::new(name_or_path);
         if path.extension().is_some_and(|e| e == "toml") || path.exists() {
             let file = path.display().to_string();
-            let text = std::fs::read_to_string(path)
+            let text = crate::files::read_capped(path, crate::files::MAX_TEXT_FILE)
                 .map_err(|source| SceneError::Io { file: file.clone(), source })?;
             return Self::parse(
                 &format!("{text}\n{extra}"),
@@ -318,6 +321,15 @@ impl Loader<'_> {
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
         for a in &raw.arm {
             self.add_arm(&mut db, a.get_ref(), &self.at(&a.span()), lu, au)?;
+        }
+        if raw.object.len() > MAX_OBJECTS {
+            return Err(self.err(
+                "object",
+                format!(
+                    "{} objects: at most {MAX_OBJECTS} (the obstacle lists and every cycle's detection grow with them)",
+                    raw.object.len()
+                ),
+            ));
         }
         for spanned in &raw.object {
             let o = spanned.get_ref();

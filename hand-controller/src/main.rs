@@ -70,6 +70,9 @@ struct Cli {
     report_prefix: String,
 }
 
+/// The largest script file read (1 MiB: over 20 000 segments).
+const MAX_SCRIPT_BYTES: u64 = 1024 * 1024;
+
 /// Errors print as one line of causes, never a backtrace (whatever
 /// `RUST_BACKTRACE` says): they are the user's to act on.
 fn main() -> std::process::ExitCode {
@@ -168,7 +171,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     let profile = match &cli.script {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            // A script is parsed whole: its size bounds what the parse takes.
+            let mut text = String::new();
+            std::fs::File::open(p)
+                .and_then(|f| {
+                    std::io::Read::read_to_string(
+                        &mut std::io::Read::take(f, MAX_SCRIPT_BYTES + 1),
+                        &mut text,
+                    )
+                })
+                .with_context(|| format!("reading {}", p.display()))?;
+            anyhow::ensure!(
+                text.len() as u64 <= MAX_SCRIPT_BYTES,
+                "{}: more than the {MAX_SCRIPT_BYTES} bytes a script may be",
+                p.display()
+            );
             Profile::from_toml(&text, &p.display().to_string())?
         }
         None => match cli.profile {

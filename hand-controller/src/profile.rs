@@ -30,6 +30,9 @@ fn yes() -> bool {
     true
 }
 
+/// The most segments a profile may have.
+pub const MAX_SEGMENTS: usize = 10_000;
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Script {
@@ -89,6 +92,12 @@ impl Profile {
         }
         if segments.is_empty() {
             return Err(ProfileError::Bad(format!("{file}: no segments")));
+        }
+        if segments.len() > MAX_SEGMENTS {
+            return Err(ProfileError::Bad(format!(
+                "{file}: {} segments, at most {MAX_SEGMENTS}",
+                segments.len()
+            )));
         }
         Ok(Profile { segments })
     }

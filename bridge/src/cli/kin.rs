@@ -39,8 +39,8 @@ pub struct KinArgs {
     #[arg(long, value_parser = floats_arg::<3>, allow_hyphen_values = true)]
     pub v: Option<[f64; 3]>,
     /// Iteration budget of configuration control for --pose.
-    #[arg(long, default_value_t = 2000)]
-    pub iterations: usize,
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub iterations: u32,
     /// Print the model as loaded instead: joint and speed limits, the three
     /// radii, S, E, W and T at home, where the numbers come from (what a
     /// URDF gave, or what was derived from it).
@@ -122,7 +122,8 @@ fn joints(
             rotation: so3::from_rpy(p[3], p[4], p[5]),
             phi,
         };
-        let params = Params { max_iterations: args.iterations, reference: *v, ..Params::for_model(model) };
+        let params =
+            Params { max_iterations: args.iterations as usize, reference: *v, ..Params::for_model(model) };
         let out = config_control::solve(model, base, &start, &target, &params);
         (out.q, Some(out))
     })

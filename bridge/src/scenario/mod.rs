@@ -81,7 +81,7 @@ pub fn builtin(name: &str) -> Result<Loaded, ScenarioError> {
 
 /// A user's scenario file.
 pub fn from_file(path: &Path) -> Result<Loaded, ScenarioError> {
-    let text = std::fs::read_to_string(path)
+    let text = controller::files::read_capped(path, controller::files::MAX_TEXT_FILE)
         .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
     let spec = ScenarioFile::parse(&text, &path.display().to_string())?;
     Ok(Loaded { spec, base: path.parent().map(Path::to_path_buf) })

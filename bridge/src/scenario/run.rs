@@ -94,6 +94,17 @@ pub enum RunError {
     /// The bridge's cycle refused a status.
     #[error("the bridge refused a status: {0}")]
     Cycle(String),
+    /// The run's traces would not fit the memory they may take.
+    #[error(
+        "{cycles} cycles × {objects} objects of traced distances is more than the {} a run may keep: shorten it or thin the scene",
+        super::spec::MAX_TRACED
+    )]
+    Traces {
+        /// Cycles of the run.
+        cycles: usize,
+        /// Objects in its scene.
+        objects: usize,
+    },
 }
 
 /// Seven task coordinates of a target (roll/pitch/yaw about world x, y, z).
@@ -225,6 +236,9 @@ fn run_arm(
     // Only a capacity hint: `as` saturates, and the spec bounds both times.
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let steps = ((spec.motion_time() + spec.settle) / dt).round() as usize;
+    if steps.saturating_mul(objects.len().max(1)) > super::spec::MAX_TRACED {
+        return Err(RunError::Traces { cycles: steps, objects: objects.len() });
+    }
     let mut run = Run { avoidance, objects, stand_off, ..Run::default() };
     run.samples.reserve(steps);
     let mut status = ServoStatus::default();

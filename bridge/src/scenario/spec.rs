@@ -297,6 +297,16 @@ pub struct SpecError {
     pub message: String,
 }
 
+/// The most cycles one run of a scenario may take (600 s at 400 Hz): each
+/// keeps a trace sample (≈ 0.3 kB, and 8 bytes per object).
+pub const MAX_CYCLES: usize = 240_000;
+
+/// The most segments a scenario may have.
+pub const MAX_SEGMENTS: usize = 1000;
+
+/// The most traced distances (cycles × objects) one run may keep (≈ 190 MB).
+pub const MAX_TRACED: usize = 24_000_000;
+
 fn finite(x: f64) -> bool {
     x.is_finite()
 }
@@ -324,8 +334,8 @@ impl ScenarioFile {
         if !(self.rate_hz.is_finite() && (10.0..=10_000.0).contains(&self.rate_hz)) {
             return Err(format!("rate_hz: {} must be in [10, 10000]", self.rate_hz));
         }
-        if !(self.settle.is_finite() && self.settle >= 0.0) {
-            return Err(format!("settle: {} must be ≥ 0", self.settle));
+        if !(self.settle.is_finite() && (0.0..=600.0).contains(&self.settle)) {
+            return Err(format!("settle: {} must be in [0, 600] s", self.settle));
         }
         if self.kind == Kind::Arm {
             if self.scene.is_none() {
@@ -391,8 +401,20 @@ impl ScenarioFile {
         Ok(())
     }
 
-    /// Each segment's duration and rates, within the bridge's limits.
+    /// Each segment's duration and rates, within the bridge's limits; the
+    /// whole run within [`MAX_CYCLES`] (its traces are kept in memory).
     fn check_segments(&self) -> Result<(), String> {
+        if self.segments.len() > MAX_SEGMENTS {
+            return Err(format!("segment: {} segments, at most {MAX_SEGMENTS}", self.segments.len()));
+        }
+        let total = self.motion_time() + self.settle;
+        let cycles = total * self.rate_hz;
+        if !(cycles <= MAX_CYCLES as f64) {
+            return Err(format!(
+                "the segments and settle last {total:.1} s, {cycles:.0} cycles at {} Hz: at most {MAX_CYCLES} cycles (600 s at 400 Hz), as every cycle's trace is kept in memory",
+                self.rate_hz
+            ));
+        }
         for (i, seg) in self.segments.iter().enumerate() {
             if !(seg.duration.is_finite() && seg.duration > 0.0 && seg.duration <= 600.0) {
                 return Err(format!("segment {}: duration {} must be in (0, 600] s", i + 1, seg.duration));
