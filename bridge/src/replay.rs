@@ -255,7 +255,7 @@ impl Replayer<'_> {
     fn on_input(&mut self, cycle: &mut Cycle, e: &Event, t: f64) {
         let out = &mut self.out;
         match self.inputs.apply(self.cfg, cycle, &e.channel, &e.data, t) {
-            Applied::Status { valid: true } => {
+            Applied::Status { valid: true, .. } => {
                 out.statuses += 1;
                 let key = (self.inputs.status.sequence, self.inputs.status.utime.unwrap_or(0));
                 if !self.recorded.contains_key(&key) {
@@ -267,7 +267,7 @@ impl Replayer<'_> {
                 }
                 self.waiting.push_back((key, self.inputs.status, t));
             }
-            Applied::Status { valid: false }
+            Applied::Status { valid: false, .. }
             | Applied::OtherArm { valid: false }
             | Applied::Teleop { valid: false }
             | Applied::Parameters(None | Some(Err(_)))

@@ -67,6 +67,9 @@ pub const SILENCE: f64 = 0.1;
 /// Backward-in-time statuses in a row (forward among themselves) that make
 /// a restarted driver rather than reordered datagrams.
 pub const RESTART_RUN: u32 = 20;
+/// A status whose `utime` runs ahead of its arrival by more than this
+/// (µs) is a clock fault.
+pub const CLOCK_LEAP_US: i64 = 1_000_000;
 /// How far the derived numbering jumps at a new stream.
 pub const RESTART_JUMP: i64 = 1 << 22;
 /// Commands stay this far inside the joint limits (rad; the driver's 1°).
@@ -95,6 +98,10 @@ pub struct DrakeIiwa {
     started: bool,
     backwards_run: u32,
     backwards_last: i64,
+    /// Statuses in a row whose clock leapt ahead of their arrival, and the
+    /// last of them.
+    ahead_run: u32,
+    ahead_last: i64,
     /// The sequence of ours the last status echoed as commanded, when believed.
     echoed_seq: Option<i64>,
     sent: [(i64, JointVector); RING],
@@ -120,6 +127,8 @@ impl DrakeIiwa {
             started: false,
             backwards_run: 0,
             backwards_last: 0,
+            ahead_run: 0,
+            ahead_last: 0,
             echoed_seq: None,
             sent: [(-1, JointVector::zeros()); RING],
             counts: AdapterCounts::default(),
@@ -195,8 +204,32 @@ impl UnitProtocol for DrakeIiwa {
             }
             // The same time again: the same status (a duplicate).
             (Some(l), true) if u == l => 0,
+            (Some(l), true)
+                if self.last_t.is_some_and(|p| {
+                    // Arrival time elapsed (µs; the float is bounded by SILENCE here).
+                    #[allow(clippy::cast_possible_truncation)]
+                    let arrived = ((t - p) * 1e6) as i64;
+                    u.saturating_sub(l) > arrived.saturating_add(CLOCK_LEAP_US)
+                }) && !fresh =>
+            {
+                // Ahead of its arrival by more than a second: refused, the
+                // last good clock kept, until a run of them (forward among
+                // themselves) shows the unit's clock really moved.
+                self.ahead_run =
+                    if self.ahead_run > 0 && u > self.ahead_last { self.ahead_run + 1 } else { 1 };
+                self.ahead_last = u;
+                if self.ahead_run == 1 {
+                    self.counts.clock_leaps += 1;
+                }
+                if self.ahead_run < RESTART_RUN {
+                    return Err(StatusRefused::ClockLeap(u.saturating_sub(l) / 1000));
+                }
+                fresh = true;
+                1
+            }
             (Some(l), true) => {
                 self.backwards_run = 0;
+                self.ahead_run = 0;
                 // Periods elapsed, rounded to the nearest (integer µs: no cast can truncate).
                 let half = STATUS_PERIOD_US / 2;
                 (u.saturating_sub(l).saturating_add(half) / STATUS_PERIOD_US).clamp(1, 1 << 20)
@@ -584,5 +617,40 @@ mod tests {
         nan[4] = f64::NAN;
         next(&mut a, &q, &nan, &mut st);
         assert_eq!((st.state, a.counts.echo_untrusted), (UnitState::Ready, 3));
+    }
+
+    /// One status with its clock 10 s ahead (issue 29): refused as a clock
+    /// fault, counted once; the statuses after it, on the good clock, are
+    /// taken with their numbering intact (they were refused as "backwards"
+    /// and a restart followed, and a lasting step added 2 000 missed). A
+    /// lasting step is a new stream after RESTART_RUN statuses.
+    #[test]
+    fn a_clock_leap_is_refused_as_a_clock_fault_and_a_lasting_one_is_a_restart() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, t) = started(&mut a, &q);
+        let n = st.sequence;
+        let u0 = 1_000_000 + 79 * 5000;
+        let leap = a.read(&status(u0 + 5000 + 10_000_000, &q, &q), t + 0.005, &mut st);
+        assert_eq!(leap, Err(StatusRefused::ClockLeap(10_005)));
+        assert_eq!(st.sequence, n, "a refused status changes nothing");
+        for k in 2..30i64 {
+            a.read(&status(u0 + k * 5000, &q, &q), t + k as f64 * 0.005, &mut st).unwrap(); // ok: unit test
+        }
+        assert_eq!(st.sequence, n + 29, "one period per status: nothing missed, no restart");
+        assert_eq!((a.counts.clock_leaps, a.counts.restarts, a.counts.backwards), (1, 0, 0));
+        // A lasting step: refused RESTART_RUN − 1 times, then a new stream.
+        let (u1, t1) = (u0 + 29 * 5000 + 10_000_000, t + 30.0 * 0.005);
+        let mut taken = None;
+        for k in 0..40i64 {
+            if a.read(&status(u1 + k * 5000, &q, &q), t1 + k as f64 * 0.005, &mut st).is_ok() {
+                taken = Some(k);
+                break;
+            }
+        }
+        assert_eq!(taken, Some(i64::from(RESTART_RUN) - 1));
+        assert_eq!((a.counts.clock_leaps, a.counts.restarts), (2, 1));
+        assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
     }
 }

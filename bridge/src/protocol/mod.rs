@@ -142,6 +142,11 @@ pub enum StatusRefused {
     /// The same time as the last one (a duplicate).
     #[error("status repeats the last one's time")]
     Repeated,
+    /// The unit's clock leapt ahead of the time the statuses took to
+    /// arrive (a clock fault: a single one is refused, a run of them is a
+    /// restart).
+    #[error("status time leaps {0} ms ahead of its arrival: a clock fault")]
+    ClockLeap(i64),
 }
 
 /// What an adapter refused or changed, by cause (`unit` in `bridge run
@@ -150,6 +155,10 @@ pub enum StatusRefused {
 pub struct AdapterCounts {
     /// Statuses back in time (reordered, or a restart being confirmed).
     pub backwards: u64,
+    /// Clock faults: runs of statuses whose time leapt ahead of their
+    /// arrival (each run counted once; its statuses are refused until a run
+    /// long enough shows a restart).
+    pub clock_leaps: u64,
     /// New streams after the first (unit restarts the adapter saw).
     pub restarts: u64,
     /// Cycles kept quiet in the unit's start guard.

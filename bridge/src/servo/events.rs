@@ -66,13 +66,16 @@ impl Events {
     }
 
     /// A status (ours or another arm's) that did not decode or was refused.
-    pub(super) fn bad_status(&mut self, t: f64, from: SocketAddr) {
+    pub(super) fn bad_status(&mut self, t: f64, from: SocketAddr, why: Option<&dyn std::fmt::Display>) {
         debug!(t, %from, "status refused");
         if let Some(n) = self.bad_status.hit(t) {
-            warn!(
-                "status from {from} refused: undecodable, or joints not finite or outside the limits; not answered{}",
-                more(n, EVERY)
-            );
+            match why {
+                Some(why) => warn!("status from {from} refused: {why}; not answered{}", more(n, EVERY)),
+                None => warn!(
+                    "status from {from} refused: undecodable, or joints not finite or outside the limits; not answered{}",
+                    more(n, EVERY)
+                ),
+            }
         }
     }
 

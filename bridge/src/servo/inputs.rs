@@ -38,6 +38,8 @@ pub(crate) enum Applied {
     /// caller decides whether to answer it.
     Status {
         valid: bool,
+        /// Why it was refused, when it was.
+        why: Option<crate::cycle::Refused>,
     },
     /// Another arm's status (a moving obstacle).
     OtherArm {
@@ -97,12 +99,15 @@ impl Inputs {
                     self.last_status.extend_from_slice(data);
                 }
             }
-            let valid = self.unit.read(data, t, &mut self.previous).is_ok()
-                && cycle.check_status(&self.previous).is_ok();
+            let why = match self.unit.read(data, t, &mut self.previous) {
+                Err(e) => Some(crate::cycle::Refused::Status(e)),
+                Ok(()) => cycle.check_status(&self.previous).err(),
+            };
+            let valid = why.is_none();
             if valid {
                 std::mem::swap(&mut self.status, &mut self.previous);
             }
-            return Applied::Status { valid };
+            return Applied::Status { valid, why };
         }
         if channel == cfg.teleop_channel {
             let valid = self.teleop.decode_into(data).is_ok() && cycle.on_teleop(&self.teleop, t).is_ok();

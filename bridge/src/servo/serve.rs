@@ -294,10 +294,14 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
     fn dispatch(&mut self, cycle: &Cycle, applied: Applied, from: SocketAddr, at: Duration, t: f64) {
         let stats = &mut self.stats;
         match applied {
-            Applied::Status { valid: true } => self.take_status(from, at, t),
-            Applied::Status { valid: false } | Applied::OtherArm { valid: false } => {
+            Applied::Status { valid: true, .. } => self.take_status(from, at, t),
+            Applied::Status { valid: false, why } => {
                 stats.bad_status += 1;
-                self.events.bad_status(t, from);
+                self.events.bad_status(t, from, why.as_ref().map(|w| w as &dyn std::fmt::Display));
+            }
+            Applied::OtherArm { valid: false } => {
+                stats.bad_status += 1;
+                self.events.bad_status(t, from, None);
             }
             Applied::OtherArm { valid: true } => {}
             Applied::Teleop { valid } => {
