@@ -351,6 +351,14 @@ fn print_progress(t: f64, total: f64, report: &AvoidanceReport) {
     );
 }
 
+/// A demo start at least this far from every singularity (the least of
+/// `controller::singularity`'s sines, 0.2 ≈ 11.5°) and from its joint
+/// limits (its least room over [`LIMIT_ROOM`]) is taken as it is.
+const START_CLEARANCE: f64 = 0.2;
+
+/// Joint-limit room (rad) that counts as clear of the limits for a start.
+const LIMIT_ROOM: f64 = 0.5;
+
 /// The demo's start: Exp. 6's pose, the tool tip at the centre of the
 /// scene's `window` (the mean of its bars' midpoints), the tool pointing
 /// along +x turned 20° about z, solved from the model's home pose with the
@@ -392,25 +400,53 @@ pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
     // The tool turned half a turn about its own axis as well, where the
     // first is out of the wrist's reach (the Panda's joint 6).
     let half = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI);
-    let mut best: Option<config_control::Outcome> = None;
-    for r in [turn * align, turn * align * half] {
-        let target = TaskTarget { position: centre, rotation: *r.matrix(), phi: home.arm_angle(&v).phi };
-        let solve = config_control::solve(
+    let phi = home.arm_angle(&v).phi;
+    let solve = |r: &nalgebra::Rotation3<f64>, phi: f64| {
+        let target = TaskTarget { position: centre, rotation: *r.matrix(), phi };
+        config_control::solve(
             &a.model,
             &a.base,
             &a.model.home_q,
             &target,
             &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
-        );
-        let done = solve.residual.max() < 1e-6;
-        if best.as_ref().is_none_or(|b| solve.residual.max() < b.residual.max()) {
-            best = Some(solve);
-        }
-        if done {
-            break;
+        )
+    };
+    // How far a start is from every singularity (the least of the sines:
+    // `controller::singularity`) and from its joint limits (the least room,
+    // over `LIMIT_ROOM`, at most 1), where it is solved exactly.
+    let clear_of = |q: &controller::JointVector| {
+        let pose = controller::kinematics::forward(&a.model, &a.base, q);
+        let sing = controller::singularity::SingularityMeasures::of(&pose, &pose.arm_angle(&v)).min();
+        let room = (0..controller::N_JOINTS)
+            .map(|i| (q[i] - a.model.q_min[i]).min(a.model.q_max[i] - q[i]))
+            .fold(f64::INFINITY, f64::min);
+        (sing, room)
+    };
+    let score = |(sing, room): (f64, f64)| sing.min((room / LIMIT_ROOM).min(1.0));
+    let mut best: Option<(config_control::Outcome, (f64, f64))> = None;
+    // The home arm angle first; where that start is near a singularity
+    // (the Panda's wrist, joint 6 at 0.01 rad), other arm angles too.
+    'search: for dphi in [0.0, 0.4, -0.4, 0.8, -0.8, 1.2, -1.2] {
+        for r in [turn * align, turn * align * half] {
+            let out = solve(&r, phi + dphi);
+            let exact = out.residual.max() < 1e-6;
+            let clear = if exact { clear_of(&out.q) } else { (-1.0, -1.0) };
+            let better = best.as_ref().is_none_or(|(b, c)| {
+                if exact {
+                    score(clear) > score(*c)
+                } else {
+                    c.0 < 0.0 && out.residual.max() < b.residual.max()
+                }
+            });
+            if better {
+                best = Some((out, clear));
+            }
+            if best.as_ref().is_some_and(|(_, c)| score(*c) >= START_CLEARANCE) {
+                break 'search;
+            }
         }
     }
-    let solve = best.context("no start solved")?;
+    let (solve, _) = best.context("no start solved")?;
     anyhow::ensure!(
         solve.residual.max() < 1e-6,
         "could not place the tool in the window (residual {:.3e})",
