@@ -106,17 +106,20 @@ fn run(kind: Kind, scene: &str, seed: u64, cycles: usize, lie: f64) -> Seen {
         // The unit's clock and numbering, lying now and then.
         let lying = rng.random_bool(lie);
         seen.lies += usize::from(lying);
-        utime += match (lying, rng.random_range(0..6)) {
-            (true, 0) => 0,
-            (true, 1) => -20_000,
-            (true, 2) => 10_000_000,
-            _ => (period * 1e6) as i64,
+        // A repeated time, a step back, or one status whose clock leaps
+        // 10 s ahead (the next ones are on the good clock again).
+        let (step, leap) = match (lying, rng.random_range(0..6)) {
+            (true, 0) => (0, 0),
+            (true, 1) => (-20_000, 0),
+            (true, 2) => ((period * 1e6) as i64, 10_000_000),
+            _ => ((period * 1e6) as i64, 0),
         };
+        utime += step;
         seq += if lying && rng.random_bool(0.3) { rng.random_range(-3..40) } else { 1 };
         wire.clear();
         match kind {
             Kind::Standoff => {
-                unit.status(utime, seq, &mut st);
+                unit.status(utime + leap, seq, &mut st);
                 if lying {
                     // Claims to have applied a command it did not, any state.
                     st.command_sequence = match rng.random_range(0..3) {
@@ -148,7 +151,7 @@ fn run(kind: Kind, scene: &str, seed: u64, cycles: usize, lie: f64) -> Seen {
                 if let Some((_, q)) = latest.filter(|_| stuck > 0) {
                     echo = q;
                 }
-                iiwa.utime = utime;
+                iiwa.utime = utime + leap;
                 iiwa.joint_position_measured = v(&unit.q);
                 iiwa.joint_velocity_estimated = v(&unit.qd);
                 iiwa.joint_position_commanded = v(&echo);

@@ -122,6 +122,33 @@ fn bench(c: &mut Criterion) {
             black_box(g.step(&db, black_box(&q), &q1, Some(d), 0.0025))
         })
     });
+    // Slid: the same place, a step of 2 mm into the bar and 2 mm along it:
+    // the part into it is taken out, the part along it kept.
+    let pinv = {
+        let j = forward(&a.model, &a.base, &q).pose_jacobian();
+        let jv = j.fixed_rows::<3>(0).into_owned();
+        jv.transpose() * (jv * jv.transpose()).try_inverse().unwrap()
+    };
+    let q2 = q + pinv * Vec3::new(0.0, 0.002, 0.002);
+    g.reset();
+    g.step(&db, &q, &q2, Some(d), 0.0025);
+    eprintln!("slid: {:?}", g.outcome);
+    c.bench_function("guard: 2 mm above the floor, 2 mm into it and 2 mm along it (slid)", |b| {
+        b.iter(|| {
+            g.reset();
+            black_box(g.step(&db, black_box(&q), &q2, Some(d), 0.0025))
+        })
+    });
+    // The last check (Cycle::answer): from the measured joints of an arm
+    // lagging its command by 10 periods of 0.5 mrad per joint, 2 mm above
+    // the floor, the command's margins cached (as in the loop).
+    let lagging = q + step * 10.0;
+    g.reset();
+    let passed = g.step(&db, &q, &lagging, Some(d), 0.025);
+    eprintln!("last check: {:?}, clear {}", g.outcome, g.clear_path(&db, &q, &passed, Some(d)));
+    c.bench_function("guard: the last check, from an arm 10 periods behind, 2 mm above the floor", |b| {
+        b.iter(|| black_box(g.clear_path(&db, black_box(&q), &passed, Some(d))))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -424,12 +424,13 @@ impl Guard {
         let e = self.params.servo_error;
         let a = &db.arms[self.arm];
         let start = forward(&a.model, &a.base, q_from);
-        let full = Sweep { delta: self.swept_capsules(&start, &dq), bend: self.bends(&dq) };
-        if let Some(lower) = self.far_from_everything(db, q_from, &full.delta, nearest, moving, dt) {
+        let delta = self.swept_capsules(&start, &dq);
+        if let Some(lower) = self.far_from_everything(db, q_from, &delta, nearest, moving, dt) {
             self.outcome.margin = lower;
             self.last = None;
             return *q_to;
         }
+        let full = Sweep { delta, bend: self.bends(&dq) };
         let m0 = match self.last {
             Some((q, m)) if q == *q_from => m,
             _ => self.margins_at(db, &start),
