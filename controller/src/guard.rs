@@ -744,7 +744,9 @@ impl Guard {
         }
         let a = &db.arms[self.arm];
         let dq = q_to - q_from;
-        let start = forward(&a.model, &a.base, q_from);
+        // The database holds the arm at the measured joints already (the
+        // cycle's detection pose): no second forward kinematics for it.
+        let start = if a.pose.q == *q_from { a.pose } else { forward(&a.model, &a.base, q_from) };
         if let Some(near) = nearest
             && near.min(db.threshold) - self.max_floor - max3(&self.swept_capsules(&start, &dq)) >= 0.0
         {
