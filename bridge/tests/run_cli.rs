@@ -73,7 +73,7 @@ fn rust_log_sets_what_is_logged_and_a_bad_value_is_said() {
 
 #[test]
 fn a_cpu_the_process_may_not_use_is_refused_before_the_loop_starts() {
-    let url = "udpm://239.255.76.67:17993?ttl=0";
+    let url = "udpm://239.255.76.67:17994?ttl=0";
     let (code, _, err) = bridge(&[
         "run",
         "--scene",

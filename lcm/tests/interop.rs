@@ -40,7 +40,10 @@ fn peer() -> &'static Peer {
                 Command::new(venv.join("bin/pip")).args(["install", "-q", "lcm==1.5.3"]).status().unwrap();
             assert!(s.success(), "pip install lcm==1.5.3 failed");
         }
-        let gen_dir = workspace().join("target/lcm-gen-python");
+        // One folder per process: test runners that run each test in its own
+        // process (cargo nextest, as tools/test does) must not rewrite the
+        // modules another process is importing.
+        let gen_dir = std::env::temp_dir().join(format!("standoff-lcm-gen-python-{}", std::process::id()));
         std::fs::create_dir_all(&gen_dir).unwrap();
         let mut lcm_gen = Command::new(venv.join("bin/lcm-gen"));
         lcm_gen.arg("-p").arg("--ppath").arg(&gen_dir);

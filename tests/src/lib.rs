@@ -226,7 +226,7 @@ pub fn drake_python() -> Option<PathBuf> {
 }
 
 /// The real LCM for Python: the venv `tools/test` installs (PyPI `lcm`)
-/// and lcm-gen's Python for `lcmtypes/` in `out` (under `target/`).
+/// and lcm-gen's Python for `lcmtypes/` in a folder of this process named after `out` (under the temp folder).
 /// Returns the venv's python and the PYTHONPATH to run a node with.
 ///
 /// # Panics
@@ -239,7 +239,9 @@ pub fn python_lcm(out: &str) -> (PathBuf, PathBuf) {
         "{} is missing: tools/test installs PyPI lcm there (python3 -m venv target/lcm-venv && target/lcm-venv/bin/pip install lcm==1.5.3)",
         python.display()
     );
-    let gen_dir = workspace().join("target").join(out);
+    // One folder per process (each test may be its own process under cargo
+    // nextest): lcm-gen must not rewrite modules another test imports.
+    let gen_dir = std::env::temp_dir().join(format!("standoff-{out}-{}", std::process::id()));
     let _ = std::fs::create_dir_all(&gen_dir);
     let mut lcm_gen = std::process::Command::new(venv.join("bin/lcm-gen"));
     lcm_gen.arg("-p").arg("--ppath").arg(&gen_dir);
@@ -268,4 +270,23 @@ pub fn answer(
 /// `url`: the process that publishes there has come up. Whether it did.
 pub fn wait_for_channel(url: &str, channel: &str, timeout: f64) -> bool {
     Monitor::new(url).wait_for(channel, timeout, |s| !s.is_empty())
+}
+
+/// A random joint vector of `model`, each joint drawn uniformly from its
+/// range less `inset` of it at either end, for which `clear` holds: the
+/// first of `tries` draws that does, else `None` (the caller skips).
+pub fn random_start(
+    rng: &mut impl rand::Rng,
+    model: &ArmModel,
+    inset: f64,
+    tries: usize,
+    mut clear: impl FnMut(&controller::JointVector) -> bool,
+) -> Option<controller::JointVector> {
+    (0..tries).find_map(|_| {
+        let q = controller::JointVector::from_fn(|i, _| {
+            let (lo, hi) = (model.q_min[i], model.q_max[i]);
+            rng.random_range(lo + inset * (hi - lo)..hi - inset * (hi - lo))
+        });
+        clear(&q).then_some(q)
+    })
 }

@@ -96,7 +96,7 @@ fn without_avoidance_the_hard_guard_alone_stops_the_push_at_the_floor() {
 #[test]
 fn killing_the_hand_controller_stops_the_motion() {
     let dir = tmp("kill");
-    let url = "udpm://239.255.76.67:17963?ttl=0";
+    let url = "udpm://239.255.76.67:17965?ttl=0";
     let _arm = spawn("sim-arm", &["--lcm-url", url, "--duration", "8"]);
     assert!(standoff_tests::wait_for_channel(url, "STANDOFF_STATUS", 10.0), "the unit never reported");
     let _bridge = spawn("bridge", &["run", "--lcm-url", url, "--duration", "7.5"]);

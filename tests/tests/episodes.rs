@@ -15,9 +15,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use bridge::cycle::{Cycle, CycleConfig};
+use controller::N_JOINTS;
 use controller::detection::Detector;
 use controller::scene::Scene;
-use controller::{JointVector, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim_arm::unit::{ArmUnit, UnitParams};
@@ -66,18 +66,10 @@ fn episode(seed: u64) -> Episode {
             .fold(f64::INFINITY, f64::min)
     };
     // A start clear of every floor by 1 cm.
-    let mut q0 = None;
-    for _ in 0..200 {
-        let q = JointVector::from_fn(|i, _| {
-            let (lo, hi) = (model.q_min[i], model.q_max[i]);
-            rng.random_range(lo + 0.05 * (hi - lo)..hi - 0.05 * (hi - lo))
-        });
-        oracle.set_joints(arm, &q).unwrap();
-        if margin(&oracle, &mut det, &cycle) > 0.01 {
-            q0 = Some(q);
-            break;
-        }
-    }
+    let q0 = standoff_tests::random_start(&mut rng, &model, 0.05, 200, |q| {
+        oracle.set_joints(arm, q).unwrap();
+        margin(&oracle, &mut det, &cycle) > 0.01
+    });
     let Some(q0) = q0 else { return Episode::default() };
     cycle.db.set_joints(arm, &q0).unwrap();
     let mut unit = ArmUnit::new(model.clone(), q0, UnitParams::default());
