@@ -159,6 +159,11 @@ pub struct CycleConfig {
     /// own margin, where it clamps: 1° for Drake's iiwa driver, 0 for
     /// standoff's protocol).
     pub limit_margin: f64,
+    /// The most a command may move the unit's setpoint from every command
+    /// it may still hold (periods at the speed limits; `None`: from the one
+    /// it applied, by `3 + n` periods): the unit protocol's
+    /// [`crate::protocol::UnitProtocol::step_from_every_held`].
+    pub step_from_every_held: Option<f64>,
 }
 
 impl Default for CycleConfig {
@@ -183,6 +188,7 @@ impl Default for CycleConfig {
             coherent_detection: true,
             max_lag: crate::protocol::MAX_LAG,
             limit_margin: 0.0,
+            step_from_every_held: None,
         }
     }
 }
@@ -213,6 +219,15 @@ impl CycleConfig {
     /// most what a person could mean (10 m/s, 10 rad/s), the leash and the
     /// largest increment at most 10 m (no limit within an arm's reach).
     pub fn validate(&self) -> Result<(), CycleError> {
+        if let Some(b) = self.step_from_every_held
+            && !(b > 0.0 && b <= 16.0)
+        {
+            return Err(CycleError::Limit {
+                name: "the step from every held setpoint",
+                value: b,
+                range: "(0, 16] periods",
+            });
+        }
         if !(self.limit_margin >= 0.0 && self.limit_margin <= 0.1) {
             return Err(CycleError::Limit {
                 name: "the joint-limit margin",
@@ -1166,6 +1181,11 @@ impl Cycle {
                 let allow = a.model.v_max[i] * self.period * periods;
                 out.q[i] = out.q[i].clamp(qa[i] - allow, qa[i] + allow);
             }
+            // A unit that applies only its newest command moves from any it
+            // may hold: within `b` periods of each.
+            if let Some(b) = self.config.step_from_every_held {
+                self.within_every_held(&mut out.q, unapplied, b);
+            }
         }
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
@@ -1192,6 +1212,38 @@ impl Cycle {
         self.command.position = self.q_cmd;
         self.sent[sent_slot(self.seq)] = (self.seq, self.q_cmd);
         Ok(&self.command)
+    }
+
+    /// Keep `q` within `b` periods at the speed limits of every command
+    /// the unit may still hold: the one it applied and the `unapplied`
+    /// sent since (each joint into the intersection of their intervals;
+    /// where they do not meet, the middle of the gap, which misses each by
+    /// the least). Commands the ring no longer holds are skipped; there are
+    /// at most [`UNAPPLIED_HOLD`] + 1, as beyond that no motion is made.
+    fn within_every_held(&self, q: &mut JointVector, unapplied: i64, b: f64) {
+        let v_max = &self.db.arms[self.config.arm].model.v_max;
+        let newest = self.seq - 1;
+        let oldest = newest - unapplied.clamp(0, UNAPPLIED_HOLD);
+        let mut lo = JointVector::repeat(f64::NEG_INFINITY);
+        let mut hi = JointVector::repeat(f64::INFINITY);
+        for n in oldest..=newest {
+            let (m, held) = self.sent[sent_slot(n)];
+            if m != n || n < 0 {
+                continue;
+            }
+            for i in 0..N_JOINTS {
+                let allow = v_max[i] * self.period * b;
+                lo[i] = lo[i].max(held[i] - allow);
+                hi[i] = hi[i].min(held[i] + allow);
+            }
+        }
+        for i in 0..N_JOINTS {
+            if lo[i] <= hi[i] {
+                q[i] = q[i].clamp(lo[i], hi[i]);
+            } else if lo[i].is_finite() && hi[i].is_finite() {
+                q[i] = 0.5 * (lo[i] + hi[i]);
+            }
+        }
     }
 
     /// The last check on a joint setpoint about to be sent, from the

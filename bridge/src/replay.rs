@@ -26,7 +26,6 @@ use crate::servo::{Applied, Inputs, ServoConfig};
 use standoff_lcm::codec::LcmType;
 use standoff_lcm::log::{Event, LogError, LogReader};
 use standoff_lcm::types::ServoCommand;
-use std::collections::HashMap;
 use std::io::BufReader;
 use std::path::Path;
 
@@ -138,24 +137,21 @@ fn each_event(path: &Path, mut f: impl FnMut(Event)) -> Result<Tail, ReplayError
 /// to the log before the command) were already applied when it answered.
 pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<ReplayOutcome, ReplayError> {
     let name = path.display().to_string();
-    let recorded = recorded_commands(path, cfg)?;
-    if recorded.is_empty() {
-        return Err(ReplayError::NoCommands(name));
-    }
-    // Pass 2: every input, in order, at its recorded time; each answer at
-    // its recorded command.
+    // One pass, in bounded memory whatever the log's length: every input,
+    // in order, at its recorded time; each answer at its recorded command,
+    // for a status still among the last WINDOW taken.
     let unit = crate::protocol::by_name(&cfg.unit, &cycle.db.arms[cycle.config.arm].model)
         .map_err(|e| ReplayError::Unit(e.to_string()))?;
     cycle.config.limit_margin = unit.limit_margin();
+    cycle.config.step_from_every_held = unit.step_from_every_held();
     let mut r = Replayer {
         cfg,
-        recorded,
+        commands: 0,
         out: ReplayOutcome::default(),
         inputs: Inputs::new(unit),
         probe: ServoCommand::default(),
         bytes: Vec::with_capacity(2048),
-        waiting: std::collections::VecDeque::new(),
-        answered: std::collections::HashSet::new(),
+        waiting: std::collections::VecDeque::with_capacity(WINDOW),
     };
     let mut first_us = None;
     let tail = each_event(path, |e| {
@@ -167,6 +163,8 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
             r.on_input(cycle, &e, t);
         }
     })?;
+    // What is still waiting was never answered.
+    r.out.unanswered += r.waiting.iter().filter(|w| !w.answered).count() as u64;
     r.out.truncated = tail == Tail::Truncated;
     if let Tail::Junk(why) = tail {
         r.out.junk_tail = Some(why);
@@ -174,36 +172,40 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
     if r.out.events == 0 {
         return Err(ReplayError::Empty(name));
     }
+    if r.commands == 0 {
+        return Err(ReplayError::NoCommands(name));
+    }
     Ok(r.out)
 }
 
 /// A status's key: its sequence number and unit time, as a command names it.
 type Key = (i64, i64);
 
-/// Pass 1: the recorded commands, by the status they answer (a status is
-/// answered once; the first command naming it is kept).
-fn recorded_commands(path: &Path, cfg: &ServoConfig) -> Result<HashMap<Key, Vec<u8>>, ReplayError> {
-    let mut recorded: HashMap<Key, Vec<u8>> = HashMap::new();
-    let mut probe = ServoCommand::default();
-    each_event(path, |e| {
-        if e.channel == cfg.command_channel && probe.decode_into(&e.data).is_ok() {
-            recorded.entry((probe.status_sequence, probe.utime)).or_insert(e.data);
-        }
-    })?;
-    Ok(recorded)
+/// How many of the latest valid statuses wait for the command that answers
+/// them (the live loop answers the newest status it has, so its command
+/// follows within a few).
+const WINDOW: usize = 64;
+
+/// A valid status waiting for its recorded command.
+struct Waiting {
+    key: Key,
+    status: crate::protocol::ArmStatus,
+    t: f64,
+    /// A recorded command answered it (the first that names it counts).
+    answered: bool,
 }
 
-/// Pass 2's state.
+/// The replay's state.
 struct Replayer<'a> {
     cfg: &'a ServoConfig,
-    recorded: HashMap<Key, Vec<u8>>,
+    /// Commands on the command channel that decoded.
+    commands: u64,
     out: ReplayOutcome,
     inputs: Inputs,
     probe: ServoCommand,
     bytes: Vec<u8>,
-    /// Recent valid statuses (key, status, time), waiting for their answer.
-    waiting: std::collections::VecDeque<(Key, crate::protocol::ArmStatus, f64)>,
-    answered: std::collections::HashSet<Key>,
+    /// The latest valid statuses, oldest first.
+    waiting: std::collections::VecDeque<Waiting>,
 }
 
 impl Replayer<'_> {
@@ -212,11 +214,11 @@ impl Replayer<'_> {
         if self.probe.decode_into(data).is_err() {
             return;
         }
+        self.commands += 1;
         let key = (self.probe.status_sequence, self.probe.utime);
-        let Some(&(_, status, ts)) = self.waiting.iter().find(|(k, ..)| *k == key) else { return };
-        if !self.answered.insert(key) || self.recorded.get(&key).map(Vec::as_slice) != Some(data) {
-            return;
-        }
+        let Some(w) = self.waiting.iter_mut().find(|w| w.key == key && !w.answered) else { return };
+        w.answered = true;
+        let (status, ts) = (w.status, w.t);
         let out = &mut self.out;
         out.answered += 1;
         let same = match cycle.answer(self.inputs.unit.as_mut(), &status, ts, &mut self.bytes) {
@@ -258,14 +260,13 @@ impl Replayer<'_> {
             Applied::Status { valid: true, .. } => {
                 out.statuses += 1;
                 let key = (self.inputs.status.sequence, self.inputs.status.utime.unwrap_or(0));
-                if !self.recorded.contains_key(&key) {
+                if self.waiting.len() == WINDOW
+                    && let Some(old) = self.waiting.pop_front()
+                    && !old.answered
+                {
                     out.unanswered += 1;
-                    return;
                 }
-                if self.waiting.len() == 64 {
-                    self.waiting.pop_front();
-                }
-                self.waiting.push_back((key, self.inputs.status, t));
+                self.waiting.push_back(Waiting { key, status: self.inputs.status, t, answered: false });
             }
             Applied::Status { valid: false, .. }
             | Applied::OtherArm { valid: false }

@@ -19,12 +19,14 @@
 //! A POSITION command is refused, and in SERVOING latches a fault, when it
 //! has the wrong joint count, a non-finite value, a setpoint outside the
 //! joint limits, or a setpoint that jumps further than the speed limit
-//! allows in `jump_periods` periods from the last setpoint it accepted —
-//! (`jump_periods` plus the periods since that command was accepted, up to
-//! the watchdog's), or, while READY (holding after its watchdog, a HOLD or
-//! a start), from its measured position, whichever is nearer: a command stream that
-//! resumes where it left off, and one that restarts from where the arm
-//! stands, are both continuous. A refused
+//! allows in `jump_periods` periods from the last setpoint it accepted
+//! (`jump_periods` plus the periods the stream has moved on since: the
+//! periods since that command was accepted, or the commands its `sequence`
+//! says were sent in between, whichever is more, up to the watchdog's), or,
+//! while READY (holding after its watchdog, a HOLD or a start), from its
+//! measured position, whichever is nearer: a command stream that resumes
+//! where it left off, one that restarts from where the arm stands, and one
+//! whose commands were lost or overtaken on the way are all continuous. A refused
 //! command never moves the arm. The watchdog: no valid command for
 //! `watchdog_periods` periods while SERVOING → hold and report it.
 
@@ -200,7 +202,20 @@ impl ArmUnit {
         &self.setpoint
     }
 
-    fn validate(&self, c: &ServoCommand, dt: f64) -> Result<JointVector, Refusal> {
+    /// The commands the bridge sent between the last one accepted and `c`
+    /// (by `sequence`, from the same peer; 0 for a new one), up to the
+    /// watchdog's periods. Under reordering a command can overtake the ones
+    /// before it, which then arrive stale and are dropped: the stream has
+    /// moved on by them, though no period has passed.
+    fn skipped(&self, c: &ServoCommand) -> u32 {
+        if self.peer_last.is_none() || self.last_command < 0 {
+            return 0;
+        }
+        let gap = c.sequence.saturating_sub(self.last_command).saturating_sub(1);
+        u32::try_from(gap.clamp(0, i64::from(self.params.watchdog_periods))).unwrap_or(0)
+    }
+
+    fn validate(&self, c: &ServoCommand, dt: f64, skipped: u32) -> Result<JointVector, Refusal> {
         if c.position.len() != N_JOINTS {
             return Err(Refusal::JointCount(c.position.len()));
         }
@@ -213,10 +228,12 @@ impl ArmUnit {
             if v < self.model.q_min[i] || v > self.model.q_max[i] {
                 return Err(Refusal::Limit { joint: i + 1, value: v });
             }
-            // A few periods, plus the periods since the last accepted
-            // command (a lost one leaves the next further to go).
-            let periods =
-                self.params.jump_periods + f64::from(self.since_command.min(self.params.watchdog_periods));
+            // A few periods, plus the periods the stream moved on since the
+            // last accepted command: the periods since (a lost one leaves
+            // the next further to go) or the commands skipped by number
+            // (overtaken ones dropped as stale), whichever is more.
+            let moved = self.since_command.min(self.params.watchdog_periods).max(skipped);
+            let periods = self.params.jump_periods + f64::from(moved);
             let allowed = self.model.v_max[i] * dt * periods;
             // Against the last accepted setpoint (a servo's position lags a
             // moving setpoint); holding, also against where the arm stands.
@@ -251,6 +268,7 @@ impl ArmUnit {
             self.counts.stale += 1;
             return Err(Refusal::Stale { sequence: c.sequence, last });
         }
+        let skipped = self.skipped(c);
         self.peer_last = Some(c.sequence);
         if c.mode == ServoCommand::MODE_HOLD {
             self.setpoint = self.q;
@@ -275,7 +293,7 @@ impl ArmUnit {
             self.counts.refused += 1;
             return Err(Refusal::NotAccepting(self.state));
         }
-        match self.validate(c, dt) {
+        match self.validate(c, dt, skipped) {
             Ok(sp) => {
                 self.setpoint = sp;
                 self.accepted = sp;
@@ -435,6 +453,45 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(u.state, UnitState::Ready);
         assert!(u.command(&pos(&q0, 5), DT).is_ok());
+    }
+
+    #[test]
+    fn a_command_that_overtook_the_ones_before_it_is_not_a_jump_and_one_that_jumps_still_is() {
+        // Joint 1 at 0.9 of its speed limit, a command a period. Command 11
+        // arrives one period after command 5, overtaking 6–10 (which come
+        // later and are dropped as stale): 5.4 periods of motion in one.
+        let v = 0.9 * unit().model.v_max[0] * DT;
+        for (numbered, accepted) in [(11, true), (6, false)] {
+            let mut u = unit();
+            let mut sp = u.q;
+            for k in 1..=5 {
+                sp[0] += v;
+                u.command(&pos(&sp, k), DT).unwrap_or_else(|e| panic!("{e}"));
+                u.step(DT);
+            }
+            let mut ahead = sp;
+            ahead[0] += 6.0 * v;
+            let r = u.command(&pos(&ahead, numbered), DT);
+            assert_eq!(r.is_ok(), accepted, "numbered {numbered}: {r:?}");
+            if accepted {
+                for k in 6..=10 {
+                    assert!(matches!(u.command(&pos(&sp, k), DT), Err(Refusal::Stale { .. })));
+                }
+                assert_eq!(u.state, UnitState::Servoing);
+                assert_eq!(u.counts.refused, 0);
+            } else {
+                // The same motion numbered as the next command is a jump.
+                assert!(matches!(r, Err(Refusal::Jump { joint: 1, .. })), "{r:?}");
+            }
+        }
+        // The skipped commands' credit is capped at the watchdog's periods:
+        // a number far ahead does not excuse a far jump.
+        let mut u = unit();
+        let q0 = u.q;
+        u.command(&pos(&q0, 1), DT).unwrap_or_else(|e| panic!("{e}"));
+        let mut far = q0;
+        far[0] += 50.0 * u.model.v_max[0] * DT;
+        assert!(matches!(u.command(&pos(&far, 1_000_000), DT), Err(Refusal::Jump { joint: 1, .. })));
     }
 
     #[test]

@@ -163,3 +163,72 @@ fn scripts_scenes_and_iteration_counts_beyond_their_caps_are_refused() {
     );
     refused(&m, "--iterations 1e9", "1000000000 is not in 1..=100000");
 }
+
+/// A synthetic log of `n` statuses of the RRC at its home pose, each
+/// answered by a command naming it (the replay answers every one).
+fn replay_log(dir: &std::path::Path, n: i64) -> std::path::PathBuf {
+    use standoff_lcm::codec::LcmType;
+    use standoff_lcm::types::{ServoCommand, ServoStatus};
+    let q = controller::model::ArmModel::load("rrc-k1207i").unwrap().home_q;
+    let path = dir.join(format!("replay-{n}.lcmlog"));
+    let mut w =
+        standoff_lcm::log::LogWriter::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap()));
+    let (mut status, mut cmd) = (ServoStatus::default(), ServoCommand::default());
+    let mut buf = Vec::new();
+    for k in 1..=n {
+        let utime = 1_000_000 + k * 2500;
+        status.sequence = k;
+        status.utime = utime;
+        status.state = ServoStatus::STATE_SERVOING;
+        status.position = q.iter().copied().collect();
+        status.velocity = vec![0.0; 7];
+        status.command_sequence = k - 1;
+        buf.clear();
+        status.encode(&mut buf);
+        w.write(utime, "STANDOFF_STATUS", &buf).unwrap();
+        cmd.sequence = k;
+        cmd.status_sequence = k;
+        cmd.utime = utime;
+        cmd.mode = ServoCommand::MODE_POSITION;
+        cmd.position = status.position.clone();
+        buf.clear();
+        cmd.encode(&mut buf);
+        w.write(utime + 100, "STANDOFF_COMMAND", &buf).unwrap();
+    }
+    w.flush().unwrap();
+    path
+}
+
+#[test]
+fn a_replayed_log_runs_in_memory_bounded_whatever_its_length() {
+    // `bridge replay` held every recorded command of the log in a first
+    // pass (a map from status to its bytes): its memory grew with the log.
+    // It is one pass now, with a window of the last 64 statuses.
+    let dir = tmp("bounded-replay");
+    let run = |n: i64| {
+        let log = replay_log(&dir, n);
+        let m = measured("bridge", &["replay", log.to_str().unwrap(), "--scene", "rrc-lab", "--json"]);
+        assert_eq!(m.code, Some(0), "{n} statuses: {}", m.stderr);
+        // Every status answered and compared: the work was done.
+        let out = Command::new(binary("bridge"))
+            .args(["replay", log.to_str().unwrap(), "--scene", "rrc-lab", "--json"])
+            .output()
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["answered"].as_i64(), Some(n), "{v}");
+        assert_eq!(v["statuses"].as_i64(), Some(n), "{v}");
+        let _ = std::fs::remove_file(&log);
+        m
+    };
+    let (short, long) = (run(2_000), run(200_000));
+    eprintln!(
+        "replay: 2 000 statuses {:.1} MB, {:.2} s; 200 000 statuses {:.1} MB, {:.2} s",
+        short.rss_mb, short.secs, long.rss_mb, long.secs
+    );
+    assert!(
+        long.rss_mb < short.rss_mb + 8.0,
+        "{:.1} MB for 200 000 against {:.1} MB",
+        long.rss_mb,
+        short.rss_mb
+    );
+}

@@ -491,3 +491,90 @@ fn the_stand_in_aborts_on_a_command_in_its_start_guard_as_the_driver_does() {
     let last = statuses(&monitor).last().unwrap().1.clone();
     assert_eq!(last.joint_position_commanded[0], last.joint_position_measured[0]);
 }
+
+/// Drake's driver applies only the newest command it has each period: when
+/// two land in one period (bunched by jitter), its setpoint moves from the
+/// one it held before by both steps. That moved it 4–5× the speed limit in
+/// one period here (and 3.44× after a stall, as issue 29 found). The link
+/// between the bridge and Drake's own systems is jittered 5 ± 5 ms each way
+/// (in order: the test's proxy) while the operator swings the elbow fast,
+/// and the Drake side stalls 1 s (SIGSTOP) mid-swing; judged on the
+/// driver's own statuses (`joint_position_commanded`, its setpoint each
+/// period): the setpoint never moves more than one period at the speed
+/// limit between consecutive periods (to 0.1 %: the bridge's period is its
+/// reading of the unit's clock; 1.0002 measured).
+#[test]
+fn over_a_jittery_link_the_drivers_setpoint_moves_at_most_a_period_of_motion_a_period() {
+    let Some(python) = drake_python() else { return };
+    let v_max = drake_limits(&python);
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    let (unit_url, bridge_url) = ("udpm://239.255.76.67:18408?ttl=0", "udpm://239.255.76.67:18508?ttl=0");
+    let dir = tmp("drake-jitter");
+    let stats = dir.join("bridge.json");
+    let monitor = Monitor::new(unit_url);
+    let proxy =
+        standoff_tests::proxy::Proxy::start(unit_url, bridge_url, "IIWA_STATUS", "IIWA_COMMAND", 18408);
+    let jitter = standoff_tests::proxy::Impair {
+        loss: 0.0,
+        delay: 0.0,
+        jitter: 0.005,
+        reorder: false,
+        duplicate: 0.0,
+        late: 0.0,
+    };
+    *proxy.up.impair.lock().unwrap() = jitter;
+    *proxy.down.impair.lock().unwrap() = jitter;
+    let mut peer = drake_peer(&python, unit_url, &model.home_q);
+    let mut br = bridge_with(bridge_url, &stats, &["--max-arm-angle-rate", "1.5"]);
+    assert!(monitor.wait_for("IIWA_COMMAND", 20.0, |c| c.len() > 50), "the bridge never commanded");
+    let script = dir.join("swing.toml");
+    std::fs::write(
+        &script,
+        "[[segment]]\nrate = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.5]\nduration = 1.5\n\
+         [[segment]]\nrate = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.5]\nduration = 2.5\n",
+    )
+    .unwrap();
+    let mut hc = spawn("hand-controller", &["--lcm-url", bridge_url, "--script", script.to_str().unwrap()]);
+    let t = monitor.now() + 1.0;
+    monitor.wait_for("IIWA_STATUS", 5.0, |s| s.last().is_some_and(|m| m.t > t));
+    let signal = |sig| {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(peer.0.id() as i32, sig) };
+    };
+    signal(libc::SIGSTOP);
+    // The fault itself: the Drake side stalls for 1 s (not a wait for an
+    // event; the test waits on the monitor above and on the script's end).
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    signal(libc::SIGCONT);
+    assert!(hc.0.wait().unwrap().success());
+    sigterm(&mut br);
+    sigterm(&mut peer);
+    // The driver's setpoint, period by period (statuses in `utime` order,
+    // each once: the unit's side of the proxy sees them unimpaired).
+    let mut sts: Vec<IiwaStatus> = statuses(&monitor).into_iter().map(|(_, s)| s).collect();
+    sts.sort_by_key(|s| s.utime);
+    sts.dedup_by_key(|s| s.utime);
+    let mut fastest = 0.0f64;
+    for w in sts.windows(2) {
+        let dt = (w[1].utime - w[0].utime) as f64 * 1e-6;
+        if w[0].utime < 0 || dt <= 0.0 {
+            continue;
+        }
+        let step = (0..7)
+            .map(|i| {
+                (w[1].joint_position_commanded[i] - w[0].joint_position_commanded[i]).abs() / (v_max[i] * dt)
+            })
+            .fold(0.0, f64::max);
+        fastest = fastest.max(step);
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    eprintln!(
+        "jittered drake link: the driver's setpoint at most {fastest:.6} of the speed limit a period ({} statuses); bridge {json}",
+        sts.len(),
+    );
+    assert!(
+        fastest > 0.5,
+        "the swing never moved the setpoint fast ({fastest:.3} of a limit): the check is idle"
+    );
+    assert!(fastest <= 1.001, "the driver's setpoint moved {fastest:.3} of the speed limit in one period");
+}

@@ -55,6 +55,17 @@ impl Case {
     fn fast(&self) -> bool {
         self.speed >= 0.25
     }
+
+    /// Whether avoidance keeps the stand-off (within 0.5 cm) in this case.
+    /// Not yet with statuses jittered 10 ± 10 ms and reordered during the
+    /// fast push: the bridge answers under half of them (the rest arrive
+    /// older than one it took), and through this proxy, with the commands
+    /// jittered too, the tool still reaches the guard's floor (issue 28
+    /// item 5; docs/safety.md: in process the same link keeps 8.22 cm,
+    /// the statuses alone 9.92 cm). There the floor is what is held.
+    fn keeps_stand_off(&self) -> bool {
+        !(self.fast() && self.up.jitter > 0.005)
+    }
 }
 
 fn impair(loss: f64, jitter: f64, reorder: bool, duplicate: f64) -> Impair {
@@ -339,20 +350,26 @@ fn run(c: Case) {
         // The arm lags its command by v·2/ω (1/15 s at 5 cm/s: 3.3 mm).
         assert!(coast < 0.005, "{}: the tool went on {:.2} cm after the dead-man", c.name, coast * 100.0);
     }
-    assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
+    if c.keeps_stand_off() {
+        assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
+    } else {
+        // The guard's floor (half the stand-off), on the unit's statuses.
+        assert!(least >= 0.05 - 0.0005, "{}: clearance {:.2} cm, below the floor", c.name, least * 100.0);
+    }
     assert!(speed <= 1.0 + 1e-9, "{}: a joint at {speed} of its limit", c.name);
-    assert!(!c.fast() || speed > 0.8, "{}: a fast case reached only {speed:.2} of a joint's limit", c.name);
-    // A unit takes commands in arrival order and allows a setpoint
-    // jump_periods (4 = 10 ms at the speed limits) plus the periods since
-    // its last accepted command. With both directions jittered 0–10 ms and
-    // reordered, a command can arrive up to 20 ms "early" against the one
-    // before it while the arm runs near its limits: the unit refuses it as
-    // a jump, faults and holds, and the bridge re-syncs (1 run in 3 showed
-    // 1–2 of ≈ 470). That is the unit keeping its own rule, not a motion
-    // the bridge let through: allowed here, at most 1 %, and counted.
-    let reordered = c.fast() && (c.up.reorder || c.down.reorder);
-    let may_refuse = if reordered { n(&arm, "commands_accepted") / 100 } else { 0 };
-    assert!(n(&arm, "commands_refused") <= may_refuse, "{}: {arm}", c.name);
+    // Under heavy status jitter the bridge answers half the statuses, and
+    // the unit's setpoint moves in fewer steps: 0.72–0.75 of a limit.
+    let fast_enough = if c.keeps_stand_off() { 0.8 } else { 0.6 };
+    assert!(
+        !c.fast() || speed > fast_enough,
+        "{}: a fast case reached only {speed:.2} of a joint's limit",
+        c.name
+    );
+    // No command refused, in any case: the unit allows a setpoint
+    // jump_periods plus the periods the stream moved on since its last
+    // accepted one (docs/servo-protocol.md), which covers commands lost,
+    // and commands overtaken under reordering (dropped as stale).
+    assert_eq!(n(&arm, "commands_refused"), 0, "{}: {arm}", c.name);
     if let Some(r) = recovery {
         // 50 ms on an idle host; a loaded CI host stalls processes for more.
         assert!(r <= 0.25, "{}: servoing again {:.0} ms after the blackout", c.name, r * 1e3);
@@ -405,7 +422,14 @@ fn jitter_reordering_and_duplicates() {
     let d = impair(0.0, 0.0, false, 0.2);
     run(case("5 ± 5 ms jitter each way, fast", 18105, 0.25, j, j, None));
     run(case("5 ± 5 ms jitter with reordering, fast", 18106, 0.25, jr, jr, None));
+
     run(case("20 % duplicates (10 ms late) each way, fast", 18107, 0.25, d, d, None));
+}
+
+#[test]
+fn heavy_jitter_with_reordering() {
+    let jr10 = impair(0.0, 0.010, true, 0.0);
+    run(case("10 ± 10 ms jitter with reordering, fast", 18119, 0.25, jr10, jr10, None));
 }
 
 #[test]
@@ -427,6 +451,14 @@ fn a_stopped_a_restarted_bridge_and_a_killed_hand_controller() {
         NONE,
         NONE,
         Some((Cut::RestartBridge, 0.3)),
+    ));
+    run(case(
+        "bridge killed, restarted 0.05 s later, fast",
+        18120,
+        0.25,
+        NONE,
+        NONE,
+        Some((Cut::RestartBridge, 0.05)),
     ));
     run(case("hand controller killed mid-motion, slow", 18117, 0.05, NONE, NONE, Some((Cut::KillHand, 0.0))));
     run(case(

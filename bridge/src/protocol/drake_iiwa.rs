@@ -41,7 +41,9 @@
 //! driver ignores only −1). The cycle keeps every command
 //! [`LIMIT_MARGIN`] inside the arm's joint limits (the driver clamps there
 //! too, so what it echoes is what was sent) and within the speed limits of
-//! the setpoint it trusts; the adapter only clamps into that margin a
+//! the setpoint it trusts, and within one period's motion of every command
+//! the driver may still hold (it applies only the newest each period:
+//! [`UnitProtocol::step_from_every_held`]); the adapter only clamps into that margin a
 //! start outside it, before the cycle's last check
 //! (`Cycle::answer`). A HOLD is sent as nothing: in position mode the
 //! driver has no command timeout and holds the last command it had.
@@ -285,6 +287,13 @@ impl UnitProtocol for DrakeIiwa {
 
     fn limit_margin(&self) -> f64 {
         LIMIT_MARGIN
+    }
+
+    /// One period: the driver applies the newest command it has each
+    /// period, so a command that lands with another (or after a late one)
+    /// moves the setpoint from whichever it held before.
+    fn step_from_every_held(&self) -> Option<f64> {
+        Some(1.0)
     }
 
     /// Nothing in the start guard, a HOLD as silence (in position mode the

@@ -216,6 +216,17 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     fn limit_margin(&self) -> f64 {
         0.0
     }
+    /// The most one command may move the unit's setpoint, in periods at
+    /// the speed limits, from *every* setpoint the unit may still hold when
+    /// it lands (from the one its status says it applied to the newest
+    /// sent), or `None` when the unit takes every command in order and
+    /// checks the stream's continuity itself (standoff's protocol). A unit
+    /// that applies only the newest command each period (Drake's iiwa
+    /// driver) moves its setpoint from any of them, since two commands that
+    /// land in one period leave the first unapplied. The default is `None`.
+    fn step_from_every_held(&self) -> Option<f64> {
+        None
+    }
     /// What it refused or changed so far.
     fn counts(&self) -> AdapterCounts {
         AdapterCounts::default()

@@ -40,6 +40,7 @@ pub fn serve<L: Link, C: Clock>(
     let mut lp = Loop::new(cfg, cycle, socket, clock)?;
     // The cycle keeps its commands where the unit would not change them.
     cycle.config.limit_margin = lp.inputs.unit.limit_margin();
+    cycle.config.step_from_every_held = lp.inputs.unit.step_from_every_held();
     while !stop.load(Ordering::Relaxed) && cfg.duration.is_none_or(|e| lp.clock.now() < e) {
         if lp.receive(cycle) {
             continue;
