@@ -190,3 +190,59 @@ fn model_prints_what_was_loaded_from_a_toml_or_a_urdf() {
     assert!(out.contains("radii: upper arm 7.5 cm, forearm 7.0 cm, tool link 6.0 cm"), "{out}");
     assert!(out.contains("    4   -120.0     120.0          75.0      -70.0"), "{out}");
 }
+
+/// `--deg` reads every angle in degrees: the same pose as in radians; a
+/// pose whose angles exceed a turn without it is refused with the hint.
+#[test]
+fn deg_reads_angles_in_degrees_and_degrees_without_it_are_refused() {
+    let (_, rad) = json(&["kin", "--arm", "iiwa14", "--q", "0,0.3,0,-1.2,0,0.9,0", "--json"]);
+    let deg: Vec<String> =
+        [0.0f64, 0.3, 0.0, -1.2, 0.0, 0.9, 0.0].iter().map(|x| x.to_degrees().to_string()).collect();
+    let (code, d) = json(&["kin", "--arm", "iiwa14", "--deg", "--q", &deg.join(","), "--json"]);
+    assert_eq!(code, 0);
+    for key in ["E", "W", "T"] {
+        let (a, b) = (vec3(&rad[key]), vec3(&d[key]));
+        assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-12), "{key}: {a:?} vs {b:?}");
+    }
+    // A reachable pose by --deg, the same solved in radians.
+    let t = vec3(&rad["T"]);
+    let rpy: Vec<f64> = serde_json::from_value(rad["rpy"].clone()).unwrap();
+    let phi = rad["phi"].as_f64().unwrap();
+    // The pose with its angles scaled by `k` (1: radians; 180/π: degrees).
+    let pose = |k: f64| {
+        let angles: Vec<String> = rpy.iter().map(|a| (a * k).to_string()).collect();
+        format!("{},{},{},{}", t[0], t[1], t[2], angles.join(","))
+    };
+    let (pose_rad, pose_deg) = (pose(1.0), pose(180.0 / std::f64::consts::PI));
+    let (c1, a) = json(&["kin", "--arm", "iiwa14", "--pose", &pose_rad, "--phi", &phi.to_string(), "--json"]);
+    let (c2, b) = json(&[
+        "kin",
+        "--arm",
+        "iiwa14",
+        "--deg",
+        "--pose",
+        &pose_deg,
+        "--phi",
+        &phi.to_degrees().to_string(),
+        "--json",
+    ]);
+    assert_eq!((c1, c2), (0, 0));
+    let (qa, qb): (Vec<f64>, Vec<f64>) =
+        (serde_json::from_value(a["q"].clone()).unwrap(), serde_json::from_value(b["q"].clone()).unwrap());
+    assert!(qa.iter().zip(&qb).all(|(x, y)| (x - y).abs() < 1e-6), "{qa:?} vs {qb:?}");
+    let (code, _, err) = bridge(&["kin", "--arm", "iiwa14", "--pose", "0.5,0,0.5,180,0,0", "--phi", "0"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("add --deg"), "{err}");
+}
+
+/// A negative number on any subcommand's command line is a value, judged
+/// by its range, not read as an unknown flag.
+#[test]
+fn negative_numbers_are_values_refused_by_their_range() {
+    let (code, _, err) = bridge(&["demo", "--size", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--size must be in"), "{err}");
+    let (code, _, err) = bridge(&["stability", "--a", "40", "--b", "400", "--kp", "-1", "--ki", "30"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("kp = -1: must be a finite number ≥ 0"), "{err}");
+}

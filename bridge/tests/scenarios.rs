@@ -383,6 +383,14 @@ fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
         (text.replace("position = [1.0, -0.35, 0.9]", "position = [9.0, -0.35, 0.9]"), "start"),
         (text.replace("[[segment]]", "[[segmnet]]"), "segmnet"),
         (
+            text.replace(
+                "position = [1.0, -0.35, 0.9]  # m, world\nrpy_deg = [0.0, 60.0, -20.0]",
+                "q_deg = [0.0, 200.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+            ),
+            "q_deg: joint 2 at 200.00° is outside its limits",
+        ),
+        (text.replace("min = ", "max = -1.0\nmin = "), "> max -1"),
+        (
             text.replace("stand_off = 0.08 ", "zone_rule = \"nearest\"\nstand_off = 0.08 "),
             "avoidance.zone_rule",
         ),

@@ -595,7 +595,7 @@ impl ArmModel {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error("joint {joint} = {value} rad is outside [{min}, {max}] rad")]
 pub struct JointLimitError {
-    /// The joint's index (0-based).
+    /// The joint's number (1-based, as in messages).
     pub joint: usize,
     /// The value given (rad).
     pub value: f64,

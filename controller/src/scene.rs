@@ -302,6 +302,29 @@ impl Loader<'_> {
         self.finite("tool_zone", &[raw.tool_zone])?;
         self.finite("detection_threshold", &[raw.detection_threshold])?;
         self.finite("stand_off", &[raw.stand_off])?;
+        // Each in the file's length unit, and the most that can mean
+        // anything for an arm's workspace (a file in cm that says m, or the
+        // reverse, is caught here).
+        for (what, v, most) in [
+            ("tool_zone", raw.tool_zone, 1.0),
+            ("detection_threshold", raw.detection_threshold, 3.0),
+            ("stand_off", raw.stand_off, 1.0),
+        ] {
+            if !(v > 0.0) {
+                return Err(self.err(what, format!("{v} {} must be > 0", raw.length_unit)));
+            }
+            if v * lu > most {
+                return Err(self.err(
+                    what,
+                    format!(
+                        "{v} {} = {:.3} m is beyond {most} m (length_unit = \"{}\")",
+                        raw.length_unit,
+                        v * lu,
+                        raw.length_unit
+                    ),
+                ));
+            }
+        }
         let mut db = Database::new(raw.tool_zone * lu, raw.detection_threshold * lu, raw.stand_off * lu)
             .map_err(|e| self.db_err(e))?;
         db.face_method = match raw.face_distance.as_deref() {

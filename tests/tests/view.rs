@@ -145,7 +145,7 @@ fn a_scenario_recording_holds_the_scene_the_arms_and_zone_lines_that_bridge_dete
     let text = std::fs::read_to_string(src.join("crate-scene.toml")).unwrap();
     std::fs::write(&scene, &text).unwrap();
     let wide = dir.join("crate-scene-wide.toml");
-    std::fs::write(&wide, text.replace("detection_threshold = 0.25", "detection_threshold = 100.0")).unwrap();
+    std::fs::write(&wide, text.replace("detection_threshold = 0.25", "detection_threshold = 3.0")).unwrap();
     let scenario = dir.join("over-the-crate.toml");
     std::fs::copy(src.join("over-the-crate.toml"), &scenario).unwrap();
     let rrd = dir.join("view.rrd");

@@ -27,6 +27,9 @@ use std::time::{Duration, Instant};
 
 /// `bridge demo`'s options.
 #[derive(Debug, Args)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct DemoArgs {
     /// How long to run (s); default: the diamond's duration plus 3 s.
     #[arg(long, value_parser = standoff_runtime::parse::seconds_arg)]

@@ -12,6 +12,9 @@ use std::process::ExitCode;
 
 /// `bridge detect`'s options.
 #[derive(Debug, Args)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct DetectArgs {
     /// Scene: a shipped scene (`rrc-lab`, `rrc-cell`, `ranger`, `iiwa-table`, `panda-shelf`) or a path to a scene TOML file.
     #[arg(long)]

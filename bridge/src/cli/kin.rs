@@ -18,6 +18,9 @@ use std::process::ExitCode;
 /// `bridge kin`'s options.
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("mode").required(true).args(["q", "pose", "model"])))]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct KinArgs {
     /// Arm model: `rrc-k1207i`, `iiwa14`, `panda`, or a path to a model TOML file or a URDF (`.urdf`).
     #[arg(long)]
@@ -25,8 +28,8 @@ pub struct KinArgs {
     /// Forward kinematics of these 7 joint angles (rad), e.g. `0,0.3,0,-1.2,0,0.9,0`.
     #[arg(long, value_parser = floats_arg::<7>, allow_hyphen_values = true)]
     pub q: Option<[f64; 7]>,
-    /// Configuration control to this tool pose: `x,y,z,roll,pitch,yaw` (m, rad;
-    /// R = Rz(yaw)·Ry(pitch)·Rx(roll)). Needs --phi.
+    /// Configuration control to this tool pose: `x,y,z,roll,pitch,yaw` (m, rad,
+    /// or degrees with --deg; R = Rz(yaw)·Ry(pitch)·Rx(roll)). Needs --phi.
     #[arg(long, value_parser = floats_arg::<6>, allow_hyphen_values = true, requires = "phi")]
     pub pose: Option<[f64; 6]>,
     /// Commanded arm angle φ (rad), with --pose.
@@ -41,6 +44,10 @@ pub struct KinArgs {
     /// Iteration budget of configuration control for --pose.
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub iterations: u32,
+    /// Angles on the command line in degrees: --q, --start, --phi and the
+    /// roll, pitch and yaw of --pose (lengths stay in metres).
+    #[arg(long)]
+    pub deg: bool,
     /// Print the model as loaded instead: joint and speed limits, the three
     /// radii, S, E, W and T at home, where the numbers come from (what a
     /// URDF gave, or what was derived from it).
@@ -101,17 +108,31 @@ fn joints(
     base: &Isometry3<f64>,
     v: &Vec3,
 ) -> anyhow::Result<(JointVector, Option<config_control::Outcome>)> {
+    let a = if args.deg { std::f64::consts::PI / 180.0 } else { 1.0 };
     Ok(if let Some(q) = args.q {
-        let q = JointVector::from(q);
+        let q = JointVector::from(q) * a;
         model.check_joints(&q).context("--q")?;
         (q, None)
     } else {
         let (Some(p), Some(phi)) = (args.pose, args.phi) else {
             bail!("--pose needs --phi");
         };
+        // An angle of more than a turn in radians is almost surely degrees.
+        if !args.deg
+            && (p[3..].iter().any(|x| x.abs() > 2.0 * std::f64::consts::PI)
+                || phi.abs() > 2.0 * std::f64::consts::PI)
+        {
+            bail!(
+                "--pose's roll, pitch, yaw ({}, {}, {}) or --phi ({phi}) exceed a turn in radians: add --deg if they are degrees",
+                p[3],
+                p[4],
+                p[5]
+            );
+        }
+        let (p, phi) = ([p[0], p[1], p[2], p[3] * a, p[4] * a, p[5] * a], phi * a);
         let start = match args.start {
             Some(s) => {
-                let s = JointVector::from(s);
+                let s = JointVector::from(s) * a;
                 model.check_joints(&s).context("--start")?;
                 s
             }

@@ -8,6 +8,9 @@ use std::process::ExitCode;
 
 /// `bridge replay`'s options.
 #[derive(Debug, Args)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct ReplayArgs {
     /// The event log written by `bridge run --record FILE`.
     pub log: PathBuf,

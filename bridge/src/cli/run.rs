@@ -14,6 +14,9 @@ use std::time::Duration;
 
 /// `bridge run`'s options.
 #[derive(Debug, Args, Clone)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct RunArgs {
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
@@ -234,11 +237,7 @@ impl SafetyArgs {
     }
 }
 
-/// The inner loop the gains are checked against (a = 2ξω, b = ω²; ξ = 1,
-/// ω = 20 rad/s, `docs/avoidance.md`).
-pub const INNER_A: f64 = 40.0;
-/// The inner loop's stiffness b (s⁻²); see [`INNER_A`].
-pub const INNER_B: f64 = 400.0;
+pub use controller::avoidance::stability::{INNER_A, INNER_B};
 
 /// One of [`crate::protocol::UNITS`] (for `--unit`).
 pub fn unit_arg(s: &str) -> Result<String, String> {

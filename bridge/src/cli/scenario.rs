@@ -10,6 +10,9 @@ use std::process::ExitCode;
 
 /// `bridge scenario`'s options.
 #[derive(Debug, Args, Clone)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct ScenarioArgs {
     /// A shipped scenario (sim1, sim2, sim3, exp1 … exp6) or `all`.
     pub name: Option<String>,

@@ -10,6 +10,9 @@ use std::process::ExitCode;
 
 /// `bridge stability`'s options.
 #[derive(Debug, Args)]
+// A negative number is a value (`--size -1` is refused by its range, not
+// read as an unknown flag).
+#[command(allow_negative_numbers = true)]
 pub struct StabilityArgs {
     /// a = 2ξω of the inner loop G(s) = b/(s² + a·s + b) (> 0). Or give --settling-time.
     #[arg(long, allow_hyphen_values = true, required_unless_present = "settling_time")]

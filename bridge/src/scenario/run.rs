@@ -194,7 +194,20 @@ fn start_pose(
     let v = inst.base.rotation * inst.model.arm_angle_reference;
     let home = controller::kinematics::forward(&inst.model, &inst.base, &inst.model.home_q);
     Ok(match (st.q_deg, st.position, st.rpy_deg) {
-        (Some(q), _, _) => JointVector::from_iterator(q.iter().map(|d| d.to_radians())),
+        (Some(q), _, _) => {
+            let q = JointVector::from_iterator(q.iter().map(|d| d.to_radians()));
+            // Said in the file's unit, degrees.
+            if let Err(e) = inst.model.check_joints(&q) {
+                return Err(RunError::Start(format!(
+                    "q_deg: joint {} at {:.2}° is outside its limits [{:.2}°, {:.2}°]",
+                    e.joint,
+                    e.value.to_degrees(),
+                    e.min.to_degrees(),
+                    e.max.to_degrees()
+                )));
+            }
+            q
+        }
         (None, Some(position), Some(rpy)) => {
             let r = rpy.map(f64::to_radians);
             let target = TaskTarget {

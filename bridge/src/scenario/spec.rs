@@ -380,18 +380,46 @@ impl ScenarioFile {
                 return Err(format!("{name}: {g} must be finite and ≥ 0"));
             }
         }
-        let a = &self.avoidance;
-        for (name, v) in [
-            ("avoidance.stand_off", a.stand_off),
-            ("avoidance.d_k", a.d_k),
-            ("avoidance.threshold", a.threshold),
-            ("avoidance.tool_zone", a.tool_zone),
-        ] {
-            if let Some(v) = v
-                && !(v.is_finite() && v > 0.0)
-            {
-                return Err(format!("{name}: {v} must be finite and > 0"));
+        // The loop must be Popov-stable with the inner loop we state, as
+        // `bridge run` requires (eqs. 19–21; docs/avoidance.md).
+        let (kp, ki) = (self.gains.kp, self.gains.ki);
+        use controller::avoidance::stability::{INNER_A, INNER_B, Loop};
+        match Loop::new(INNER_A, INNER_B, kp, ki) {
+            Ok(l) => {
+                let popov = l.popov();
+                if !popov.gain_range_stable {
+                    return Err(format!(
+                        "gains: kp = {kp}, ki = {ki} s⁻¹ give k_max = {:.3} ≤ 1, outside the Popov-stable range for the inner loop a = {INNER_A}, b = {INNER_B} (`bridge stability --a {INNER_A} --b {INNER_B} --kp {kp} --ki {ki}`)",
+                        popov.k_max.unwrap_or(f64::INFINITY)
+                    ));
+                }
             }
+            Err(e) => return Err(format!("gains: {e}")),
+        }
+        let a = &self.avoidance;
+        // Lengths in metres, each with the largest value that can mean
+        // anything for an arm's workspace (a value in cm is caught here).
+        for (name, v, most) in [
+            ("avoidance.stand_off", a.stand_off, 1.0),
+            ("avoidance.d_k", a.d_k, 0.1),
+            ("avoidance.threshold", a.threshold, 3.0),
+            ("avoidance.tool_zone", a.tool_zone, 1.0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!("{name}: {v} must be finite and > 0 (m)"));
+                }
+                if v > most {
+                    return Err(format!("{name}: {v} m is beyond {most} m (scenario lengths are in metres)"));
+                }
+            }
+        }
+        if let (Some(d), Some(t)) = (a.stand_off, a.threshold)
+            && d > t
+        {
+            return Err(format!(
+                "avoidance.stand_off: {d} m is beyond avoidance.threshold {t} m: no obstacle would be seen before its stand-off"
+            ));
         }
         if let Some(r) = &a.zone_rule
             && !matches!(r.as_str(), "portions" | "paper")
@@ -438,6 +466,11 @@ impl ScenarioFile {
 
     /// Each check: a bound, and what its metric needs.
     fn check_expects(&self) -> Result<(), String> {
+        if self.expects.is_empty() {
+            return Err(
+                "expect: none given: a scenario without a check would always pass; add an [[expect]]".into(),
+            );
+        }
         for (i, e) in self.expects.iter().enumerate() {
             let at = |m: &str| format!("expect {}: {m}", i + 1);
             if e.min.is_none() && e.max.is_none() {
@@ -445,6 +478,11 @@ impl ScenarioFile {
             }
             if e.min.into_iter().chain(e.max).any(|x| !x.is_finite()) {
                 return Err(at("min and max must be finite"));
+            }
+            if let (Some(lo), Some(hi)) = (e.min, e.max)
+                && lo > hi
+            {
+                return Err(at(&format!("min {lo} > max {hi}: no value could pass")));
             }
             let needs_coord = matches!(
                 e.metric,
@@ -555,6 +593,15 @@ figure = "10 cm kept"
             (GOOD.replace("scene = \"rrc-lab\"\n", ""), "scene: required"),
             (GOOD.replace("name = \"t\"", "name = \"../x\""), "name:"),
             (format!("{GOOD}\n[gains]\nkp = -1.0\n"), "gains.kp"),
+            (format!("{GOOD}\n[gains]\nkp = 0.2\nki = 500.0\n"), "outside the Popov-stable range"),
+            (GOOD.replace("min = 0.09", "min = 0.09\nmax = 0.05"), "expect 1: min 0.09 > max 0.05"),
+            // ok: GOOD, a constant of this test, holds an [[expect]].
+            (GOOD[..GOOD.find("[[expect]]").unwrap()].to_string(), "expect: none given"),
+            (format!("{GOOD}\n[avoidance]\nthreshold = 40.0\n"), "avoidance.threshold: 40 m is beyond 3 m"),
+            (
+                format!("{GOOD}\n[avoidance]\nstand_off = 0.3\nthreshold = 0.2\n"),
+                "beyond avoidance.threshold",
+            ),
             (format!("{GOOD}\n[[plot]]\nkind = \"path\"\nplane = \"xx\"\n"), "plot 1: plane"),
         ];
         for (text, needle) in cases {

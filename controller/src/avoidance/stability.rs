@@ -13,6 +13,13 @@
 //!
 //! The nonlinear gain's range [0, 1] is safe when 1 < k_max.
 
+/// The inner loop the gains of `bridge run` and of scenario files are
+/// checked against (a = 2ξω, b = ω²; ξ = 1, ω = 20 rad/s,
+/// docs/avoidance.md).
+pub const INNER_A: f64 = 40.0;
+/// The inner loop's stiffness b (s⁻²); see [`INNER_A`].
+pub const INNER_B: f64 = 400.0;
+
 /// Bad arguments.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StabilityError {
