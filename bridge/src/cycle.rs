@@ -947,16 +947,21 @@ impl Cycle {
             }
         }
         let elapsed = by_clock.map(|(e, _)| e).or(steps.map(|d| d as f64 * self.period));
-        // The joint step covers at most two of the unit's periods (it
-        // refuses a jump beyond a few); after a gap, one.
-        // The operator's rates, though, are per second of the unit's time:
-        // the reference moves by rate × the time since the last answered
-        // status, so the few statuses a busy bridge skips (it answers the
-        // newest) cost no motion. A longer stall is not made up — catching
-        // up would be a lurch at the joint speed limits the operator did not
-        // ask for — so this is bounded by `TELEOP_CATCH_UP` periods.
+        // The joint step and the operator's rates are both per second of
+        // the unit's time: a cycle moves by what the time
+        // since the last answered status allows, so the statuses a busy
+        // bridge skips (it answers the newest; a link that reorders has it
+        // skip about half) cost no motion. The unit allows a step that far
+        // (its jump check credits the periods its numbering moved on,
+        // docs/servo-protocol.md). A longer stall is not made up —
+        // catching up would be a lurch at the joint speed limits the
+        // operator did not ask for — so both are bounded by
+        // `TELEOP_CATCH_UP` periods; after a gap, one. (The joint step was
+        // two periods at most before: under 10 ± 10 ms of reordering the
+        // arm then fell behind its command and the tool reached the
+        // guard's floor, issue 28 item 5.)
         let (dt, teleop_dt) = match elapsed {
-            Some(e) if !gap => (e.min(2.0 * self.period), e.min(TELEOP_CATCH_UP * self.period)),
+            Some(e) if !gap => (e.min(TELEOP_CATCH_UP * self.period), e.min(TELEOP_CATCH_UP * self.period)),
             _ => (self.period, self.period),
         };
         (dt, teleop_dt)

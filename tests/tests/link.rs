@@ -73,13 +73,20 @@ struct Outcome {
 
 /// Teleop at `v` (m/s) for `secs`, through the two directions.
 fn run(seed: u64, up: Impair, down: Impair, v: Vec3, secs: f64) -> Outcome {
+    run_turning(seed, up, down, v, 0.0, secs)
+}
+
+/// [`run`], the operator turning the arm angle at `phi_rate` (rad/s) too.
+fn run_turning(seed: u64, up: Impair, down: Impair, v: Vec3, phi_rate: f64, secs: f64) -> Outcome {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let db = scene();
     let model = db.arms[0].model.clone();
     let q0 = db.arms[0].pose.q;
     let mut oracle = db.clone();
     let mut det = Detector::new(&oracle);
-    let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
+    let mut config = CycleConfig::default();
+    config.max_arm_angle_rate = config.max_arm_angle_rate.max(phi_rate);
+    let mut cycle = Cycle::new(db, config).unwrap();
     let mut unit = ArmUnit::new(model.clone(), q0, UnitParams::default());
     // Datagrams in flight: arrival time (ns) → payload, ordered.
     let mut to_bridge: BTreeMap<(u64, u64), ServoStatus> = BTreeMap::new();
@@ -108,7 +115,7 @@ fn run(seed: u64, up: Impair, down: Impair, v: Vec3, secs: f64) -> Outcome {
             }
             answered = Some(s.sequence);
             // The operator: a rate command every 10 ms of arrival time.
-            cycle.on_teleop(&rate(v), at).unwrap();
+            cycle.on_teleop(&TeleopCommand { arm_angle: phi_rate, ..rate(v) }, at).unwrap();
             let cmd = standoff_tests::answer(&mut cycle, &s, at).unwrap().clone();
             out.answered += 1;
             if cmd.mode == ServoCommand::MODE_POSITION {
@@ -265,4 +272,31 @@ fn a_command_outage_while_approaching_the_box_does_not_lurch_into_it_afterwards(
         assert_eq!(o.refusals, 0);
         assert!(o.watchdog_trips >= 1, "the outage should have tripped the watchdog");
     }
+}
+
+/// Issue 28 item 5: the fault matrix's fast push (25 cm/s down onto the
+/// box, the arm angle turning at 0.55 rad/s: joint 3 at 90 % of its speed
+/// limit) with the statuses jittered 10 ± 10 ms and reordered, so that
+/// the bridge answers under half of them. Each answered status moves the
+/// joints by the unit time since the last one answered (up to 8 periods);
+/// capped at two periods, as before, the arm fell behind its command
+/// (the arm angle 0.1 rad behind, the tool 7 cm below it) and reached the
+/// guard's floor: 5.22 cm of the 10 cm stand-off.
+#[test]
+fn statuses_jittered_and_reordered_under_a_fast_push_keep_the_stand_off() {
+    let j = Impair { jitter: 0.010, in_order: false, ..Impair::default() };
+    let clean = run_turning(7, Impair::default(), Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4);
+    let o = run_turning(7, j, Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4);
+    eprintln!(
+        "least clearance {:.2} cm ({:.2} cm on a clean link), {} of {} statuses answered, joints at {:.2} of their limits, {} refusals",
+        o.least * 100.0,
+        clean.least * 100.0,
+        o.answered,
+        clean.answered,
+        o.speed_ratio,
+        o.refusals
+    );
+    assert!(o.answered * 2 < clean.answered, "the link must cost the bridge over half its statuses");
+    assert!(o.least > 0.10 - 0.005, "least clearance {:.2} cm", o.least * 100.0);
+    assert_eq!(o.refusals, 0);
 }
