@@ -28,8 +28,8 @@
 //!   the avoidance state cleared.
 //! - **Teleop into an obstacle is nullified** (the paper's Experiment 6):
 //!   while the tool-tip zone is intruded, the component of a teleop motion
-//!   toward the obstacle (along P → Q reversed) is removed before it enters
-//!   the reference. Otherwise a held stick winds the reference ever deeper
+//!   toward each of its obstacles (along P → Q reversed; a corner has two
+//!   or three) is removed before it enters the reference. Otherwise a held stick winds the reference ever deeper
 //!   into the obstacle: the perturbation needed grows past what the spring
 //!   part can hold, and the operator must back out of the wound-up
 //!   reference before the arm moves away. With avoidance off, nothing is
@@ -56,9 +56,9 @@
 //! which would allocate in the loop).
 
 use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitProtocol, UnitState};
-use controller::avoidance::{ArmPoints, Avoidance, AvoidanceParams};
+use controller::avoidance::{self, ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
-use controller::detection::{Database, DetectionReport, Detector};
+use controller::detection::{Database, DetectionReport, Detector, Zone};
 use controller::guard::{Guard, GuardOutcome, GuardParams};
 use controller::kinematics::Capsule;
 use controller::trajectory::{TaskTrajectory, TaskVector};
@@ -479,8 +479,13 @@ fn cap(v: Vec3, max: f64) -> Vec3 {
 
 impl Cycle {
     /// A cycle on `db` (validated settings; nothing commanded before the first status).
-    pub fn new(db: Database, config: CycleConfig) -> Result<Self, CycleError> {
+    pub fn new(db: Database, mut config: CycleConfig) -> Result<Self, CycleError> {
         config.validate()?;
+        // The paper's zone rule runs the paper's elbow zone too: the arm
+        // angle alone (docs/avoidance.md § The elbow's authority).
+        if db.zone_rule == controller::detection::ZoneRule::NearestPoint {
+            config.avoidance.elbow_tool_below = 0.0;
+        }
         let mut detector = Detector::new(&db);
         detector.set_coherent(config.coherent_detection);
         let avoidance = Avoidance::new(config.avoidance)?;
@@ -1060,27 +1065,67 @@ impl Cycle {
         }
     }
 
-    /// Toward the tool tip's nearest obstacle, teleop slows so that it
-    /// could stop at the stand-off (√(2·a·(d − d_r)), a =
-    /// `teleop_deceleration`) and stops inside it (the paper's Experiment
-    /// 6), with d measured at the commanded tool position (the arm lags its
-    /// command by the servo's following error). Only with avoidance on and
+    /// Toward each obstacle of every zone, teleop slows so that the arm
+    /// point nearest it could stop at the stand-off (√(2·a·(d − d_r)), a =
+    /// `teleop_deceleration`) and stops inside it: the paper's Experiment 6
+    /// for the tool tip, and the same for the wrist's and the elbow's
+    /// obstacles, the approach taken as what the operator's tool motion
+    /// does to that point (the tool link moves with the tool; the elbow's
+    /// point as ∂Q/∂T says, docs/avoidance.md § The elbow's authority).
+    /// The zones' own perturbations go on meanwhile (the elbow swings, the
+    /// tool turns), which opens the way again. d is measured at the
+    /// commanded tool position (the arm lags its command by the servo's
+    /// following error). In a corner the motion is taken off each
+    /// obstacle's normal in turn, twice over, so that what one face gives
+    /// back is not a push into another. Only with avoidance on and
     /// `nullify_teleop`.
     fn brake_teleop(&self, mut lin: Vec3, teleop_dt: f64) -> Vec3 {
         let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
-        let Some(tip) = self.detector.report().zones.tool_tip.filter(|_| nullify) else { return lin };
+        if !nullify {
+            return lin;
+        }
         let achieved = self.db.arms[self.config.arm].pose.t;
         let lead = self.outcome_last.map_or(Vec3::zeros(), |(_, c0)| c0.position - achieved);
-        let d_r = self.config.avoidance.stand_off.unwrap_or(tip.stand_off);
-        let away = tip.q - tip.p;
-        let n = away.norm();
-        if n > 0.0 {
-            let u = away / n;
-            let d = tip.distance + lead.dot(&u).min(0.0);
-            let allowed = (2.0 * self.config.teleop_deceleration * (d - d_r).max(0.0)).sqrt() * teleop_dt;
-            let into = -lin.dot(&u);
-            if into > allowed {
-                lin += u * (into - allowed);
+        let zones = &self.detector.report().zones;
+        let points = self.arm_points();
+        let params = self.avoidance.params();
+        let (decel, below) = (self.config.teleop_deceleration, params.elbow_tool_below);
+        // Slow the approach of an arm point Q, which a metre of tool motion
+        // moves by b (m/m) toward its obstacle, so that it could stop at
+        // the stand-off.
+        let brake = |lin: Vec3, b: Vec3, distance: f64, stand_off: f64| -> Vec3 {
+            let bn = b.norm();
+            if !(bn > 1e-6) {
+                return lin;
+            }
+            let d_r = self.config.avoidance.stand_off.unwrap_or(stand_off);
+            let d = distance + b.dot(&lead).min(0.0);
+            let allowed = (2.0 * decel * (d - d_r).max(0.0)).sqrt() * teleop_dt;
+            let into = -lin.dot(&b);
+            if into > allowed { lin + b / bn * ((into - allowed) / bn) } else { lin }
+        };
+        let unit = |p: &controller::detection::Proximity| {
+            let away = p.q - p.p;
+            let n = away.norm();
+            if n > 0.0 { away / n } else { Vec3::zeros() }
+        };
+        for _ in 0..2 {
+            // The tool tip's obstacles: the tool's motion is the tip's.
+            for p in zones.all(Zone::ToolTip) {
+                lin = brake(lin, unit(p), p.distance, p.stand_off);
+            }
+            // The wrist's: Q on the tool link moves with the tool.
+            for p in zones.all(Zone::Wrist) {
+                lin = brake(lin, unit(p), p.distance, p.stand_off);
+            }
+            // The elbow's: Q moves by (∂Q/∂T)·(the tool's motion), the tool
+            // orientation and the arm angle held (docs/avoidance.md § The
+            // elbow's authority); the paper's elbow zone (no tool share)
+            // brakes nothing.
+            for p in zones.all(Zone::Elbow) {
+                if let Some(sh) = avoidance::elbow_share(&points, p, below, params.min_lever) {
+                    lin = brake(lin, sh.b, p.distance, p.stand_off);
+                }
             }
         }
         lin
@@ -1162,7 +1207,7 @@ impl Cycle {
     ) -> Result<&JointCommand, Refused> {
         let arm = self.config.arm;
         let a = &self.db.arms[arm];
-        let points = ArmPoints::from(&a.pose);
+        let points = self.arm_points();
         let Some(reference) = self.reference else {
             return Ok(self.hold(q));
         };
@@ -1341,7 +1386,8 @@ impl Cycle {
         let zones = self.detector.report().zones;
         let a = &self.db.arms[arm];
         let mut avoidance = self.avoidance;
-        let Some(cmd) = avoidance.step(self.period, &zones, &ArmPoints::from(&a.pose), &reference) else {
+        let points = self.arm_points();
+        let Some(cmd) = avoidance.step(self.period, &zones, &points, &reference) else {
             return;
         };
         let params = self.solve_params(self.period);
@@ -1358,6 +1404,13 @@ impl Cycle {
 
     /// Configuration control's parameters for a step of `dt` (the arm
     /// angle's reference vector turned into the world by the arm's base).
+    /// The active arm's points for avoidance, with its arm angle's
+    /// reference vector (the elbow zone's share needs it).
+    fn arm_points(&self) -> ArmPoints {
+        let a = &self.db.arms[self.config.arm];
+        ArmPoints::with_reference(&a.pose, a.base.rotation * a.model.arm_angle_reference)
+    }
+
     fn solve_params(&self, dt: f64) -> Params {
         let a = &self.db.arms[self.config.arm];
         Params {

@@ -28,11 +28,17 @@ fn prox(zone: Zone, q: Vec3, p: Vec3) -> Proximity {
 }
 
 fn bench(c: &mut Criterion) {
-    let pts = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.6, 0.0, 0.8), t: Vec3::new(0.8, 0.0, 0.7) };
+    let pts = ArmPoints {
+        s: Vec3::zeros(),
+        w: Vec3::new(0.6, 0.0, 0.8),
+        t: Vec3::new(0.8, 0.0, 0.7),
+        ..ArmPoints::default()
+    };
     let zones = Zones {
         tool_tip: Some(prox(Zone::ToolTip, Vec3::new(0.78, 0.0, 0.71), Vec3::new(0.78, 0.1, 0.71))),
         wrist: Some(prox(Zone::Wrist, Vec3::new(0.66, 0.0, 0.77), Vec3::new(0.66, -0.1, 0.77))),
         elbow: Some(prox(Zone::Elbow, Vec3::new(0.3, 0.2, 0.6), Vec3::new(0.3, 0.3, 0.6))),
+        ..Zones::default()
     };
     let reference = TaskTarget { position: pts.t, rotation: Matrix3::identity(), phi: 0.4 };
     let mut av = Avoidance::new(AvoidanceParams::default()).unwrap();

@@ -121,6 +121,34 @@ impl ArmPose {
     }
 }
 
+/// The elbow E that S and W and the arm angle φ place (the inverse of
+/// [`arm_angle`] for fixed upper-arm and forearm lengths `l_se`, `l_ew`):
+/// E lies on the circle where the spheres |E − S| = l_se and
+/// |E − W| = l_ew meet, centre `C = S + a·u` with
+/// `a = (l_se² − l_ew² + |W − S|²)/(2|W − S|)`, radius `ρ = √(l_se² − a²)`,
+/// at `E = C + ρ(cos φ·v̂⊥ + sin φ·u × v̂⊥)`. `None` where φ is undefined
+/// (u ∥ v̂) or W is out of reach (the spheres do not meet).
+pub fn elbow_at(s: &Vec3, w: &Vec3, phi: f64, v: &Vec3, l_se: f64, l_ew: f64) -> Option<Vec3> {
+    let sw = w - s;
+    let n = sw.norm();
+    if !(n > 1e-12) {
+        return None;
+    }
+    let u = sw / n;
+    let v_perp = v - u * v.dot(&u);
+    let vn = v_perp.norm();
+    if !(vn > UNDEFINED_BELOW) {
+        return None;
+    }
+    let a = (l_se * l_se - l_ew * l_ew + n * n) / (2.0 * n);
+    let rho2 = l_se * l_se - a * a;
+    if !(rho2 >= 0.0) {
+        return None;
+    }
+    let vp = v_perp / vn;
+    Some(s + u * a + (vp * phi.cos() + u.cross(&vp) * phi.sin()) * rho2.sqrt())
+}
+
 /// Wrap an angle difference to (−π, π].
 #[inline]
 pub fn wrap(a: f64) -> f64 {
@@ -159,6 +187,43 @@ mod tests {
         assert!(!b.defined && b.elbow_sine < 1e-12);
         // S = W.
         assert!(!arm_angle(&s, &Vec3::x(), &s, &v).defined);
+    }
+
+    /// `elbow_at` inverts `arm_angle`: from random S, E, W, v the elbow
+    /// it places at φ(S, E, W) is E, and it keeps both link lengths at any
+    /// other φ, which `arm_angle` reads back.
+    #[test]
+    fn elbow_at_places_the_elbow_that_arm_angle_reads() {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut r = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut checked = 0;
+        for _ in 0..1000 {
+            let s = Vec3::new(r(), r(), r());
+            let e = s + Vec3::new(r(), r(), r()) * 0.5;
+            let w = e + Vec3::new(r(), r(), r()) * 0.5;
+            let v = Vec3::new(r(), r(), r()).normalize();
+            let a = arm_angle(&s, &e, &w, &v);
+            if !(a.defined && a.reference_sine > 1e-3 && a.elbow_sine > 1e-3) {
+                continue;
+            }
+            let (l1, l2) = ((e - s).norm(), (w - e).norm());
+            let back = elbow_at(&s, &w, a.phi, &v, l1, l2).unwrap();
+            assert!((back - e).norm() < 1e-9, "{back:?} vs {e:?}");
+            let phi = a.phi + r() * 3.0;
+            let other = elbow_at(&s, &w, phi, &v, l1, l2).unwrap();
+            assert!(((other - s).norm() - l1).abs() < 1e-9 && ((other - w).norm() - l2).abs() < 1e-9);
+            assert!(wrap(arm_angle(&s, &other, &w, &v).phi - phi).abs() < 1e-9);
+            checked += 1;
+        }
+        assert!(checked > 500, "{checked}");
+        // Out of reach, and u ∥ v̂.
+        assert!(elbow_at(&Vec3::zeros(), &Vec3::x(), 0.0, &Vec3::z(), 0.3, 0.3).is_none());
+        assert!(elbow_at(&Vec3::zeros(), &Vec3::z(), 0.0, &Vec3::z(), 0.8, 0.8).is_none());
     }
 
     #[test]

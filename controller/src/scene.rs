@@ -334,13 +334,13 @@ impl Loader<'_> {
                 return Err(self.err("face_distance", format!("`{other}` is not one of exact, paper")));
             }
         };
-        db.zone_rule = match raw.zone_rule.as_deref() {
+        db.set_zone_rule(match raw.zone_rule.as_deref() {
             None | Some("portions") => ZoneRule::Portions,
             Some("paper") => ZoneRule::NearestPoint,
             Some(other) => {
                 return Err(self.err("zone_rule", format!("`{other}` is not one of portions, paper")));
             }
-        };
+        });
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
         for a in &raw.arm {
             self.add_arm(&mut db, a.get_ref(), &self.at(&a.span()), lu, au)?;

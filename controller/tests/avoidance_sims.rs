@@ -148,7 +148,12 @@ fn leaving_the_zone_never_jumps_the_command() {
     // the zone): the perturbation ramps down at the rate limit, no jump.
     let params = AvoidanceParams { gains: Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
     let mut av = Avoidance::new(params).unwrap();
-    let pts = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.5, 0.0, 0.0), t: Vec3::new(0.9, 0.0, 0.0) };
+    let pts = ArmPoints {
+        s: Vec3::zeros(),
+        w: Vec3::new(0.5, 0.0, 0.0),
+        t: Vec3::new(0.9, 0.0, 0.0),
+        ..ArmPoints::default()
+    };
     let r = TaskTarget { position: Vec3::new(0.95, 0.0, 0.0), rotation: Matrix3::identity(), phi: 0.0 };
     let mut last = r.position;
     let mut max_step = 0.0f64;
@@ -169,7 +174,12 @@ fn leaving_the_zone_never_jumps_the_command() {
 #[test]
 fn non_finite_distances_hold_the_last_perturbation_and_say_so() {
     let mut av = Avoidance::new(AvoidanceParams::default()).unwrap();
-    let pts = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.5, 0.0, 0.0), t: Vec3::new(0.9, 0.0, 0.0) };
+    let pts = ArmPoints {
+        s: Vec3::zeros(),
+        w: Vec3::new(0.5, 0.0, 0.0),
+        t: Vec3::new(0.9, 0.0, 0.0),
+        ..ArmPoints::default()
+    };
     let r = TaskTarget { position: Vec3::new(0.95, 0.0, 0.0), rotation: Matrix3::identity(), phi: 0.0 };
     for _ in 0..200 {
         av.step(0.0025, &Zones { tool_tip: Some(wall_prox(0.95, 1.0, 0.1)), ..Zones::default() }, &pts, &r)
@@ -248,4 +258,93 @@ fn popov_stable_gains_settle_and_k_max_below_one_oscillates() {
     let s = Sim1::default();
     let p = Loop::new(s.a, s.b, s.params.gains.kp[0], s.params.gains.ki[0]).unwrap().popov();
     assert!(p.gain_range_stable, "{p:?}");
+}
+
+/// A wall at `axis` = 0 (the obstacle on its negative side), seen from the
+/// tool point `x`: object `object`, P the foot of x on the wall.
+fn plane_prox(object: usize, axis: usize, x: Vec3, d_r: f64) -> Proximity {
+    let mut p = x;
+    p[axis] = 0.0;
+    Proximity {
+        object,
+        feature: object,
+        category: Category::ArmVehicle,
+        segment: Segment::Tool,
+        s: 1.0,
+        distance: x[axis],
+        p,
+        q: x,
+        link_radius: 0.0,
+        stand_off: d_r,
+        zone: Zone::ToolTip,
+    }
+}
+
+/// The tool point in a corner of two walls (x = 0 and y = 0, stand-off
+/// 10 cm), following its command through the simulations' servo (each
+/// axis critically damped at 20 rad/s, 400 Hz). The reference runs at
+/// 5 cm/s through `path` and is held at its end for 4 s. The zone
+/// answers `objects` walls (1: the nearest only, the paper's; 2: both).
+/// Returns the deepest intrusion into either wall's stand-off (m).
+fn corner_run(objects: usize, path: &[Vec3]) -> f64 {
+    let params = AvoidanceParams { gains: Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
+    let mut av = Avoidance::new(params).unwrap();
+    let (dt, d_r, w, v) = (0.0025, 0.10, 20.0, 0.05);
+    let (mut x, mut xd) = (path[0], Vec3::zeros());
+    let mut reference = path[0];
+    let mut leg = 1;
+    let mut worst = f64::NEG_INFINITY;
+    let mut hold = 0.0;
+    while hold < 4.0 {
+        match path.get(leg) {
+            Some(to) => {
+                let d = to - reference;
+                if d.norm() <= v * dt {
+                    reference = *to;
+                    leg += 1;
+                } else {
+                    reference += d * (v * dt / d.norm());
+                }
+            }
+            None => hold += dt,
+        }
+        let (a, b) = (plane_prox(0, 0, x, d_r), plane_prox(1, 1, x, d_r));
+        let (near, far) = if a.distance <= b.distance { (a, b) } else { (b, a) };
+        let mut zones = Zones { tool_tip: Some(near), ..Zones::default() };
+        if objects > 1 {
+            zones.others[0][0] = Some(far);
+        }
+        let pts = ArmPoints {
+            s: Vec3::new(0.0, 0.0, -0.8),
+            w: x + Vec3::new(0.0, 0.0, 0.3),
+            t: x,
+            ..ArmPoints::default()
+        };
+        let r = TaskTarget { position: reference, rotation: Matrix3::identity(), phi: 0.0 };
+        let c = av.step(dt, &zones, &pts, &r).unwrap();
+        let acc = (c.position - x) * (w * w) - xd * (2.0 * w);
+        xd += acc * dt;
+        x += xd * dt;
+        worst = worst.max(d_r - x.x).max(d_r - x.y);
+    }
+    worst
+}
+
+/// docs/avoidance.md § Corners: with one loop per wall the tool is held
+/// off both walls of a corner, whether the reference is driven straight
+/// into the corner or slides along one wall's stand-off into the other.
+/// Answering the nearest wall only (the paper's one obstacle per zone),
+/// the same pushes go deep into the stand-off.
+#[test]
+fn a_push_into_a_corner_is_held_off_both_walls() {
+    let diagonal = [Vec3::new(0.25, 0.20, 0.0), Vec3::new(0.0, -0.01, 0.0)];
+    // Into the first wall's stand-off by 4 cm, then along it into the second's.
+    let slide = [Vec3::new(0.40, 0.15, 0.0), Vec3::new(0.40, 0.06, 0.0), Vec3::new(0.02, 0.06, 0.0)];
+    for (name, path) in [("diagonal", &diagonal[..]), ("slide", &slide[..])] {
+        let both = corner_run(2, path);
+        let one = corner_run(1, path);
+        eprintln!("{name}: {:.2} mm with both walls, {:.2} mm with the nearest only", both * 1e3, one * 1e3);
+        assert!(both < 0.005, "{name}: {:.2} mm into a stand-off", both * 1e3);
+        assert!(one > 0.02, "{name}: the nearest wall alone held it too ({:.2} mm)", one * 1e3);
+    }
 }

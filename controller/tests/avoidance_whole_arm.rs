@@ -31,6 +31,13 @@ fn setup(obstacle: Vec3, r: f64) -> (Database, Detector) {
 /// Run the loop for 5 s with the reference ramping from the start pose by
 /// `push` (tool position), `dphi` and `drot`; returns the least distance to the ball.
 fn run(avoid: bool, obstacle: Vec3, push: Vec3, dphi: f64, drot: Vec3) -> f64 {
+    run_with(avoid, false, obstacle, push, dphi, drot)
+}
+
+/// [`run`], with `share`: the elbow zone shares its work with the tool
+/// position (docs/avoidance.md § The elbow's authority; `false`: the
+/// paper's arm angle alone).
+fn run_with(avoid: bool, share: bool, obstacle: Vec3, push: Vec3, dphi: f64, drot: Vec3) -> f64 {
     let (mut db, mut det) = setup(obstacle, 0.05);
     let model = db.arms[0].model.clone();
     let v = model.arm_angle_reference;
@@ -56,7 +63,8 @@ fn run(avoid: bool, obstacle: Vec3, push: Vec3, dphi: f64, drot: Vec3) -> f64 {
             least = least.min(p.distance);
         }
         let zones = report.zones;
-        let cmd = av.step(0.0025, &zones, &ArmPoints::from(&pose), &reference).unwrap();
+        let points = if share { ArmPoints::with_reference(&pose, v) } else { ArmPoints::from(&pose) };
+        let cmd = av.step(0.0025, &zones, &points, &reference).unwrap();
         q = config_control::solve(&model, &Isometry3::identity(), &q, &cmd, &cc).q;
         db.set_joints(0, &q).unwrap();
     }
@@ -120,7 +128,7 @@ fn the_wrist_rotation_turns_the_tool_link_away_about_the_tool_tip() {
             .step(
                 0.0025,
                 &Zones { wrist: Some(prox), ..Zones::default() },
-                &ArmPoints { s: Vec3::zeros(), w, t },
+                &ArmPoints { s: Vec3::zeros(), w, t, ..ArmPoints::default() },
                 &reference,
             )
             .unwrap();
@@ -131,4 +139,87 @@ fn the_wrist_rotation_turns_the_tool_link_away_about_the_tool_tip() {
     // R_f = (r/r²) × Q_f with r = Q − T along −x and Q_f along −y: about +z… → rotation axis ∥ z.
     let rf = av.status().perturbation.rotation;
     assert!(rf.x.abs() < 1e-12 && rf.y.abs() < 1e-12 && rf.z.abs() > 0.0, "{rf:?}");
+}
+
+/// The elbow's point moves with the tool (the tool orientation and the arm
+/// angle held) as `elbow_tool_jacobian` says: checked against the arm
+/// itself, configuration control moving the tool 1 mm along each axis and
+/// forward kinematics giving the new Q, on poses of the iiwa14.
+#[test]
+fn the_elbows_tool_jacobian_is_what_the_arm_does() {
+    use controller::avoidance::elbow_tool_jacobian;
+    use controller::kinematics::Segment;
+    let model = ArmModel::load("iiwa14").unwrap();
+    let v = model.arm_angle_reference;
+    let base = Isometry3::identity();
+    let cc = Params::servo(&model, 0.0025, 200);
+    let mut checked = 0;
+    for q in [
+        [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0],
+        [0.4, -0.6, 0.5, -1.6, 0.3, 0.5, 0.2],
+        [-0.8, 0.9, -0.4, -0.9, -0.5, 1.1, 0.0],
+    ] {
+        let q = JointVector::from_row_slice(&q);
+        let pose = forward(&model, &base, &q);
+        let target = TaskTarget::of(&pose, &v);
+        let pts = ArmPoints::with_reference(&pose, v);
+        for (seg, s) in [(Segment::UpperArm, 0.7), (Segment::Forearm, 0.2), (Segment::Forearm, 0.8)] {
+            let j = elbow_tool_jacobian(&pts, seg, s).unwrap();
+            let q_of = |p: &controller::kinematics::ArmPose| match seg {
+                Segment::UpperArm => p.s + (p.e - p.s) * s,
+                _ => p.e + (p.w - p.e) * s,
+            };
+            for k in 0..3 {
+                let h = 1e-3;
+                let mut moved = target;
+                moved.position[k] += h;
+                let mut qq = q;
+                for _ in 0..20 {
+                    qq = config_control::solve(&model, &base, &qq, &moved, &cc).q;
+                }
+                let after = forward(&model, &base, &qq);
+                assert!((after.t - moved.position).norm() < 1e-6, "the tool did not get there");
+                let arm = (q_of(&after) - q_of(&pose)) / h;
+                let ours = j.column(k).into_owned();
+                assert!(
+                    (arm - ours).norm() < 0.02 * ours.norm().max(1.0),
+                    "{seg:?} s {s} axis {k}: the arm {arm:?}, ours {ours:?}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 27);
+}
+
+/// docs/avoidance.md § The elbow's authority: a ball straight out from the
+/// S–W line beyond the elbow, and a reference that folds the arm (the tool
+/// pulled 12 cm toward the shoulder), so that the elbow rises into it.
+/// Turning the arm angle moves the elbow across that direction, so the
+/// paper's elbow zone gains little; sharing the work with the tool
+/// position keeps the stand-off.
+#[test]
+fn an_obstacle_the_arm_angle_cannot_turn_from_is_kept_off_by_the_tool() {
+    let model = ArmModel::load("iiwa14").unwrap();
+    let q = JointVector::from_row_slice(&[0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]);
+    let p = forward(&model, &Isometry3::identity(), &q);
+    let u = (p.w - p.s).normalize();
+    let out = {
+        let es = p.e - p.s;
+        (es - u * es.dot(&u)).normalize()
+    };
+    let ball = p.e + out * 0.24;
+    let pull = (p.s - p.w).normalize() * 0.25;
+    let off = run_with(false, false, ball, pull, 0.0, Vec3::zeros());
+    let paper = run_with(true, false, ball, pull, 0.0, Vec3::zeros());
+    let shared = run_with(true, true, ball, pull, 0.0, Vec3::zeros());
+    eprintln!(
+        "least distance to the ball: {:.2} cm without avoidance, {:.2} cm by the arm angle alone, {:.2} cm shared",
+        off * 100.0,
+        paper * 100.0,
+        shared * 100.0
+    );
+    assert!(off < 0.08, "the fold must bring the elbow in: {off}");
+    assert!(shared > 0.10 - 0.005, "shared: {shared}");
+    assert!(paper < 0.09, "the arm angle alone kept it too ({paper}): the case tests nothing");
 }

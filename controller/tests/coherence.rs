@@ -109,7 +109,7 @@ fn on_every_shipped_scene_a_coherent_query_reports_what_a_fresh_one_does() {
             (ZoneRule::Portions, FaceMethod::PaperEndpoint),
         ] {
             let mut db = Scene::load(name).unwrap().database;
-            db.zone_rule = rule;
+            db.set_zone_rule(rule);
             db.face_method = faces;
             for arm in 0..db.arms.len() {
                 let seen = run_sequence(&mut db, arm, 3_000, arm as f64);

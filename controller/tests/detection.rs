@@ -40,7 +40,7 @@ fn sphere(c: Vec3, r: f64) -> Vec<FeatureShape> {
 /// Returns the database and those three arm points.
 fn three_spheres(rule: ZoneRule) -> (Database, Vec3, Vec3, Vec3) {
     let mut db = iiwa_db(-0.3, 0.03);
-    db.zone_rule = rule;
+    db.set_zone_rule(rule);
     let a = db.arms[0].pose;
     let (s, e, w, t) = (a.s, a.e, a.w, a.t);
     assert!(a.axes.iter().all(|ax| ax.y.abs() < 1e-12 || ax.y.abs() > 1.0 - 1e-12), "arm not planar");
@@ -141,7 +141,7 @@ fn an_obstacle_sliding_along_the_tool_changes_each_zones_distance_continuously()
         let (mut wrist_lost, mut worst_jump) = (0, 0.0f64);
         for i in 0..=steps {
             let mut db = base.clone();
-            db.zone_rule = rule;
+            db.set_zone_rule(rule);
             let c = w + (t - w) * (i as f64 / steps as f64) + Vec3::y() * 0.12;
             db.add_object("ball", Category::ArmVehicle, None, sphere(c, 0.02)).unwrap();
             db.build_lists();
@@ -177,7 +177,7 @@ fn each_zones_distance_is_the_nearest_to_its_part_of_the_arm() {
     // distance equals an all-pairs search over that zone's part of the arm,
     // split at D by the test itself.
     let mut rng = common::rng(21);
-    let mut checked = [0usize; 3];
+    let (mut checked, mut several) = ([0usize; 3], [0usize; 3]);
     for name in controller::scene::BUILTIN_NAMES {
         let mut db = Scene::load(name).unwrap().database;
         let mut det = Detector::new(&db);
@@ -201,10 +201,29 @@ fn each_zones_distance_is_the_nearest_to_its_part_of_the_arm() {
             ];
             let report = det.detect(&db, arm, &[]).clone();
             for (zi, zone) in Zone::ALL.into_iter().enumerate() {
-                let oracle = all_pairs_over(&db, arm, &parts[zi])
-                    .into_iter()
-                    .map(|(_, d)| d)
-                    .fold(f64::INFINITY, f64::min);
+                let pairs = all_pairs_over(&db, arm, &parts[zi]);
+                let oracle = pairs.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
+                // Every object's nearest to this part, the nearest three
+                // within the threshold: the zone's obstacles, in order.
+                let mut per_object: Vec<(usize, f64)> = Vec::new();
+                for (f, d) in &pairs {
+                    let o = db.features[*f].object;
+                    match per_object.iter_mut().find(|(x, _)| *x == o) {
+                        Some(e) => e.1 = e.1.min(*d),
+                        None => per_object.push((o, *d)),
+                    }
+                }
+                per_object.retain(|(_, d)| *d <= db.threshold);
+                per_object.sort_by(|a, b| a.1.total_cmp(&b.1));
+                per_object.truncate(controller::detection::OBJECTS_PER_ZONE);
+                let got: Vec<(usize, f64)> = report.zones.all(zone).map(|p| (p.object, p.distance)).collect();
+                assert_eq!(got.len(), per_object.len(), "{name} {zone:?}: {got:?} vs {per_object:?}");
+                for ((o, d), (oo, od)) in got.iter().zip(&per_object) {
+                    assert!((d - od).abs() < 1e-9, "{name} {zone:?}: {got:?} vs {per_object:?}");
+                    // Two objects at one distance may come in either order.
+                    assert!(o == oo || per_object.iter().any(|(x, e)| x == o && (e - d).abs() < 1e-9));
+                }
+                several[zi] += usize::from(got.len() > 1);
                 match report.zones.get(zone) {
                     Some(p) => {
                         checked[zi] += 1;
@@ -220,6 +239,8 @@ fn each_zones_distance_is_the_nearest_to_its_part_of_the_arm() {
         }
     }
     assert!(checked.iter().all(|&n| n > 20), "too few zones occupied to mean anything: {checked:?}");
+    assert!(several.iter().all(|&n| n > 5), "too few zones hold two obstacles to mean anything: {several:?}");
+    eprintln!("zones occupied {checked:?}, with two or more obstacles {several:?}");
 }
 
 #[test]
@@ -455,6 +476,16 @@ fn broken_scenes_name_the_file_the_object_and_the_reason() {
         (with_object("kind = \"sphere\"\ncenter = [0,nan,0]\nradius = 0.1"), "not finite"),
         (with_object("kind = \"blob\""), "not one of"),
         (format!("{HEAD}zone_rule = \"nearest\"\n"), "zone_rule"),
+        (
+            HEAD.replace("detection_threshold = 0.4", "detection_threshold = 40"),
+            "40 m = 40.000 m is beyond 3 m",
+        ),
+        (
+            HEAD.replace("length_unit = \"m\"", "length_unit = \"cm\"")
+                .replace("stand_off = 0.1", "stand_off = -10"),
+            "stand_off: -10 cm must be > 0",
+        ),
+        (HEAD.replace("tool_zone = 0.1", "tool_zone = 0"), "tool_zone: 0 m must be > 0"),
         (
             format!("{HEAD}\n[[obstacle_list]]\narm = \"nobody\"\nsegment = \"tool\"\nobjects = []\n"),
             "unknown arm",

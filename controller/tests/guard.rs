@@ -421,9 +421,10 @@ fn oracle_gradient(w: &World, guard: &Guard, q: &JointVector) -> JointVector {
 /// out used to be allowed and a slide along the floor shrank to nothing),
 /// a step that does not approach the floor to first order — a slide along
 /// it, or one away from it, of up to one period at the speed limits — is
-/// followed, at least half of it along the asked step (by the fraction of
-/// the asked step it moves along it), and no margin on its path ends below
-/// the floor (parry3d's oracle, sampled densely).
+/// followed: a slide at least half of it along the asked step, a step away
+/// at least 90 % (by the fraction of the asked step it moves along it), and
+/// no margin on its path ends below the floor (parry3d's oracle, sampled
+/// densely).
 fn a_step_along_or_away_from_the_floor(model_name: &str, seed: u64, away: bool) -> Option<(f64, f64, f64)> {
     let mut rng = common::rng(seed ^ 0x5eed);
     let u = rng.random_range(0.0..0.002);
@@ -454,6 +455,7 @@ fn a_step_along_or_away_from_the_floor(model_name: &str, seed: u64, away: bool) 
 #[test]
 fn from_the_floor_a_step_along_or_away_from_it_is_followed() {
     let (mut n, mut worst_along, mut worst_during) = (0, f64::INFINITY, f64::INFINITY);
+    let mut worst_away = f64::INFINITY;
     for (k, name) in ["rrc-k1207i", "iiwa14", "panda"].iter().enumerate() {
         for seed in 0..150u64 {
             let away = seed % 3 == 0;
@@ -463,10 +465,13 @@ fn from_the_floor_a_step_along_or_away_from_it_is_followed() {
                 continue;
             };
             n += 1;
-            worst_along = worst_along.min(along);
             worst_during = worst_during.min(during);
+            // Away from the floor: followed at 90 % of the asked step in the
+            // one cycle (issue 28 asks it within two); along it, at half.
+            let (least, worst) = if away { (0.9, &mut worst_away) } else { (0.5, &mut worst_along) };
+            *worst = worst.min(along);
             assert!(
-                along >= 0.5,
+                along >= least,
                 "{name} seed {seed} (away {away}): from margin {u:.4} m only {along:.3} of the step"
             );
             assert!(
@@ -476,7 +481,7 @@ fn from_the_floor_a_step_along_or_away_from_it_is_followed() {
         }
     }
     eprintln!(
-        "{n} cases: least fraction followed {worst_along:.3}, least margin on the way {worst_during:.6} m"
+        "{n} cases: least fraction followed {worst_along:.3} along the floor, {worst_away:.3} away from it, least margin on the way {worst_during:.6} m"
     );
     assert!(n >= 200, "only {n} cases could be placed");
 }

@@ -556,3 +556,69 @@ fn a_teleop_turn_the_arm_cannot_follow_holds_at_the_leash_instead_of_winding_awa
     let (gap, _) = turn_past_reach(std::f64::consts::PI, false, 8.0);
     assert!(gap > 0.6, "without the leash the gap stayed at {gap} rad");
 }
+
+/// The floor box of [`scene`] and a side wall 25 cm along +x of the tool,
+/// rising 18 cm from the box (its top 12 cm below the tool): a corner. Teleop at 5 cm/s diagonally down and
+/// along +x into it for 9 s; `objects` is how many obstacles each zone
+/// answers. Returns the least distance of the arm to the box and to the
+/// side wall (m), and the cycles the guard acted.
+fn corner_push(objects: usize) -> (f64, f64, u64) {
+    use controller::detection::FeatureShape;
+    let (mut db, _) = scene();
+    let t = db.arms[0].pose.t;
+    let side = controller::geometry::obb::Obb {
+        center: Vec3::new(t.x + 0.25 + 0.05, t.y, t.z - 0.21),
+        rotation: nalgebra::Matrix3::identity(),
+        half: Vec3::new(0.05, 0.4, 0.09),
+    };
+    db.add_object("side", Category::ArmVehicle, None, vec![FeatureShape::Box(side)]).unwrap();
+    db.build_lists();
+    db.objects_per_zone = objects;
+    let model = db.arms[0].model.clone();
+    let q0 = db.arms[0].pose.q;
+    let params = AvoidanceParams { gains: Gains::uniform(0.2, 30.0), ..AvoidanceParams::default() };
+    let mut cycle = Cycle::new(db, CycleConfig { avoidance: params, ..CycleConfig::default() }).unwrap();
+    let mut unit = ArmUnit::new(model, q0, UnitParams::default());
+    let mut status = ServoStatus::default();
+    let dir = Vec3::new(1.0, 0.0, -1.0).normalize();
+    let (mut floor, mut wall, mut guard) = (f64::INFINITY, f64::INFINITY, 0u64);
+    for k in 0..(9.0 / DT) as usize {
+        let t = k as f64 * DT;
+        if k % 8 == 0 {
+            cycle.on_teleop(&rate(true, dir * 0.05), t).unwrap();
+        }
+        unit.status(k as i64, k as i64, &mut status);
+        let cmd = standoff_tests::answer(&mut cycle, &status, t).unwrap().clone();
+        unit.command(&cmd, DT).unwrap_or_else(|e| panic!("unit refused at t = {t}: {e}"));
+        unit.step(DT);
+        guard += u64::from(cycle.outcome.guard.acted);
+        for p in &cycle.detection().within {
+            match cycle.db.objects[p.object].name.as_str() {
+                "wall" => floor = floor.min(p.distance),
+                "side" => wall = wall.min(p.distance),
+                _ => {}
+            }
+        }
+    }
+    (floor, wall, guard)
+}
+
+/// docs/avoidance.md § Corners: pushed into the corner of the box and a
+/// side wall, the arm keeps both stand-offs (10 cm) by avoidance, the
+/// guard never acting. With each zone answering its nearest obstacle only
+/// (the paper's), the push goes into a stand-off and meets the guard.
+#[test]
+fn a_push_into_a_corner_keeps_both_stand_offs_without_the_guard() {
+    let (floor, wall, guard) = corner_push(3);
+    let (floor1, wall1, guard1) = corner_push(1);
+    eprintln!(
+        "corner: box {:.2} cm, side {:.2} cm, guard {guard} cycles; nearest only: {:.2} cm, {:.2} cm, guard {guard1}",
+        floor * 100.0,
+        wall * 100.0,
+        floor1 * 100.0,
+        wall1 * 100.0
+    );
+    assert!(floor > 0.095 && wall > 0.095, "box {floor}, side {wall}");
+    assert_eq!(guard, 0);
+    assert!(floor1.min(wall1) < 0.09 || guard1 > 0, "the nearest alone kept the corner too");
+}

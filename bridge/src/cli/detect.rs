@@ -32,7 +32,7 @@ pub struct DetectArgs {
     /// default: the scene's).
     #[arg(long, value_parser = super::run::zone_rule_arg)]
     pub zone_rule: Option<controller::detection::ZoneRule>,
-    /// Print JSON: `zones` (tool_tip, wrist, elbow: {object, category, distance, p: the nearest point on the obstacle, q: on the arm segment's axis} or null)
+    /// Print JSON: `zones` (tool_tip, wrist, elbow: {object, category, distance, p: the nearest point on the obstacle, q: on the arm segment's axis} or null), `zone_obstacles` (per zone, every obstacle it answers, nearest first)
     /// and `within_threshold` (list).
     #[arg(long)]
     pub json: bool,
@@ -55,7 +55,7 @@ pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
         db.face_method = controller::detection::FaceMethod::PaperEndpoint;
     }
     if let Some(r) = args.zone_rule {
-        db.zone_rule = r;
+        db.set_zone_rule(r);
     }
     let mut detector = Detector::new(&db);
     let report = detector.detect(&db, arm, &[]);
@@ -88,11 +88,13 @@ fn print_json(scene: &str, db: &Database, arm: usize, report: &DetectionReport) 
         })
     };
     let zone = |z: Zone| report.zones.get(z).map_or(Value::Null, entry);
+    let all = |z: Zone| report.zones.all(z).map(entry).collect::<Vec<_>>();
     let doc = json!({
         "scene": scene,
         "arm": db.arms[arm].name,
         "detection_threshold": db.threshold,
         "zones": { "tool_tip": zone(Zone::ToolTip), "wrist": zone(Zone::Wrist), "elbow": zone(Zone::Elbow) },
+        "zone_obstacles": { "tool_tip": all(Zone::ToolTip), "wrist": all(Zone::Wrist), "elbow": all(Zone::Elbow) },
         "within_threshold": report.within.iter().map(entry).collect::<Vec<_>>(),
     });
     println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -124,6 +126,18 @@ fn print_text(scene: &str, db: &Database, arm: usize, report: &DetectionReport) 
                 p.p.z
             ),
             None => println!("{:>8}: clear", z.name()),
+        }
+        // The zone's other obstacles (a corner: docs/avoidance.md § Corners).
+        for p in report.zones.all(z).skip(1) {
+            println!(
+                "{:>8}  also {:<17} {:<26} {:7.2} cm  (on {} at s = {:.2})",
+                "",
+                name(p),
+                p.category.name(),
+                p.distance * 100.0,
+                p.segment.name(),
+                p.s
+            );
         }
     }
     println!("within the threshold: {}", report.within.len());

@@ -308,7 +308,7 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
         db.threshold = positive("--threshold", t)?;
     }
     if let Some(r) = args.zone_rule {
-        db.zone_rule = r;
+        db.set_zone_rule(r);
     }
     let threshold = db.threshold;
     if let Some(l) = args.list_threshold {

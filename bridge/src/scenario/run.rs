@@ -148,8 +148,8 @@ pub fn setup(
         db.tool_zone = d;
     }
     match a.zone_rule.as_deref() {
-        Some("paper") => db.zone_rule = ZoneRule::NearestPoint,
-        Some(_) => db.zone_rule = ZoneRule::Portions,
+        Some("paper") => db.set_zone_rule(ZoneRule::NearestPoint),
+        Some(_) => db.set_zone_rule(ZoneRule::Portions),
         None => {}
     }
     if let Some(t) = a.threshold {

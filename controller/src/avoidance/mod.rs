@@ -1,6 +1,7 @@
-//! The collision-avoidance controller (docs/method.md §3–6): one PI loop per zone,
-//! perturbing the reference task coordinates so the virtual force of each
-//! zone's nearest obstacle is nullified.
+//! The collision-avoidance controller (docs/method.md §3–6): one PI loop per zone
+//! (and per obstacle of a zone, for corners: [`Avoidance`]), perturbing
+//! the reference task coordinates so the virtual force of each zone's
+//! nearest obstacle is nullified.
 //!
 //! | zone | perturbs | equations |
 //! |---|---|---|
@@ -28,7 +29,7 @@ pub mod sim;
 pub mod stability;
 
 use crate::config_control::TaskTarget;
-use crate::detection::{Zone, Zones};
+use crate::detection::{OBJECTS_PER_ZONE, Proximity, Zone, Zones};
 use crate::kinematics::ArmPose;
 use crate::{Vec3, so3};
 pub use pi::{IntrusionLoop, LoopParams, nonlinear_gain};
@@ -69,6 +70,12 @@ pub struct AvoidanceParams {
     pub min_lever: f64,
     /// Avoidance on; when off the perturbations ramp to zero at the rate limit.
     pub enabled: bool,
+    /// The arm angle's authority α (0..1: what a metre of the elbow's
+    /// travel gains its point Q) below which the tool position takes a
+    /// share of the elbow zone's work (§ The elbow's authority in the
+    /// elbow zone's docs, docs/avoidance.md); 0: never, the paper's elbow
+    /// zone, the arm angle alone.
+    pub elbow_tool_below: f64,
 }
 
 impl Default for AvoidanceParams {
@@ -79,6 +86,7 @@ impl Default for AvoidanceParams {
             stand_off: None,
             min_lever: 0.01,
             enabled: true,
+            elbow_tool_below: DEFAULT_ELBOW_TOOL_BELOW,
         }
     }
 }
@@ -98,23 +106,43 @@ pub enum AvoidanceError {
     #[error("minimum lever arm must be finite and > 0")]
     /// A minimum lever arm that is not a finite number > 0.
     Lever,
+    #[error("the elbow's tool share threshold must be in 0..=1 (0: the arm angle alone)")]
+    /// An elbow tool share threshold outside 0..=1 (or NaN).
+    ElbowToolBelow,
 }
 
-/// The arm points the perturbations need: S and W (the arm-angle axis)
-/// and the tool tip T (the wrist rotation's centre), world frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The arm points the perturbations need: S and W (the arm-angle axis),
+/// the tool tip T (the wrist rotation's centre), world frame; and, for
+/// the elbow zone's share of the tool position (§ The elbow's authority,
+/// docs/avoidance.md), the elbow E and the arm angle's reference vector
+/// v̂ (zero: the paper's elbow zone, the arm angle alone).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ArmPoints {
     /// The shoulder S.
     pub s: Vec3,
+    /// The elbow E.
+    pub e: Vec3,
     /// The wrist W.
     pub w: Vec3,
     /// The tool tip T.
     pub t: Vec3,
+    /// The arm angle's reference vector v̂ (world, unit), or zero.
+    pub v: Vec3,
+}
+
+impl ArmPoints {
+    /// The points of `pose`, with the arm angle's reference vector `v`
+    /// (world, unit: `base.rotation · model.arm_angle_reference`).
+    pub fn with_reference(pose: &ArmPose, v: Vec3) -> Self {
+        ArmPoints { s: pose.s, e: pose.e, w: pose.w, t: pose.t, v }
+    }
 }
 
 impl From<&ArmPose> for ArmPoints {
+    /// The points of a pose without a reference vector: the elbow zone
+    /// perturbs the arm angle only (the paper's).
     fn from(p: &ArmPose) -> Self {
-        ArmPoints { s: p.s, w: p.w, t: p.t }
+        ArmPoints { s: p.s, e: p.e, w: p.w, t: p.t, v: Vec3::zeros() }
     }
 }
 
@@ -162,19 +190,42 @@ pub struct AvoidanceStatus {
     pub reference_held: bool,
 }
 
+/// One obstacle's loop in a zone.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct ZoneState {
     lp: IntrusionLoop,
     /// The last rate-limited output (position: x⃗_f; wrist: R⃗_f; elbow: (φ_f, 0, 0)).
     out: Vec3,
+    /// The elbow zone's share of the tool position (m, rate-limited; zero
+    /// in the other zones).
+    tool_out: Vec3,
+    /// Its target this cycle, before the rate limit.
+    tool_target: Vec3,
+    /// The obstacle this loop answers ([`obstacle_key`]); `None`: free.
+    key: Option<(usize, usize)>,
+}
+
+/// Which obstacle a proximity is of: its object, and for a sensor reading
+/// (no object) the reading's index.
+fn obstacle_key(p: &Proximity) -> (usize, usize) {
+    (p.object, if p.object == usize::MAX { p.feature } else { 0 })
 }
 
 /// The whole-arm avoidance controller (docs/method.md §6). `Copy`: its
 /// state is a few numbers, so a trial step can be taken on a copy.
+///
+/// **Corners (docs/avoidance.md § Corners).** Each zone runs one PI loop
+/// per obstacle it reports (up to [`OBJECTS_PER_ZONE`]; the paper's one
+/// when the database keeps one), each nullifying its own obstacle's
+/// force along its own P → Q, and the zone's perturbation is their sum. A
+/// loop stays with its obstacle while the obstacle stays in the zone, so
+/// the nearest changing from one face of a corner to the other hands no
+/// integral from one direction to the other; a loop whose obstacle left
+/// decays and ramps to zero as a clear zone's does.
 #[derive(Debug, Clone, Copy)]
 pub struct Avoidance {
     params: AvoidanceParams,
-    zones: [ZoneState; 3],
+    zones: [[ZoneState; OBJECTS_PER_ZONE]; 3],
     status: AvoidanceStatus,
     last_command: Option<TaskTarget>,
 }
@@ -211,6 +262,9 @@ impl Avoidance {
         }
         if !(p.min_lever.is_finite() && p.min_lever > 0.0) {
             return Err(AvoidanceError::Lever);
+        }
+        if !(0.0..=1.0).contains(&p.elbow_tool_below) {
+            return Err(AvoidanceError::ElbowToolBelow);
         }
         Ok(())
     }
@@ -252,33 +306,60 @@ impl Avoidance {
     ) -> Option<TaskTarget> {
         let on = self.params.enabled && dt > 0.0 && dt.is_finite();
         for (zi, zone) in Zone::ALL.into_iter().enumerate() {
-            let prox = if on { zones.get(zone).copied() } else { None };
-            let (state, st) = (&mut self.zones[zi], &mut self.status.zones[zi]);
-            st.present = prox.is_some();
-            st.held = false;
-            // The target output of this zone, before the rate limit; `None` = hold.
-            let target = match prox {
-                None => Some(clear(state, st, dt, &self.params.loops)),
-                Some(p) => {
-                    let e = self.params.stand_off.unwrap_or(p.stand_off) - p.distance;
-                    let finite = e.is_finite() && finite3(&p.p) && finite3(&p.q) && finite3(&pose.t);
-                    let z = ZoneInput { dt, e, p: &p, pose, params: &self.params };
-                    if !finite {
-                        None
-                    } else {
-                        match zone {
-                            Zone::ToolTip => tool_tip(state, st, &z),
-                            Zone::Wrist => wrist(state, st, &z),
-                            Zone::Elbow => elbow(state, st, &z),
+            // This zone's obstacles, nearest first, and the loop each is given.
+            let mut present: [Option<Proximity>; OBJECTS_PER_ZONE] = [None; OBJECTS_PER_ZONE];
+            if on {
+                for (slot, p) in present.iter_mut().zip(zones.all(zone)) {
+                    *slot = Some(*p);
+                }
+            }
+            let loops = &mut self.zones[zi];
+            let owner = assign(loops, &present);
+            let zone_st = &mut self.status.zones[zi];
+            *zone_st = ZoneStatus { intrusion: f64::NEG_INFINITY, ..ZoneStatus::default() };
+            for (li, state) in loops.iter_mut().enumerate() {
+                let prox = owner[li].and_then(|i| present[i]);
+                // A free loop at rest stays at rest: clearing it would change
+                // nothing (its integral and outputs are zero).
+                if prox.is_none()
+                    && state.key.is_none()
+                    && state.out == Vec3::zeros()
+                    && state.tool_out == Vec3::zeros()
+                    && state.lp.integral == Vec3::zeros()
+                {
+                    continue;
+                }
+                let mut st = ZoneStatus { present: prox.is_some(), ..ZoneStatus::default() };
+                // The target output of this loop, before the rate limit; `None` = hold.
+                let target = match prox {
+                    None => Some(clear(state, &mut st, dt, &self.params.loops)),
+                    Some(p) => {
+                        let e = self.params.stand_off.unwrap_or(p.stand_off) - p.distance;
+                        let finite = e.is_finite() && finite3(&p.p) && finite3(&p.q) && finite3(&pose.t);
+                        let z = ZoneInput { dt, e, p: &p, pose, params: &self.params };
+                        if !finite {
+                            None
+                        } else {
+                            match zone {
+                                Zone::ToolTip => tool_tip(state, &mut st, &z),
+                                Zone::Wrist => wrist(state, &mut st, &z),
+                                Zone::Elbow => elbow(state, &mut st, &z),
+                            }
                         }
                     }
+                };
+                match target {
+                    Some((t, limit)) => {
+                        apply(state, &mut st, zi, prox.is_some(), t, limit, &self.params.loops)
+                    }
+                    None => st.held = true,
                 }
-            };
-            match target {
-                Some((t, limit)) => {
-                    apply(state, st, zi, prox.is_some(), t, limit, &self.params.loops);
+                // The zone reports its nearest obstacle's loop, and a hold of any.
+                let held = zone_st.held || st.held;
+                if owner[li] == Some(0) {
+                    *zone_st = st;
                 }
-                None => st.held = true,
+                zone_st.held = held;
             }
         }
         self.compose(reference)
@@ -287,10 +368,12 @@ impl Avoidance {
     /// The zones' outputs applied to `reference` (docs/method.md §3–5):
     /// position, rotation about T, arm angle.
     fn compose(&mut self, reference: &TaskTarget) -> Option<TaskTarget> {
+        let sum = |z: &[ZoneState; OBJECTS_PER_ZONE]| z.iter().fold(Vec3::zeros(), |a, l| a + l.out);
+        let elbow_tool = self.zones[2].iter().fold(Vec3::zeros(), |a, l| a + l.tool_out);
         let pert = Perturbation {
-            position: self.zones[0].out,
-            rotation: self.zones[1].out,
-            arm_angle: self.zones[2].out.x,
+            position: sum(&self.zones[0]) + elbow_tool,
+            rotation: sum(&self.zones[1]),
+            arm_angle: sum(&self.zones[2]).x,
         };
         self.status.perturbation = pert;
         self.status.applying =
@@ -328,6 +411,43 @@ impl ZoneInput<'_> {
         let n = qp.norm();
         (if n > 0.0 { qp / n } else { Vec3::zeros() }, qp)
     }
+}
+
+/// Which loop answers each of `present`'s obstacles (`owner[loop]` = its
+/// index in `present`): the loop that answered it last cycle, else a free
+/// loop, else the one with the smallest output; a loop left without an
+/// obstacle is freed.
+fn assign(
+    loops: &mut [ZoneState; OBJECTS_PER_ZONE],
+    present: &[Option<Proximity>; OBJECTS_PER_ZONE],
+) -> [Option<usize>; OBJECTS_PER_ZONE] {
+    let mut owner = [None; OBJECTS_PER_ZONE];
+    let mut placed = [false; OBJECTS_PER_ZONE];
+    for (i, p) in present.iter().enumerate() {
+        let Some(p) = p else { continue };
+        if let Some(li) = loops.iter().position(|l| l.key == Some(obstacle_key(p))) {
+            owner[li] = Some(i);
+            placed[i] = true;
+        }
+    }
+    for (i, p) in present.iter().enumerate() {
+        let Some(p) = p.filter(|_| !placed[i]) else { continue };
+        let free = (0..OBJECTS_PER_ZONE).filter(|li| owner[*li].is_none()).min_by(|a, b| {
+            let rank = |l: &ZoneState| (l.key.is_some(), l.out.norm());
+            let (ra, rb) = (rank(&loops[*a]), rank(&loops[*b]));
+            ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1))
+        });
+        if let Some(li) = free {
+            owner[li] = Some(i);
+            loops[li].key = Some(obstacle_key(&p));
+        }
+    }
+    for (l, o) in loops.iter_mut().zip(owner) {
+        if o.is_none() {
+            l.key = None;
+        }
+    }
+    owner
 }
 
 /// A zone with nothing near (or avoidance off): the integral decays, the
@@ -386,10 +506,76 @@ fn wrist(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Optio
     })
 }
 
+/// The default [`AvoidanceParams::elbow_tool_below`]: the tool takes a
+/// share once the arm angle moves Q away by less than half its travel.
+pub const DEFAULT_ELBOW_TOOL_BELOW: f64 = 0.5;
+
+/// The least |b|² the tool's share divides by: where the tool cannot move
+/// Q away either, its output stays bounded.
+const ELBOW_TOOL_FLOOR: f64 = 0.02;
+
+/// ∂Q/∂T: how the elbow zone's point Q (on segment `seg` at `s`) moves
+/// with the tool position, the tool orientation and the arm angle held
+/// (W moves with T; E where [`crate::arm_angle::elbow_at`] places it).
+/// Central differences of 0.1 mm. `None` without a reference vector or
+/// where φ is undefined.
+pub fn elbow_tool_jacobian(
+    pose: &ArmPoints,
+    seg: crate::kinematics::Segment,
+    s: f64,
+) -> Option<nalgebra::Matrix3<f64>> {
+    use crate::arm_angle::{arm_angle, elbow_at};
+    use crate::kinematics::Segment;
+    if pose.v.norm() == 0.0 {
+        return None;
+    }
+    let a = arm_angle(&pose.s, &pose.e, &pose.w, &pose.v);
+    if !a.defined {
+        return None;
+    }
+    let (l1, l2) = ((pose.e - pose.s).norm(), (pose.w - pose.e).norm());
+    let q_at = |dw: Vec3| -> Option<Vec3> {
+        let w = pose.w + dw;
+        let e = elbow_at(&pose.s, &w, a.phi, &pose.v, l1, l2)?;
+        Some(match seg {
+            Segment::UpperArm => pose.s + (e - pose.s) * s,
+            Segment::Forearm => e + (w - e) * s,
+            Segment::Tool => w,
+        })
+    };
+    let h = 1e-4;
+    let mut j = nalgebra::Matrix3::zeros();
+    for k in 0..3 {
+        let mut d = Vec3::zeros();
+        d[k] = h;
+        let col = (q_at(d)? - q_at(-d)?) / (2.0 * h);
+        j.set_column(k, &col);
+    }
+    j.iter().all(|x| x.is_finite()).then_some(j)
+}
+
 /// The elbow zone (eq. 10–13): the arm-angle perturbation
 /// φ_f = (k/r)(k_p ė_m + k_i ∫e_m), r the distance of Q from the S–W
 /// line, e_m signed so that positive φ moves Q away from P
 /// (docs/method.md §5). Held with no lever or a degenerate S–W.
+///
+/// **The elbow's authority (docs/avoidance.md).** Turning φ moves Q along
+/// t̂ = unit(u × (Q − H)) by r per radian, so it moves Q away from P only
+/// by a = t̂·n̂ (n̂ = unit(Q − P)) per unit of Q's travel: an obstacle out
+/// from the S–W line in the elbow's own direction is passed tangentially,
+/// and one near W (r small) needs the elbow to swing far (ρ per radian,
+/// ρ the elbow's distance from S–W) for little; the paper's loop then
+/// winds φ without gaining distance. A metre of the elbow's travel moves
+/// Q away by α = a·min(r/ρ, 1). With the reference vector known
+/// ([`ArmPoints::v`]) and α below α₀ = [`AvoidanceParams::elbow_tool_below`],
+/// the zone's loop output D (the distance Q must gain, m) is shared with
+/// the tool position, whose metre moves Q away by b = (∂Q/∂T)ᵀn̂
+/// ([`elbow_tool_jacobian`]): with w = min(|α|/α₀, 1),
+/// `φ_f = w·sign(a)·D/r` (the paper's φ_f, scaled by w) and
+/// `x⃗_e = (1 − w)·D·b/max(|b|², 0.02)`. Where the arm angle has the
+/// authority (w = 1) this is exactly the paper's elbow zone; where it has
+/// none (w = 0) the tool gains Q the distance D, as the paper's loop
+/// assumes (docs/method.md §7: its gain stays within the sector [0, 1]).
 fn elbow(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Option<(Vec3, f64)> {
     let (g, lp) = (&z.params.gains, &z.params.loops);
     let (_, qp) = z.direction();
@@ -400,19 +586,91 @@ fn elbow(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Optio
     let h = s + u * (z.p.q - s).dot(&u);
     let qh = z.p.q - h;
     let r = qh.norm();
-    if r < z.params.min_lever || swn == 0.0 {
-        return None;
-    }
-    let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
-    let d = Vec3::new(sign, 0.0, 0.0);
+    let share = elbow_share(z.pose, z.p, z.params.elbow_tool_below, z.params.min_lever);
+    state.tool_target = Vec3::zeros();
+    let Some(sh) = share else {
+        // The paper's elbow zone: the arm angle alone.
+        if r < z.params.min_lever || swn == 0.0 {
+            return None;
+        }
+        let sign = if u.cross(&qh).dot(&qp) >= 0.0 { 1.0 } else { -1.0 };
+        let d = Vec3::new(sign, 0.0, 0.0);
+        let one = Vec3::new(1.0, 0.0, 0.0);
+        return state.lp.update(z.dt, z.e, &d, &one, &one, g.ki[6], lp).map(|o| {
+            let spring = g.k[6] * g.ki[6] * o.spring.x;
+            let damper = g.k[6] * g.kp[6] * o.damper.x;
+            st.spring = spring;
+            st.damper = damper;
+            (Vec3::new((spring + damper) / r, 0.0, 0.0), lp.rate_limit / r)
+        });
+    };
     let one = Vec3::new(1.0, 0.0, 0.0);
-    state.lp.update(z.dt, z.e, &d, &one, &one, g.ki[6], lp).map(|o| {
+    state.lp.update(z.dt, z.e, &one, &one, &one, g.ki[6], lp).map(|o| {
         let spring = g.k[6] * g.ki[6] * o.spring.x;
         let damper = g.k[6] * g.kp[6] * o.damper.x;
         st.spring = spring;
         st.damper = damper;
-        (Vec3::new((spring + damper) / r, 0.0, 0.0), lp.rate_limit / r)
+        let d = spring + damper;
+        state.tool_target = sh.tool * d;
+        if sh.phi != 0.0 {
+            (Vec3::new(sh.phi * d, 0.0, 0.0), lp.rate_limit / r)
+        } else {
+            (Vec3::zeros(), lp.rate_limit)
+        }
     })
+}
+
+/// How the elbow zone shares the distance its point Q must gain between
+/// the arm angle and the tool position (§ The elbow's authority).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElbowShare {
+    /// α: what a metre of the elbow's travel ρφ gains Q (−1..1).
+    pub alpha: f64,
+    /// b = (∂Q/∂T)ᵀn̂: what a metre of the tool's travel along each axis gains Q.
+    pub b: Vec3,
+    /// w = min(|α|/α₀, 1): the arm angle's part.
+    pub w: f64,
+    /// φ_f per metre Q must gain: w·sign(a)/r (rad/m; 0 with no lever).
+    pub phi: f64,
+    /// The tool's share per metre Q must gain: (1 − w)·b/max(|b|², 0.02).
+    pub tool: Vec3,
+}
+
+/// The elbow zone's split for proximity `p` (its Q on the upper arm or
+/// forearm), the tool taking a share below authority `below` (α₀); `None`
+/// for the paper's elbow zone (`below` 0, no reference vector, φ
+/// undefined, or Q on P).
+pub fn elbow_share(pose: &ArmPoints, p: &Proximity, below: f64, min_lever: f64) -> Option<ElbowShare> {
+    if !(below > 0.0) {
+        return None;
+    }
+    let jt = elbow_tool_jacobian(pose, p.segment, p.s)?;
+    let qp = p.q - p.p;
+    let qpn = qp.norm();
+    let sw = pose.w - pose.s;
+    let swn = sw.norm();
+    if !(qpn > 0.0 && swn > 0.0) {
+        return None;
+    }
+    let (n, u) = (qp / qpn, sw / swn);
+    let qs = p.q - pose.s;
+    let qh = qs - u * qs.dot(&u);
+    let r = qh.norm();
+    let es = pose.e - pose.s;
+    let rho = (es - u * es.dot(&u)).norm();
+    let lever = r >= min_lever && rho >= min_lever;
+    let a = if lever { u.cross(&(qh / r)).dot(&n) } else { 0.0 };
+    let alpha = a * if lever { (r / rho).min(1.0) } else { 0.0 };
+    let w = (alpha.abs() / below).min(1.0);
+    let b = jt.transpose() * n;
+    let share = ElbowShare {
+        alpha,
+        b,
+        w,
+        phi: if lever { w * a.signum() / r } else { 0.0 },
+        tool: b * ((1.0 - w) / b.norm_squared().max(ELBOW_TOOL_FLOOR)),
+    };
+    (share.phi.is_finite() && share.tool.iter().all(|x| x.is_finite())).then_some(share)
 }
 
 /// Move zone `zi`'s output toward `t` (capped in size) at most `limit` per
@@ -440,7 +698,13 @@ fn apply(
         limit
     };
     state.out = pi::rate_limit(&state.out, &t, limit);
-    state.lp.behind = (t - state.out).norm() > 1e-12;
+    // The elbow zone's share of the tool position (zero elsewhere, and
+    // ramped out once its obstacle has left).
+    if !near {
+        state.tool_target = Vec3::zeros();
+    }
+    state.tool_out = pi::rate_limit(&state.tool_out, &state.tool_target, lp.rate_limit);
+    state.lp.behind = (t - state.out).norm() > 1e-12 || (state.tool_target - state.tool_out).norm() > 1e-12;
     if near {
         st.intrusion = state.lp.e;
         st.gain = state.lp.k;

@@ -368,7 +368,12 @@ impl Sim1 {
                 };
                 View {
                     zones: Zones { tool_tip: Some(prox), ..Zones::default() },
-                    points: ArmPoints { s: Vec3::zeros(), w: Vec3::new(x - 0.2, 0.0, 1.0), t: q },
+                    points: ArmPoints {
+                        s: Vec3::zeros(),
+                        w: Vec3::new(x - 0.2, 0.0, 1.0),
+                        t: q,
+                        ..ArmPoints::default()
+                    },
                     reference: TaskTarget {
                         position: Vec3::new(xr, 0.0, 1.0),
                         rotation: Matrix3::identity(),
@@ -455,7 +460,12 @@ impl Sim2 {
     /// Run the out-and-back sweep with avoidance on or off; one trace row per iteration.
     pub fn run(&self, avoidance: bool) -> Result<Trace, AvoidanceError> {
         let bar = self.bar();
-        let points = ArmPoints { s: Vec3::zeros(), w: Vec3::new(0.0, 0.0, 1.0), t: Vec3::new(0.0, 0.0, 1.2) };
+        let points = ArmPoints {
+            s: Vec3::zeros(),
+            w: Vec3::new(0.0, 0.0, 1.0),
+            t: Vec3::new(0.0, 0.0, 1.2),
+            ..ArmPoints::default()
+        };
         let run = sweep_of!(self);
         run.go(
             avoidance,
@@ -611,7 +621,12 @@ impl Sim3 {
                 );
                 View {
                     zones: Zones { wrist: Some(prox), ..Zones::default() },
-                    points: ArmPoints { s: Vec3::new(0.0, 0.0, 0.0), w: self.wrist(theta), t: Self::TIP },
+                    points: ArmPoints {
+                        s: Vec3::new(0.0, 0.0, 0.0),
+                        w: self.wrist(theta),
+                        t: Self::TIP,
+                        ..ArmPoints::default()
+                    },
                     reference: TaskTarget { position: Self::TIP, rotation: Self::rot(pr), phi: 0.0 },
                     intrusion: self.stand_off - distance,
                 }

@@ -203,6 +203,11 @@ pub struct Database {
     pub face_method: FaceMethod,
     /// How a proximity is assigned to a zone.
     pub zone_rule: ZoneRule,
+    /// How many distinct obstacles each zone reports, nearest first
+    /// (1..=[`super::OBJECTS_PER_ZONE`]; 1 is the paper's "the nearest
+    /// obstacle in each zone"; the default, 3, lets a zone answer every
+    /// face of a corner at once: docs/avoidance.md § Corners).
+    pub objects_per_zone: usize,
     /// Bumped by every method that changes objects, features or lists, so
     /// that a [`super::Detector`] knows its bounds from earlier cycles no
     /// longer hold ([`Database::revision`]).
@@ -237,6 +242,17 @@ fn reach_of(model: &ArmModel, p: &LinkPoint, s_home: &Vec3) -> f64 {
 }
 
 impl Database {
+    /// Set the zone rule and, with it, how many obstacles a zone answers:
+    /// the paper's rule keeps the paper's one nearest obstacle per zone,
+    /// ours [`super::OBJECTS_PER_ZONE`] (docs/avoidance.md § Corners).
+    pub fn set_zone_rule(&mut self, rule: ZoneRule) {
+        self.zone_rule = rule;
+        self.objects_per_zone = match rule {
+            ZoneRule::Portions => super::OBJECTS_PER_ZONE,
+            ZoneRule::NearestPoint => 1,
+        };
+    }
+
     /// An empty database with D, the threshold and the default d_r (m); refuses negative or non-finite ones.
     pub fn new(tool_zone: f64, threshold: f64, stand_off: f64) -> Result<Self, DatabaseError> {
         let db = Database {
@@ -249,6 +265,7 @@ impl Database {
             stand_off: nonneg("stand_off", stand_off)?,
             face_method: FaceMethod::Exact,
             zone_rule: ZoneRule::Portions,
+            objects_per_zone: super::OBJECTS_PER_ZONE,
             revision: 0,
         };
         if db.stand_off > db.threshold {

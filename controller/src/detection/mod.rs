@@ -1,6 +1,7 @@
 //! Model-based obstacle detection (docs/method.md §8, §2): the collision detection
 //! database and the per-cycle query that finds, for the active arm, the
-//! single nearest obstacle in each of the three zones.
+//! nearest obstacle in each of the three zones (and the next nearest
+//! distinct ones, for corners: [`Zones`]).
 //!
 //! ## The database
 //! Obstacles are **objects** (a name, a category, a stand-off distance
@@ -36,8 +37,10 @@
 //! [`ZoneRule::NearestPoint`] (the paper's) a feature belongs only to the
 //! zone where its nearest Q lies, and jumps zone as Q crosses D or W (why
 //! the default departs: `docs/avoidance.md`). Each zone keeps its nearest
-//! feature **within the detection threshold**; every object within the
-//! threshold is listed too, once, at its nearest.
+//! feature **within the detection threshold**, and the nearest of each of
+//! up to [`Database::objects_per_zone`] distinct objects (default 3; the
+//! paper's is 1); every object within the threshold is listed too, once,
+//! at its nearest.
 //! Features whose bounding sphere is beyond the threshold are skipped, and
 //! that cut-off is passed down to the mesh BVH.
 //!
@@ -54,7 +57,8 @@ pub use database::{
     ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists, ZoneRule,
 };
 pub use query::{
-    DetectionReport, Detector, Margins, Proximity, SensorReading, Zone, Zones, margins, point_distance,
+    DetectionReport, Detector, Margins, OBJECTS_PER_ZONE, Proximity, SensorReading, Zone, Zones, margins,
+    point_distance, same_obstacle,
 };
 
 /// What an obstacle is to the active arm (the paper's three categories,

@@ -64,7 +64,15 @@ pub struct Proximity {
     pub zone: Zone,
 }
 
-/// The single nearest obstacle in each zone, within the detection threshold.
+/// The most distinct obstacles a zone reports ([`Zones`]).
+pub const OBJECTS_PER_ZONE: usize = 3;
+
+/// The nearest obstacle in each zone, within the detection threshold, and
+/// the next nearest distinct obstacles of the same zone (up to
+/// [`Database::objects_per_zone`](super::Database::objects_per_zone) in
+/// all): a tool in a corner is near two or three objects at once, and a
+/// zone that answered only the nearest would push it off one face into
+/// the next (docs/avoidance.md § Corners).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Zones {
     /// The nearest obstacle of the tool-tip zone.
@@ -73,6 +81,14 @@ pub struct Zones {
     pub wrist: Option<Proximity>,
     /// The nearest obstacle of the elbow zone.
     pub elbow: Option<Proximity>,
+    /// Per zone (tool tip, wrist, elbow): the next nearest distinct
+    /// obstacles, nearest first, `None` after the last.
+    pub others: [[Option<Proximity>; OBJECTS_PER_ZONE - 1]; 3],
+}
+
+/// Whether two proximities are of one obstacle (an object, or one sensor reading).
+pub fn same_obstacle(a: &Proximity, b: &Proximity) -> bool {
+    a.object == b.object && (a.object != usize::MAX || a.feature == b.feature)
 }
 
 impl Zones {
@@ -85,6 +101,11 @@ impl Zones {
         }
     }
 
+    /// Every obstacle of zone `z`, nearest first (at most [`OBJECTS_PER_ZONE`]).
+    pub fn all(&self, z: Zone) -> impl Iterator<Item = &Proximity> {
+        self.get(z).into_iter().chain(self.others[z as usize].iter().flatten())
+    }
+
     fn slot(&mut self, z: Zone) -> &mut Option<Proximity> {
         match z {
             Zone::ToolTip => &mut self.tool_tip,
@@ -93,11 +114,32 @@ impl Zones {
         }
     }
 
-    fn offer(&mut self, p: Proximity) {
-        let slot = self.slot(p.zone);
-        if slot.is_none_or(|b| p.distance < b.distance) {
-            *slot = Some(p);
-        }
+    /// Take `p` into its zone if it is nearer than what the zone holds for
+    /// its obstacle, or than the farthest of the `keep` obstacles held.
+    fn offer(&mut self, p: Proximity, keep: usize) {
+        let zi = p.zone as usize;
+        let keep = keep.clamp(1, OBJECTS_PER_ZONE);
+        let mut held = [*self.slot(p.zone), self.others[zi][0], self.others[zi][1]];
+        let at = match held.iter().position(|h| h.is_some_and(|h| same_obstacle(&h, &p))) {
+            Some(i) if held[i].is_some_and(|h| p.distance < h.distance) => i,
+            Some(_) => return,
+            // A new obstacle: the first free place, or the farthest held.
+            None => match held[..keep].iter().position(Option::is_none) {
+                Some(i) => i,
+                None if held[keep - 1].is_some_and(|h| p.distance < h.distance) => keep - 1,
+                None => return,
+            },
+        };
+        held[at] = Some(p);
+        // Nearest first, empty places last (a NaN distance sorts last too).
+        held[..keep].sort_by(|a, b| match (a, b) {
+            (Some(a), Some(b)) => a.distance.total_cmp(&b.distance),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => std::cmp::Ordering::Equal,
+        });
+        *self.slot(p.zone) = held[0];
+        self.others[zi] = [held[1], held[2]];
     }
 
     /// The nearest of the three.
@@ -389,7 +431,7 @@ impl Detector {
                     continue;
                 }
                 let prox = proximity_of(db, arm, f as usize, &caps, Zone::ALL[zi], b);
-                report.zones.offer(prox);
+                report.zones.offer(prox, db.objects_per_zone);
                 let slot = &mut self.per_object[feat.object];
                 if slot.is_none_or(|s| prox.distance < s.distance) {
                     *slot = Some(prox);
@@ -596,7 +638,7 @@ fn add_sensors(
             stand_off: r.stand_off,
             zone,
         };
-        report.zones.offer(prox);
+        report.zones.offer(prox, db.objects_per_zone);
         report.within.push(prox);
     }
 }
