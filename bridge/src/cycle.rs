@@ -460,6 +460,12 @@ pub struct Cycle {
     link_hold: bool,
     /// Our commands the unit had not applied at the last status.
     unapplied: i64,
+    /// Commands older than the applied one the link may still deliver
+    /// (the status's [`ArmStatus::late_commands`]).
+    late: i64,
+    /// While the unit holds (READY): the first of our commands sent since
+    /// it began to (the ones it may still latch).
+    ready_from: Option<i64>,
 }
 
 /// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
@@ -519,6 +525,8 @@ impl Cycle {
             outcome_last: None,
             link_hold: false,
             unapplied: 0,
+            late: 0,
+            ready_from: None,
         })
     }
 
@@ -831,6 +839,7 @@ impl Cycle {
         // None of ours applied: as if none since the first.
         let unapplied = self.seq - s.command_sequence.unwrap_or(0);
         self.unapplied = unapplied;
+        self.late = s.late_commands.clamp(0, UNAPPLIED_HOLD);
         self.seq += 1;
         self.command.utime = s.utime.unwrap_or(0);
         self.command.sequence = self.seq;
@@ -841,6 +850,7 @@ impl Cycle {
         // we were would jump, so the joint command restarts from the
         // measured pose.
         let holding = s.state == UnitState::Ready;
+        self.ready_from = if holding { Some(self.ready_from.unwrap_or(self.seq)) } else { None };
         if gap || !servoing || holding {
             self.resync(&q, t, gap, follows_on && servoing, holding);
         }
@@ -1234,8 +1244,15 @@ impl Cycle {
             // A unit that applies only its newest command moves from any it
             // may hold: within `b` periods of each.
             if let Some(b) = self.config.step_from_every_held {
-                self.within_every_held(&mut out.q, unapplied, b);
+                let oldest = self.seq - 1 - (unapplied.max(0) + self.late);
+                self.within_every_held(&mut out.q, None, oldest, b);
             }
+        }
+        // Holding, such a unit stands at its own setpoint (where the arm
+        // is) and may still latch any command sent since it began to.
+        if let (Some(b), true) = (self.config.step_from_every_held, holding) {
+            let oldest = self.ready_from.unwrap_or(self.seq);
+            self.within_every_held(&mut out.q, Some(&q), oldest, b);
         }
         // The last stage: whatever asked for this step, it may not carry any
         // part of the arm nearer an obstacle than its floor.
@@ -1265,22 +1282,26 @@ impl Cycle {
     }
 
     /// Keep `q` within `b` periods at the speed limits of every command
-    /// the unit may still hold: the one it applied and the `unapplied`
-    /// sent since (each joint into the intersection of their intervals;
+    /// the unit may still hold or apply next, our commands from number
+    /// `oldest` on (servoing: the one it applied, the ones sent since, and
+    /// the [`Self::late`] ones before it that a reordering link may still
+    /// deliver; holding: those sent since it began to), and of `base` when
+    /// given (a holding unit's own setpoint) (each joint into the
+    /// intersection of their intervals;
     /// where they do not meet, the middle of the gap, which misses each by
     /// the least). Commands the ring no longer holds are skipped; there are
     /// at most [`UNAPPLIED_HOLD`] + 1, as beyond that no motion is made.
-    fn within_every_held(&self, q: &mut JointVector, unapplied: i64, b: f64) {
+    fn within_every_held(&self, q: &mut JointVector, base: Option<&JointVector>, oldest: i64, b: f64) {
         let v_max = &self.db.arms[self.config.arm].model.v_max;
         let newest = self.seq - 1;
-        let oldest = newest - unapplied.clamp(0, UNAPPLIED_HOLD);
+        let oldest = oldest.max(newest - UNAPPLIED_HOLD);
         let mut lo = JointVector::repeat(f64::NEG_INFINITY);
         let mut hi = JointVector::repeat(f64::INFINITY);
-        for n in oldest..=newest {
+        let ours = (oldest..=newest).filter_map(|n| {
             let (m, held) = self.sent[sent_slot(n)];
-            if m != n || n < 0 {
-                continue;
-            }
+            (m == n && n >= 0).then_some(held)
+        });
+        for held in base.copied().into_iter().chain(ours) {
             for i in 0..N_JOINTS {
                 let allow = v_max[i] * self.period * b;
                 lo[i] = lo[i].max(held[i] - allow);

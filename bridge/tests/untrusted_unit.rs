@@ -254,3 +254,138 @@ fn drake_iiwa_commands_never_lead_the_measured_joints_whatever_the_echo() {
 fn standoff_commands_never_lead_the_measured_joints_whatever_the_unit_claims() {
     judge(Kind::Standoff, "rrc-lab");
 }
+
+/// Drake's iiwa driver over a link that reorders both ways, in process:
+/// each period the driver latches the command that *arrived* last (not
+/// the newest by number) and its servo follows that setpoint; statuses
+/// and commands are each delayed 0–`jitter` s at random, so they overtake
+/// each other. An operator swings the elbow at 1.5 rad/s to and fro while
+/// pushing the tool. Returns the largest move of the driver's setpoint in
+/// one period, as a fraction of a period at the speed limits, and how many
+/// commands the driver applied. With `honour_late` false the statuses'
+/// `late_commands` is zeroed before the cycle reads them (the rule planted
+/// out).
+fn latching_driver_over_a_reordering_link(seed: u64, jitter: f64, honour_late: bool) -> (f64, usize) {
+    use std::collections::BTreeMap;
+    const T: f64 = 0.005;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let db: Database = Scene::load("iiwa-table").unwrap().database;
+    let model = db.arms[0].model.clone();
+    let mut unit = ArmUnit::new(
+        model.clone(),
+        db.arms[0].pose.q,
+        UnitParams { jump_periods: 1e9, watchdog: false, ..UnitParams::default() },
+    );
+    let mut adapter = DrakeIiwa::new(&model);
+    let config = CycleConfig {
+        limit_margin: adapter.limit_margin(),
+        step_from_every_held: adapter.step_from_every_held(),
+        max_arm_angle_rate: 1.5,
+        ..Default::default()
+    };
+    let mut cycle = Cycle::new(db, config).unwrap();
+    // In flight, by arrival time (ns, then a tie-breaker): statuses to the
+    // bridge, commands to the driver.
+    let mut up: BTreeMap<(u64, u64), Vec<u8>> = BTreeMap::new();
+    let mut down: BTreeMap<(u64, u64), JointVector> = BTreeMap::new();
+    let (mut arm, mut out, mut iiwa) = (ArmStatus::default(), Vec::new(), IiwaStatus::default());
+    let mut teleop = TeleopCommand { enable: true, ..Default::default() };
+    let mut setpoint = unit.q;
+    let (mut fastest, mut applied, mut n) = (0.0f64, 0usize, 0u64);
+    let delay = |rng: &mut ChaCha8Rng| (rng.random_range(0.0..jitter) * 1e9) as u64;
+    for k in 0..2_400u64 {
+        let now = k * 5_000_000;
+        // The driver's period: the last command to arrive since the last
+        // period is its setpoint.
+        let mut latest = None;
+        while let Some((&key, _)) = down.first_key_value() {
+            if key.0 > now {
+                break;
+            }
+            latest = down.remove(&key);
+        }
+        if let Some(q) = latest {
+            applied += 1;
+            for i in 0..7 {
+                let f = (q[i] - setpoint[i]).abs() / (model.v_max[i] * T);
+                fastest = fastest.max(f);
+            }
+            setpoint = q;
+            seq_command(&mut unit, &q, k as usize, T);
+        }
+        unit.step(T);
+        // Its status, on its way.
+        let v = |x: &JointVector| x.iter().copied().collect::<Vec<f64>>();
+        iiwa.utime = 1_000_000 + (k as i64) * 5000;
+        iiwa.joint_position_measured = v(&unit.q);
+        iiwa.joint_velocity_estimated = v(&unit.qd);
+        iiwa.joint_position_commanded = v(&setpoint);
+        iiwa.joint_position_ipo = v(&setpoint);
+        iiwa.joint_torque_measured = vec![0.0; 7];
+        iiwa.joint_torque_commanded = vec![0.0; 7];
+        iiwa.joint_torque_external = vec![0.0; 7];
+        let mut wire = Vec::new();
+        iiwa.encode(&mut wire);
+        n += 1;
+        up.insert((now + delay(&mut rng), n), wire);
+        // The bridge, on every status that has arrived by the next period.
+        while let Some((&key, _)) = up.first_key_value() {
+            if key.0 > now + 5_000_000 {
+                break;
+            }
+            let wire = up.remove(&key).unwrap();
+            let t = key.0 as f64 * 1e-9;
+            // The operator: the elbow to and fro, the tool pushed.
+            let swing = if ((t / 1.5) as u64).is_multiple_of(2) { 1.5 } else { -1.5 };
+            teleop.tool = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0];
+            teleop.arm_angle = swing;
+            teleop.utime = (t * 1e6) as i64;
+            cycle.on_teleop(&teleop, t).unwrap();
+            if adapter.read(&wire, t, &mut arm).is_err() {
+                continue;
+            }
+            if !honour_late {
+                arm.late_commands = 0;
+            }
+            if let Ok(true) = cycle.answer(&mut adapter, &arm, t, &mut out) {
+                let mut c = IiwaCommand::default();
+                c.decode_into(&out).unwrap();
+                n += 1;
+                down.insert(
+                    (key.0 + delay(&mut rng), n),
+                    JointVector::from_iterator(c.joint_position.iter().copied()),
+                );
+            }
+        }
+    }
+    (fastest, applied)
+}
+
+/// Issue 29 item 2: a drake-iiwa command never moves the driver's setpoint
+/// more than a period of motion, whatever arrives together or late. Over a
+/// link that reorders 0–10 ms each way, the bridge sees the reordering
+/// (statuses older than one taken, echoes of an older command after a
+/// newer one) and keeps each command within a period of motion of the
+/// older ones the link may still deliver too; with that planted out the
+/// same runs move the setpoint up to about two periods' worth in one.
+#[test]
+fn a_latching_driver_over_a_reordering_link_never_moves_more_than_a_period_of_motion_a_period() {
+    let (mut worst, mut worst_planted, mut applied) = (0.0f64, 0.0f64, 0);
+    for seed in 0..6 {
+        let (f, a) = latching_driver_over_a_reordering_link(seed, 0.010, true);
+        let (p, _) = latching_driver_over_a_reordering_link(seed, 0.010, false);
+        eprintln!(
+            "seed {seed}: {f:.4} of a period's motion in one ({a} commands applied); planted out {p:.4}"
+        );
+        worst = worst.max(f);
+        worst_planted = worst_planted.max(p);
+        applied += a;
+        assert!(f <= 1.0 + 1e-9, "seed {seed}: the driver's setpoint moved {f:.4} periods of motion in one");
+    }
+    assert!(applied > 6 * 1000, "only {applied} commands applied: the runs held the arm");
+    assert!(worst > 0.5, "the setpoint never moved fast ({worst:.3}): the check is idle");
+    assert!(
+        worst_planted > 1.2,
+        "with late_commands ignored the worst was {worst_planted:.3}: the case is too easy"
+    );
+}

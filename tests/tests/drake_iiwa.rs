@@ -505,20 +505,50 @@ fn the_stand_in_aborts_on_a_command_in_its_start_guard_as_the_driver_does() {
 /// reading of the unit's clock; 1.0002 measured).
 #[test]
 fn over_a_jittery_link_the_drivers_setpoint_moves_at_most_a_period_of_motion_a_period() {
+    jittered_swing(false, 18408);
+}
+
+/// The same over a link that also reorders, 0–20 ms each way: the driver
+/// latches whatever command arrives last, so an overtaken one is applied
+/// after a newer one. The bridge sees the reordering (statuses older than
+/// one it took, echoes of an older command after a newer one:
+/// `late_commands`) and keeps each command within a period of motion of
+/// the older ones the link may still deliver too, moving slower meanwhile.
+/// (Against Drake's systems this run stays within a period with the rule
+/// planted out as well: the in-process
+/// `a_latching_driver_over_a_reordering_link_…` in
+/// bridge/tests/untrusted_unit.rs is the case that fails without it, 2–3
+/// periods in one.)
+#[test]
+fn over_a_reordering_link_the_drivers_setpoint_moves_at_most_a_period_of_motion_a_period() {
+    jittered_swing(true, 18409);
+}
+
+/// Drake's own systems behind the test proxy, 5 ± 5 ms of jitter each way
+/// (reordered or in order), a fast elbow swing and a 1 s stall of the
+/// Drake side; the driver's setpoint judged period by period.
+fn jittered_swing(reorder: bool, port: u16) {
     let Some(python) = drake_python() else { return };
     let v_max = drake_limits(&python);
     let model = controller::model::ArmModel::load("iiwa14").unwrap();
-    let (unit_url, bridge_url) = ("udpm://239.255.76.67:18408?ttl=0", "udpm://239.255.76.67:18508?ttl=0");
-    let dir = tmp("drake-jitter");
+    let unit_url = format!("udpm://239.255.76.67:{port}?ttl=0");
+    let bridge_url = format!("udpm://239.255.76.67:{}?ttl=0", port + 100);
+    let (unit_url, bridge_url) = (unit_url.as_str(), bridge_url.as_str());
+    let dir = tmp(if reorder { "drake-reorder" } else { "drake-jitter" });
     let stats = dir.join("bridge.json");
     let monitor = Monitor::new(unit_url);
-    let proxy =
-        standoff_tests::proxy::Proxy::start(unit_url, bridge_url, "IIWA_STATUS", "IIWA_COMMAND", 18408);
+    let proxy = standoff_tests::proxy::Proxy::start(
+        unit_url,
+        bridge_url,
+        "IIWA_STATUS",
+        "IIWA_COMMAND",
+        u64::from(port),
+    );
     let jitter = standoff_tests::proxy::Impair {
         loss: 0.0,
         delay: 0.0,
-        jitter: 0.005,
-        reorder: false,
+        jitter: if reorder { 0.010 } else { 0.005 },
+        reorder,
         duplicate: 0.0,
         late: 0.0,
     };

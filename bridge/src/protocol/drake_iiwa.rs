@@ -82,6 +82,15 @@ const RING: usize = 32;
 /// believed (s: the bridge's [`super::MAX_LAG`], and two status periods for
 /// the commands still on their way).
 pub const ECHO_LAG: f64 = super::MAX_LAG + 2.0 * STATUS_PERIOD;
+/// How long (s) a sighting of reordering keeps the bridge's commands
+/// within one period of motion of the older commands the link may still
+/// deliver ([`ArmStatus::late_commands`]).
+pub const LATE_MEMORY: f64 = 2.0;
+/// The reordering a new stream is assumed to have (commands) until it has
+/// run [`LATE_MEMORY`] without showing any: the first sighting comes only
+/// after an old command was applied late, so a link is not trusted to
+/// keep order before it has shown that it does.
+pub const LATE_AT_START: i64 = 2;
 
 /// The adapter.
 #[derive(Debug, Clone)]
@@ -106,6 +115,12 @@ pub struct DrakeIiwa {
     ahead_last: i64,
     /// The sequence of ours the last status echoed as commanded, when believed.
     echoed_seq: Option<i64>,
+    /// The newest of ours any status of this stream echoed (−1: none).
+    echo_high: i64,
+    /// The reordering seen lately (commands, or status periods, that
+    /// arrived behind a newer one), and when it was last seen (arrival, s).
+    late_depth: i64,
+    late_seen: f64,
     sent: [(i64, JointVector); RING],
     /// What this adapter refused or changed, by cause.
     pub counts: AdapterCounts,
@@ -132,6 +147,9 @@ impl DrakeIiwa {
             ahead_run: 0,
             ahead_last: 0,
             echoed_seq: None,
+            echo_high: -1,
+            late_depth: 0,
+            late_seen: f64::NEG_INFINITY,
             sent: [(-1, JointVector::zeros()); RING],
             counts: AdapterCounts::default(),
         }
@@ -147,6 +165,16 @@ impl DrakeIiwa {
         self.backwards_run = 0;
         // None of our commands is held by a new driver.
         self.sent.iter_mut().for_each(|s| s.0 = -1);
+        self.echo_high = -1;
+        self.late_depth = LATE_AT_START;
+        self.late_seen = t;
+    }
+
+    /// Reordering seen at arrival `t`: `depth` commands (or status
+    /// periods) arrived behind a newer one.
+    fn saw_late(&mut self, depth: i64, t: f64) {
+        self.late_depth = self.late_depth.max(depth.clamp(1, RING as i64));
+        self.late_seen = t;
     }
 }
 
@@ -199,6 +227,10 @@ impl UnitProtocol for DrakeIiwa {
                 self.backwards_last = u;
                 if self.backwards_run < RESTART_RUN && !fresh {
                     self.counts.backwards += 1;
+                    // A link that reorders statuses reorders commands
+                    // too, as likely as not: by about as many periods.
+                    let behind = l.saturating_sub(u).saturating_add(STATUS_PERIOD_US - 1) / STATUS_PERIOD_US;
+                    self.saw_late(behind, t);
                     return Err(StatusRefused::Backwards);
                 }
                 fresh = true;
@@ -259,6 +291,18 @@ impl UnitProtocol for DrakeIiwa {
         let near = commanded
             .is_some_and(|c| (0..N_JOINTS).all(|i| (c[i] - position[i]).abs() <= self.v_max[i] * ECHO_LAG));
         self.echoed_seq = ours.filter(|_| near);
+        // An older command of ours applied after a newer one: the link
+        // delivered it late.
+        if let Some(e) = self.echoed_seq {
+            if e < self.echo_high {
+                self.counts.late_echoes += 1;
+                self.saw_late(self.echo_high - e, t);
+            }
+            self.echo_high = self.echo_high.max(e);
+        }
+        if t - self.late_seen > LATE_MEMORY {
+            self.late_depth = 0;
+        }
         // Not believed, and not the driver's own hold where the arm stands.
         if !near {
             self.counts.echo_untrusted += 1;
@@ -277,6 +321,7 @@ impl UnitProtocol for DrakeIiwa {
             position,
             velocity,
             command_sequence: self.echoed_seq,
+            late_commands: self.late_depth,
         };
         Ok(())
     }
@@ -661,5 +706,78 @@ mod tests {
         assert_eq!(taken, Some(i64::from(RESTART_RUN) - 1));
         assert_eq!((a.counts.clock_leaps, a.counts.restarts), (2, 1));
         assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
+    }
+
+    /// Reordering is seen two ways: an echo of an older command of ours
+    /// after a newer one (the link delivered it late, the driver applied
+    /// it), and a status older than one taken. Either makes
+    /// `late_commands` the depth seen, for LATE_MEMORY after the last
+    /// sighting. A new stream is assumed to reorder by LATE_AT_START for
+    /// LATE_MEMORY; in order after that, it is 0.
+    #[test]
+    fn reordering_seen_in_the_echoes_or_the_statuses_is_said_for_a_while_as_late_commands() {
+        let m = model();
+        let mut a = DrakeIiwa::new(&m);
+        let q = m.home_q;
+        let (mut st, _) = started(&mut a, &q);
+        assert_eq!(st.late_commands, LATE_AT_START, "a new stream is not trusted to keep order");
+        // LATE_MEMORY of statuses in order.
+        let mut k = 80i64;
+        while (k as f64) * STATUS_PERIOD <= LATE_MEMORY + 0.01 {
+            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap();
+            k += 1;
+        }
+        assert_eq!(st.late_commands, 0);
+        let t0 = (k - 1) as f64 * STATUS_PERIOD;
+        let k0 = k - 1;
+        let mut out = Vec::new();
+        let step = |k: i64| {
+            let mut c = q;
+            c[0] += 0.001 * k as f64;
+            c
+        };
+        for n in 1..=6 {
+            assert!(write(&mut a, &st, &command(step(n), n), &mut out));
+        }
+        let mut read = |a: &mut DrakeIiwa, echo: &JointVector, st: &mut ArmStatus, dt: f64| {
+            k += 1;
+            a.read(&status(1_000_000 + k * 5000, &q, echo), t0 + (k - k0) as f64 * STATUS_PERIOD + dt, st)
+        };
+        // In order: 1, 2, 3, 5 (4 was overtaken, not yet late).
+        for n in [1, 2, 3, 5] {
+            read(&mut a, &step(n), &mut st, 0.0).unwrap();
+            assert_eq!((st.command_sequence, st.late_commands), (Some(n), 0));
+        }
+        // 4 applied after 5: one command late.
+        read(&mut a, &step(4), &mut st, 0.0).unwrap();
+        assert_eq!((st.command_sequence, st.late_commands, a.counts.late_echoes), (Some(4), 1, 1));
+        // 2 after 5: three late; the deepest seen is kept.
+        read(&mut a, &step(2), &mut st, 0.0).unwrap();
+        assert_eq!((st.late_commands, a.counts.late_echoes), (3, 2));
+        read(&mut a, &step(6), &mut st, 0.0).unwrap();
+        assert_eq!((st.command_sequence, st.late_commands), (Some(6), 3));
+        // Forgotten LATE_MEMORY after the last sighting.
+        let mut dt = 0.0;
+        while dt <= LATE_MEMORY + 0.01 {
+            read(&mut a, &step(6), &mut st, 0.0).unwrap();
+            dt += STATUS_PERIOD;
+        }
+        assert_eq!(st.late_commands, 0);
+        // A status three periods older than the last taken: refused, and
+        // the statuses after it say three commands may come late.
+        let mut b = DrakeIiwa::new(&m);
+        let (mut st, t) = started(&mut b, &q);
+        let u = 1_000_000 + 79 * 5000;
+        assert_eq!(b.read(&status(u - 15_000, &q, &q), t + 0.001, &mut st), Err(StatusRefused::Backwards));
+        b.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap();
+        assert_eq!(st.late_commands, 3);
+        let mut c = DrakeIiwa::new(&m);
+        let (_, t) = started(&mut c, &q);
+        assert_eq!(c.read(&status(u - 5_000, &q, &q), t + 0.001, &mut st), Err(StatusRefused::Backwards));
+        c.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap();
+        assert_eq!(st.late_commands, LATE_AT_START, "one period behind: the start's depth is kept");
+        // A restart (the driver's clock gone) starts again from LATE_AT_START.
+        b.read(&status(-1, &q, &q), t + 0.010, &mut st).unwrap();
+        assert_eq!(st.late_commands, LATE_AT_START);
     }
 }

@@ -64,6 +64,12 @@ pub struct ArmStatus {
     /// The sequence of the last of our commands the unit applied (given,
     /// or derived from what it echoes); `None` when it holds none of ours.
     pub command_sequence: Option<i64>,
+    /// How many of our commands older than the applied one the link may
+    /// still deliver and the unit apply after it: the reordering the
+    /// adapter has seen lately (0 where the unit drops a command older
+    /// than one it took, as standoff's does; docs/safety.md § One period
+    /// of motion per driver period).
+    pub late_commands: i64,
 }
 
 /// What the cycle commands: a HOLD (stay where the unit stands) or a
@@ -171,6 +177,10 @@ pub struct AdapterCounts {
     /// own hold at the measured pose. The arm is then commanded from the
     /// measured pose.
     pub echo_untrusted: u64,
+    /// Statuses whose echo was an older command of ours than one echoed
+    /// before: the link delivered a command late and the unit applied it
+    /// after a newer one (a link that reorders commands).
+    pub late_echoes: u64,
 }
 
 /// How long (s) a unit's measured joints may lag its setpoint: a joint

@@ -33,6 +33,8 @@ pub fn status_from(s: &ServoStatus, out: &mut ArmStatus) -> Result<(), StatusRef
         position,
         velocity,
         command_sequence: (s.command_sequence >= 0).then_some(s.command_sequence),
+        // The unit drops a command older than one it took.
+        late_commands: 0,
     };
     Ok(())
 }
