@@ -394,6 +394,14 @@ fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
             text.replace("stand_off = 0.08 ", "zone_rule = \"nearest\"\nstand_off = 0.08 "),
             "avoidance.zone_rule",
         ),
+        // An unknown arm: the ones there are.
+        (text.replace("arm = \"arm0\"", "arm = \"arm9\""), "unknown arm `arm9`: the scene's arms are arm0"),
+        // Inside the scenario's [[object]]: its own line in this file.
+        (text.replace("half_extents = ", "half_extent = "), "TOML parse error at line 26, column 1"),
+        (
+            text.replace("half_extents = [0.25, 0.15, 0.45]", "half_extents = [0.25, 0.0, 0.45]"),
+            "object `crate` (",
+        ),
     ];
     for (i, (bad, needle)) in cases.iter().enumerate() {
         let p = dir.join(format!("bad{i}.toml"));
@@ -402,6 +410,8 @@ fn the_readme_example_runs_from_its_file_and_bad_files_name_the_field() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
         assert!(err.contains(needle), "case {i}: wanted `{needle}` in: {err}");
+        // The file named is the user's, also for what its objects say.
+        assert!(err.contains(&format!("bad{i}.toml")), "case {i}: the file is not named in: {err}");
     }
     let out = bridge().args(["scenario", "exp9"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -464,5 +474,113 @@ fn the_gallery_in_docs_shows_what_the_scenarios_give_now() {
         if let Err(e) = same_json(&now, &shown, 1e-9, name) {
             panic!("docs/gallery/{name}.json is stale ({e}): run `bridge scenario all --out docs/gallery`");
         }
+    }
+}
+
+/// The tables of a format doc: per `## ` heading, the keys of its rows
+/// (`| \`key\` | …`), and the doc's first ```toml block.
+fn doc_tables(path: &str) -> (Vec<(String, Vec<String>)>, String) {
+    let text = std::fs::read_to_string(format!("{}/../docs/{path}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let mut tables: Vec<(String, Vec<String>)> = Vec::new();
+    for line in text.lines() {
+        if let Some(h) = line.strip_prefix("## ") {
+            tables.push((h.trim().to_owned(), Vec::new()));
+        } else if let Some(rest) = line.strip_prefix("| `")
+            && let Some((key, _)) = rest.split_once('`')
+            && let Some((_, keys)) = tables.last_mut()
+        {
+            keys.push(key.to_owned());
+        }
+    }
+    let example = text.split("```toml\n").nth(1).and_then(|b| b.split("```").next()).unwrap().to_owned();
+    (tables.into_iter().filter(|(_, k)| !k.is_empty()).collect(), example)
+}
+
+/// The keys a parser takes in a table: what it lists when given one it
+/// does not know (serde's "unknown field `…`, expected one of …").
+fn keys_taken(error: &str) -> Vec<String> {
+    let list = error.split("expected one of ").nth(1).or_else(|| error.split("expected ").nth(1));
+    let list = list.unwrap_or_else(|| panic!("no list of keys in: {error}"));
+    let mut keys: Vec<String> = list.split('`').skip(1).step_by(2).map(str::to_owned).collect::<Vec<_>>();
+    keys.sort();
+    keys
+}
+
+/// `text` with `zz_not_a_key = 1` put in the table `header` (the first
+/// line that is exactly it; "" for the top level).
+fn with_unknown_key(text: &str, header: &str) -> String {
+    if header.is_empty() {
+        return format!("zz_not_a_key = 1\n{text}");
+    }
+    let at = text.find(&format!("\n{header}\n")).unwrap_or_else(|| panic!("no {header} in the example")) + 1;
+    let end = at + header.len() + 1;
+    format!("{}zz_not_a_key = 1\n{}", &text[..end], &text[end..])
+}
+
+/// A doc heading's table header in the file (`## \`[[arm]]\`` → `[[arm]]`;
+/// `## Top level` → "").
+fn header_of(heading: &str) -> String {
+    heading.trim_matches('`').replace("Top level", "")
+}
+
+#[test]
+fn the_scene_format_doc_lists_every_key_the_parser_takes() {
+    let (tables, example) = doc_tables("scene-format.md");
+    // The example is a scene that loads.
+    let scene = controller::scene::Scene::from_toml_str(&example, "docs example", None)
+        .unwrap_or_else(|e| panic!("the doc's example does not load: {e}"));
+    for name in ["window", "crate"] {
+        assert!(scene.database.objects.iter().any(|o| o.name == name), "the example's {name} is missing");
+    }
+    let names: Vec<&str> = tables.iter().map(|(h, _)| h.as_str()).collect();
+    assert_eq!(names, ["Top level", "`[bounding_box]`", "`[[arm]]`", "`[[object]]`", "`[[obstacle_list]]`"]);
+    for (heading, documented) in &tables {
+        let text = with_unknown_key(&example, &header_of(heading));
+        let Err(e) = controller::scene::Scene::from_toml_str(&text, "doc", None) else {
+            panic!("{heading}: an unknown key was taken")
+        };
+        let mut documented = documented.clone();
+        documented.sort();
+        assert_eq!(
+            keys_taken(&e.to_string()),
+            documented,
+            "{heading}: docs/scene-format.md against the parser"
+        );
+    }
+}
+
+#[test]
+fn the_scenario_format_doc_lists_every_key_the_parser_takes() {
+    let (tables, example) = doc_tables("scenario-format.md");
+    // The example parses, runs, and passes its checks.
+    let spec = bridge::scenario::spec::ScenarioFile::parse(&example, "docs example")
+        .unwrap_or_else(|e| panic!("the doc's example does not parse: {e}"));
+    let (summary, ..) = scenario::evaluate(&scenario::Loaded { spec, base: None }).unwrap();
+    assert!(summary.pass, "the doc's example fails its checks: {:?}", summary.checks);
+    let names: Vec<&str> = tables.iter().map(|(h, _)| h.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "Top level",
+            "`[start]`",
+            "`[gains]`",
+            "`[avoidance]`",
+            "`[[segment]]`",
+            "`[[expect]]`",
+            "`[[plot]]`"
+        ]
+    );
+    for (heading, documented) in &tables {
+        let text = with_unknown_key(&example, &header_of(heading));
+        let Err(e) = bridge::scenario::spec::ScenarioFile::parse(&text, "doc") else {
+            panic!("{heading}: an unknown key was taken")
+        };
+        let mut documented = documented.clone();
+        documented.sort();
+        assert_eq!(
+            keys_taken(&e.to_string()),
+            documented,
+            "{heading}: docs/scenario-format.md against the parser"
+        );
     }
 }

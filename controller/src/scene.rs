@@ -39,7 +39,8 @@
 //!
 //! Faces are convex and planar, vertices counter-clockwise seen from
 //! outside; a polyhedron's faces must all wind that way. Errors name the
-//! file, the object and the reason.
+//! file, the object (with its line) and the reason. Every key, its unit,
+//! range and default: docs/scene-format.md.
 
 use crate::detection::{Category, Database, DatabaseError, FaceMethod, FeatureShape, ZoneRule};
 use crate::geometry::LineSegment;
@@ -135,6 +136,17 @@ struct RawScene {
     obstacle_list: Vec<toml::Spanned<RawList>>,
 }
 
+/// What a scenario file adds to its scene: its `[[object]]` and
+/// `[[obstacle_arm]]` tables, in the scene format (the scenario's other
+/// keys are the scenario parser's, and ignored here).
+#[derive(Debug, Default, Deserialize)]
+struct RawAdditions {
+    #[serde(default)]
+    object: Vec<toml::Spanned<RawObject>>,
+    #[serde(default)]
+    obstacle_arm: Vec<toml::Spanned<RawArm>>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawBox {
@@ -205,31 +217,25 @@ pub struct Scene {
 impl Scene {
     /// A shipped scene by name (`rrc-lab`, `ranger`) or a scene file by path.
     pub fn load(name_or_path: &str) -> Result<Self, SceneError> {
-        Self::load_with(name_or_path, "")
+        Self::load_adding(name_or_path, "", "")
     }
 
-    /// [`Scene::load`], with more scene TOML appended (e.g. a scenario's
-    /// own `[[object]]` tables on top of a shipped scene).
-    pub fn load_with(name_or_path: &str, extra: &str) -> Result<Self, SceneError> {
+    /// [`Scene::load`], with what the scenario file `scenario` (its text,
+    /// and its name for errors) adds: its `[[object]]` tables as more
+    /// objects and its `[[obstacle_arm]]` tables as more arms, in the
+    /// scene format. An error in one of them names the scenario file and
+    /// the line there.
+    pub fn load_adding(name_or_path: &str, scenario: &str, scenario_file: &str) -> Result<Self, SceneError> {
+        let extra = (!scenario.is_empty()).then_some((scenario, scenario_file));
         if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Self::parse(
-                &format!("{text}\n{extra}"),
-                text.len() + 1,
-                &format!("scenes/{name}.toml"),
-                None,
-            );
+            return Self::parse(text, &format!("scenes/{name}.toml"), None, extra);
         }
         let path = Path::new(name_or_path);
         if path.extension().is_some_and(|e| e == "toml") || path.exists() {
             let file = path.display().to_string();
             let text = crate::files::read_capped(path, crate::files::MAX_TEXT_FILE)
                 .map_err(|source| SceneError::Io { file: file.clone(), source })?;
-            return Self::parse(
-                &format!("{text}\n{extra}"),
-                text.len() + 1,
-                &file,
-                path.parent().map(Path::to_path_buf),
-            );
+            return Self::parse(&text, &file, path.parent().map(Path::to_path_buf), extra);
         }
         Err(SceneError::Unknown(name_or_path.to_owned()))
     }
@@ -237,38 +243,59 @@ impl Scene {
     /// Parse and validate scene text; `file` names it in errors, `dir` is
     /// where relative model paths are looked up.
     pub fn from_toml_str(text: &str, file: &str, dir: Option<PathBuf>) -> Result<Self, SceneError> {
-        Self::parse(text, text.len(), file, dir)
+        Self::parse(text, file, dir, None)
     }
 
-    /// The text's first `file_len` bytes are the file; what follows was
-    /// added to it (a scenario's obstacles), and is located as such.
-    fn parse(text: &str, file_len: usize, file: &str, dir: Option<PathBuf>) -> Result<Self, SceneError> {
+    /// The scene `text` of `file`, and what a scenario (its text and file)
+    /// adds to it.
+    fn parse(
+        text: &str,
+        file: &str,
+        dir: Option<PathBuf>,
+        extra: Option<(&str, &str)>,
+    ) -> Result<Self, SceneError> {
         let raw: RawScene = toml::from_str(text).map_err(|e| SceneError::Parse {
             file: file.to_owned(),
             message: e.to_string().trim_end().to_owned(),
         })?;
-        Loader { file, dir, text, file_len }.build(raw)
+        let added: RawAdditions = match extra {
+            Some((t, f)) => toml::from_str(t).map_err(|e| SceneError::Parse {
+                file: f.to_owned(),
+                message: e.to_string().trim_end().to_owned(),
+            })?,
+            None => RawAdditions::default(),
+        };
+        Loader { file, dir, text, extra }.build(raw, added)
     }
 }
 
 struct Loader<'a> {
     file: &'a str,
     text: &'a str,
-    file_len: usize,
     dir: Option<PathBuf>,
+    /// A scenario's text and file, whose additions are located there.
+    extra: Option<(&'a str, &'a str)>,
+}
+
+/// `line L, column C` of where `span` starts in `text`.
+fn line_column(text: &str, span: &std::ops::Range<usize>) -> String {
+    let start = span.start.min(text.len());
+    let before = text.get(..start).unwrap_or("");
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    format!("line {line}, column {column}")
 }
 
 impl Loader<'_> {
-    /// Where a table starts: `line L, column C` of the file, or of the
-    /// additions after it.
+    /// Where a table of the scene file starts: `line L, column C`.
     fn at(&self, span: &std::ops::Range<usize>) -> String {
-        let start = span.start.min(self.text.len());
-        let (from, origin) =
-            if start >= self.file_len { (self.file_len, "the scenario's additions, ") } else { (0, "") };
-        let before = &self.text[from.min(start)..start];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        format!("{origin}line {line}, column {column}")
+        line_column(self.text, span)
+    }
+
+    /// Where a table the scenario added starts: `FILE, line L, column C`.
+    fn at_added(&self, span: &std::ops::Range<usize>) -> String {
+        let (text, file) = self.extra.unwrap_or(("", ""));
+        format!("{file}, {}", line_column(text, span))
     }
 
     fn err(&self, what: impl Into<String>, reason: impl ToString) -> SceneError {
@@ -286,7 +313,7 @@ impl Loader<'_> {
         }
     }
 
-    fn build(&self, raw: RawScene) -> Result<Scene, SceneError> {
+    fn build(&self, raw: RawScene, added: RawAdditions) -> Result<Scene, SceneError> {
         let lu = match raw.length_unit.as_str() {
             "m" => 1.0,
             "cm" => 0.01,
@@ -342,21 +369,27 @@ impl Loader<'_> {
             }
         });
         let v3 = |x: [f64; 3]| Vec3::new(x[0], x[1], x[2]);
-        for a in &raw.arm {
-            self.add_arm(&mut db, a.get_ref(), &self.at(&a.span()), lu, au)?;
+        // The scene's arms and objects, then the scenario's, each with
+        // where it is written.
+        let arms = raw.arm.iter().map(|a| (a, self.at(&a.span())));
+        let arms = arms.chain(added.obstacle_arm.iter().map(|a| (a, self.at_added(&a.span()))));
+        for (a, at) in arms {
+            self.add_arm(&mut db, a.get_ref(), &at, lu, au)?;
         }
-        if raw.object.len() > MAX_OBJECTS {
+        let n_objects = raw.object.len() + added.object.len();
+        if n_objects > MAX_OBJECTS {
             return Err(self.err(
                 "object",
                 format!(
-                    "{} objects: at most {MAX_OBJECTS} (the obstacle lists and every cycle's detection grow with them)",
-                    raw.object.len()
+                    "{n_objects} objects: at most {MAX_OBJECTS} (the obstacle lists and every cycle's detection grow with them)",
                 ),
             ));
         }
-        for spanned in &raw.object {
+        let objects = raw.object.iter().map(|o| (o, self.at(&o.span())));
+        let objects = objects.chain(added.object.iter().map(|o| (o, self.at_added(&o.span()))));
+        for (spanned, at) in objects {
             let o = spanned.get_ref();
-            let what = format!("object `{}` ({})", o.name, self.at(&spanned.span()));
+            let what = format!("object `{}` ({at})", o.name);
             let shapes = self.shapes(o, lu, au).map_err(|reason| self.err(&what, reason))?;
             db.add_object(&o.name, Category::ArmVehicle, o.stand_off.map(|d| d * lu), shapes)
                 .map_err(|e| self.err(&what, e))?;
@@ -386,7 +419,7 @@ impl Loader<'_> {
             };
             db.override_list(&l.arm, seg, &l.objects).map_err(|e| self.err(&what, e))?;
         }
-        let units = raw.arm.iter().map(|a| a.get_ref().unit.clone()).collect();
+        let units = raw.arm.iter().chain(&added.obstacle_arm).map(|a| a.get_ref().unit.clone()).collect();
         Ok(Scene { name: raw.name, description: raw.description, database: db, units })
     }
 
@@ -435,6 +468,7 @@ impl Loader<'_> {
     }
 
     fn shapes(&self, o: &RawObject, lu: f64, au: f64) -> Result<Vec<FeatureShape>, String> {
+        unused_keys(o)?;
         let verts: Vec<Vec3> = o.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2]) * lu).collect();
         if let Some(i) = verts.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
             return Err(format!("vertex {i} is not finite"));
@@ -469,6 +503,34 @@ impl Loader<'_> {
             }
             other => Err(format!("kind `{other}` is not one of edges, faces, polyhedron, mesh, sphere, box")),
         }
+    }
+}
+
+/// A key the object's kind does not use is refused: it would be ignored,
+/// and the object would not be what its file says.
+fn unused_keys(o: &RawObject) -> Result<(), String> {
+    let given = [
+        ("vertices", !o.vertices.is_empty()),
+        ("edges", !o.edges.is_empty()),
+        ("faces", !o.faces.is_empty()),
+        ("triangles", !o.triangles.is_empty()),
+        ("center", o.center.is_some()),
+        ("radius", o.radius.is_some()),
+        ("half_extents", o.half_extents.is_some()),
+        ("rpy", o.rpy != [0.0; 3]),
+    ];
+    let uses: &[&str] = match o.kind.as_str() {
+        "edges" => &["vertices", "edges", "radius"],
+        "faces" | "polyhedron" => &["vertices", "faces"],
+        "mesh" => &["vertices", "triangles"],
+        "sphere" => &["center", "radius"],
+        "box" => &["center", "half_extents", "rpy"],
+        // An unknown kind is said as such by the caller.
+        _ => return Ok(()),
+    };
+    match given.iter().find(|(k, set)| *set && !uses.contains(k)) {
+        Some((k, _)) => Err(format!("kind `{}` does not use `{k}` (it uses {})", o.kind, uses.join(", "))),
+        None => Ok(()),
     }
 }
 

@@ -475,6 +475,15 @@ fn broken_scenes_name_the_file_the_object_and_the_reason() {
         (with_object("kind = \"edges\"\nvertices = [[0,0,0],[1,0,0]]\nedges = [[0,5]]"), "out of range"),
         (with_object("kind = \"sphere\"\ncenter = [0,nan,0]\nradius = 0.1"), "not finite"),
         (with_object("kind = \"blob\""), "not one of"),
+        // A key the kind does not use: it would be ignored.
+        (
+            with_object("kind = \"box\"\ncenter = [0,0,0]\nhalf_extents = [1,1,1]\nradius = 0.2"),
+            "kind `box` does not use `radius` (it uses center, half_extents, rpy)",
+        ),
+        (
+            with_object("kind = \"sphere\"\ncenter = [0,0,0]\nradius = 0.2\nrpy = [0, 0, 45]"),
+            "kind `sphere` does not use `rpy`",
+        ),
         (format!("{HEAD}zone_rule = \"nearest\"\n"), "zone_rule"),
         (
             HEAD.replace("detection_threshold = 0.4", "detection_threshold = 40"),
@@ -488,13 +497,13 @@ fn broken_scenes_name_the_file_the_object_and_the_reason() {
         (HEAD.replace("tool_zone = 0.1", "tool_zone = 0"), "tool_zone: 0 m must be > 0"),
         (
             format!("{HEAD}\n[[obstacle_list]]\narm = \"nobody\"\nsegment = \"tool\"\nobjects = []\n"),
-            "unknown arm",
+            "unknown arm `nobody`: the scene's arms are none",
         ),
         (
             format!(
                 "{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\n[[obstacle_list]]\narm = \"a\"\nsegment = \"tool\"\nobjects = [\"ghost\"]\n"
             ),
-            "unknown object `ghost`",
+            "unknown object `ghost`: the scene's objects are a/links",
         ),
         (format!("{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\nq = [0,0,0,0,0,0,500]\n"), "joint 7"),
         (
@@ -544,13 +553,29 @@ fn an_error_found_after_parsing_says_where_the_table_starts() {
     );
     let e = scene_err(&text);
     assert!(e.contains("arm `arm0` (line 12, column 1)") && e.contains("joint 4"), "{e}");
-    // What a scenario adds to a shipped scene is located in its additions.
-    let extra = "[[object]]\nname = \"late\"\nkind = \"sphere\"\ncenter = [0, 0, 0]\nradius = -1\n";
-    match Scene::load_with("rrc-lab", extra) {
+    // What a scenario adds to a shipped scene is located in the scenario
+    // file, at its own line; its other keys are not the scene's business.
+    let scenario = "name = \"s\"\nsettle = 1.0\n\n[[object]]\nname = \"late\"\nkind = \"sphere\"\ncenter = [0, 0, 0]\nradius = -1\n";
+    match Scene::load_adding("rrc-lab", scenario, "my-case.toml") {
         Ok(_) => panic!("a negative radius was taken"),
         Err(e) => {
             let e = e.to_string();
-            assert!(e.contains("object `late` (the scenario's additions, line 1, column 1)"), "{e}");
+            assert!(e.contains("object `late` (my-case.toml, line 4, column 1)"), "{e}");
+        }
+    }
+    // A key the scene format does not know, or a missing one, in a
+    // scenario's object: the scenario file and its line.
+    for (body, says, line) in [
+        ("kind = \"sphere\"\ncentre = [0, 0, 0]\nradius = 0.1\n", "unknown field `centre`", "line 6"),
+        ("center = [0, 0, 0]\nradius = 0.1\n", "missing field `kind`", "line 3"),
+    ] {
+        let scenario = format!("name = \"s\"\n\n[[object]]\nname = \"late\"\n{body}");
+        match Scene::load_adding("rrc-lab", &scenario, "my-case.toml") {
+            Ok(_) => panic!("{body} was taken"),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.starts_with("my-case.toml") && e.contains(says) && e.contains(line), "{e}");
+            }
         }
     }
 }

@@ -178,6 +178,28 @@ fn the_demo_runs_the_diamond_and_keeps_the_window_clearance() {
     }
 }
 
+/// `bridge demo --arm FILE`: a model file of one's own (here the iiwa's
+/// URDF, read by our URDF loader) takes the place of the first arm of the
+/// shipped scene whose arm's reach is nearest its own (iiwa-table), and the
+/// demo keeps the window's stand-off with it; a file that is not a model is
+/// refused before anything starts.
+#[test]
+fn the_demo_takes_an_arm_model_file() {
+    let urdf = standoff_tests::workspace().join("arms/iiwa14.urdf");
+    let (text, v) = demo("demo-urdf", 17967, &["--arm", urdf.to_str().unwrap()]);
+    assert!(text.contains("in place of iiwa-table's first arm"), "{text}");
+    assert!(text.contains("(iiwa14-urdf)"), "{text}");
+    let window = v["min_clearance_m"]["window"].as_f64().unwrap();
+    assert!(window > 0.095, "window clearance {window} (stand-off 0.10)");
+    assert_eq!(v["guard_cycles"].as_u64(), Some(0), "{v}");
+    let bad = tmp("demo-urdf").join("not-a-model.toml");
+    std::fs::write(&bad, "name = \"x\"\n").unwrap();
+    let out = Command::new(binary("bridge")).args(["demo", "--arm"]).arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("not-a-model.toml"), "{err}");
+    assert!(!err.contains("standoff demo:"), "the demo started: {err}");
+}
+
 /// The progress lines of `bridge demo`: (reference y, z, achieved y, z) in cm.
 fn demo_progress(text: &str) -> Vec<[f64; 4]> {
     text.lines()

@@ -70,9 +70,11 @@ pub struct DemoArgs {
     /// Teleop speed along the diamond (m/s).
     #[arg(long, default_value_t = 0.05)]
     pub speed: f64,
-    /// The arm: `rrc-k1207i` (scene rrc-lab), `iiwa14` (iiwa-table) or
-    /// `panda` (panda-shelf).
-    #[arg(long, default_value = "rrc-k1207i", value_parser = ["rrc-k1207i", "iiwa14", "panda"])]
+    /// The arm: `rrc-k1207i` (scene rrc-lab), `iiwa14` (iiwa-table),
+    /// `panda` (panda-shelf), or a model file of your own (TOML or URDF:
+    /// it takes the place of the first arm of `--scene`, or of the shipped
+    /// scene whose arm's reach is nearest its own).
+    #[arg(long, default_value = "rrc-k1207i")]
     pub arm: String,
     /// A scene of your own instead (its first arm is driven; it needs an
     /// object named `window`: the diamond is drawn in its plane).
@@ -86,6 +88,74 @@ pub fn scene_for(arm: &str) -> &'static str {
         "iiwa14" => "iiwa-table",
         "panda" => "panda-shelf",
         _ => "rrc-lab",
+    }
+}
+
+/// An arm's reach at its home pose: |S − E| + |E − W| + |W − T| (m).
+fn reach(model: &controller::model::ArmModel) -> f64 {
+    let p = controller::kinematics::forward(model, &nalgebra::Isometry3::identity(), &model.home_q);
+    (p.e - p.s).norm() + (p.w - p.e).norm() + (p.t - p.w).norm()
+}
+
+/// The scene and the unit's model for `--arm` and `--scene`: a shipped
+/// model runs in its scene (or `--scene`); a model file replaces the first
+/// arm of `--scene`, or of the shipped scene whose arm's reach is nearest
+/// its own, in a scene file written to `dir` (the file's model path made
+/// absolute, its joints the model's home). Returns the scene to load, what
+/// `sim-arm --arm` takes, and the scene file written (removed when it drops).
+fn demo_scene(args: &DemoArgs, dir: &std::path::Path) -> anyhow::Result<(String, String, Option<Written>)> {
+    use controller::model::{ArmModel, BUILTIN_NAMES};
+    if BUILTIN_NAMES.contains(&args.arm.as_str()) {
+        return Ok((
+            args.scene.clone().unwrap_or_else(|| scene_for(&args.arm).to_owned()),
+            args.arm.clone(),
+            None,
+        ));
+    }
+    let model = ArmModel::load(&args.arm).with_context(|| {
+        format!("--arm {}: neither a shipped model ({}) nor a model file", args.arm, BUILTIN_NAMES.join(", "))
+    })?;
+    let path = std::fs::canonicalize(&args.arm).with_context(|| format!("--arm {}", args.arm))?;
+    let path = path.to_str().context("--arm: the model file's path is not UTF-8")?.to_owned();
+    let scene = match &args.scene {
+        Some(s) => s.clone(),
+        None => {
+            let r = reach(&model);
+            let nearest = BUILTIN_NAMES
+                .iter()
+                .filter_map(|n| ArmModel::load(n).ok().map(|m| ((reach(&m) - r).abs(), *n)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .context("no shipped model")?;
+            scene_for(nearest.1).to_owned()
+        }
+    };
+    let text = match controller::scene::builtin_text(&scene) {
+        Some(t) => t.to_owned(),
+        None => {
+            controller::files::read_capped(std::path::Path::new(&scene), controller::files::MAX_TEXT_FILE)
+                .with_context(|| format!("--scene {scene}"))?
+        }
+    };
+    let mut table: toml::Table = toml::from_str(&text).with_context(|| format!("--scene {scene}"))?;
+    let first = table
+        .get_mut("arm")
+        .and_then(|a| a.as_array_mut())
+        .and_then(|a| a.first_mut())
+        .and_then(|a| a.as_table_mut())
+        .with_context(|| format!("--scene {scene} has no [[arm]] for the model to take the place of"))?;
+    first.insert("model".into(), toml::Value::String(path.clone()));
+    first.remove("q");
+    let file = dir.join(format!("standoff-demo-scene-{}.toml", std::process::id()));
+    std::fs::write(&file, toml::to_string(&table)?).with_context(|| format!("writing {}", file.display()))?;
+    println!("  {} ({}) in place of {scene}'s first arm", model.name, args.arm);
+    Ok((file.display().to_string(), path, Some(Written(file))))
+}
+
+/// A file the demo wrote, removed when the demo ends.
+struct Written(std::path::PathBuf);
+impl Drop for Written {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
     }
 }
 
@@ -153,7 +223,7 @@ fn sibling(name: &str) -> anyhow::Result<PathBuf> {
 
 /// The `bridge run` settings the demo runs with: the shipped channels,
 /// Exp. 6's gains, reports every 10 cycles.
-fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
+fn demo_run_args(args: &DemoArgs, scene: &str, url_text: &str, duration: f64) -> RunArgs {
     RunArgs {
         lcm_url: Some(url_text.to_owned()),
         unit: Some("standoff".into()),
@@ -164,7 +234,7 @@ fn demo_run_args(args: &DemoArgs, url_text: &str, duration: f64) -> RunArgs {
         trajectory_channel: "STANDOFF_TRAJECTORY".into(),
         report_prefix: "STANDOFF".into(),
         report_every: 10,
-        scene: args.scene.clone().unwrap_or_else(|| scene_for(&args.arm).to_owned()),
+        scene: scene.to_owned(),
         arm: "0".into(),
         kp: 0.2,
         ki: 30.0,
@@ -234,7 +304,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
     let diamond_time = (2.0 * args.size + 4.0 * args.size * 2f64.sqrt()) / args.speed;
     let duration = args.duration.unwrap_or(diamond_time + 3.0);
     anyhow::ensure!(duration.is_finite() && duration > 1.0, "--duration must be > 1 s");
-    let run_args = demo_run_args(args, &url_text, duration);
+    let (scene, sim_model, _written) = demo_scene(args, &std::env::temp_dir())?;
+    let run_args = demo_run_args(args, &scene, &url_text, duration);
     let mut cycle = cycle_from(&run_args)?;
     let q0 = start_pose(&cycle)?;
     let arm = cycle.config.arm;
@@ -255,7 +326,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<ExitCode> {
         "sim-arm",
         &[
             "--arm",
-            &model,
+            &sim_model,
             "--q0",
             &q0_arg,
             "--lcm-url",

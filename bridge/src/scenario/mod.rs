@@ -65,7 +65,7 @@ pub enum ScenarioError {
     /// A run failed.
     #[error("{name}: {message}")]
     Run {
-        /// The scenario.
+        /// The scenario's file (its name when it has none).
         name: String,
         /// What went wrong.
         message: String,
@@ -97,7 +97,7 @@ pub fn evaluate_viewed(
     s: &Loaded,
     view: Option<(&standoff_view::Tap, &standoff_view::Tap)>,
 ) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
-    let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
+    let err = |message: String| ScenarioError::Run { name: s.spec.label(), message };
     let (off, on) = run::run_viewed(&s.spec, s.base.as_deref(), view).map_err(|e| err(e.to_string()))?;
     let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
     Ok((summary, off, on))
@@ -109,7 +109,7 @@ pub fn evaluate_realtime(
     url: &str,
     bins: &Path,
 ) -> Result<(metrics::Summary, run::Run, run::Run), ScenarioError> {
-    let err = |message: String| ScenarioError::Run { name: s.spec.name.clone(), message };
+    let err = |message: String| ScenarioError::Run { name: s.spec.label(), message };
     let (off, on) = realtime::run(s, url, bins).map_err(|e| err(e.to_string()))?;
     let summary = metrics::summarise(&s.spec, &off, &on).map_err(err)?;
     Ok((summary, off, on))
@@ -128,14 +128,14 @@ pub fn write_outputs(
     let mut files = Vec::new();
     let json = dir.join(format!("{}.json", s.spec.name));
     let text = serde_json::to_string_pretty(summary)
-        .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;
+        .map_err(|e| ScenarioError::Run { name: s.spec.label(), message: e.to_string() })?;
     std::fs::write(&json, text + "\n").map_err(|e| io(&json, e))?;
     files.push(json);
     // The scene as the run with avoidance starts it, for the path plots' obstacles.
     let cycle = match s.spec.kind {
         spec::Kind::Arm => Some(
             run::setup(&s.spec, s.base.as_deref(), true)
-                .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?
+                .map_err(|e| ScenarioError::Run { name: s.spec.label(), message: e.to_string() })?
                 .0,
         ),
         _ => None,
@@ -143,9 +143,9 @@ pub fn write_outputs(
     let scene = cycle.as_ref().map(|c| plot::SceneView { db: &c.db, arm: c.config.arm });
     for p in &s.spec.plots {
         let (stem, svg) = plot::draw(p, &s.spec.name, &s.spec.title, off, on, scene.as_ref())
-            .map_err(|message| ScenarioError::Run { name: s.spec.name.clone(), message })?;
+            .map_err(|message| ScenarioError::Run { name: s.spec.label(), message })?;
         render::write(dir, &stem, &svg)
-            .map_err(|e| ScenarioError::Run { name: s.spec.name.clone(), message: e.to_string() })?;
+            .map_err(|e| ScenarioError::Run { name: s.spec.label(), message: e.to_string() })?;
         files.push(dir.join(format!("{stem}.svg")));
         files.push(dir.join(format!("{stem}.png")));
     }

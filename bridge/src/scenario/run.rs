@@ -82,8 +82,9 @@ pub enum RunError {
     /// The scene could not be loaded.
     #[error("scene: {0}")]
     Scene(String),
-    /// The scenario names an arm the scene lacks.
-    #[error("arm `{0}` is not in the scene")]
+    /// The scenario names an arm the scene lacks (the message names the
+    /// arms there are).
+    #[error("{0}")]
     Arm(String),
     /// The start pose cannot be reached.
     #[error("start pose: {0}")]
@@ -133,15 +134,15 @@ pub fn setup(
     avoidance: bool,
 ) -> Result<(Cycle, ArmUnit, JointVector), RunError> {
     let scene_name = scene_path(spec, base).ok_or_else(|| RunError::Scene("no scene".into()))?;
-    let scene =
-        Scene::load_with(&scene_name, &spec.objects_toml()).map_err(|e| RunError::Scene(e.to_string()))?;
+    let scene = Scene::load_adding(&scene_name, &spec.source, &spec.file)
+        .map_err(|e| RunError::Scene(e.to_string()))?;
     let mut db = scene.database;
     let arm = match &spec.arm {
-        Some(name) => db.arm_index(name).map_err(|_| RunError::Arm(name.clone()))?,
+        Some(name) => db.arm_index(name).map_err(|e| RunError::Arm(e.to_string()))?,
         None => 0,
     };
     if arm >= db.arms.len() {
-        return Err(RunError::Arm("0".into()));
+        return Err(RunError::Arm("the scene has no arm".into()));
     }
     let a = &spec.avoidance;
     if let Some(d) = a.tool_zone {

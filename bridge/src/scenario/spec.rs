@@ -1,7 +1,8 @@
 //! The scenario file format (TOML). A scenario is a scene, a start pose, a
 //! reference motion (constant-rate segments in the 7 task coordinates, as a
 //! hand controller would send), gains, and the expectations it is held to.
-//! The built-in ones are in `scenarios/`; the README has a worked example.
+//! The built-in ones are in `scenarios/`; every key, its unit, range and
+//! default are in docs/scenario-format.md, with a worked example.
 //!
 //! ```toml
 //! name = "my-case"
@@ -281,6 +282,13 @@ pub struct ScenarioFile {
     /// `[[arm]]` tables: name, model, base_xyz, base_rpy, q).
     #[serde(default, rename = "obstacle_arm")]
     pub obstacle_arms: Vec<toml::Table>,
+    /// The file's text and name, for the scene loader to check and locate
+    /// the `[[object]]` and `[[obstacle_arm]]` tables in it.
+    #[serde(skip)]
+    pub source: String,
+    /// See [`ScenarioFile::source`].
+    #[serde(skip)]
+    pub file: String,
 }
 
 fn rate() -> f64 {
@@ -315,7 +323,10 @@ impl ScenarioFile {
     /// Parse and check a scenario; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, SpecError> {
         let err = |message: String| SpecError { file: file.to_owned(), message };
-        let s: ScenarioFile = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_owned()))?;
+        let mut s: ScenarioFile =
+            toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_owned()))?;
+        s.source = text.to_owned();
+        s.file = file.to_owned();
         s.check_header()
             .and_then(|()| s.check_start())
             .and_then(|()| s.check_gains())
@@ -523,6 +534,11 @@ impl ScenarioFile {
             }
         }
         Ok(())
+    }
+
+    /// What names the scenario in errors: its file, else its name.
+    pub fn label(&self) -> String {
+        if self.file.is_empty() { self.name.clone() } else { self.file.clone() }
     }
 
     /// The extra objects and arms as scene TOML.

@@ -166,11 +166,21 @@ pub enum DatabaseError {
     #[error("the name `{0}` is used twice")]
     DuplicateName(String),
     /// A name that no object has.
-    #[error("unknown object `{0}`")]
-    UnknownObject(String),
+    #[error("unknown object `{name}`: the scene's objects are {known}")]
+    UnknownObject {
+        /// The name asked for.
+        name: String,
+        /// The names there are, comma-separated.
+        known: String,
+    },
     /// A name that no arm has.
-    #[error("unknown arm `{0}`")]
-    UnknownArm(String),
+    #[error("unknown arm `{name}`: the scene's arms are {known}")]
+    UnknownArm {
+        /// The name asked for.
+        name: String,
+        /// The names there are, comma-separated.
+        known: String,
+    },
     /// Joint values the arm's model refuses.
     #[error("arm `{arm}`: {source}")]
     Joints {
@@ -485,11 +495,9 @@ impl Database {
         self.lists.resize_with(self.arms.len(), ObstacleLists::default);
         let mut list = Vec::new();
         for name in objects {
-            let o = self
-                .objects
-                .iter()
-                .find(|o| &o.name == name)
-                .ok_or_else(|| DatabaseError::UnknownObject(name.clone()))?;
+            let o = self.objects.iter().find(|o| &o.name == name).ok_or_else(|| {
+                DatabaseError::UnknownObject { name: name.clone(), known: self.object_names() }
+            })?;
             for f in o.features.clone() {
                 let self_link =
                     matches!(self.features[f].shape, FeatureShape::ArmLink { arm: x, .. } if x == a);
@@ -516,7 +524,19 @@ impl Database {
         self.arms
             .iter()
             .position(|a| a.name == name)
-            .ok_or_else(|| DatabaseError::UnknownArm(name.to_owned()))
+            .ok_or_else(|| DatabaseError::UnknownArm { name: name.to_owned(), known: self.arm_names() })
+    }
+
+    /// The arms' names, comma-separated (for errors).
+    fn arm_names(&self) -> String {
+        let names: Vec<&str> = self.arms.iter().map(|a| a.name.as_str()).collect();
+        if names.is_empty() { "none".into() } else { names.join(", ") }
+    }
+
+    /// The objects' names, comma-separated (for errors).
+    fn object_names(&self) -> String {
+        let names: Vec<&str> = self.objects.iter().map(|o| o.name.as_str()).collect();
+        if names.is_empty() { "none".into() } else { names.join(", ") }
     }
 
     /// The index of the object named `name`, if there is one.
