@@ -48,6 +48,7 @@
 //! (`Cycle::answer`). A HOLD is sent as nothing: in position mode the
 //! driver has no command timeout and holds the last command it had.
 
+use super::drake_stream::DrakeStream;
 use super::{
     AdapterCounts, ArmStatus, JointCommand, Provides, Source, StatusRefused, UnitProtocol, UnitState, joints,
 };
@@ -64,33 +65,15 @@ const STATUS_PERIOD_US: i64 = 5_000;
 /// Quiet after the first status of a stream (s): the driver aborts on a
 /// command within its first 0.25 s.
 pub const START_QUIET: f64 = 0.3;
-/// Statuses resuming after this much silence (s) are a new stream.
-pub const SILENCE: f64 = 0.1;
-/// Backward-in-time statuses in a row (forward among themselves) that make
-/// a restarted driver rather than reordered datagrams.
-pub const RESTART_RUN: u32 = 20;
-/// A status whose `utime` runs ahead of its arrival by more than this
-/// (µs) is a clock fault.
-pub const CLOCK_LEAP_US: i64 = 1_000_000;
-/// How far the derived numbering jumps at a new stream.
-pub const RESTART_JUMP: i64 = 1 << 22;
+pub use super::drake_stream::{
+    CLOCK_LEAP_US, LATE_AT_START, LATE_MEMORY, RESTART_JUMP, RESTART_RUN, SILENCE,
+};
 /// Commands stay this far inside the joint limits (rad; the driver's 1°).
 pub const LIMIT_MARGIN: f64 = std::f64::consts::PI / 180.0;
-/// Our recent commands remembered, to know the one a status echoes.
-const RING: usize = 32;
 /// An echo farther than `v_max · ECHO_LAG` from the measured joints is not
 /// believed (s: the bridge's [`super::MAX_LAG`], and two status periods for
 /// the commands still on their way).
 pub const ECHO_LAG: f64 = super::MAX_LAG + 2.0 * STATUS_PERIOD;
-/// How long (s) a sighting of reordering keeps the bridge's commands
-/// within one period of motion of the older commands the link may still
-/// deliver ([`ArmStatus::late_commands`]).
-pub const LATE_MEMORY: f64 = 2.0;
-/// The reordering a new stream is assumed to have (commands) until it has
-/// run [`LATE_MEMORY`] without showing any: the first sighting comes only
-/// after an old command was applied late, so a link is not trusted to
-/// keep order before it has shown that it does.
-pub const LATE_AT_START: i64 = 2;
 
 /// The adapter.
 #[derive(Debug, Clone)]
@@ -99,31 +82,8 @@ pub struct DrakeIiwa {
     command: IiwaCommand,
     q_min: JointVector,
     q_max: JointVector,
-    v_max: JointVector,
-    /// The last status's clock (µs) and arrival (s), when taken.
-    last_utime: Option<i64>,
-    last_t: Option<f64>,
-    sequence: i64,
-    /// The arrival of the current stream's first status.
-    stream_start: f64,
-    started: bool,
-    backwards_run: u32,
-    backwards_last: i64,
-    /// Statuses in a row whose clock leapt ahead of their arrival, and the
-    /// last of them.
-    ahead_run: u32,
-    ahead_last: i64,
-    /// The sequence of ours the last status echoed as commanded, when believed.
-    echoed_seq: Option<i64>,
-    /// The newest of ours any status of this stream echoed (−1: none).
-    echo_high: i64,
-    /// The reordering seen lately (commands, or status periods, that
-    /// arrived behind a newer one), and when it was last seen (arrival, s).
-    late_depth: i64,
-    late_seen: f64,
-    sent: [(i64, JointVector); RING],
-    /// What this adapter refused or changed, by cause.
-    pub counts: AdapterCounts,
+    /// The stream: its numbering, restarts, echo and reordering.
+    pub stream: DrakeStream,
 }
 
 impl DrakeIiwa {
@@ -136,45 +96,8 @@ impl DrakeIiwa {
             command: IiwaCommand { joint_position: Vec::with_capacity(N_JOINTS), ..Default::default() },
             q_min: model.q_min + m,
             q_max: model.q_max - m,
-            v_max: model.v_max,
-            last_utime: None,
-            last_t: None,
-            sequence: 0,
-            stream_start: 0.0,
-            started: false,
-            backwards_run: 0,
-            backwards_last: 0,
-            ahead_run: 0,
-            ahead_last: 0,
-            echoed_seq: None,
-            echo_high: -1,
-            late_depth: 0,
-            late_seen: f64::NEG_INFINITY,
-            sent: [(-1, JointVector::zeros()); RING],
-            counts: AdapterCounts::default(),
+            stream: DrakeStream::new(STATUS_PERIOD_US, model.v_max),
         }
-    }
-
-    fn new_stream(&mut self, t: f64) {
-        if self.started {
-            self.counts.restarts += 1;
-            self.sequence += RESTART_JUMP;
-        }
-        self.started = true;
-        self.stream_start = t;
-        self.backwards_run = 0;
-        // None of our commands is held by a new driver.
-        self.sent.iter_mut().for_each(|s| s.0 = -1);
-        self.echo_high = -1;
-        self.late_depth = LATE_AT_START;
-        self.late_seen = t;
-    }
-
-    /// Reordering seen at arrival `t`: `depth` commands (or status
-    /// periods) arrived behind a newer one.
-    fn saw_late(&mut self, depth: i64, t: f64) {
-        self.late_depth = self.late_depth.max(depth.clamp(1, RING as i64));
-        self.late_seen = t;
     }
 }
 
@@ -208,126 +131,23 @@ impl UnitProtocol for DrakeIiwa {
         let position = joints(&s.joint_position_measured)?;
         let velocity = joints(&s.joint_velocity_estimated).ok();
         let commanded = joints(&s.joint_position_commanded).ok();
-        let u = s.utime;
-        let silent = self.last_t.is_some_and(|p| t - p > SILENCE);
-        let mut fresh = !self.started || silent;
-        let steps = match (self.last_utime, u >= 0) {
-            // The clock is gone: the driver restarted (it sends −1 until synced).
-            (Some(_), false) => {
-                fresh = true;
-                1
-            }
-            (None, _) => 1,
-            (Some(l), true) if u < l => {
-                self.backwards_run = if self.backwards_run > 0 && u > self.backwards_last {
-                    self.backwards_run + 1
-                } else {
-                    1
-                };
-                self.backwards_last = u;
-                if self.backwards_run < RESTART_RUN && !fresh {
-                    self.counts.backwards += 1;
-                    // A link that reorders statuses reorders commands
-                    // too, as likely as not: by about as many periods.
-                    let behind = l.saturating_sub(u).saturating_add(STATUS_PERIOD_US - 1) / STATUS_PERIOD_US;
-                    self.saw_late(behind, t);
-                    return Err(StatusRefused::Backwards);
-                }
-                fresh = true;
-                1
-            }
-            // The same time again: the same status (a duplicate).
-            (Some(l), true) if u == l => 0,
-            (Some(l), true)
-                if self.last_t.is_some_and(|p| {
-                    // Arrival time elapsed (µs; the float is bounded by SILENCE here).
-                    #[allow(clippy::cast_possible_truncation)]
-                    let arrived = ((t - p) * 1e6) as i64;
-                    u.saturating_sub(l) > arrived.saturating_add(CLOCK_LEAP_US)
-                }) && !fresh =>
-            {
-                // Ahead of its arrival by more than a second: refused, the
-                // last good clock kept, until a run of them (forward among
-                // themselves) shows the unit's clock really moved.
-                self.ahead_run =
-                    if self.ahead_run > 0 && u > self.ahead_last { self.ahead_run + 1 } else { 1 };
-                self.ahead_last = u;
-                if self.ahead_run == 1 {
-                    self.counts.clock_leaps += 1;
-                }
-                if self.ahead_run < RESTART_RUN {
-                    return Err(StatusRefused::ClockLeap(u.saturating_sub(l) / 1000));
-                }
-                fresh = true;
-                1
-            }
-            (Some(l), true) => {
-                self.backwards_run = 0;
-                self.ahead_run = 0;
-                // Periods elapsed, rounded to the nearest (integer µs: no cast can truncate).
-                let half = STATUS_PERIOD_US / 2;
-                (u.saturating_sub(l).saturating_add(half) / STATUS_PERIOD_US).clamp(1, 1 << 20)
-            }
-        };
-        if fresh {
-            self.new_stream(t);
-        }
-        self.sequence += if fresh { 1 } else { steps };
-        self.last_utime = (u >= 0).then_some(u);
-        self.last_t = Some(t);
-        // The echo is believed only while it is one of ours and lies
-        // within what the arm can lag behind (MAX_LAG at the speed
-        // limits): a driver restarted by someone else, a second client or
-        // a bug can echo anything (docs/safety.md § What the bridge trusts).
-        let ours = commanded.and_then(|c| {
-            let mut best: Option<i64> = None;
-            for (n, q) in &self.sent {
-                if *n >= 0 && (q - c).amax() <= 1e-12 && best.is_none_or(|b| *n > b) {
-                    best = Some(*n);
-                }
-            }
-            best
-        });
-        let near = commanded
-            .is_some_and(|c| (0..N_JOINTS).all(|i| (c[i] - position[i]).abs() <= self.v_max[i] * ECHO_LAG));
-        self.echoed_seq = ours.filter(|_| near);
-        // An older command of ours applied after a newer one: the link
-        // delivered it late.
-        if let Some(e) = self.echoed_seq {
-            if e < self.echo_high {
-                self.counts.late_echoes += 1;
-                self.saw_late(self.echo_high - e, t);
-            }
-            self.echo_high = self.echo_high.max(e);
-        }
-        if t - self.late_seen > LATE_MEMORY {
-            self.late_depth = 0;
-        }
-        // Not believed, and not the driver's own hold where the arm stands.
-        if !near {
-            self.counts.echo_untrusted += 1;
-        }
-        let state = if t - self.stream_start < START_QUIET {
+        self.stream.clock(s.utime, t)?;
+        // The echo must be one of ours exactly: the driver clamps into its
+        // margin, where the cycle keeps its commands already.
+        self.stream.echo(commanded, &position, t, 1e-12);
+        let state = if t - self.stream.stream_start < START_QUIET {
             UnitState::Idle
-        } else if self.echoed_seq.is_some() {
+        } else if self.stream.echoed_seq.is_some() {
             UnitState::Servoing
         } else {
             UnitState::Ready
         };
-        *out = ArmStatus {
-            utime: self.last_utime,
-            sequence: self.sequence,
-            state,
-            position,
-            velocity,
-            command_sequence: self.echoed_seq,
-            late_commands: self.late_depth,
-        };
+        *out = self.stream.status(state, position, velocity);
         Ok(())
     }
 
     fn counts(&self) -> AdapterCounts {
-        self.counts
+        self.stream.counts
     }
 
     fn limit_margin(&self) -> f64 {
@@ -349,7 +169,7 @@ impl UnitProtocol for DrakeIiwa {
     /// setpoint it trusts, is what the guard checked.
     fn shape(&mut self, status: &ArmStatus, cmd: &mut JointCommand) -> bool {
         if status.state == UnitState::Idle {
-            self.counts.start_quiet += 1;
+            self.stream.counts.start_quiet += 1;
             return false;
         }
         if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
@@ -360,14 +180,14 @@ impl UnitProtocol for DrakeIiwa {
             cmd.position[i] = cmd.position[i].clamp(self.q_min[i], self.q_max[i]);
         }
         if cmd.position != before {
-            self.counts.limit_clamped += 1;
+            self.stream.counts.limit_clamped += 1;
         }
         true
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
         let q = cmd.position;
-        self.sent[usize::try_from(cmd.sequence.rem_euclid(RING as i64)).unwrap_or(0)] = (cmd.sequence, q);
+        self.stream.remember(cmd.sequence, q);
         self.command.utime = status.utime.unwrap_or(0);
         self.command.joint_position.clear();
         self.command.joint_position.extend(q.iter());
@@ -448,7 +268,7 @@ mod tests {
             assert_eq!(st.state, UnitState::Idle, "status {k}");
             assert!(!write(&mut a, &st, &command(q, k + 1), &mut out));
         }
-        assert_eq!(a.counts.start_quiet, 60);
+        assert_eq!(a.stream.counts.start_quiet, 60);
         // After it: READY (the driver holds its own setpoint), and answered.
         a.read(&status(1_000_000 + 60 * 5000, &q, &q), 0.3, &mut st).unwrap(); // ok: unit test
         assert_eq!((st.state, st.command_sequence, st.sequence), (UnitState::Ready, None, 61));
@@ -518,7 +338,7 @@ mod tests {
         // Without a clock (−1, as the driver sends until its sync settles)
         // after having one: a restarted driver.
         a.read(&status(-1, &q, &q), t + 0.015, &mut st).unwrap(); // ok: unit test
-        assert_eq!(a.counts.restarts, 1);
+        assert_eq!(a.stream.counts.restarts, 1);
         assert_eq!(st.utime, None);
         assert!(st.sequence > n + RESTART_JUMP, "the cycle must read a restart");
         assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
@@ -555,12 +375,12 @@ mod tests {
             }
         }
         assert_eq!(taken, Some(i64::from(RESTART_RUN) - 1));
-        assert_eq!(a.counts.restarts, 1);
+        assert_eq!(a.stream.counts.restarts, 1);
         assert_eq!(st.state, UnitState::Idle);
         // Silence longer than SILENCE, then statuses: a new stream too.
         let t3 = t + 1.0;
         a.read(&status(10_000_000, &q, &q), t3, &mut st).unwrap(); // ok: unit test
-        assert_eq!(a.counts.restarts, 2);
+        assert_eq!(a.stream.counts.restarts, 2);
     }
 
     #[test]
@@ -571,10 +391,10 @@ mod tests {
         let (mut st, t) = started(&mut a, &q);
         let before = st;
         let mut nan = q;
-        nan[3] = f64::NAN;
+        nan[3] = f64::NAN; // joint 4
         assert_eq!(
             a.read(&status(2_000_000, &nan, &q), t + 0.005, &mut st),
-            Err(StatusRefused::NotFinite(3))
+            Err(StatusRefused::NotFinite(4))
         );
         let six = IiwaStatus {
             utime: 2_000_000,
@@ -621,7 +441,7 @@ mod tests {
         past[1] = m.q_max[1];
         assert!(write(&mut b, &st, &command(past, 1), &mut out));
         assert!((sent(&out).joint_position[1] - (m.q_max[1] - LIMIT_MARGIN)).abs() < 1e-12);
-        assert_eq!(b.counts.limit_clamped, 1);
+        assert_eq!(b.stream.counts.limit_clamped, 1);
     }
 
     /// The echo is believed only when it is ours and near the measured
@@ -634,7 +454,7 @@ mod tests {
         let mut a = DrakeIiwa::new(&m);
         let q = m.home_q;
         let (mut st, t) = started(&mut a, &q);
-        assert_eq!((st.state, a.counts.echo_untrusted), (UnitState::Ready, 0), "its own hold");
+        assert_eq!((st.state, a.stream.counts.echo_untrusted), (UnitState::Ready, 0), "its own hold");
         let mut out = Vec::new();
         let mut q1 = q;
         q1[1] += 0.002;
@@ -653,14 +473,14 @@ mod tests {
         lie[1] += 1.1;
         next(&mut a, &q, &lie, &mut st);
         assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));
-        assert_eq!(a.counts.echo_untrusted, 1);
+        assert_eq!(a.stream.counts.echo_untrusted, 1);
         // Ours, but the arm is 0.3 rad from it: more than it can lag.
         let mut q2 = q;
         q2[1] += 0.3;
         assert!(write(&mut a, &st, &command(q2, 51), &mut out));
         next(&mut a, &q, &q2, &mut st);
         assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));
-        assert_eq!(a.counts.echo_untrusted, 2);
+        assert_eq!(a.stream.counts.echo_untrusted, 2);
         // A lag within v_max · ECHO_LAG: believed again.
         let mut lagging = q2;
         lagging[1] -= 0.9 * m.v_max[1] * ECHO_LAG;
@@ -670,7 +490,7 @@ mod tests {
         let mut nan = q;
         nan[4] = f64::NAN;
         next(&mut a, &q, &nan, &mut st);
-        assert_eq!((st.state, a.counts.echo_untrusted), (UnitState::Ready, 3));
+        assert_eq!((st.state, a.stream.counts.echo_untrusted), (UnitState::Ready, 3));
     }
 
     /// One status with its clock 10 s ahead (issue 29): refused as a clock
@@ -693,7 +513,10 @@ mod tests {
             a.read(&status(u0 + k * 5000, &q, &q), t + k as f64 * 0.005, &mut st).unwrap(); // ok: unit test
         }
         assert_eq!(st.sequence, n + 29, "one period per status: nothing missed, no restart");
-        assert_eq!((a.counts.clock_leaps, a.counts.restarts, a.counts.backwards), (1, 0, 0));
+        assert_eq!(
+            (a.stream.counts.clock_leaps, a.stream.counts.restarts, a.stream.counts.backwards),
+            (1, 0, 0)
+        );
         // A lasting step: refused RESTART_RUN − 1 times, then a new stream.
         let (u1, t1) = (u0 + 29 * 5000 + 10_000_000, t + 30.0 * 0.005);
         let mut taken = None;
@@ -704,7 +527,7 @@ mod tests {
             }
         }
         assert_eq!(taken, Some(i64::from(RESTART_RUN) - 1));
-        assert_eq!((a.counts.clock_leaps, a.counts.restarts), (2, 1));
+        assert_eq!((a.stream.counts.clock_leaps, a.stream.counts.restarts), (2, 1));
         assert_eq!(st.state, UnitState::Idle, "a new stream's start guard");
     }
 
@@ -750,10 +573,10 @@ mod tests {
         }
         // 4 applied after 5: one command late.
         read(&mut a, &step(4), &mut st, 0.0).unwrap();
-        assert_eq!((st.command_sequence, st.late_commands, a.counts.late_echoes), (Some(4), 1, 1));
+        assert_eq!((st.command_sequence, st.late_commands, a.stream.counts.late_echoes), (Some(4), 1, 1));
         // 2 after 5: three late; the deepest seen is kept.
         read(&mut a, &step(2), &mut st, 0.0).unwrap();
-        assert_eq!((st.late_commands, a.counts.late_echoes), (3, 2));
+        assert_eq!((st.late_commands, a.stream.counts.late_echoes), (3, 2));
         read(&mut a, &step(6), &mut st, 0.0).unwrap();
         assert_eq!((st.command_sequence, st.late_commands), (Some(6), 3));
         // Forgotten LATE_MEMORY after the last sighting.

@@ -27,6 +27,7 @@
 //! guarantees.
 
 pub mod drake_iiwa;
+pub mod drake_stream;
 pub mod standoff;
 
 use controller::{JointVector, N_JOINTS};
@@ -269,7 +270,7 @@ fn joints(v: &[f64]) -> Result<JointVector, StatusRefused> {
         return Err(StatusRefused::JointCount(v.len()));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(StatusRefused::NotFinite(i));
+        return Err(StatusRefused::NotFinite(i + 1));
     }
     Ok(JointVector::from_column_slice(v))
 }
