@@ -118,6 +118,12 @@ pub struct ArmModel {
     pub q_max: JointVector,
     /// Joint speed limits (rad/s), > 0.
     pub v_max: JointVector,
+    /// Joint acceleration and jerk limits (rad/s², rad/s³), where the
+    /// model file gives them for every joint (`max_acceleration`,
+    /// `max_jerk`): what libfranka holds a Panda's command stream to.
+    /// Carried and reported; the cycle does not yet shape its commands
+    /// within them (bridge::protocol::drake_panda § Not yet).
+    pub motion_limits: Option<MotionLimits>,
     /// The three capsules' radii.
     pub radii: SegmentRadii,
     /// Whether the radii and limits are published figures (false: our estimates).
@@ -132,6 +138,15 @@ pub struct ArmModel {
     pub home_q: JointVector,
     /// Default arm-angle reference vector v̂ (unit, base frame).
     pub arm_angle_reference: Vec3,
+}
+
+/// Per-joint acceleration and jerk limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionLimits {
+    /// Acceleration (rad/s²), > 0.
+    pub a_max: JointVector,
+    /// Jerk (rad/s³), > 0.
+    pub j_max: JointVector,
 }
 
 // ---------------------------------------------------------------- raw file
@@ -213,6 +228,10 @@ struct RawJoint {
     min: f64,
     max: f64,
     max_velocity: f64,
+    /// Angle units per s² (optional; every joint or none).
+    max_acceleration: Option<f64>,
+    /// Angle units per s³ (optional; every joint or none).
+    max_jerk: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -332,6 +351,7 @@ impl Builder<'_> {
         }
         let (axes, points, tool_home) = self.chain()?;
         let (q_min, q_max, v_max) = self.limits()?;
+        let motion_limits = self.motion_limits()?;
         let home_q = self.home(&q_min, &q_max)?;
         let seg = &raw.segments;
         let radii = self.radii()?;
@@ -354,6 +374,7 @@ impl Builder<'_> {
             q_min,
             q_max,
             v_max,
+            motion_limits,
             radii,
             radii_published: seg.published,
             shoulder,
@@ -470,6 +491,38 @@ impl Builder<'_> {
             }
         }
         Ok((q_min, q_max, v_max))
+    }
+
+    /// The acceleration and jerk limits, when every joint gives both.
+    fn motion_limits(&self) -> Result<Option<MotionLimits>, ModelError> {
+        let raw = self.raw;
+        let au = raw.angle_unit.to_rad();
+        let given = raw.joint.iter().filter(|j| j.max_acceleration.is_some() || j.max_jerk.is_some()).count();
+        if given == 0 {
+            return Ok(None);
+        }
+        let mut a_max = JointVector::zeros();
+        let mut j_max = JointVector::zeros();
+        for (i, j) in raw.joint.iter().enumerate() {
+            let name = format!("joint[{}]", i + 1);
+            for (field, v, out) in [
+                ("max_acceleration", j.max_acceleration, &mut a_max[i]),
+                ("max_jerk", j.max_jerk, &mut j_max[i]),
+            ] {
+                let Some(v) = v else {
+                    return Err(self.err(
+                        format!("{name}.{field}"),
+                        "missing: give max_acceleration and max_jerk for every joint or for none",
+                    ));
+                };
+                let v = self.finite(&format!("{name}.{field}"), v)? * au;
+                if v <= 0.0 {
+                    return Err(self.err(format!("{name}.{field}"), "must be > 0"));
+                }
+                *out = v;
+            }
+        }
+        Ok(Some(MotionLimits { a_max, j_max }))
     }
 
     /// The home configuration, inside the limits.

@@ -94,3 +94,23 @@ fn inch_and_degree_files_are_converted_to_si() {
     assert!((m.tool_home.translation.vector.x - 70.0 * 0.0254).abs() < 1e-12);
     assert!((m.q_max[1] - 120f64.to_radians()).abs() < 1e-12);
 }
+
+/// The Panda's acceleration and jerk limits are read (Franka's figures, in
+/// rad/s² and rad/s³), a model without them has none, and a file that
+/// gives them for some joints only, or a limit ≤ 0, is refused naming the
+/// joint and the field.
+#[test]
+fn acceleration_and_jerk_limits_are_all_or_none_and_positive() {
+    let panda = ArmModel::load("panda").unwrap();
+    let l = panda.motion_limits.unwrap();
+    assert_eq!(l.a_max[1], 7.5);
+    assert_eq!(l.j_max[6], 10_000.0);
+    assert!(ArmModel::load("iiwa14").unwrap().motion_limits.is_none());
+    let text = include_str!("../../arms/panda.toml");
+    let e = err(&edit(text, "max_jerk = 3750.0\n", ""));
+    assert!(e.contains("joint[2].max_jerk") && e.contains("every joint or for none"), "{e}");
+    let e = err(&edit(text, "max_acceleration = 12.5", "max_acceleration = -12.5"));
+    assert!(e.contains("joint[4].max_acceleration") && e.contains("must be > 0"), "{e}");
+    let e = err(&edit(GOOD, "max_velocity", "max_acceleration = 10.0\nmax_velocity"));
+    assert!(e.contains("joint[1].max_jerk") && e.contains("missing"), "{e}");
+}

@@ -24,12 +24,15 @@ struct Cli {
     /// Start configuration, 7 joint angles (rad); default: the model's home pose.
     #[arg(long, value_parser = standoff_runtime::parse::floats_arg::<7>, allow_hyphen_values = true)]
     q0: Option<[f64; 7]>,
-    /// The protocol: `standoff` (servo_status_t / servo_command_t) or
+    /// The protocol: `standoff` (servo_status_t / servo_command_t),
     /// `drake-iiwa` (lcmt_iiwa_status / lcmt_iiwa_command, as Drake's iiwa
-    /// driver in position mode: 200 Hz, no command timeout, its start guard).
+    /// driver in position mode: 200 Hz, no command timeout, its start
+    /// guard) or `drake-panda` (lcmt_panda_status / lcmt_panda_command, as
+    /// Drake's Franka driver with --control_mode=position: 1 kHz, commands
+    /// expire after --expire-sec, a refused one is a reflex).
     #[arg(long, default_value = "standoff", value_parser = protocol_arg)]
     protocol: Protocol,
-    /// Status rate (Hz; default 400 as RRC's servo-level interface, 200 for drake-iiwa).
+    /// Status rate (Hz; default 400 as RRC's servo-level interface, 200 for drake-iiwa, 1000 for drake-panda).
     #[arg(long, value_parser = standoff_runtime::parse::unit_rate_arg)]
     rate: Option<f64>,
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
@@ -71,6 +74,10 @@ struct Cli {
     /// (1-based): JOINT:OFFSET.
     #[arg(long, allow_hyphen_values = true)]
     lie_echo: Option<String>,
+    /// drake-panda: a command whose utime is farther than this from the
+    /// host's clock is dropped (s; the driver's --expire_sec, default 0.1).
+    #[arg(long, default_value_t = 0.1)]
+    expire_sec: f64,
     /// Opt in to SCHED_FIFO (priority 85) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     realtime: bool,
@@ -80,7 +87,8 @@ fn protocol_arg(s: &str) -> Result<Protocol, String> {
     match s {
         "standoff" => Ok(Protocol::Standoff),
         "drake-iiwa" => Ok(Protocol::DrakeIiwa),
-        other => Err(format!("unknown protocol `{other}`: known are standoff, drake-iiwa")),
+        "drake-panda" => Ok(Protocol::DrakePanda),
+        other => Err(format!("unknown protocol `{other}`: known are standoff, drake-iiwa, drake-panda")),
     }
 }
 
@@ -125,10 +133,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => model.home_q,
     };
     let iiwa = cli.protocol == Protocol::DrakeIiwa;
-    let rate = cli.rate.unwrap_or(if iiwa { 200.0 } else { 400.0 });
+    let panda = cli.protocol == Protocol::DrakePanda;
+    let rate = cli.rate.unwrap_or(match cli.protocol {
+        Protocol::DrakeIiwa => 200.0,
+        Protocol::DrakePanda => 1000.0,
+        Protocol::Standoff => 400.0,
+    });
     anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 10_000.0, "--rate must be in (0, 10000] Hz");
-    let (status_default, command_default) =
-        if iiwa { ("IIWA_STATUS", "IIWA_COMMAND") } else { ("STANDOFF_STATUS", "STANDOFF_COMMAND") };
+    let (status_default, command_default) = match cli.protocol {
+        Protocol::DrakeIiwa => ("IIWA_STATUS", "IIWA_COMMAND"),
+        Protocol::DrakePanda => ("PANDA_STATUS", "PANDA_COMMAND"),
+        Protocol::Standoff => ("STANDOFF_STATUS", "STANDOFF_COMMAND"),
+    };
+    anyhow::ensure!(
+        cli.expire_sec.is_finite() && cli.expire_sec > 0.0 && cli.expire_sec <= 10.0,
+        "--expire-sec must be in (0, 10] s"
+    );
     let status_channel = cli.status_channel.clone().unwrap_or_else(|| status_default.to_owned());
     let command_channel = cli.command_channel.clone().unwrap_or_else(|| command_default.to_owned());
     anyhow::ensure!(
@@ -152,7 +172,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         "{} at {} Hz ({} protocol) at {url}, status on {}, commands on {}{}",
         model.name,
         rate,
-        if iiwa { "drake-iiwa" } else { "standoff" },
+        match cli.protocol {
+            Protocol::DrakeIiwa => "drake-iiwa",
+            Protocol::DrakePanda => "drake-panda",
+            Protocol::Standoff => "standoff",
+        },
         status_channel,
         command_channel,
         if sweep.is_some() { " (sweeping: commands ignored)" } else { "" }
@@ -168,7 +192,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             watchdog_periods: cli.watchdog_periods,
             jump_periods: cli.jump_periods,
             start_idle: cli.start_idle,
-            watchdog: !iiwa,
+            watchdog: !(iiwa || panda),
+            // Drake's Franka driver low-passes the commanded position.
+            setpoint_lowpass_hz: panda.then_some(30.0),
         },
         status_channel,
         command_channel,
@@ -177,6 +203,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         sweep,
         realtime: cli.realtime,
         lie_echo,
+        expire: cli.expire_sec,
     };
     let stats = sim_arm::server::run(cfg, Arc::clone(&stop))?;
     stop.store(true, Ordering::Relaxed);

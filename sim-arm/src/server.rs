@@ -17,7 +17,7 @@ use standoff_lcm::datagram::SendError;
 use standoff_lcm::socket::{LcmSocket, Received, Udp};
 use standoff_lcm::transport::LcmUrl;
 use standoff_lcm::trust::{Source, SourceLock};
-use standoff_lcm::types::{IiwaCommand, IiwaStatus, ServoCommand, ServoStatus};
+use standoff_lcm::types::{IiwaCommand, IiwaStatus, PandaCommand, PandaStatus, ServoCommand, ServoStatus};
 use standoff_runtime::clock::utime;
 use standoff_runtime::log::{Throttle, more};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -50,6 +50,18 @@ pub enum Protocol {
     /// [`IIWA_START_GUARD`] of the first status aborts the run, as the
     /// driver does.
     DrakeIiwa,
+    /// A stand-in for Drake's Franka Panda driver (`lcmt_panda_status` /
+    /// `lcmt_panda_command`, `--control_mode=position`), where it matters:
+    /// a status each 1 ms tick with `robot_mode` MOVE (REFLEX once a
+    /// command was refused, as libfranka stops the arm), the last command
+    /// held and low-passed at 30 Hz (the driver's `--low_pass_freq`) before
+    /// the servo; a command whose `utime` is more than [`Config::expire`] from
+    /// the host's clock is dropped (held), one that is not a position
+    /// command (velocities, torques, another mode) ends the run as the
+    /// driver's exception does, and a setpoint that jumps further than
+    /// `jump_periods` of motion is refused as libfranka's discontinuity
+    /// check would (its acceleration and jerk checks are not modelled).
+    DrakePanda,
 }
 
 /// The iiwa driver aborts on a command this soon (s) after its first status.
@@ -84,6 +96,9 @@ pub struct Config {
     /// the commanded position, the setpoint with this (joint, 0-based;
     /// rad) added, as a driver restarted by someone else or a bug would.
     pub lie_echo: Option<(usize, f64)>,
+    /// drake-panda: a command older (or newer) than this by its `utime`
+    /// against the host's clock is dropped (s; the driver's `--expire_sec`).
+    pub expire: f64,
 }
 
 /// What a run counted.
@@ -118,7 +133,8 @@ pub struct Stats {
     /// Commands not newer than the last one taken (duplicates, reordered):
     /// dropped unapplied.
     pub stale_commands: u64,
-    /// iiwa commands with `utime` −1 (the driver's "no command"): ignored.
+    /// iiwa commands with `utime` −1 (the driver's "no command"), and
+    /// Panda commands past their expiry: ignored.
     pub ignored_commands: u64,
     /// Status datagrams the socket refused to send.
     pub send_errors: u64,
@@ -176,6 +192,8 @@ struct Inbox {
     ignored: u64,
     /// An iiwa command came within the driver's start guard.
     guard_violation: bool,
+    /// A Panda command the driver would throw on (not position mode).
+    not_position: bool,
 }
 
 impl Inbox {
@@ -190,6 +208,7 @@ impl Inbox {
             drops: DropCounts::default(),
             ignored: 0,
             guard_violation: false,
+            not_position: false,
         }
     }
 }
@@ -220,12 +239,22 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         // arm and unit together (docs/servo-protocol.md says why).
         let (_, late) = pacer.wait();
         stats.max_late_us = stats.max_late_us.max(late as f64 / 1e3);
-        if take_commands(&inbox, &mut pending, &mut unit).is_err() {
-            stop.store(true, Ordering::Relaxed);
-            let _ = rx.join();
-            anyhow::bail!(
-                "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
-            );
+        match take_commands(&inbox, &mut pending, &mut unit) {
+            Ok(()) => {}
+            Err(Abort::StartGuard) => {
+                stop.store(true, Ordering::Relaxed);
+                let _ = rx.join();
+                anyhow::bail!(
+                    "a command arrived within {IIWA_START_GUARD} s of the first status: the iiwa driver aborts"
+                );
+            }
+            Err(Abort::NotPosition) => {
+                stop.store(true, Ordering::Relaxed);
+                let _ = rx.join();
+                anyhow::bail!(
+                    "a command that is not a position command (control_mode_expected, velocities or torques): the Panda driver throws and leaves its control loop"
+                );
+            }
         }
         let t = stats.cycles as f64 * dt;
         match cfg.sweep {
@@ -317,18 +346,26 @@ impl Said {
     }
 }
 
-/// The iiwa driver's start guard was violated: the run aborts.
+/// Why the driver a unit stands in for would end the run.
 #[derive(Debug)]
-struct GuardViolated;
+enum Abort {
+    /// The iiwa driver's start guard was violated.
+    StartGuard,
+    /// The Panda driver was sent other than a position command.
+    NotPosition,
+}
 
 /// The commands received since the last period (a buffer swap; never
 /// waiting on the receiver: if it holds the inbox right now, the commands
 /// are picked up next period).
-fn take_commands(inbox: &Mutex<Inbox>, pending: &mut Queue, unit: &mut ArmUnit) -> Result<(), GuardViolated> {
+fn take_commands(inbox: &Mutex<Inbox>, pending: &mut Queue, unit: &mut ArmUnit) -> Result<(), Abort> {
     match inbox.try_lock() {
         Ok(mut ib) => {
             if ib.guard_violation {
-                return Err(GuardViolated);
+                return Err(Abort::StartGuard);
+            }
+            if ib.not_position {
+                return Err(Abort::NotPosition);
             }
             std::mem::swap(&mut ib.queue, pending);
             if std::mem::take(&mut ib.new_peer) {
@@ -359,6 +396,7 @@ fn sweep(cfg: &Config, unit: &mut ArmUnit, s: Sweep, t: f64, seq: i64, dt: f64) 
 struct StatusOut {
     status: ServoStatus,
     iiwa: IiwaStatus,
+    panda: PandaStatus,
     bytes: Vec<u8>,
     seq: i64,
 }
@@ -375,6 +413,10 @@ impl StatusOut {
             Protocol::DrakeIiwa => {
                 iiwa_status_into(unit, utime(), cfg.lie_echo, &mut self.iiwa);
                 self.iiwa.encode(&mut self.bytes);
+            }
+            Protocol::DrakePanda => {
+                panda_status_into(unit, utime(), &mut self.panda);
+                self.panda.encode(&mut self.bytes);
             }
         }
         self.seq += 1;
@@ -397,6 +439,10 @@ fn spawn_receiver(
         q_max: cfg.model.q_max - m,
         cmd: ServoCommand::default(),
         iiwa: IiwaCommand::default(),
+        panda: PandaCommand::default(),
+        // µs, of at most 10 s (main checks): no truncation.
+        #[allow(clippy::cast_possible_truncation)]
+        expire_us: (cfg.expire.clamp(0.0, 10.0) * 1e6) as i64,
         iiwa_count: 0,
         // One bridge: the first whose command decodes; another only once
         // it has been silent (a restarted bridge sends from a new port).
@@ -430,7 +476,10 @@ struct Receiver {
     q_max: JointVector,
     cmd: ServoCommand,
     iiwa: IiwaCommand,
-    /// iiwa commands taken (their numbering).
+    panda: PandaCommand,
+    /// A Panda command this far from the host's clock is dropped (µs).
+    expire_us: i64,
+    /// iiwa or Panda commands taken (their numbering).
     iiwa_count: i64,
     lock: SourceLock,
     said_foreign: Throttle,
@@ -459,6 +508,7 @@ impl Receiver {
         let decoded = match self.protocol {
             Protocol::Standoff => self.cmd.decode_into(m.data).map(|()| true),
             Protocol::DrakeIiwa => self.iiwa.decode_into(m.data).map(|()| self.iiwa_as_command(t, ib)),
+            Protocol::DrakePanda => self.panda.decode_into(m.data).map(|()| self.panda_as_command(ib)),
         };
         match decoded {
             Ok(false) => {}
@@ -512,6 +562,66 @@ impl Receiver {
         );
         true
     }
+}
+
+impl Receiver {
+    /// The Panda driver's command as a position command, numbered as
+    /// received; `false` if it is dropped (expired). One the driver would
+    /// throw on (not position mode) ends the run.
+    fn panda_as_command(&mut self, ib: &mut Inbox) -> bool {
+        let p = &self.panda;
+        if p.control_mode_expected != PandaStatus::CONTROL_MODE_POSITION
+            || !p.joint_velocity.is_empty()
+            || !p.joint_torque.is_empty()
+        {
+            ib.not_position = true;
+            return false;
+        }
+        if utime().saturating_sub(p.utime).abs() > self.expire_us {
+            ib.ignored += 1;
+            return false;
+        }
+        self.iiwa_count += 1;
+        let c = &mut self.cmd;
+        c.sequence = self.iiwa_count;
+        c.utime = p.utime;
+        c.mode = ServoCommand::MODE_POSITION;
+        c.position.clear();
+        c.position.extend(p.joint_position.iter());
+        true
+    }
+}
+
+/// The Panda driver's status of the unit: measured and desired positions,
+/// (q_d: the command through the driver's 30 Hz low-pass) positions,
+/// velocities; MOVE while it takes commands, REFLEX once it refused one.
+fn panda_status_into(unit: &ArmUnit, utime: i64, out: &mut PandaStatus) {
+    let fill = |v: &mut Vec<f64>, x: &JointVector| {
+        v.clear();
+        v.extend(x.iter());
+    };
+    out.utime = utime;
+    out.robot_utime = utime;
+    fill(&mut out.joint_position, &unit.q);
+    fill(&mut out.joint_position_desired, unit.desired());
+    fill(&mut out.joint_velocity, &unit.qd);
+    let zero = JointVector::zeros();
+    for v in [
+        &mut out.joint_velocity_desired,
+        &mut out.joint_acceleration_desired,
+        &mut out.joint_torque,
+        &mut out.joint_torque_desired,
+        &mut out.joint_torque_external,
+    ] {
+        fill(v, &zero);
+    }
+    out.control_command_success_rate = 1.0;
+    out.control_mode = PandaStatus::CONTROL_MODE_POSITION;
+    out.robot_mode = if unit.state == crate::unit::UnitState::Fault {
+        PandaStatus::MODE_REFLEX
+    } else {
+        PandaStatus::MODE_MOVE
+    };
 }
 
 /// The iiwa driver's status of the unit: measured and commanded positions,

@@ -50,6 +50,11 @@ pub struct UnitParams {
     /// Hold READY after `watchdog_periods` without a command. Off, the unit
     /// holds the last command for ever (the iiwa driver in position mode).
     pub watchdog: bool,
+    /// A first-order low-pass (cutoff, Hz) between the setpoint and what
+    /// the servo tracks, as Drake's Franka driver filters the commanded
+    /// position (`--low_pass_freq`, 30 Hz) before libfranka; `None`: the
+    /// servo tracks the setpoint itself.
+    pub setpoint_lowpass_hz: Option<f64>,
 }
 
 impl Default for UnitParams {
@@ -61,6 +66,7 @@ impl Default for UnitParams {
             jump_periods: 4.0,
             start_idle: false,
             watchdog: true,
+            setpoint_lowpass_hz: None,
         }
     }
 }
@@ -157,6 +163,9 @@ pub struct ArmUnit {
     /// The joint velocities (rad/s).
     pub qd: JointVector,
     setpoint: JointVector,
+    /// What the servo tracks: the setpoint, low-passed when
+    /// `setpoint_lowpass_hz` says.
+    desired: JointVector,
     /// The last setpoint accepted from a command (the jump check's base).
     accepted: JointVector,
     /// Faults reported in the status (bits of `FAULT_*`).
@@ -182,6 +191,7 @@ impl ArmUnit {
             q: q0,
             qd: JointVector::zeros(),
             setpoint: q0,
+            desired: q0,
             accepted: q0,
             faults: 0,
             last_command: -1,
@@ -200,6 +210,12 @@ impl ArmUnit {
     /// The setpoint the unit tracks (its measured start until a command).
     pub fn setpoint(&self) -> &JointVector {
         &self.setpoint
+    }
+
+    /// What the servo tracks: the setpoint through the low-pass, if any
+    /// (libfranka's q_d behind Drake's Franka driver).
+    pub fn desired(&self) -> &JointVector {
+        &self.desired
     }
 
     /// The commands the bridge sent between the last one accepted and `c`
@@ -340,7 +356,15 @@ impl ArmUnit {
                 );
             }
         }
-        let target = self.setpoint;
+        // The driver's filter: x ← x + α·(setpoint − x), α = dt/(dt + 1/(2π f_c)).
+        self.desired = match self.params.setpoint_lowpass_hz {
+            Some(fc) if fc > 0.0 && dt > 0.0 => {
+                let alpha = dt / (dt + 1.0 / (std::f64::consts::TAU * fc));
+                self.desired + (self.setpoint - self.desired) * alpha
+            }
+            _ => self.setpoint,
+        };
+        let target = self.desired;
         let (w, z) = (self.params.omega, self.params.zeta);
         for i in 0..N_JOINTS {
             if self.state == UnitState::Idle {

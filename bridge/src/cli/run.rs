@@ -265,10 +265,10 @@ impl RunArgs {
 
     /// The status and command channels: as given, else the unit's defaults.
     pub fn channels(&self, unit: &str) -> (String, String) {
-        let (s, c) = if unit == "drake-iiwa" {
-            ("IIWA_STATUS", "IIWA_COMMAND")
-        } else {
-            ("STANDOFF_STATUS", "STANDOFF_COMMAND")
+        let (s, c) = match unit {
+            "drake-iiwa" => ("IIWA_STATUS", "IIWA_COMMAND"),
+            "drake-panda" => ("PANDA_STATUS", "PANDA_COMMAND"),
+            _ => ("STANDOFF_STATUS", "STANDOFF_COMMAND"),
         };
         (
             self.status_channel.clone().unwrap_or_else(|| s.to_owned()),
@@ -644,6 +644,10 @@ mod tests {
         let scene = with.to_str().unwrap(); // ok: unit test
         assert_eq!(unit(&args(&["--scene", scene])).unwrap(), "drake-iiwa"); // ok: unit test
         assert_eq!(args(&["--scene", scene]).channels("drake-iiwa").0, "IIWA_STATUS");
+        assert_eq!(
+            args(&["--scene", scene]).channels("drake-panda"),
+            ("PANDA_STATUS".into(), "PANDA_COMMAND".into())
+        );
         assert_eq!(unit(&args(&["--scene", scene, "--unit", "standoff"])).unwrap(), "standoff"); // ok: unit test
         assert_eq!(unit(&args(&["--scene", "iiwa-table"])).unwrap(), "standoff"); // ok: unit test
         let e = unit(&args(&["--scene", bad.to_str().unwrap()])).unwrap_err().to_string(); // ok: unit test

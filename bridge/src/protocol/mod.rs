@@ -27,6 +27,7 @@
 //! guarantees.
 
 pub mod drake_iiwa;
+pub mod drake_panda;
 pub mod drake_stream;
 pub mod standoff;
 
@@ -182,6 +183,12 @@ pub struct AdapterCounts {
     /// before: the link delivered a command late and the unit applied it
     /// after a newer one (a link that reorders commands).
     pub late_echoes: u64,
+    /// Entries into a robot mode in which the unit takes no command (the
+    /// Panda's reflex, user stop, error recovery, guiding).
+    pub mode_faults: u64,
+    /// Entries into a low command success rate (the Panda's libfranka
+    /// receiving too few of our commands in time).
+    pub success_rate_low: u64,
 }
 
 /// How long (s) a unit's measured joints may lag its setpoint: a joint
@@ -245,7 +252,7 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
 }
 
 /// The unit protocols `--unit` knows.
-pub const UNITS: [&str; 2] = ["standoff", "drake-iiwa"];
+pub const UNITS: [&str; 3] = ["standoff", "drake-iiwa", "drake-panda"];
 
 /// The adapter for `--unit NAME`, for an arm of `model`.
 pub fn by_name(
@@ -255,6 +262,7 @@ pub fn by_name(
     match name {
         "standoff" => Ok(Box::new(standoff::Standoff::default())),
         "drake-iiwa" => Ok(Box::new(drake_iiwa::DrakeIiwa::new(model))),
+        "drake-panda" => Ok(Box::new(drake_panda::DrakePanda::new(model))),
         other => Err(UnknownUnit(other.to_owned())),
     }
 }

@@ -210,6 +210,11 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         let url = &self.cfg.url;
         let start = match self.cfg.unit.as_str() {
             "drake-iiwa" => format!("the iiwa driver, or `sim-arm --protocol drake-iiwa --lcm-url '{url}'`"),
+            "drake-panda" => {
+                format!(
+                    "the Panda driver (franka_driver_v4 or _v5 --control_mode=position), or `sim-arm --protocol drake-panda --lcm-url '{url}'`"
+                )
+            }
             _ => format!("the arm unit, e.g. `sim-arm --lcm-url '{url}'`"),
         };
         tracing::warn!(

@@ -221,6 +221,7 @@ impl Tree {
             q_min: JointVector::zeros(),
             q_max: JointVector::zeros(),
             v_max: JointVector::zeros(),
+            motion_limits: None,
             radii: SegmentRadii { upper_arm: 0.0, forearm: 0.0, tool: 0.0 },
             radii_published: false,
             shoulder: zero,

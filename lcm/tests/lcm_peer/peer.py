@@ -23,6 +23,7 @@ TYPES = [
     standoff.proximity_t, standoff.detection_report_t, standoff.avoidance_report_t,
     standoff.loop_timing_t, standoff.parameter_command_t, standoff.parameter_state_t,
     standoff.trajectory_command_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
+    drake.lcmt_panda_command, drake.lcmt_panda_status,
 ]
 
 
@@ -105,6 +106,21 @@ def samples(big=False):
               "joint_torque_measured", "joint_torque_commanded", "joint_torque_external"]:
         setattr(ist, f, [len(f) * 0.5, -len(f) * 0.25])
     out.append(ist)
+    pc = drake.lcmt_panda_command()
+    pc.utime, pc.num_joint_position, pc.joint_position = 5, 7, [0.25 * k for k in range(7)]
+    pc.num_joint_velocity, pc.joint_velocity = 0, []
+    pc.num_joint_torque, pc.joint_torque = 1, [-3.5]
+    pc.control_mode_expected = drake.lcmt_panda_status.CONTROL_MODE_POSITION
+    out.append(pc)
+    pst = drake.lcmt_panda_status()
+    pst.utime, pst.num_joints = 6, 3
+    for f in ["joint_position", "joint_position_desired", "joint_velocity", "joint_velocity_desired",
+              "joint_acceleration_desired", "joint_torque", "joint_torque_desired", "joint_torque_external"]:
+        setattr(pst, f, [len(f) * 0.5, -len(f) * 0.25, 1e-9])
+    pst.control_command_success_rate = 0.875
+    pst.robot_mode = drake.lcmt_panda_status.MODE_REFLEX
+    pst.robot_utime, pst.control_mode = -7, 1
+    out.append(pst)
     return out
 
 
