@@ -91,17 +91,13 @@ struct Push {
     jerk: f64,
     commands: usize,
     bridge: serde_json::Value,
+    /// sim-arm's counts (`null` for the Drake peer).
     unit: serde_json::Value,
 }
 
-/// Teleop the tool down (−z) at 5 cm/s for 11 s, from the Panda's home
-/// pose, toward the table 59 cm below it, through the stand-in on `port`.
-fn push(port: u16, tag: &str, extra: &[&str]) -> Push {
-    let url = format!("udpm://239.255.76.67:{port}?ttl=0");
-    let dir = tmp(tag);
-    let (bridge_stats, unit_stats) = (dir.join("bridge.json"), dir.join("unit.json"));
-    let monitor = Monitor::new(&url);
-    let mut unit = spawn(
+/// The stand-in on `url`, writing its counts to `stats`.
+fn stand_in(url: &str, stats: &std::path::Path) -> Proc {
+    spawn(
         "sim-arm",
         &[
             "--protocol",
@@ -109,13 +105,70 @@ fn push(port: u16, tag: &str, extra: &[&str]) -> Push {
             "--arm",
             "panda",
             "--lcm-url",
-            &url,
+            url,
             "--duration",
             "40",
             "--stats-json",
-            unit_stats.to_str().unwrap(),
+            stats.to_str().unwrap(),
         ],
-    );
+    )
+}
+
+/// pybullet's Panda URDF (`tools/test` installs pybullet in target/lcm-venv).
+fn panda_urdf() -> std::path::PathBuf {
+    let lib = standoff_tests::workspace().join("target/lcm-venv/lib");
+    let py = std::fs::read_dir(&lib)
+        .unwrap()
+        .filter_map(Result::ok)
+        .find(|e| e.file_name().to_string_lossy().starts_with("python"));
+    py.unwrap().path().join("site-packages/pybullet_data/franka_panda/panda.urdf")
+}
+
+/// The Drake peer (tests/drake/panda_peer.py) on `url`, the arm at the
+/// Panda's home; returns once it says ready.
+fn drake_peer(python: &std::path::Path, url: &str) -> Proc {
+    let q0 = controller::model::ArmModel::load("panda").unwrap().home_q;
+    let q0 = q0.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
+    let script = standoff_tests::workspace().join("tests/drake/panda_peer.py");
+    let mut child = Command::new(python)
+        .args([
+            script.to_str().unwrap(),
+            "--urdf",
+            panda_urdf().to_str().unwrap(),
+            "--lcm-url",
+            url,
+            "--q0",
+            &q0,
+            "--duration",
+            "60",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    use std::io::BufRead;
+    let mut line = String::new();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    out.read_line(&mut line).unwrap();
+    assert_eq!(line.trim(), "ready", "the Drake peer did not start");
+    std::thread::spawn(move || for _ in out.lines() {});
+    Proc(child)
+}
+
+/// Teleop the tool down (−z) at 5 cm/s for 11 s, from the Panda's home
+/// pose, toward the table 59 cm below it, through the unit `start_unit`
+/// starts on `port` (given the URL and where to write its counts).
+fn push(
+    port: u16,
+    tag: &str,
+    extra: &[&str],
+    start_unit: impl FnOnce(&str, &std::path::Path) -> Proc,
+) -> Push {
+    let url = format!("udpm://239.255.76.67:{port}?ttl=0");
+    let dir = tmp(tag);
+    let (bridge_stats, unit_stats) = (dir.join("bridge.json"), dir.join("unit.json"));
+    let monitor = Monitor::new(&url);
+    let mut unit = start_unit(&url, &unit_stats);
     let mut args = vec![
         "run",
         "--unit",
@@ -214,7 +267,8 @@ fn push(port: u16, tag: &str, extra: &[&str]) -> Push {
     let read = |p: &std::path::Path| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
     };
-    let (bridge, unit) = (read(&bridge_stats), read(&unit_stats));
+    let bridge = read(&bridge_stats);
+    let unit = if unit_stats.exists() { read(&unit_stats) } else { serde_json::Value::Null };
     eprintln!(
         "{tag}: least clearance to the table {:.2} cm, commanded speed {speed:.3} of the limit, the driver's setpoint at {accel:.2} of the acceleration limit and {jerk:.2} of the jerk limit, {} commands; bridge response {} ; unit {unit}",
         least * 100.0,
@@ -233,7 +287,7 @@ fn push(port: u16, tag: &str, extra: &[&str]) -> Push {
 /// (bridge::protocol::drake_panda § Not yet).
 #[test]
 fn against_the_panda_stand_in_a_push_onto_the_table_keeps_the_stand_off() {
-    let on = push(18611, "panda-push", &[]);
+    let on = push(18611, "panda-push", &[], stand_in);
     assert!(on.table >= 0.10 - 0.005, "clearance to the table {:.2} cm", on.table * 100.0);
     assert_eq!(on.bridge["guard_cycles"], 0, "{}", on.bridge);
     assert_eq!(on.unit["commands_refused"], 0, "{}", on.unit);
@@ -241,7 +295,7 @@ fn against_the_panda_stand_in_a_push_onto_the_table_keeps_the_stand_off() {
     assert!(on.speed <= 1.0 + 1e-6, "a commanded joint at {:.3} of its limit", on.speed);
     // 1 kHz: about a command a status over the 11 s push and the rest.
     assert!(on.commands > 8_000, "only {} commands", on.commands);
-    let off = push(18612, "panda-push-off", &["--no-avoidance", "--no-guard"]);
+    let off = push(18612, "panda-push-off", &["--no-avoidance", "--no-guard"], stand_in);
     assert!(
         off.table < 0.05,
         "without avoidance the tool stopped {:.2} cm from the table",
@@ -251,4 +305,55 @@ fn against_the_panda_stand_in_a_push_onto_the_table_keeps_the_stand_off() {
         "acceleration {:.2} / {:.2}, jerk {:.2} / {:.2} of the limits (with / without avoidance)",
         on.accel, off.accel, on.jerk, off.jerk
     );
+}
+
+/// Against a Panda made of Drake's own systems (PandaCommandReceiver,
+/// PandaStatusSender, a MultibodyPlant of pybullet's Panda URDF with the
+/// fingers welded; tests/drake/panda_peer.py), the same push keeps the
+/// stand-off as against the stand-in (within 1 cm), with no guard cut and
+/// the commanded speed within the limits; with avoidance off it does not.
+/// The URDF's flange is where our Panda model puts it (Drake's kinematics
+/// as the oracle), so the scene's geometry holds for the peer's arm.
+#[test]
+fn against_drakes_own_panda_the_stand_off_is_kept_as_against_the_stand_in() {
+    let Some(python) = drake_python() else { return };
+    let model = controller::model::ArmModel::load("panda").unwrap();
+    let qs: Vec<JointVector> = (0..5)
+        .map(|k| {
+            JointVector::from_fn(|i, _| {
+                let (lo, hi) = (model.q_min[i], model.q_max[i]);
+                lo + (hi - lo) * (0.5 + 0.4 * (0.37 * (k * 7 + i) as f64).sin())
+            })
+        })
+        .collect();
+    let arg = qs
+        .iter()
+        .map(|q| q.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join(";");
+    let script = standoff_tests::workspace().join("tests/drake/panda_peer.py");
+    let out = Command::new(&python)
+        .args([script.to_str().unwrap(), "--urdf", panda_urdf().to_str().unwrap(), "--fk", &arg])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let theirs: Vec<[f64; 3]> = serde_json::from_slice(&out.stdout).unwrap();
+    for (q, t) in qs.iter().zip(&theirs) {
+        let ours = controller::kinematics::forward(&model, &nalgebra::Isometry3::identity(), q).t;
+        assert!((ours - controller::Vec3::from(*t)).norm() < 1e-9, "q {q:?}: ours {ours:?}, Drake's {t:?}");
+    }
+    let drake = push(18613, "panda-drake", &[], |url, _| drake_peer(&python, url));
+    let sim = push(18614, "panda-drake-sim", &[], stand_in);
+    assert!(drake.table >= 0.10 - 0.005, "Drake: clearance to the table {:.2} cm", drake.table * 100.0);
+    assert_eq!(drake.bridge["guard_cycles"], 0, "{}", drake.bridge);
+    assert!(drake.speed <= 1.0 + 1e-6, "Drake: a commanded joint at {:.3} of its limit", drake.speed);
+    assert!(
+        (drake.table - sim.table).abs() <= 0.01,
+        "Drake {:.2} cm, sim-arm {:.2} cm",
+        drake.table * 100.0,
+        sim.table * 100.0
+    );
+    let off =
+        push(18615, "panda-drake-off", &["--no-avoidance", "--no-guard"], |url, _| drake_peer(&python, url));
+    assert!(off.table < 0.05, "Drake, avoidance off: {:.2} cm from the table", off.table * 100.0);
 }
