@@ -534,18 +534,25 @@ fn the_scene_format_doc_lists_every_key_the_parser_takes() {
     }
     let names: Vec<&str> = tables.iter().map(|(h, _)| h.as_str()).collect();
     assert_eq!(names, ["Top level", "`[bounding_box]`", "`[[arm]]`", "`[[object]]`", "`[[obstacle_list]]`"]);
-    for (heading, documented) in &tables {
-        let text = with_unknown_key(&example, &header_of(heading));
-        let Err(e) = controller::scene::Scene::from_toml_str(&text, "doc", None) else {
-            panic!("{heading}: an unknown key was taken")
-        };
+    same_keys("docs/scene-format.md", &tables, &example, |t| {
+        controller::scene::Scene::from_toml_str(t, "doc", None).map(|_| ()).map_err(|e| e.to_string())
+    });
+}
+
+/// Each doc table's keys are the ones `parse` takes in that table of
+/// `example` (asked of it with a key it does not know).
+fn same_keys(
+    doc: &str,
+    tables: &[(String, Vec<String>)],
+    example: &str,
+    parse: impl Fn(&str) -> Result<(), String>,
+) {
+    for (heading, documented) in tables {
+        let text = with_unknown_key(example, &header_of(heading));
+        let Err(e) = parse(&text) else { panic!("{heading}: an unknown key was taken") };
         let mut documented = documented.clone();
         documented.sort();
-        assert_eq!(
-            keys_taken(&e.to_string()),
-            documented,
-            "{heading}: docs/scene-format.md against the parser"
-        );
+        assert_eq!(keys_taken(&e), documented, "{heading}: {doc} against the parser");
     }
 }
 
@@ -570,17 +577,7 @@ fn the_scenario_format_doc_lists_every_key_the_parser_takes() {
             "`[[plot]]`"
         ]
     );
-    for (heading, documented) in &tables {
-        let text = with_unknown_key(&example, &header_of(heading));
-        let Err(e) = bridge::scenario::spec::ScenarioFile::parse(&text, "doc") else {
-            panic!("{heading}: an unknown key was taken")
-        };
-        let mut documented = documented.clone();
-        documented.sort();
-        assert_eq!(
-            keys_taken(&e.to_string()),
-            documented,
-            "{heading}: docs/scenario-format.md against the parser"
-        );
-    }
+    same_keys("docs/scenario-format.md", &tables, &example, |t| {
+        bridge::scenario::spec::ScenarioFile::parse(t, "doc").map(|_| ()).map_err(|e| e.to_string())
+    });
 }

@@ -415,7 +415,13 @@ impl StatusOut {
                 self.iiwa.encode(&mut self.bytes);
             }
             Protocol::DrakePanda => {
-                panda_status_into(unit, utime(), &mut self.panda);
+                // libfranka's robot time counts its ticks; `utime` is the
+                // host's clock at publication (it jitters with the host).
+                // µs a tick: the rate is checked to (0, 10 kHz], so this fits.
+                #[allow(clippy::cast_possible_truncation)]
+                let tick_us = (1e6 / cfg.rate_hz).round() as i64;
+                let robot_us = self.seq.saturating_mul(tick_us);
+                panda_status_into(unit, utime(), robot_us, &mut self.panda);
                 self.panda.encode(&mut self.bytes);
             }
         }
@@ -595,13 +601,13 @@ impl Receiver {
 /// The Panda driver's status of the unit: measured and desired positions,
 /// (q_d: the command through the driver's 30 Hz low-pass) positions,
 /// velocities; MOVE while it takes commands, REFLEX once it refused one.
-fn panda_status_into(unit: &ArmUnit, utime: i64, out: &mut PandaStatus) {
+fn panda_status_into(unit: &ArmUnit, utime: i64, robot_utime: i64, out: &mut PandaStatus) {
     let fill = |v: &mut Vec<f64>, x: &JointVector| {
         v.clear();
         v.extend(x.iter());
     };
     out.utime = utime;
-    out.robot_utime = utime;
+    out.robot_utime = robot_utime;
     fill(&mut out.joint_position, &unit.q);
     fill(&mut out.joint_position_desired, unit.desired());
     fill(&mut out.joint_velocity, &unit.qd);

@@ -290,3 +290,28 @@ pub fn random_start(
         clear(&q).then_some(q)
     })
 }
+
+/// A Python peer (`script` under the workspace, run by `python` with
+/// `args`) that prints "ready" once it is up: started, and returned once
+/// it says so; its stdout is drained after that so that it never blocks
+/// on a full pipe, its stderr dropped.
+///
+/// # Panics
+/// If it does not say ready (a failed test).
+pub fn python_peer(python: &std::path::Path, script: &str, args: &[&str]) -> Proc {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(python)
+        .arg(workspace().join(script))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{script}: {e}"));
+    let mut line = String::new();
+    let stdout = child.stdout.take().unwrap_or_else(|| panic!("{script}: no stdout"));
+    let mut out = std::io::BufReader::new(stdout);
+    let _ = out.read_line(&mut line);
+    assert_eq!(line.trim(), "ready", "{script} did not start");
+    std::thread::spawn(move || for _ in out.lines() {});
+    Proc(child)
+}

@@ -27,39 +27,17 @@ fn urdf() -> String {
 }
 
 /// The Drake peer on `url`, the arm at `q0`; returns once it says ready.
-fn drake_peer(python: &PathBuf, url: &str, q0: &JointVector) -> Proc {
+fn drake_peer(python: &std::path::Path, url: &str, q0: &JointVector) -> Proc {
     drake_peer_with(python, url, q0, &[])
 }
 
 /// [`drake_peer`] with more of its options.
-fn drake_peer_with(python: &PathBuf, url: &str, q0: &JointVector, extra: &[&str]) -> Proc {
+fn drake_peer_with(python: &std::path::Path, url: &str, q0: &JointVector, extra: &[&str]) -> Proc {
     let q0 = q0.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
-    let script = workspace().join("tests/drake/iiwa_peer.py");
-    let mut child = Command::new(python)
-        .args([
-            script.to_str().unwrap(),
-            "--urdf",
-            &urdf(),
-            "--lcm-url",
-            url,
-            "--q0",
-            &q0,
-            "--duration",
-            "120",
-        ])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    use std::io::BufRead;
-    let mut line = String::new();
-    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
-    out.read_line(&mut line).unwrap();
-    assert_eq!(line.trim(), "ready", "the Drake peer did not start");
-    // Keep draining its stdout so it never blocks on a full pipe.
-    std::thread::spawn(move || for _ in out.lines() {});
-    Proc(child)
+    let urdf = urdf();
+    let mut args = vec!["--urdf", urdf.as_str(), "--lcm-url", url, "--q0", &q0, "--duration", "120"];
+    args.extend_from_slice(extra);
+    standoff_tests::python_peer(python, "tests/drake/iiwa_peer.py", &args)
 }
 
 fn drake_limits(python: &PathBuf) -> Vec<f64> {

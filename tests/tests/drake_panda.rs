@@ -82,8 +82,9 @@ print(json.dumps({"status": s.encode().hex(), "command": c.encode().hex()}))
 struct Push {
     /// Least clearance to the table on the unit's measured joints (m).
     table: f64,
-    /// Largest commanded joint speed over its limit (Δq / Δutime between
-    /// consecutive commands, `utime` echoing the statuses: 1 ms apart).
+    /// Largest commanded joint speed over its limit (Δq between
+    /// consecutive commands over the robot time between the statuses they
+    /// answer).
     speed: f64,
     /// The driver's desired position (its setpoint) per 1 ms tick: the
     /// largest acceleration and jerk over the model's limits.
@@ -129,30 +130,12 @@ fn panda_urdf() -> std::path::PathBuf {
 fn drake_peer(python: &std::path::Path, url: &str) -> Proc {
     let q0 = controller::model::ArmModel::load("panda").unwrap().home_q;
     let q0 = q0.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",");
-    let script = standoff_tests::workspace().join("tests/drake/panda_peer.py");
-    let mut child = Command::new(python)
-        .args([
-            script.to_str().unwrap(),
-            "--urdf",
-            panda_urdf().to_str().unwrap(),
-            "--lcm-url",
-            url,
-            "--q0",
-            &q0,
-            "--duration",
-            "60",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    use std::io::BufRead;
-    let mut line = String::new();
-    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
-    out.read_line(&mut line).unwrap();
-    assert_eq!(line.trim(), "ready", "the Drake peer did not start");
-    std::thread::spawn(move || for _ in out.lines() {});
-    Proc(child)
+    let urdf = panda_urdf();
+    standoff_tests::python_peer(
+        python,
+        "tests/drake/panda_peer.py",
+        &["--urdf", urdf.to_str().unwrap(), "--lcm-url", url, "--q0", &q0, "--duration", "60"],
+    )
 }
 
 /// Teleop the tool down (−z) at 5 cm/s for 11 s, from the Panda's home
@@ -229,7 +212,8 @@ fn push(
     // differences over consecutive ticks (1 ms by utime).
     let (mut accel, mut jerk) = (0.0f64, 0.0f64);
     for w in sts.windows(4) {
-        let dts: Vec<f64> = w.windows(2).map(|p| (p[1].utime - p[0].utime) as f64 * 1e-6).collect();
+        let dts: Vec<f64> =
+            w.windows(2).map(|p| (p[1].robot_utime - p[0].robot_utime) as f64 * 1e-6).collect();
         if dts.iter().any(|d| !(0.0005..0.0015).contains(d)) {
             continue;
         }
@@ -250,14 +234,27 @@ fn push(
             x.decode_into(&s.data).ok().map(|()| x)
         })
         .collect();
+    // Consecutive commands against the robot's time (libfranka's ticks,
+    // `robot_utime`) of the statuses they answer: `utime` is the host's
+    // clock at publication, which jitters with the host (two statuses of
+    // consecutive ticks can go out 42 µs apart).
+    let robot: std::collections::HashMap<i64, i64> = sts.iter().map(|s| (s.utime, s.robot_utime)).collect();
     let mut speed = 0.0f64;
     for w in cmds.windows(2) {
-        let dt = (w[1].utime - w[0].utime) as f64 * 1e-6;
+        let (Some(r0), Some(r1)) = (robot.get(&w[0].utime), robot.get(&w[1].utime)) else { continue };
+        let dt = (r1 - r0) as f64 * 1e-6;
         if dt <= 0.0 {
             continue;
         }
         for i in 0..7 {
-            speed = speed.max((w[1].joint_position[i] - w[0].joint_position[i]).abs() / dt / model.v_max[i]);
+            let r = (w[1].joint_position[i] - w[0].joint_position[i]).abs() / dt / model.v_max[i];
+            if r > 1.0 && std::env::var_os("PANDA_TRACE").is_some() {
+                eprintln!(
+                    "{tag}: commands at utime {} and {} (dt {dt}): joint {i} at {r:.2} of its limit",
+                    w[0].utime, w[1].utime
+                );
+            }
+            speed = speed.max(r);
         }
     }
     for c in &cmds {

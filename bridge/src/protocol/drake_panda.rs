@@ -192,17 +192,7 @@ impl UnitProtocol for DrakePanda {
         if matches!(status.state, UnitState::Idle | UnitState::Fault) {
             return false;
         }
-        if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
-            return false;
-        }
-        let before = cmd.position;
-        for i in 0..N_JOINTS {
-            cmd.position[i] = cmd.position[i].clamp(self.q_min[i], self.q_max[i]);
-        }
-        if cmd.position != before {
-            self.stream.counts.limit_clamped += 1;
-        }
-        true
+        self.stream.position_to_send(cmd, &self.q_min, &self.q_max)
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {

@@ -29,7 +29,7 @@
 //! [`LATE_MEMORY`], and a new stream starts at [`LATE_AT_START`]
 //! (docs/safety.md § One period of motion per driver period).
 
-use super::{AdapterCounts, ArmStatus, StatusRefused, UnitState};
+use super::{AdapterCounts, ArmStatus, JointCommand, StatusRefused, UnitState};
 use controller::{JointVector, N_JOINTS};
 
 /// Statuses resuming after this much silence (s) are a new stream.
@@ -277,6 +277,32 @@ impl DrakeStream {
             command_sequence: self.echoed_seq,
             late_commands: self.late_depth,
         }
+    }
+
+    /// A command as the driver takes it: `false` for a HOLD (said by
+    /// silence: the driver holds its last command) or a non-finite one;
+    /// otherwise every joint clamped into `[q_min, q_max]`, the driver's
+    /// own margin inside the joint limits (the cycle keeps its commands
+    /// there already; this is for a start outside it), counted when it
+    /// changed anything. No step is scaled here: the cycle's own step is
+    /// what the guard checked.
+    pub fn position_to_send(
+        &mut self,
+        cmd: &mut JointCommand,
+        q_min: &JointVector,
+        q_max: &JointVector,
+    ) -> bool {
+        if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        let before = cmd.position;
+        for i in 0..N_JOINTS {
+            cmd.position[i] = cmd.position[i].clamp(q_min[i], q_max[i]);
+        }
+        if cmd.position != before {
+            self.counts.limit_clamped += 1;
+        }
+        true
     }
 
     /// Our command number `seq`, sent as `q`.
