@@ -23,9 +23,7 @@
 
 use crate::cycle::Cycle;
 use crate::servo::{Applied, Inputs, ServoConfig};
-use standoff_lcm::codec::LcmType;
 use standoff_lcm::log::{Event, LogError, LogReader};
-use standoff_lcm::types::ServoCommand;
 use std::io::BufReader;
 use std::path::Path;
 
@@ -149,7 +147,6 @@ pub fn replay(path: &Path, cfg: &ServoConfig, cycle: &mut Cycle) -> Result<Repla
         commands: 0,
         out: ReplayOutcome::default(),
         inputs: Inputs::new(unit),
-        probe: ServoCommand::default(),
         bytes: Vec::with_capacity(2048),
         waiting: std::collections::VecDeque::with_capacity(WINDOW),
     };
@@ -202,7 +199,6 @@ struct Replayer<'a> {
     commands: u64,
     out: ReplayOutcome,
     inputs: Inputs,
-    probe: ServoCommand,
     bytes: Vec<u8>,
     /// The latest valid statuses, oldest first.
     waiting: std::collections::VecDeque<Waiting>,
@@ -211,14 +207,17 @@ struct Replayer<'a> {
 impl Replayer<'_> {
     /// A recorded command: answer the status it names, here, and compare.
     fn on_command(&mut self, cycle: &mut Cycle, data: &[u8]) {
-        if self.probe.decode_into(data).is_err() {
-            return;
-        }
+        // Decoded as the unit's protocol does: standoff's commands name the
+        // status they answer by number and utime, Drake's by utime alone.
+        let Some(sent) = self.inputs.unit.decode_sent(data) else { return };
         self.commands += 1;
-        let key = (self.probe.status_sequence, self.probe.utime);
-        let Some(w) = self.waiting.iter_mut().find(|w| w.key == key && !w.answered) else { return };
+        let Some(w) = self.waiting.iter_mut().find(|w| {
+            !w.answered && w.key.1 == sent.utime && sent.status_sequence.is_none_or(|s| s == w.key.0)
+        }) else {
+            return;
+        };
         w.answered = true;
-        let (status, ts) = (w.status, w.t);
+        let (status, ts, key) = (w.status, w.t, w.key);
         let out = &mut self.out;
         out.answered += 1;
         let same = match cycle.answer(self.inputs.unit.as_mut(), &status, ts, &mut self.bytes) {
@@ -233,12 +232,7 @@ impl Replayer<'_> {
                 if self.bytes == data {
                     true
                 } else {
-                    let d = cmd
-                        .position
-                        .iter()
-                        .zip(&self.probe.position)
-                        .map(|(a, b)| (a - b).abs())
-                        .fold(0.0, f64::max);
+                    let d = sent.position.map_or(f64::INFINITY, |p| (cmd.position - p).amax());
                     out.max_joint_difference = out.max_joint_difference.max(d);
                     false
                 }

@@ -291,6 +291,23 @@ pub fn random_start(
     })
 }
 
+/// `bridge replay LOG` with `args` (the recorded run's options), its
+/// `--json` outcome.
+///
+/// # Panics
+/// If it does not run or print JSON (a failed test).
+pub fn replay(log: &std::path::Path, args: &[&str]) -> serde_json::Value {
+    let out = std::process::Command::new(binary("bridge"))
+        .arg("replay")
+        .arg(log)
+        .args(args)
+        .arg("--json")
+        .output()
+        .unwrap_or_else(|e| panic!("bridge replay: {e}"));
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("bridge replay: {e}: {}", String::from_utf8_lossy(&out.stderr)))
+}
+
 /// A Python peer (`script` under the workspace, run by `python` with
 /// `args`) that prints "ready" once it is up: started, and returned once
 /// it says so; its stdout is drained after that so that it never blocks

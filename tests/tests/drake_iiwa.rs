@@ -256,7 +256,10 @@ fn against_drakes_own_iiwa_the_stand_off_is_kept_as_against_the_stand_in() {
     let drake_url = "udpm://239.255.76.67:18401?ttl=0";
     let drake = push(drake_url, "drake-peer", &v_max, || drake_peer(&python, drake_url, &q0));
     let sim_url = "udpm://239.255.76.67:18402?ttl=0";
-    let sim = push(sim_url, "sim-arm-iiwa", &v_max, || {
+    // Recorded, and replayed below: a drake-iiwa run replays to the same
+    // commands, byte for byte.
+    let log = tmp("sim-arm-iiwa-log").join("run.lcmlog");
+    let sim = push_with(sim_url, "sim-arm-iiwa", &v_max, &["--record", log.to_str().unwrap()], || {
         spawn(
             "sim-arm",
             &["--protocol", "drake-iiwa", "--arm", "iiwa14", "--lcm-url", sim_url, "--duration", "60"],
@@ -273,6 +276,13 @@ fn against_drakes_own_iiwa_the_stand_off_is_kept_as_against_the_stand_in() {
         drake.least * 100.0,
         sim.least * 100.0
     );
+    let r = standoff_tests::replay(
+        &log,
+        &["--unit", "drake-iiwa", "--scene", "iiwa-table", "--arm", "iiwa", "--threshold=0.4"],
+    );
+    eprintln!("replay: {r}");
+    assert!(r["answered"].as_u64().unwrap() > 1_000, "{r}");
+    assert_eq!(r["identical"], r["answered"], "{r}");
 }
 
 /// A unit that lies in its applied-command echo (the commanded position

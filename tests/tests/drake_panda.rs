@@ -277,6 +277,7 @@ fn push(
 
 /// With avoidance the push onto the table keeps the 10 cm stand-off (to
 /// 0.5 cm) with no guard cut and no command refused by the unit, at 1 kHz,
+/// and its recording replays to the same commands, byte for byte,
 /// every command a position command within the speed limits; with
 /// avoidance and the guard off (the negative control) the same push comes
 /// within 5 cm of the table. The setpoint's acceleration and jerk are
@@ -284,7 +285,14 @@ fn push(
 /// (bridge::protocol::drake_panda § Not yet).
 #[test]
 fn against_the_panda_stand_in_a_push_onto_the_table_keeps_the_stand_off() {
-    let on = push(18611, "panda-push", &[], stand_in);
+    let log = tmp("panda-push-log").join("run.lcmlog");
+    let on = push(18611, "panda-push", &["--record", log.to_str().unwrap()], stand_in);
+    let r =
+        standoff_tests::replay(&log, &["--unit", "drake-panda", "--scene", "panda-shelf", "--arm", "panda"]);
+    eprintln!("replay: {r}");
+    assert!(r["answered"].as_u64().unwrap() > 8_000, "{r}");
+    assert_eq!(r["identical"], r["answered"], "{r}");
+    assert_eq!(r["differing"], 0, "{r}");
     assert!(on.table >= 0.10 - 0.005, "clearance to the table {:.2} cm", on.table * 100.0);
     assert_eq!(on.bridge["guard_cycles"], 0, "{}", on.bridge);
     assert_eq!(on.unit["commands_refused"], 0, "{}", on.unit);

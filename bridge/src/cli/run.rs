@@ -21,17 +21,19 @@ pub struct RunArgs {
     /// LCM URL (default: LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long)]
     pub lcm_url: Option<String>,
-    /// The arm unit's protocol: `standoff` (sim-arm, an RRC unit) or
-    /// `drake-iiwa` (Drake's iiwa driver: `docs/real-arms.md`); default:
-    /// the scene's `unit` for the arm, else standoff.
+    /// The arm unit's protocol: `standoff` (sim-arm, an RRC unit),
+    /// `drake-iiwa` (Drake's iiwa driver) or `drake-panda` (Drake's Franka
+    /// driver, position mode): `docs/real-arms.md`; default: the scene's
+    /// `unit` for the arm, else standoff.
     #[arg(long, value_parser = unit_arg)]
     pub unit: Option<String>,
     /// Channel of the arm unit's status, the loop's clock (default:
-    /// STANDOFF_STATUS, or IIWA_STATUS for drake-iiwa).
+    /// STANDOFF_STATUS, IIWA_STATUS for drake-iiwa, PANDA_STATUS for
+    /// drake-panda).
     #[arg(long)]
     pub status_channel: Option<String>,
-    /// Channel the servo commands go to (default: STANDOFF_COMMAND, or
-    /// IIWA_COMMAND for drake-iiwa).
+    /// Channel the servo commands go to (default: STANDOFF_COMMAND,
+    /// IIWA_COMMAND for drake-iiwa, PANDA_COMMAND for drake-panda).
     #[arg(long)]
     pub command_channel: Option<String>,
     /// Channel of teleoperation commands (hand controller).

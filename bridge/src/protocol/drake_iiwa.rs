@@ -80,6 +80,8 @@ pub const ECHO_LAG: f64 = super::MAX_LAG + 2.0 * STATUS_PERIOD;
 pub struct DrakeIiwa {
     status: IiwaStatus,
     command: IiwaCommand,
+    /// The decode buffer of a command as sent.
+    sent: IiwaCommand,
     q_min: JointVector,
     q_max: JointVector,
     /// The stream: its numbering, restarts, echo and reordering.
@@ -94,6 +96,7 @@ impl DrakeIiwa {
         DrakeIiwa {
             status: IiwaStatus::default(),
             command: IiwaCommand { joint_position: Vec::with_capacity(N_JOINTS), ..Default::default() },
+            sent: IiwaCommand::default(),
             q_min: model.q_min + m,
             q_max: model.q_max - m,
             stream: DrakeStream::new(STATUS_PERIOD_US, model.v_max),
@@ -173,6 +176,17 @@ impl UnitProtocol for DrakeIiwa {
             return false;
         }
         self.stream.position_to_send(cmd, &self.q_min, &self.q_max)
+    }
+
+    /// The status it answers by its `utime` alone (the driver's commands
+    /// carry no numbering).
+    fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
+        self.sent.decode_into(payload).ok()?;
+        Some(super::SentCommand {
+            status_sequence: None,
+            utime: self.sent.utime,
+            position: joints(&self.sent.joint_position).ok(),
+        })
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {

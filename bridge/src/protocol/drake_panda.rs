@@ -78,6 +78,8 @@ pub const SUCCESS_RATE_LOW: f64 = 0.9;
 pub struct DrakePanda {
     status: PandaStatus,
     command: PandaCommand,
+    /// The decode buffer of a command as sent.
+    sent: PandaCommand,
     q_min: JointVector,
     q_max: JointVector,
     /// The stream: its numbering, restarts, echo and reordering.
@@ -100,6 +102,7 @@ impl DrakePanda {
                 control_mode_expected: PandaStatus::CONTROL_MODE_POSITION,
                 ..Default::default()
             },
+            sent: PandaCommand::default(),
             q_min: model.q_min + m,
             q_max: model.q_max - m,
             stream: DrakeStream::new(STATUS_PERIOD_US, model.v_max),
@@ -193,6 +196,17 @@ impl UnitProtocol for DrakePanda {
             return false;
         }
         self.stream.position_to_send(cmd, &self.q_min, &self.q_max)
+    }
+
+    /// The status it answers by its `utime` alone (the driver's commands
+    /// carry no numbering).
+    fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
+        self.sent.decode_into(payload).ok()?;
+        Some(super::SentCommand {
+            status_sequence: None,
+            utime: self.sent.utime,
+            position: joints(&self.sent.joint_position).ok(),
+        })
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {

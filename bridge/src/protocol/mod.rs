@@ -74,6 +74,18 @@ pub struct ArmStatus {
     pub late_commands: i64,
 }
 
+/// A command as it went out on the wire, decoded
+/// ([`UnitProtocol::decode_sent`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SentCommand {
+    /// The status sequence it answers, where the protocol carries it.
+    pub status_sequence: Option<i64>,
+    /// The `utime` of the status it answers.
+    pub utime: i64,
+    /// Its joint setpoints (rad); `None` for a HOLD or a malformed one.
+    pub position: Option<JointVector>,
+}
+
 /// What the cycle commands: a HOLD (stay where the unit stands) or a
 /// joint position setpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -243,6 +255,13 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     /// driver) moves its setpoint from any of them, since two commands that
     /// land in one period leave the first unapplied. The default is `None`.
     fn step_from_every_held(&self) -> Option<f64> {
+        None
+    }
+    /// A command payload of this protocol, as sent: the status it
+    /// answers and its setpoints (`bridge replay` matches a recorded
+    /// command to the status it answered by this). `None`: not a command
+    /// of this protocol. The default knows none.
+    fn decode_sent(&mut self, _payload: &[u8]) -> Option<SentCommand> {
         None
     }
     /// What it refused or changed so far.

@@ -13,6 +13,8 @@ use standoff_lcm::types::{ServoCommand, ServoStatus};
 pub struct Standoff {
     status: ServoStatus,
     command: ServoCommand,
+    /// The decode buffer of a command as sent ([`UnitProtocol::decode_sent`]).
+    sent: ServoCommand,
 }
 
 /// The typed status of a decoded `servo_status_t`.
@@ -84,6 +86,16 @@ impl UnitProtocol for Standoff {
         command_into(cmd, &mut self.command);
         payload.clear();
         self.command.encode(payload);
+    }
+
+    fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
+        self.sent.decode_into(payload).ok()?;
+        let c = &self.sent;
+        Some(super::SentCommand {
+            status_sequence: Some(c.status_sequence),
+            utime: c.utime,
+            position: (c.mode == ServoCommand::MODE_POSITION).then(|| joints(&c.position).ok()).flatten(),
+        })
     }
 }
 
