@@ -466,6 +466,8 @@ pub struct Cycle {
     /// While the unit holds (READY): the first of our commands sent since
     /// it began to (the ones it may still latch).
     ready_from: Option<i64>,
+    /// The last joint setpoint sent since the last re-seed.
+    last_sent: Option<JointVector>,
 }
 
 /// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
@@ -527,6 +529,7 @@ impl Cycle {
             unapplied: 0,
             late: 0,
             ready_from: None,
+            last_sent: None,
         })
     }
 
@@ -792,6 +795,7 @@ impl Cycle {
 
     fn reseed(&mut self, q: &JointVector) {
         self.q_cmd = *q;
+        self.last_sent = None;
         self.outcome_last = None;
         self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
         self.guard.reset();
@@ -1366,6 +1370,7 @@ impl Cycle {
     ) -> Result<bool, Refused> {
         let mut cmd = *self.on_status(s, t)?;
         if !unit.shape(s, &mut cmd) {
+            self.unsent(s, &cmd);
             return Ok(false);
         }
         if cmd.position != self.command.position && !cmd.hold {
@@ -1379,13 +1384,34 @@ impl Cycle {
                 Err(why) => {
                     cmd = *self.refuse_sent(&s.position, why);
                     if !unit.shape(s, &mut cmd) {
+                        self.unsent(s, &cmd);
                         return Ok(false);
                     }
                 }
             }
         }
+        if !cmd.hold {
+            self.last_sent = Some(cmd.position);
+        }
         unit.encode(s, &cmd, payload);
         Ok(true)
+    }
+
+    /// The unit said nothing this cycle (`UnitProtocol::shape`): the
+    /// command was not sent, so no unit holds it; and a READY unit that
+    /// had taken ours still holds the last one sent (Drake's drivers), so
+    /// the next command goes on from there, not from the measured pose
+    /// the re-sync took.
+    fn unsent(&mut self, s: &ArmStatus, cmd: &JointCommand) {
+        let slot = &mut self.sent[sent_slot(cmd.sequence)];
+        if slot.0 == cmd.sequence {
+            slot.0 = -1;
+        }
+        if s.state == UnitState::Ready
+            && let Some(q) = self.last_sent
+        {
+            self.q_cmd = q;
+        }
     }
 
     /// A throwaway pass over the cycle's hot path, to be run shortly before

@@ -266,6 +266,13 @@ fn standoff_commands_never_lead_the_measured_joints_whatever_the_unit_claims() {
 /// `late_commands` is zeroed before the cycle reads them (the rule planted
 /// out).
 fn latching_driver_over_a_reordering_link(seed: u64, jitter: f64, honour_late: bool) -> (f64, usize) {
+    latching_driver(seed, jitter, honour_late, false)
+}
+
+/// [`latching_driver_over_a_reordering_link`]; with `echo_dropouts`, one
+/// status in 50 echoes a position that is not ours (the echo lost for a
+/// moment while the driver holds our command).
+fn latching_driver(seed: u64, jitter: f64, honour_late: bool, echo_dropouts: bool) -> (f64, usize) {
     use std::collections::BTreeMap;
     const T: f64 = 0.005;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -319,7 +326,11 @@ fn latching_driver_over_a_reordering_link(seed: u64, jitter: f64, honour_late: b
         iiwa.utime = 1_000_000 + (k as i64) * 5000;
         iiwa.joint_position_measured = v(&unit.q);
         iiwa.joint_velocity_estimated = v(&unit.qd);
-        iiwa.joint_position_commanded = v(&setpoint);
+        let mut echo = setpoint;
+        if echo_dropouts && k % 50 == 25 {
+            echo[0] += 0.3;
+        }
+        iiwa.joint_position_commanded = v(&echo);
         iiwa.joint_position_ipo = v(&setpoint);
         iiwa.joint_torque_measured = vec![0.0; 7];
         iiwa.joint_torque_commanded = vec![0.0; 7];
@@ -388,4 +399,21 @@ fn a_latching_driver_over_a_reordering_link_never_moves_more_than_a_period_of_mo
         worst_planted > 1.2,
         "with late_commands ignored the worst was {worst_planted:.3}: the case is too easy"
     );
+}
+
+/// The echo lost for one status in 50 while the arm swings (the driver
+/// still holding our command): the status is READY, and the bridge says
+/// nothing rather than command from the measured pose, which would step
+/// the driver's setpoint back by the servo's lag. The setpoint still moves
+/// at most a period of motion a period, over a link that reorders too.
+#[test]
+fn a_lost_echo_does_not_step_the_drivers_setpoint_back() {
+    for seed in 0..4 {
+        let (f, applied) = latching_driver(seed, 0.010, true, true);
+        eprintln!(
+            "seed {seed}: {f:.4} of a period's motion in one with echo dropouts ({applied} commands applied)"
+        );
+        assert!(applied > 1000, "seed {seed}: only {applied} commands applied");
+        assert!(f <= 1.0 + 1e-9, "seed {seed}: the driver's setpoint moved {f:.4} periods of motion in one");
+    }
 }

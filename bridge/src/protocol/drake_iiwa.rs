@@ -175,7 +175,7 @@ impl UnitProtocol for DrakeIiwa {
             self.stream.counts.start_quiet += 1;
             return false;
         }
-        self.stream.position_to_send(cmd, &self.q_min, &self.q_max)
+        self.stream.position_to_send(status, cmd, &self.q_min, &self.q_max)
     }
 
     /// The status it answers by its `utime` alone (the driver's commands
@@ -478,9 +478,16 @@ mod tests {
         next(&mut a, &q, &lie, &mut st);
         assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));
         assert_eq!(a.stream.counts.echo_untrusted, 1);
-        // Ours, but the arm is 0.3 rad from it: more than it can lag.
+        // READY after the driver held ours: nothing is sent (it holds what
+        // it has; a command from the measured pose would step it back).
         let mut q2 = q;
         q2[1] += 0.3;
+        assert!(!write(&mut a, &st, &command(q2, 51), &mut out));
+        assert_eq!(a.stream.counts.ready_silent, 1);
+        // Servoing again, a command of ours 0.3 rad from the arm, echoed:
+        // more than the arm can lag, so not believed.
+        next(&mut a, &q, &q1, &mut st);
+        assert_eq!(st.state, UnitState::Servoing);
         assert!(write(&mut a, &st, &command(q2, 51), &mut out));
         next(&mut a, &q, &q2, &mut st);
         assert_eq!((st.state, st.command_sequence), (UnitState::Ready, None));

@@ -18,7 +18,8 @@
 //!   FAULT (the arm holds; counted once per entry as `mode_faults`). MOVE
 //!   with `control_command_success_rate` below [`SUCCESS_RATE_LOW`] is READY
 //!   too (the link loses commands; counted once per entry as
-//!   `success_rate_low`): the arm is commanded from its measured pose.
+//!   `success_rate_low`), the echo not believed: nothing is sent while it
+//!   lasts (`drake_stream`: READY after the driver held ours is silence).
 //! - **Command applied:** derived: the newest of our commands within
 //!   [`ECHO_TOLERANCE`] of `joint_position_desired` (libfranka's q_d: the
 //!   driver low-passes the commanded position at 30 Hz, so the echo lags
@@ -195,7 +196,7 @@ impl UnitProtocol for DrakePanda {
         if matches!(status.state, UnitState::Idle | UnitState::Fault) {
             return false;
         }
-        self.stream.position_to_send(cmd, &self.q_min, &self.q_max)
+        self.stream.position_to_send(status, cmd, &self.q_min, &self.q_max)
     }
 
     /// The status it answers by its `utime` alone (the driver's commands

@@ -279,6 +279,12 @@ impl DrakeStream {
         }
     }
 
+    /// Whether a status of this stream has echoed one of our commands:
+    /// the driver then holds ours (a new stream forgets it).
+    pub fn has_echoed_ours(&self) -> bool {
+        self.echo_high >= 0
+    }
+
     /// A command as the driver takes it: `false` for a HOLD (said by
     /// silence: the driver holds its last command) or a non-finite one;
     /// otherwise every joint clamped into `[q_min, q_max]`, the driver's
@@ -286,13 +292,26 @@ impl DrakeStream {
     /// there already; this is for a start outside it), counted when it
     /// changed anything. No step is scaled here: the cycle's own step is
     /// what the guard checked.
+    ///
+    /// READY once a status of this stream echoed ours (the echo lost or
+    /// not believed, while the driver still holds a command of ours) is
+    /// silence too, counted (`ready_silent`): a command from the measured
+    /// pose would step the driver's setpoint back by the servo's lag, and
+    /// without a fresh command the driver holds the one it has. READY
+    /// before any echo of ours (the driver's own hold at the start) is
+    /// commanded from the measured pose, as the cycle does.
     pub fn position_to_send(
         &mut self,
+        status: &ArmStatus,
         cmd: &mut JointCommand,
         q_min: &JointVector,
         q_max: &JointVector,
     ) -> bool {
         if cmd.hold || !cmd.position.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        if status.state == UnitState::Ready && self.has_echoed_ours() {
+            self.counts.ready_silent += 1;
             return false;
         }
         let before = cmd.position;

@@ -201,6 +201,10 @@ pub struct AdapterCounts {
     /// Entries into a low command success rate (the Panda's libfranka
     /// receiving too few of our commands in time).
     pub success_rate_low: u64,
+    /// Answers not sent because the unit was READY after it had held a
+    /// command of ours (Drake's drivers: it holds that one; a command from
+    /// the measured pose would step its setpoint back).
+    pub ready_silent: u64,
 }
 
 /// How long (s) a unit's measured joints may lag its setpoint: a joint
