@@ -178,15 +178,9 @@ impl UnitProtocol for DrakeIiwa {
         self.stream.position_to_send(status, cmd, &self.q_min, &self.q_max)
     }
 
-    /// The status it answers by its `utime` alone (the driver's commands
-    /// carry no numbering).
     fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
         self.sent.decode_into(payload).ok()?;
-        Some(super::SentCommand {
-            status_sequence: None,
-            utime: self.sent.utime,
-            position: joints(&self.sent.joint_position).ok(),
-        })
+        Some(DrakeStream::sent_command(self.sent.utime, &self.sent.joint_position))
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
@@ -558,7 +552,7 @@ mod tests {
         // LATE_MEMORY of statuses in order.
         let mut k = 80i64;
         while (k as f64) * STATUS_PERIOD <= LATE_MEMORY + 0.01 {
-            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap();
+            a.read(&status(1_000_000 + k * 5000, &q, &q), k as f64 * STATUS_PERIOD, &mut st).unwrap(); // ok: unit test
             k += 1;
         }
         assert_eq!(st.late_commands, 0);
@@ -579,21 +573,21 @@ mod tests {
         };
         // In order: 1, 2, 3, 5 (4 was overtaken, not yet late).
         for n in [1, 2, 3, 5] {
-            read(&mut a, &step(n), &mut st, 0.0).unwrap();
+            read(&mut a, &step(n), &mut st, 0.0).unwrap(); // ok: unit test
             assert_eq!((st.command_sequence, st.late_commands), (Some(n), 0));
         }
         // 4 applied after 5: one command late.
-        read(&mut a, &step(4), &mut st, 0.0).unwrap();
+        read(&mut a, &step(4), &mut st, 0.0).unwrap(); // ok: unit test
         assert_eq!((st.command_sequence, st.late_commands, a.stream.counts.late_echoes), (Some(4), 1, 1));
         // 2 after 5: three late; the deepest seen is kept.
-        read(&mut a, &step(2), &mut st, 0.0).unwrap();
+        read(&mut a, &step(2), &mut st, 0.0).unwrap(); // ok: unit test
         assert_eq!((st.late_commands, a.stream.counts.late_echoes), (3, 2));
-        read(&mut a, &step(6), &mut st, 0.0).unwrap();
+        read(&mut a, &step(6), &mut st, 0.0).unwrap(); // ok: unit test
         assert_eq!((st.command_sequence, st.late_commands), (Some(6), 3));
         // Forgotten LATE_MEMORY after the last sighting.
         let mut dt = 0.0;
         while dt <= LATE_MEMORY + 0.01 {
-            read(&mut a, &step(6), &mut st, 0.0).unwrap();
+            read(&mut a, &step(6), &mut st, 0.0).unwrap(); // ok: unit test
             dt += STATUS_PERIOD;
         }
         assert_eq!(st.late_commands, 0);
@@ -603,15 +597,15 @@ mod tests {
         let (mut st, t) = started(&mut b, &q);
         let u = 1_000_000 + 79 * 5000;
         assert_eq!(b.read(&status(u - 15_000, &q, &q), t + 0.001, &mut st), Err(StatusRefused::Backwards));
-        b.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap();
+        b.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.late_commands, 3);
         let mut c = DrakeIiwa::new(&m);
         let (_, t) = started(&mut c, &q);
         assert_eq!(c.read(&status(u - 5_000, &q, &q), t + 0.001, &mut st), Err(StatusRefused::Backwards));
-        c.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap();
+        c.read(&status(u + 5000, &q, &q), t + 0.005, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.late_commands, LATE_AT_START, "one period behind: the start's depth is kept");
         // A restart (the driver's clock gone) starts again from LATE_AT_START.
-        b.read(&status(-1, &q, &q), t + 0.010, &mut st).unwrap();
+        b.read(&status(-1, &q, &q), t + 0.010, &mut st).unwrap(); // ok: unit test
         assert_eq!(st.late_commands, LATE_AT_START);
     }
 }

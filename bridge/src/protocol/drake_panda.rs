@@ -199,15 +199,9 @@ impl UnitProtocol for DrakePanda {
         self.stream.position_to_send(status, cmd, &self.q_min, &self.q_max)
     }
 
-    /// The status it answers by its `utime` alone (the driver's commands
-    /// carry no numbering).
     fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
         self.sent.decode_into(payload).ok()?;
-        Some(super::SentCommand {
-            status_sequence: None,
-            utime: self.sent.utime,
-            position: joints(&self.sent.joint_position).ok(),
-        })
+        Some(DrakeStream::sent_command(self.sent.utime, &self.sent.joint_position))
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
@@ -276,7 +270,7 @@ mod tests {
         let mut read =
             |a: &mut DrakePanda, desired: &JointVector, mode: i8, rate: f64, st: &mut ArmStatus| {
                 k += 1;
-                a.read(&status(1_000_000 + k * 1000, &q, desired, mode, rate), k as f64 * 0.001, st).unwrap();
+                a.read(&status(1_000_000 + k * 1000, &q, desired, mode, rate), k as f64 * 0.001, st).unwrap(); // ok: unit test
             };
         read(&mut a, &q, PandaStatus::MODE_IDLE, 1.0, &mut st);
         assert_eq!(st.state, UnitState::Idle);
@@ -290,7 +284,7 @@ mod tests {
         assert!(a.shape(&st, &mut cmd));
         a.encode(&st, &cmd, &mut out);
         let c = sent(&out);
-        assert_eq!(c.utime, st.utime.unwrap());
+        assert_eq!(c.utime, st.utime.unwrap()); // ok: unit test
         assert_eq!(c.joint_position, q1.iter().copied().collect::<Vec<_>>());
         assert_eq!((c.joint_velocity.len(), c.joint_torque.len()), (0, 0));
         assert_eq!(c.control_mode_expected, PandaStatus::CONTROL_MODE_POSITION);
@@ -333,7 +327,7 @@ mod tests {
         let mut a = DrakePanda::new(&m);
         let q = m.home_q;
         let mut st = ArmStatus::default();
-        a.read(&status(1_000_000, &q, &q, PandaStatus::MODE_MOVE, 1.0), 0.0, &mut st).unwrap();
+        a.read(&status(1_000_000, &q, &q, PandaStatus::MODE_MOVE, 1.0), 0.0, &mut st).unwrap(); // ok: unit test
         let before = st;
         let mut nan = q;
         nan[3] = f64::NAN;

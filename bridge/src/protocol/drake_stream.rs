@@ -324,6 +324,12 @@ impl DrakeStream {
         true
     }
 
+    /// A Drake driver's command as sent: it names the status it answers
+    /// by `utime` alone (the driver's commands carry no numbering).
+    pub fn sent_command(utime: i64, joint_position: &[f64]) -> super::SentCommand {
+        super::SentCommand { status_sequence: None, utime, position: super::joints(joint_position).ok() }
+    }
+
     /// Our command number `seq`, sent as `q`.
     pub fn remember(&mut self, seq: i64, q: JointVector) {
         self.sent[usize::try_from(seq.rem_euclid(RING as i64)).unwrap_or(0)] = (seq, q);
