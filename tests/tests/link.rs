@@ -73,11 +73,23 @@ struct Outcome {
 
 /// Teleop at `v` (m/s) for `secs`, through the two directions.
 fn run(seed: u64, up: Impair, down: Impair, v: Vec3, secs: f64) -> Outcome {
-    run_turning(seed, up, down, v, 0.0, secs)
+    run_turning(seed, up, down, v, 0.0, secs, None)
 }
 
-/// [`run`], the operator turning the arm angle at `phi_rate` (rad/s) too.
-fn run_turning(seed: u64, up: Impair, down: Impair, v: Vec3, phi_rate: f64, secs: f64) -> Outcome {
+/// [`run`], the operator turning the arm angle at `phi_rate` (rad/s) too;
+/// with `stall = Some((every, length))` the unit's host stalls for
+/// `length` s every `every` s from the start: the unit (arm and servo
+/// together) serves no period, takes no command and sends no status, and
+/// stamps its statuses with the host's clock, as a driver does.
+fn run_turning(
+    seed: u64,
+    up: Impair,
+    down: Impair,
+    v: Vec3,
+    phi_rate: f64,
+    secs: f64,
+    stall: Option<(f64, f64)>,
+) -> Outcome {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let db = scene();
     let model = db.arms[0].model.clone();
@@ -101,6 +113,7 @@ fn run_turning(seed: u64, up: Impair, down: Impair, v: Vec3, phi_rate: f64, secs
     let mut last_t = 0.0;
     let t_start = cycle.db.arms[0].pose.t;
     let steps = (secs / DT).round() as usize;
+    let mut served = 0i64;
     for k in 0..steps {
         let t = k as f64 * DT;
         // The bridge: everything that arrived by now, in arrival order.
@@ -131,6 +144,9 @@ fn run_turning(seed: u64, up: Impair, down: Impair, v: Vec3, phi_rate: f64, secs
                 n += 1;
                 to_unit.insert((ns(a), n), cmd.clone());
             }
+        }
+        if stall.is_some_and(|(every, length)| (t - 0.01) % every < length && t >= 0.01) {
+            continue;
         }
         // The unit: the commands that arrived during the last period, in order.
         while let Some((&key, _)) = to_unit.first_key_value() {
@@ -186,7 +202,8 @@ fn run_turning(seed: u64, up: Impair, down: Impair, v: Vec3, phi_rate: f64, secs
                     .phi,
             );
         }
-        unit.status((t * 1e6).round() as i64, k as i64, &mut status);
+        unit.status((t * 1e6).round() as i64, served, &mut status);
+        served += 1;
         for a in arrivals(&mut rng, &up, &mut last_up, t) {
             n += 1;
             to_bridge.insert((ns(a), n), status.clone());
@@ -285,8 +302,9 @@ fn a_command_outage_while_approaching_the_box_does_not_lurch_into_it_afterwards(
 #[test]
 fn statuses_jittered_and_reordered_under_a_fast_push_keep_the_stand_off() {
     let j = Impair { jitter: 0.010, in_order: false, ..Impair::default() };
-    let clean = run_turning(7, Impair::default(), Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4);
-    let o = run_turning(7, j, Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4);
+    let clean =
+        run_turning(7, Impair::default(), Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4, None);
+    let o = run_turning(7, j, Impair::default(), Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4, None);
     eprintln!(
         "least clearance {:.2} cm ({:.2} cm on a clean link), {} of {} statuses answered, joints at {:.2} of their limits, {} refusals",
         o.least * 100.0,
@@ -299,4 +317,30 @@ fn statuses_jittered_and_reordered_under_a_fast_push_keep_the_stand_off() {
     assert!(o.answered * 2 < clean.answered, "the link must cost the bridge over half its statuses");
     assert!(o.least > 0.10 - 0.005, "least clearance {:.2} cm", o.least * 100.0);
     assert_eq!(o.refusals, 0);
+}
+
+/// A unit whose host stalls (30 ms every 0.3 s, as a loaded CI host held
+/// the simulated unit up) under the fast push: each stall shows the bridge
+/// one status step spanning 12 periods on the unit's clock. The bridge
+/// learns the unit's period from such steps; taken whole, a few stalls
+/// widened its period estimate, with it every joint step's allowance,
+/// past the unit's 4 periods, and the unit refused commands as jumps (1
+/// and 8 refused on CI). Now no step is refused and the stand-off holds.
+#[test]
+fn a_unit_whose_host_stalls_refuses_no_command() {
+    let push = Vec3::new(0.0, 0.0, -0.25);
+    let o = run_turning(8, Impair::default(), Impair::default(), push, 0.55, 2.4, Some((0.3, 0.03)));
+    eprintln!(
+        "unit stalled 30 ms every 0.3 s: {} refusals, least clearance {:.2} cm, joints at {:.2} of their limits",
+        o.refusals,
+        o.least * 100.0,
+        o.speed_ratio
+    );
+    assert_eq!(o.refusals, 0);
+    assert!(o.least > 0.10 - 0.005, "least clearance {:.2} cm", o.least * 100.0);
+    assert!(
+        o.speed_ratio > 0.8 && o.speed_ratio <= 1.0 + 1e-9,
+        "joints at {:.2} of their limits",
+        o.speed_ratio
+    );
 }

@@ -55,6 +55,8 @@
 //! obstacle lists were built for (raising it further would need new lists,
 //! which would allocate in the loop).
 
+mod period;
+
 use crate::protocol::{ArmStatus, JointCommand, StatusRefused, UnitProtocol, UnitState};
 use controller::avoidance::{self, ArmPoints, Avoidance, AvoidanceParams};
 use controller::config_control::{self, Params, TaskTarget};
@@ -63,6 +65,7 @@ use controller::guard::{Guard, GuardOutcome, GuardParams};
 use controller::kinematics::Capsule;
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
+use period::UnitPeriod;
 use standoff_lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
 
 /// The most unit periods one cycle's teleop motion covers: skipped
@@ -438,18 +441,14 @@ pub struct Cycle {
     last_sequence: Option<i64>,
     /// The last status's `utime` (the unit's clock, µs).
     last_utime: Option<i64>,
-    /// Where the period estimate stands without the unit's clock: arrival
-    /// time and sequence of a status some way back.
-    anchor: Option<(f64, i64)>,
     /// Whether the last status's Δt came from the unit's clock.
     pub unit_clock: bool,
     /// Our recent commands by sequence: the setpoint the unit holds is the
     /// one its status says it applied.
     sent: [(i64, JointVector); SENT_RING],
-    /// The unit's servo period (s), estimated from the status intervals;
-    /// 2.5 ms until measured.
-    period: f64,
-    period_samples: u32,
+    /// The unit's servo period, learnt from its statuses; 2.5 ms until
+    /// measured.
+    period: UnitPeriod,
     /// The threshold the obstacle lists were built for (m).
     max_threshold: f64,
     /// What the last cycle did.
@@ -515,11 +514,9 @@ impl Cycle {
             command: JointCommand { hold: true, position: q, ..Default::default() },
             seq: 0,
             trajectory: None,
-            period: 0.0025,
-            period_samples: 0,
+            period: UnitPeriod::new(0.0025),
             last_sequence: None,
             last_utime: None,
-            anchor: None,
             unit_clock: false,
             sent: [(-1, q); SENT_RING],
             max_threshold,
@@ -795,6 +792,8 @@ impl Cycle {
 
     fn reseed(&mut self, q: &JointVector) {
         self.q_cmd = *q;
+        // Maybe a new unit, at another rate: its period is learnt afresh.
+        self.period.restart();
         self.last_sent = None;
         self.outcome_last = None;
         self.pending = (Vec3::zeros(), Vec3::zeros(), 0.0);
@@ -893,7 +892,7 @@ impl Cycle {
     fn follows_on(&self, s: &ArmStatus, t: f64) -> bool {
         let numbering_on = match (self.last_sequence, self.last_status_t) {
             (Some(n), Some(p)) => s.sequence.checked_sub(n).is_some_and(|d| {
-                let sent = ((t - p) / self.period).max(0.0);
+                let sent = ((t - p) / self.period.get()).max(0.0);
                 d >= 1 && (d as f64) <= 2.0 * sent + 2.0
             }),
             _ => false,
@@ -940,32 +939,14 @@ impl Cycle {
         by_clock: Option<(f64, f64)>,
     ) -> (f64, f64) {
         // The period: from the unit's clock where it has one, else from
-        // arrivals over many statuses (unbiased under jitter: the long-run
-        // mean of the intervals, by sequence count). A cycle's Δt is the
+        // arrivals over many statuses (`period.rs`). A cycle's Δt is the
         // unit time since the last status taken (or the periods its
         // numbering says passed), never an arrival interval, so jitter on
         // the link does not change the motion a cycle commands.
-        if gap || steps.is_none() {
-            self.anchor = Some((t, sequence));
-        }
         self.unit_clock = by_clock.is_some();
-        match by_clock {
-            Some((_, per)) => {
-                let alpha = if self.period_samples >= 20 { 0.05 } else { 0.3 };
-                self.period += alpha * (per - self.period);
-                self.period_samples += 1;
-            }
-            None => {
-                if let Some((t0, n0)) = self.anchor
-                    && sequence - n0 >= 20
-                    && t > t0
-                {
-                    self.period = ((t - t0) / (sequence - n0) as f64).clamp(1e-4, 0.1);
-                    self.period_samples += 1;
-                }
-            }
-        }
-        let elapsed = by_clock.map(|(e, _)| e).or(steps.map(|d| d as f64 * self.period));
+        self.period.take(t, sequence, gap || steps.is_none(), by_clock.map(|(_, per)| per));
+        let period = self.period.get();
+        let elapsed = by_clock.map(|(e, _)| e).or(steps.map(|d| d as f64 * period));
         // The joint step and the operator's rates are both per second of
         // the unit's time: a cycle moves by what the time
         // since the last answered status allows, so the statuses a busy
@@ -980,8 +961,8 @@ impl Cycle {
         // arm then fell behind its command and the tool reached the
         // guard's floor, issue 28 item 5.)
         let (dt, teleop_dt) = match elapsed {
-            Some(e) if !gap => (e.min(TELEOP_CATCH_UP * self.period), e.min(TELEOP_CATCH_UP * self.period)),
-            _ => (self.period, self.period),
+            Some(e) if !gap => (e.min(TELEOP_CATCH_UP * period), e.min(TELEOP_CATCH_UP * period)),
+            _ => (period, period),
         };
         (dt, teleop_dt)
     }
@@ -1242,7 +1223,7 @@ impl Cycle {
             // setpoint on (or, lost, given it one more period's allowance).
             let periods = APPLIED_ALLOWANCE + (unapplied.clamp(0, UNAPPLIED_HOLD)) as f64;
             for i in 0..N_JOINTS {
-                let allow = a.model.v_max[i] * self.period * periods;
+                let allow = a.model.v_max[i] * self.period.get() * periods;
                 out.q[i] = out.q[i].clamp(qa[i] - allow, qa[i] + allow);
             }
             // A unit that applies only its newest command moves from any it
@@ -1307,7 +1288,7 @@ impl Cycle {
         });
         for held in base.copied().into_iter().chain(ours) {
             for i in 0..N_JOINTS {
-                let allow = v_max[i] * self.period * b;
+                let allow = v_max[i] * self.period.get() * b;
                 lo[i] = lo[i].max(held[i] - allow);
                 hi[i] = hi[i].min(held[i] + allow);
             }
@@ -1332,7 +1313,7 @@ impl Cycle {
         let periods = APPLIED_ALLOWANCE + (self.unapplied.clamp(0, UNAPPLIED_HOLD)) as f64;
         for i in 0..N_JOINTS {
             let lead = (position[i] - q[i]).abs();
-            let allowed = a.model.v_max[i] * (self.config.max_lag + periods * self.period);
+            let allowed = a.model.v_max[i] * (self.config.max_lag + periods * self.period.get());
             if !(lead <= allowed) {
                 return Err(SentRefused::Lead { joint: i + 1, lead, allowed });
             }
@@ -1434,10 +1415,10 @@ impl Cycle {
         let a = &self.db.arms[arm];
         let mut avoidance = self.avoidance;
         let points = self.arm_points();
-        let Some(cmd) = avoidance.step(self.period, &zones, &points, &reference) else {
+        let Some(cmd) = avoidance.step(self.period.get(), &zones, &points, &reference) else {
             return;
         };
-        let params = self.solve_params(self.period);
+        let params = self.solve_params(self.period.get());
         let out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
         let nearest = self.nearest_distance(&zones);
         std::hint::black_box(self.guard.trial_step(
@@ -1445,7 +1426,7 @@ impl Cycle {
             &self.q_cmd,
             &out.q,
             Some(nearest),
-            self.period,
+            self.period.get(),
         ));
     }
 
