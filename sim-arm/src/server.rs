@@ -320,6 +320,7 @@ fn tally(stats: &mut Stats, pacer: &Pacer, unit: &ArmUnit, ib: &Inbox, socket: &
 #[derive(Debug)]
 struct Said {
     refused: Throttle,
+    stale: Throttle,
     late: Throttle,
     /// The pacer's skipped periods at the last look.
     skipped: u64,
@@ -327,12 +328,26 @@ struct Said {
 
 impl Default for Said {
     fn default() -> Self {
-        Said { refused: Throttle::per_second(), late: Throttle::per_second(), skipped: 0 }
+        Said {
+            refused: Throttle::per_second(),
+            stale: Throttle::per_second(),
+            late: Throttle::per_second(),
+            skipped: 0,
+        }
     }
 }
 
 impl Said {
     fn refused(&mut self, t: f64, sequence: i64, why: &crate::unit::Refusal) {
+        // A stale command (a duplicate, or one overtaken) is dropped as a
+        // matter of course; its lines must not hide a refusal's.
+        if let crate::unit::Refusal::Stale { .. } = why {
+            tracing::debug!(t, sequence, %why, "command dropped");
+            if let Some(n) = self.stale.hit(t) {
+                tracing::info!("command {sequence} dropped: {why}{}", more(n, 1.0));
+            }
+            return;
+        }
         tracing::debug!(t, sequence, %why, "command refused");
         if let Some(n) = self.refused.hit(t) {
             tracing::warn!("command {sequence} refused: {why}{}", more(n, 1.0));
@@ -399,15 +414,32 @@ struct StatusOut {
     panda: PandaStatus,
     bytes: Vec<u8>,
     seq: i64,
+    /// The wall clock at the first status (µs): the unit clock's origin.
+    origin_us: Option<i64>,
 }
 
 impl StatusOut {
+    /// The unit's clock for the status about to go out (µs): its origin
+    /// plus the periods served before it.
+    fn unit_utime(&mut self, cfg: &Config) -> i64 {
+        let origin = *self.origin_us.get_or_insert_with(utime);
+        let period_us = 1e6 / cfg.rate_hz;
+        // Periods times µs a period, far inside i64: no truncation.
+        #[allow(clippy::cast_possible_truncation)]
+        let served = (self.seq as f64 * period_us).round() as i64;
+        origin.saturating_add(served)
+    }
+
     /// Publish the unit's status in the configured protocol.
     fn publish(&mut self, cfg: &Config, unit: &ArmUnit, socket: &mut LcmSocket) -> Result<(), SendError> {
         self.bytes.clear();
         match cfg.protocol {
             Protocol::Standoff => {
-                unit.status(utime(), self.seq, &mut self.status);
+                // The unit's clock is the simulated one (periods served, from
+                // the wall clock at the start): a stall of this process
+                // pauses it with the arm, so a status a stall delayed is one
+                // period on, as from a unit that never stalls.
+                unit.status(self.unit_utime(cfg), self.seq, &mut self.status);
                 self.status.encode(&mut self.bytes);
             }
             Protocol::DrakeIiwa => {

@@ -29,7 +29,8 @@ impl Drop for Proc {
     }
 }
 
-/// Start a workspace binary with its output discarded.
+/// Start a workspace binary with its output discarded (its stderr kept,
+/// for a look at what the processes logged, with `STANDOFF_CHILD_STDERR=1`).
 pub fn spawn(name: &str, args: &[&str]) -> Proc {
     let bin = binary(name);
     assert!(
@@ -37,7 +38,9 @@ pub fn spawn(name: &str, args: &[&str]) -> Proc {
         "{} is not built: run `cargo build --workspace --bins` (tools/test does)",
         bin.display()
     );
-    Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap())
+    let stderr =
+        if std::env::var_os("STANDOFF_CHILD_STDERR").is_some() { Stdio::inherit() } else { Stdio::null() };
+    Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(stderr).spawn().unwrap())
 }
 
 /// A scratch folder for one test.

@@ -32,6 +32,9 @@ enum Cut {
     KillHand,
     /// The unit is killed, and a new one started where the arm stood after the time.
     RestartUnit,
+    /// Not the link: the unit's process is stopped (SIGSTOP) for 30 ms
+    /// every 0.13 s, from its start, for the time (a loaded host).
+    StallUnit,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -143,6 +146,22 @@ fn run(c: Case) {
         spawn("sim-arm", &args)
     };
     let mut arm = unit(&arm_stats, None);
+    // A stalling host holds the unit up from its first status on, when
+    // the bridge is learning the unit's period (where CI's load hit).
+    let stalling = c.blackout.filter(|(cut, _)| *cut == Cut::StallUnit).map(|(_, secs)| {
+        let pid = arm.0.id() as i32;
+        std::thread::spawn(move || {
+            let end = std::time::Instant::now() + Duration::from_secs_f64(secs);
+            while std::time::Instant::now() < end {
+                // SAFETY: kill(2) on our own child's pid.
+                unsafe { libc::kill(pid, libc::SIGSTOP) };
+                std::thread::sleep(Duration::from_millis(30));
+                // SAFETY: as above.
+                unsafe { libc::kill(pid, libc::SIGCONT) };
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        })
+    });
     let bridge = |stats: &std::path::Path| {
         spawn(
             "bridge",
@@ -196,7 +215,7 @@ fn run(c: Case) {
         // SAFETY: kill(2) on our own child's pid.
         unsafe { libc::kill(p.0.id() as i32, sig) };
     };
-    if let Some((cut, secs)) = c.blackout {
+    if let Some((cut, secs)) = c.blackout.filter(|(cut, _)| *cut != Cut::StallUnit) {
         std::thread::sleep(Duration::from_secs_f64(if cut == Cut::KillHand { 1.0 } else { 1.5 }));
         match cut {
             Cut::StopBridge => {
@@ -273,6 +292,9 @@ fn run(c: Case) {
         assert!(hc.0.wait().unwrap().success());
     }
     let t_end = monitor.now();
+    if let Some(s) = stalling {
+        s.join().unwrap();
+    }
     // Back in SERVOING after the blackout: the first servoing status after it.
     if std::env::var_os("FAULTS_TRACE").is_some()
         && let Some(e) = cut_end
@@ -310,7 +332,17 @@ fn run(c: Case) {
     // its time.
     let mut tip_at_deadman = None;
     let mut coast = 0.0f64;
-    let (least, speed) = judge(&statuses(), &scene, t_push, t_end, |t, tip, _| {
+    // The simulated unit's clock is the periods it served, stalls or not:
+    // each status one period (2.5 ms) after the one before it, by its
+    // sequence (a restarted unit counts from 0 on a clock of its own).
+    let all = statuses();
+    let off_clock = all
+        .windows(2)
+        .filter(|w| w[1].1.sequence > w[0].1.sequence)
+        .filter(|w| w[1].1.utime - w[0].1.utime != 2500 * (w[1].1.sequence - w[0].1.sequence))
+        .count();
+    assert_eq!(off_clock, 0, "{}: statuses off the unit's clock", c.name);
+    let (least, speed) = judge(&all, &scene, t_push, t_end, |t, tip, _| {
         if let Some(k) = killed_hand
             && t >= k + 0.1
         {
@@ -424,6 +456,24 @@ fn jitter_reordering_and_duplicates() {
     run(case("5 ± 5 ms jitter with reordering, fast", 18106, 0.25, jr, jr, None));
 
     run(case("20 % duplicates (10 ms late) each way, fast", 18107, 0.25, d, d, None));
+}
+
+/// A loaded host: the unit's process held up 30 ms in every 130 ms for
+/// the whole run (start-up included), with 5 ± 5 ms jitter on the link.
+/// (CI's load did this to the jitter and blackout cases: 1 and 8 commands
+/// refused as jumps, before the bridge's period estimate stopped believing
+/// a stalled status step.)
+#[test]
+fn a_unit_on_a_stalling_host() {
+    let j = impair(0.0, 0.005, false, 0.0);
+    run(case(
+        "unit stalled 30 ms every 0.13 s, 5 ± 5 ms jitter, fast",
+        18121,
+        0.25,
+        j,
+        j,
+        Some((Cut::StallUnit, 6.0)),
+    ));
 }
 
 #[test]
