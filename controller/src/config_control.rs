@@ -34,8 +34,18 @@
 //! **Limits.** Joint positions are kept in `[q_min, q_max]`; with a control
 //! period `dt`, joint speeds too: every iterate stays in the box
 //! `q_start ± v_max·dt`. A step is scaled uniformly to stay in the box
-//! (its direction is kept); a joint already pressed against a bound in the
-//! step's direction is held and the others move.
+//! (its direction is kept). A joint already pressed against a speed bound
+//! in the step's direction ends the call: the arm goes as far along the
+//! Newton direction as the box allows, so when it cannot keep up it lags
+//! its command along the path. (Holding that joint and iterating on with
+//! the other six made the seven task coordinates a least-squares
+//! compromise that moved the tool off its command: 7 cm below it under a
+//! fast elbow motion over a jittery link, and at the guard's floor,
+//! docs/safety.md. Re-solving the six for the tool's pose alone, the arm
+//! angle free, kept the tool but cascaded in Exp. 2's wrist turn.) The
+//! paper does not say what its loop does at a speed bound; this is ours.
+//! A joint pressed against a position limit is held and the others move,
+//! as before.
 
 use crate::arm_angle::wrap;
 use crate::kinematics::{ArmPose, forward};
@@ -353,6 +363,14 @@ impl Bounds {
         b
     }
 
+    /// Whether step `dq` from `q` presses a joint against a speed bound.
+    fn speed_pressed(&self, q: &JointVector, dq: &JointVector) -> bool {
+        (0..N_JOINTS).any(|i| {
+            (dq[i] > 0.0 && q[i] >= self.hi[i] && self.hi_is_speed[i])
+                || (dq[i] < 0.0 && q[i] <= self.lo[i] && self.lo_is_speed[i])
+        })
+    }
+
     /// Hold joints pressed against a bound, and the scale that keeps the
     /// rest of step `dq` from `q` inside the box; which limit bound is
     /// said in `out`.
@@ -437,6 +455,10 @@ pub fn solve(
         let big = dq.amax();
         if big > params.max_step_joint {
             dq *= params.max_step_joint / big;
+        }
+        if bounds.speed_pressed(&q, &dq) {
+            out.velocity_limited = true;
+            break;
         }
         let scale = bounds.fit(&q, &mut dq, &mut out);
         q += dq * scale;

@@ -59,13 +59,14 @@ impl Case {
         self.speed >= 0.25
     }
 
-    /// Whether avoidance keeps the stand-off (within 0.5 cm) in this case.
-    /// Not yet with statuses jittered 10 ± 10 ms and reordered during the
-    /// fast push: the bridge answers under half of them (the rest arrive
-    /// older than one it took), and through this proxy, with the commands
-    /// jittered too, the tool still reaches the guard's floor (issue 28
-    /// item 5; docs/safety.md: in process the same link keeps 8.22 cm,
-    /// the statuses alone 9.92 cm). There the floor is what is held.
+    /// Whether avoidance keeps the stand-off to within 0.5 cm in this case,
+    /// else to within 1 cm (issue 28 item 5): with statuses jittered
+    /// 10 ± 10 ms and reordered during the fast push the bridge answers
+    /// under half of them (the rest arrive older than one it took), and
+    /// the joints lag more. (Through this proxy the tool reached the
+    /// guard's floor, 5.21 cm, until configuration control stopped
+    /// trading the tool's pose for the arm angle at a speed bound; now
+    /// 9.52–9.56 cm.)
     fn keeps_stand_off(&self) -> bool {
         !(self.fast() && self.up.jitter > 0.005)
     }
@@ -382,12 +383,8 @@ fn run(c: Case) {
         // The arm lags its command by v·2/ω (1/15 s at 5 cm/s: 3.3 mm).
         assert!(coast < 0.005, "{}: the tool went on {:.2} cm after the dead-man", c.name, coast * 100.0);
     }
-    if c.keeps_stand_off() {
-        assert!(least >= 0.10 - 0.005, "{}: clearance {:.2} cm", c.name, least * 100.0);
-    } else {
-        // The guard's floor (half the stand-off), on the unit's statuses.
-        assert!(least >= 0.05 - 0.0005, "{}: clearance {:.2} cm, below the floor", c.name, least * 100.0);
-    }
+    let within = if c.keeps_stand_off() { 0.005 } else { 0.01 };
+    assert!(least >= 0.10 - within, "{}: clearance {:.2} cm", c.name, least * 100.0);
     assert!(speed <= 1.0 + 1e-9, "{}: a joint at {speed} of its limit", c.name);
     // Under heavy status jitter the bridge answers half the statuses, and
     // the unit's setpoint moves in fewer steps: 0.72–0.75 of a limit.

@@ -155,7 +155,11 @@ fn run_turning(
             }
             let c = to_unit.remove(&key).unwrap();
             // A stale one (duplicate, reordered) is dropped, not refused.
-            let _ = unit.command(&c, DT);
+            if let Err(e) = unit.command(&c, DT)
+                && std::env::var_os("LINK_REFUSALS").is_some()
+            {
+                eprintln!("t {t:.4} seq {} refused: {e}", c.sequence);
+            }
         }
         unit.step(DT);
         for i in 0..N_JOINTS {
@@ -178,6 +182,9 @@ fn run_turning(
                 .find(|p| p.category == Category::ArmVehicle)
                 .map_or(f64::NAN, |p| p.distance);
             let o = &cycle.outcome;
+            let base = oracle.arms[0].base;
+            let qz = last_cmd.map_or(f64::NAN, |q| controller::kinematics::forward(&model, &base, &q).t.z);
+            eprint!("qcmd z {qz:.3} ");
             eprintln!(
                 "t {t:.2} d {:.3} state {:?} guard {} ref z {:.3} cmd z {:.3} tip z {:.3} maxqd {:.2} rot err {:.3} ref rot err {:.3} phi ref {:.3} phi {:.3}",
                 d,
@@ -343,4 +350,30 @@ fn a_unit_whose_host_stalls_refuses_no_command() {
         "joints at {:.2} of their limits",
         o.speed_ratio
     );
+}
+
+/// Issue 28 item 5: the same fast push with both directions jittered
+/// 10 ± 10 ms and reordered, over 40 seeds; the goal d_r − 1 cm. The
+/// unit then applies older commands than the bridge last sent and the
+/// bridge answers under half the statuses, so joints meet their speed
+/// limits in the bridge's configuration control. There a joint pressed
+/// against its speed box used to be held while the other six solved all
+/// seven task coordinates in least squares: the tool drifted 7 cm below
+/// its command and reached the guard's floor (5.21 cm in 3 of 13 seeds).
+/// Now the solve ends at the speed box, and the arm lags along its path.
+/// And with 8 periods of motion allowed in one joint step (before), 11
+/// commands were refused as jumps in 4 runs of 60.
+#[test]
+fn both_directions_jittered_and_reordered_under_a_fast_push_keep_the_stand_off() {
+    let j = Impair { jitter: 0.010, in_order: false, ..Impair::default() };
+    let (mut worst, mut refusals) = (f64::INFINITY, 0);
+    for seed in 0..40 {
+        let o = run_turning(seed, j, j, Vec3::new(0.0, 0.0, -0.25), 0.55, 2.4, None);
+        worst = worst.min(o.least);
+        refusals += o.refusals;
+        assert!(o.speed_ratio <= 1.0 + 1e-9, "seed {seed}: joints at {:.3} of their limits", o.speed_ratio);
+    }
+    eprintln!("40 seeds: least clearance {:.2} cm, {refusals} commands refused", worst * 100.0);
+    assert!(worst > 0.10 - 0.01, "least clearance {:.2} cm", worst * 100.0);
+    assert_eq!(refusals, 0);
 }

@@ -72,6 +72,16 @@ use standoff_lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
 /// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).
 pub const TELEOP_CATCH_UP: f64 = 8.0;
 
+/// The most unit periods of motion at the speed limits one joint step
+/// covers (10 ms at 400 Hz); what the reference moved beyond it is caught
+/// up over the next cycles. No more than a unit's jump allowance (4
+/// periods for sim-arm): a link that reorders can deliver a command just
+/// after the one before it, so one command's motion is all the unit sees.
+/// At 8 (the teleop cap, which it was), the fast push over a link
+/// jittered 10 ± 10 ms both ways kept 8.93 cm of the 10 cm stand-off;
+/// at 4, 9.08 cm (`tests/tests/link.rs`, 40 seeds).
+pub const STEP_PERIODS: f64 = 4.0;
+
 /// How many recent commands the cycle remembers (by sequence).
 pub const SENT_RING: usize = 32;
 
@@ -955,13 +965,11 @@ impl Cycle {
         // (its jump check credits the periods its numbering moved on,
         // docs/servo-protocol.md). A longer stall is not made up —
         // catching up would be a lurch at the joint speed limits the
-        // operator did not ask for — so both are bounded by
-        // `TELEOP_CATCH_UP` periods; after a gap, one. (The joint step was
-        // two periods at most before: under 10 ± 10 ms of reordering the
-        // arm then fell behind its command and the tool reached the
-        // guard's floor, issue 28 item 5.)
+        // operator did not ask for — so the rates are bounded by
+        // `TELEOP_CATCH_UP` periods and the joint step by `STEP_PERIODS`;
+        // after a gap, one.
         let (dt, teleop_dt) = match elapsed {
-            Some(e) if !gap => (e.min(TELEOP_CATCH_UP * period), e.min(TELEOP_CATCH_UP * period)),
+            Some(e) if !gap => (e.min(STEP_PERIODS * period), e.min(TELEOP_CATCH_UP * period)),
             _ => (period, period),
         };
         (dt, teleop_dt)
