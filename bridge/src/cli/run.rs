@@ -58,10 +58,10 @@ pub struct RunArgs {
     #[arg(long, default_value = "0")]
     pub arm: String,
     /// Proportional gain k_p of every coordinate.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = controller::avoidance::DEFAULT_KP)]
     pub kp: f64,
     /// Integral gain k_i (1/s) of every coordinate.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = controller::avoidance::DEFAULT_KI)]
     pub ki: f64,
     /// A global stand-off distance d_r (m) instead of each object's.
     #[arg(long)]

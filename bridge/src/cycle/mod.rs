@@ -78,8 +78,8 @@ pub const TELEOP_CATCH_UP: f64 = 8.0;
 /// periods for sim-arm): a link that reorders can deliver a command just
 /// after the one before it, so one command's motion is all the unit sees.
 /// At 8 (the teleop cap, which it was), the fast push over a link
-/// jittered 10 ± 10 ms both ways kept 8.93 cm of the 10 cm stand-off;
-/// at 4, 9.08 cm (`tests/tests/link.rs`, 40 seeds).
+/// jittered 10 ± 10 ms both ways kept 8.86 cm of the 10 cm stand-off;
+/// at 4, 9.06 cm (`tests/tests/link.rs`, 40 seeds).
 pub const STEP_PERIODS: f64 = 4.0;
 
 /// How many recent commands the cycle remembers (by sequence).

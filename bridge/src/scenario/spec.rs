@@ -77,27 +77,32 @@ pub struct Start {
     pub q_deg: Option<[f64; 7]>,
 }
 
-/// The avoidance gains (the paper's k_p = k_i = 0.2 by default).
+/// The avoidance gains; by default `bridge run`'s (k_p = 0.2 as the
+/// paper's, k_i = 30 s⁻¹: `controller::avoidance::DEFAULT_KI` says why).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainsSpec {
     /// k_p.
-    #[serde(default = "paper_gain")]
+    #[serde(default = "default_kp")]
     pub kp: f64,
     /// k_i (s⁻¹).
-    #[serde(default = "paper_gain")]
+    #[serde(default = "default_ki")]
     pub ki: f64,
     /// Why the gains differ from the paper's, when they do.
     pub why: Option<String>,
 }
 
-fn paper_gain() -> f64 {
-    0.2
+fn default_kp() -> f64 {
+    controller::avoidance::DEFAULT_KP
+}
+
+fn default_ki() -> f64 {
+    controller::avoidance::DEFAULT_KI
 }
 
 impl Default for GainsSpec {
     fn default() -> Self {
-        GainsSpec { kp: 0.2, ki: 0.2, why: None }
+        GainsSpec { kp: default_kp(), ki: default_ki(), why: None }
     }
 }
 
@@ -585,9 +590,10 @@ figure = "10 cm kept"
 "#;
 
     #[test]
-    fn a_good_file_parses_with_the_papers_gains_by_default() {
+    fn a_good_file_parses_with_bridge_runs_gains_by_default() {
         let s = ScenarioFile::parse(GOOD, "t.toml").unwrap(); // ok: unit test
-        assert_eq!((s.gains.kp, s.gains.ki), (0.2, 0.2));
+        // docs/scenario-format.md: k_p 0.2, k_i 30 s⁻¹, as `bridge run --help` says.
+        assert_eq!((s.gains.kp, s.gains.ki), (0.2, 30.0));
         assert_eq!(s.motion_time(), 2.0);
         assert!(!s.nullify_teleop);
     }

@@ -78,10 +78,21 @@ pub struct AvoidanceParams {
     pub elbow_tool_below: f64,
 }
 
+/// k_p of the outer PI loop (eq. 5): the paper's 0.2.
+pub const DEFAULT_KP: f64 = 0.2;
+
+/// k_i of the outer PI loop (s⁻¹). The paper's 0.2 is a sum per
+/// iteration; at our 400 Hz that is ≈ 80 s⁻¹, and 0.2 s⁻¹ taken as a rate
+/// would take minutes to null an intrusion. 30 s⁻¹ keeps Popov's
+/// condition (k_max = 1.82 with the inner loop a = 40, b = 400:
+/// `bridge stability`). The one default of `bridge run`, the scenarios and
+/// the in-process cycle (docs/avoidance.md, the departures table).
+pub const DEFAULT_KI: f64 = 30.0;
+
 impl Default for AvoidanceParams {
     fn default() -> Self {
         AvoidanceParams {
-            gains: Gains::uniform(0.2, 0.2),
+            gains: Gains::uniform(DEFAULT_KP, DEFAULT_KI),
             loops: LoopParams::default(),
             stand_off: None,
             min_lever: 0.01,
