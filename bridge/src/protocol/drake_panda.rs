@@ -6,10 +6,17 @@
 //! `PandaCommandReceiver` / `PandaStatusSender` do in simulation.
 //!
 //! ## What the driver gives, and what is derived
-//! - **Clock:** `utime`, the driver host's clock when the status was
-//!   published. The numbering is derived from it, 1 ms a period, as for
-//!   the iiwa (`drake_stream`: restarts, duplicates, clock leaps,
-//!   reordering).
+//! - **Clock:** `robot_utime`, libfranka's robot time (its ticks, 1 ms
+//!   apart), where it is given (> 0), else `utime`, the driver host's
+//!   clock when the status was published. The numbering is derived from
+//!   it, 1 ms a period, as for the iiwa (`drake_stream`: restarts,
+//!   duplicates, clock leaps, reordering). Numbered by the host's clock,
+//!   a status published more than half a tick late looked like a tick
+//!   missed: 84 "missed" in ten minutes at 1 kHz where the stand-in had
+//!   skipped one period (docs/real-arms.md). `utime` is still what a
+//!   command echoes. A switch between the two clocks (libfranka's time at
+//!   0 on the first status, as the stand-in's) is one step, not a step
+//!   back.
 //! - **State:** from `robot_mode` (libfranka's RobotMode) and the echo:
 //!   MOVE is the driver in its control loop, SERVOING when
 //!   `joint_position_desired` echoes one of our recent commands, READY
@@ -89,7 +96,17 @@ pub struct DrakePanda {
     /// (each counted once per entry).
     in_fault_mode: bool,
     in_low_rate: bool,
+    /// Recent statuses' (clock, `utime`): a command answering the status
+    /// of clock `c` is stamped with its `utime`, and one sent is matched
+    /// back to its status's clock (replay).
+    stamps: [(i64, i64); STAMPS],
+    next_stamp: usize,
+    /// The last status was numbered by `robot_utime` (else by `utime`).
+    robot_clock: bool,
 }
+
+/// How many recent statuses' stamps are kept.
+const STAMPS: usize = 64;
 
 impl DrakePanda {
     /// For an arm of `model` (its joint limits are enforced on every
@@ -109,7 +126,25 @@ impl DrakePanda {
             stream: DrakeStream::new(STATUS_PERIOD_US, model.v_max),
             in_fault_mode: false,
             in_low_rate: false,
+            stamps: [(i64::MIN, i64::MIN); STAMPS],
+            next_stamp: 0,
+            robot_clock: false,
         }
+    }
+
+    /// The `utime` of the status whose clock was `clock` (itself when
+    /// not among the recent ones, or when the clock is `utime`).
+    fn host_utime(&self, clock: i64) -> i64 {
+        self.stamps.iter().find(|(c, _)| *c == clock).map_or(clock, |(_, u)| *u)
+    }
+
+    /// The clock of the newest recent status stamped `utime` (itself when
+    /// none is).
+    fn clock_of(&self, utime: i64) -> i64 {
+        (1..=STAMPS)
+            .map(|k| self.stamps[(self.next_stamp + STAMPS - k) % STAMPS])
+            .find(|(_, u)| *u == utime)
+            .map_or(utime, |(c, _)| c)
     }
 }
 
@@ -145,7 +180,17 @@ impl UnitProtocol for DrakePanda {
         let velocity = joints(&s.joint_velocity).ok();
         let desired = joints(&s.joint_position_desired).ok();
         let (mode, rate) = (s.robot_mode, s.control_command_success_rate);
-        self.stream.clock(s.utime, t)?;
+        // libfranka's time starts at 0 (the stand-in's first status): a
+        // switch between the two clocks is not a leap or a step back.
+        let robot = s.robot_utime > 0;
+        if robot != self.robot_clock {
+            self.stream.forget_clock();
+            self.robot_clock = robot;
+        }
+        let clock = if robot { s.robot_utime } else { s.utime };
+        self.stream.clock(clock, t)?;
+        self.stamps[self.next_stamp] = (clock, s.utime);
+        self.next_stamp = (self.next_stamp + 1) % STAMPS;
         self.stream.echo(desired, &position, t, ECHO_TOLERANCE);
         let fault_mode = !matches!(mode, PandaStatus::MODE_MOVE | PandaStatus::MODE_IDLE);
         if fault_mode && !self.in_fault_mode {
@@ -201,13 +246,13 @@ impl UnitProtocol for DrakePanda {
 
     fn decode_sent(&mut self, payload: &[u8]) -> Option<super::SentCommand> {
         self.sent.decode_into(payload).ok()?;
-        Some(DrakeStream::sent_command(self.sent.utime, &self.sent.joint_position))
+        Some(DrakeStream::sent_command(self.clock_of(self.sent.utime), &self.sent.joint_position))
     }
 
     fn encode(&mut self, status: &ArmStatus, cmd: &JointCommand, payload: &mut Vec<u8>) {
         let q = cmd.position;
         self.stream.remember(cmd.sequence, q);
-        self.command.utime = status.utime.unwrap_or(0);
+        self.command.utime = status.utime.map_or(0, |c| self.host_utime(c));
         self.command.joint_position.clear();
         self.command.joint_position.extend(q.iter());
         self.command.joint_velocity.clear();
@@ -255,6 +300,52 @@ mod tests {
         let mut c = PandaCommand::default();
         c.decode_into(payload).unwrap(); // ok: unit test
         c
+    }
+
+    /// libfranka's ticks number the statuses, whatever the host's clock
+    /// says: statuses published up to 0.9 ms late (a loaded host) are
+    /// numbered one a tick, where the host's clock made every late one a
+    /// tick missed; a command answering one echoes that status's `utime`,
+    /// and a command sent is matched back to the status it answered.
+    #[test]
+    fn robot_time_numbers_the_statuses_and_utime_stamps_the_commands() {
+        let m = model();
+        let q = m.home_q;
+        let mut st = ArmStatus::default();
+        for by_robot_time in [true, false] {
+            let mut a = DrakePanda::new(&m);
+            let (mut gaps, mut last) = (0, None);
+            for k in 0..200i64 {
+                let late = if k % 3 == 1 { 900 } else { 0 };
+                let mut s = PandaStatus::default();
+                s.decode_into(&status(1_000_000 + k * 1000 + late, &q, &q, PandaStatus::MODE_MOVE, 1.0))
+                    .unwrap(); // ok: unit test
+                // libfranka's time from 0, as the stand-in's.
+                s.robot_utime = if by_robot_time { k * 1000 } else { 0 };
+                let mut b = Vec::new();
+                s.encode(&mut b);
+                a.read(&b, k as f64 * 0.001, &mut st).unwrap(); // ok: unit test
+                if let Some(l) = last
+                    && st.sequence != l + 1
+                {
+                    gaps += 1;
+                }
+                last = Some(st.sequence);
+                let mut out = Vec::new();
+                let cmd = JointCommand { position: q, sequence: k + 1, ..Default::default() };
+                a.encode(&st, &cmd, &mut out);
+                assert_eq!(sent(&out).utime, s.utime, "status {k}: the command echoes its utime");
+                let back = a.decode_sent(&out).unwrap(); // ok: unit test
+                assert_eq!(Some(back.utime), st.utime, "status {k}: matched back to its status");
+            }
+            if by_robot_time {
+                assert_eq!(gaps, 0, "numbered by libfranka's ticks");
+            } else {
+                // Without robot time the host's clock numbers them: the
+                // late ones look like ticks missed.
+                assert!(gaps > 60, "{gaps} gaps by the host's clock");
+            }
+        }
     }
 
     /// The states, the echo within the filter's lag, the command as the

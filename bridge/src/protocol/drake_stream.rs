@@ -330,6 +330,13 @@ impl DrakeStream {
         super::SentCommand { status_sequence: None, utime, position: super::joints(joint_position).ok() }
     }
 
+    /// The clock the statuses are numbered by changed (a Panda status
+    /// with libfranka's time after one without): the next status is one
+    /// step on, whatever its clock says next to the last one's.
+    pub fn forget_clock(&mut self) {
+        self.last_utime = None;
+    }
+
     /// Our command number `seq`, sent as `q`.
     pub fn remember(&mut self, seq: i64, q: JointVector) {
         self.sent[usize::try_from(seq.rem_euclid(RING as i64)).unwrap_or(0)] = (seq, q);
