@@ -43,6 +43,15 @@ pub fn spawn(name: &str, args: &[&str]) -> Proc {
     Proc(Command::new(bin).args(args).stdout(Stdio::null()).stderr(stderr).spawn().unwrap())
 }
 
+/// Joint configurations as a peer's `--fk` argument: each joint list
+/// comma-separated, the lists `;`-separated.
+pub fn fk_argument(qs: &[controller::JointVector]) -> String {
+    qs.iter()
+        .map(|q| q.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join(";")
+}
+
 /// A scratch folder for one test.
 pub fn tmp(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("standoff-e2e-{tag}-{}", std::process::id()));

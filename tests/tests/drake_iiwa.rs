@@ -225,11 +225,7 @@ fn drakes_kinematics_of_the_shipped_urdf_is_ours() {
     let qs: Vec<JointVector> = (0..6)
         .map(|k| JointVector::from_fn(|i, _| (0.37 * (k * 7 + i) as f64).sin() * model.q_max[i] * 0.9))
         .collect();
-    let arg = qs
-        .iter()
-        .map(|q| q.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(","))
-        .collect::<Vec<_>>()
-        .join(";");
+    let arg = standoff_tests::fk_argument(&qs);
     let script = workspace().join("tests/drake/iiwa_peer.py");
     let out = Command::new(&python)
         .args([script.to_str().unwrap(), "--urdf", &urdf(), "--fk", &arg])

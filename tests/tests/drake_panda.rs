@@ -331,11 +331,7 @@ fn against_drakes_own_panda_the_stand_off_is_kept_as_against_the_stand_in() {
             })
         })
         .collect();
-    let arg = qs
-        .iter()
-        .map(|q| q.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(","))
-        .collect::<Vec<_>>()
-        .join(";");
+    let arg = standoff_tests::fk_argument(&qs);
     let script = standoff_tests::workspace().join("tests/drake/panda_peer.py");
     let out = Command::new(&python)
         .args([script.to_str().unwrap(), "--urdf", panda_urdf().to_str().unwrap(), "--fk", &arg])

@@ -148,7 +148,9 @@ fn run(c: Case) {
     };
     let mut arm = unit(&arm_stats, None);
     // A stalling host holds the unit up from its first status on, when
-    // the bridge is learning the unit's period (where CI's load hit).
+    // the bridge is learning the unit's period (where CI's load hit). The
+    // sleeps are the fault's own timing (stopped 30 ms, running 100 ms),
+    // not a wait for an event.
     let stalling = c.blackout.filter(|(cut, _)| *cut == Cut::StallUnit).map(|(_, secs)| {
         let pid = arm.0.id() as i32;
         std::thread::spawn(move || {

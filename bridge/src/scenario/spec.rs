@@ -617,8 +617,7 @@ figure = "10 cm kept"
             (format!("{GOOD}\n[gains]\nkp = -1.0\n"), "gains.kp"),
             (format!("{GOOD}\n[gains]\nkp = 0.2\nki = 500.0\n"), "outside the Popov-stable range"),
             (GOOD.replace("min = 0.09", "min = 0.09\nmax = 0.05"), "expect 1: min 0.09 > max 0.05"),
-            // ok: GOOD, a constant of this test, holds an [[expect]].
-            (GOOD[..GOOD.find("[[expect]]").unwrap()].to_string(), "expect: none given"),
+            (GOOD[..GOOD.find("[[expect]]").unwrap()].to_string(), "expect: none given"), // ok: GOOD, this test's constant, holds an [[expect]]
             (format!("{GOOD}\n[avoidance]\nthreshold = 40.0\n"), "avoidance.threshold: 40 m is beyond 3 m"),
             (
                 format!("{GOOD}\n[avoidance]\nstand_off = 0.3\nthreshold = 0.2\n"),
