@@ -116,6 +116,17 @@ pub struct Params {
     pub max_step_joint: f64,
     /// Control period (s): when set, joint speeds are limited to v_max.
     pub dt: Option<f64>,
+    /// The fastest the tool may be taken toward its target in one call
+    /// (m/s, rad/s; with `dt`): a task error left by a held arm (a joint
+    /// at its limit, the guard, a re-sync) is closed at this speed, not at
+    /// the joints' speed limits, which can swing the tool at a metre a
+    /// second. The arm angle is not capped (the elbow zone's perturbation
+    /// rate is its own, docs/avoidance.md). `None`: no cap.
+    pub task_speed: Option<(f64, f64)>,
+    /// Kept this far inside each joint limit (rad; a unit that refuses
+    /// setpoints at its limits), never pushing a joint out of where it
+    /// already is.
+    pub limit_margin: f64,
     /// Arm-angle reference vector v̂ (unit, world frame).
     pub reference: Vec3,
 }
@@ -133,6 +144,8 @@ impl Params {
             max_step_angle: 0.2,
             max_step_joint: 0.2,
             dt: None,
+            limit_margin: 0.0,
+            task_speed: None,
             reference: model.arm_angle_reference,
         }
     }
@@ -180,6 +193,8 @@ pub struct Outcome {
     pub converged: bool,
     /// A joint position limit stopped a step.
     pub position_limited: bool,
+    /// The task-speed cap ([`Params::task_speed`]) shortened this call's goal.
+    pub task_speed_limited: bool,
     /// The joint speed box (v_max·dt) stopped a step.
     pub velocity_limited: bool,
     /// The largest λ² used (0: plain least squares throughout).
@@ -206,6 +221,7 @@ struct Step {
 }
 
 /// The target with its rotation as a unit quaternion, converted once per call.
+#[derive(Clone, Copy)]
 struct Goal {
     position: Vec3,
     rotation: UnitQuaternion<f64>,
@@ -281,8 +297,19 @@ fn sigma_min_estimate(chol: &nalgebra::Cholesky<f64, nalgebra::Const<7>>) -> f64
 }
 
 /// Damped-least-squares solve `Δq = Jᵀ(JJᵀ + λ²I)⁻¹Δx`; returns Δq, λ², σ_min.
-fn dls(step: &Step, model: &ArmModel, p: &Params) -> (JointVector, f64, f64) {
-    let j = &step.jacobian(model, &p.reference);
+///
+/// The columns of `frozen` joints are taken out of J (they are held at a
+/// position limit), so that the step is the least-squares one of the
+/// joints that can still move, and a held joint's share is not simply
+/// cut from a step planned with it (which can turn the rest of that step
+/// anywhere: a tool swung away by the base joint while the wrist sits at
+/// its limit, issue 28 item 4).
+fn dls(step: &Step, model: &ArmModel, p: &Params, frozen: &[bool; N_JOINTS]) -> (JointVector, f64, f64) {
+    let mut j = step.jacobian(model, &p.reference);
+    for (i, _) in frozen.iter().enumerate().filter(|(_, f)| **f) {
+        j.column_mut(i).fill(0.0);
+    }
+    let j = &j;
     let mut a0 = j * j.transpose();
     if !step.phi_defined {
         a0[(6, 6)] += 1.0;
@@ -335,18 +362,25 @@ fn dls(step: &Step, model: &ArmModel, p: &Params) -> (JointVector, f64, f64) {
 struct Bounds {
     lo: JointVector,
     hi: JointVector,
+    /// The position limits alone (within the margin).
+    limit_lo: JointVector,
+    limit_hi: JointVector,
     lo_is_speed: [bool; N_JOINTS],
     hi_is_speed: [bool; N_JOINTS],
 }
 
 impl Bounds {
-    fn new(model: &ArmModel, q_start: &JointVector, dt: Option<f64>) -> Self {
+    fn new(model: &ArmModel, q_start: &JointVector, dt: Option<f64>, margin: f64) -> Self {
+        let m = if margin.is_finite() { margin.max(0.0) } else { 0.0 };
         let mut b = Bounds {
-            lo: model.q_min,
-            hi: model.q_max,
+            lo: JointVector::from_fn(|i, _| (model.q_min[i] + m).min(q_start[i]).max(model.q_min[i])),
+            hi: JointVector::from_fn(|i, _| (model.q_max[i] - m).max(q_start[i]).min(model.q_max[i])),
+            limit_lo: JointVector::zeros(),
+            limit_hi: JointVector::zeros(),
             lo_is_speed: [false; N_JOINTS],
             hi_is_speed: [false; N_JOINTS],
         };
+        (b.limit_lo, b.limit_hi) = (b.lo, b.hi);
         if let Some(dt) = dt {
             for i in 0..N_JOINTS {
                 let reach = model.v_max[i] * dt;
@@ -427,29 +461,70 @@ pub fn solve(
         singular: SingularFlags::default(),
         arm_angle_dropped: false,
         sigma_min: f64::INFINITY,
+        task_speed_limited: false,
     };
     if !target.is_finite() || !q_start.iter().all(|x| x.is_finite()) || !v.iter().all(|x| x.is_finite()) {
         return out;
     }
-    let bounds = Bounds::new(model, q_start, params.dt);
+    let bounds = Bounds::new(model, q_start, params.dt, params.limit_margin);
     let (lo, hi) = (bounds.lo, bounds.hi);
     let mut q = *q_start;
     for i in 0..N_JOINTS {
         q[i] = q[i].clamp(lo[i].min(hi[i]), hi[i].max(lo[i]));
     }
-    let goal = Goal {
+    let full = Goal {
         position: target.position,
         rotation: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(target.rotation)),
         phi: target.phi,
     };
+    let mut step = evaluate(model, base, &q, &full, &v);
+    // The task-speed cap: this call's goal is the target, or the way to it
+    // that the cap allows from where the iterate starts.
+    let mut goal = full;
+    if let (Some((lin, ang)), Some(dt)) = (params.task_speed, params.dt) {
+        let dp = full.position - step.pose.t;
+        if dp.norm() > lin * dt && lin * dt > 0.0 {
+            goal.position = step.pose.t + dp * (lin * dt / dp.norm());
+            out.task_speed_limited = true;
+        }
+        let dr: Vec3 = step.dx.fixed_rows::<3>(3).into();
+        if dr.norm() > ang * dt && ang * dt > 0.0 {
+            let now = step.pose.tool.rotation;
+            goal.rotation = UnitQuaternion::from_scaled_axis(dr * (ang * dt / dr.norm())) * now;
+            out.task_speed_limited = true;
+        }
+        if out.task_speed_limited {
+            step = evaluate(model, base, &q, &goal, &v);
+        }
+    }
     let target = &goal;
-    let mut step = evaluate(model, base, &q, target, &v);
     while out.iterations < params.max_iterations {
         if step.residual.max() < params.tolerance {
             break;
         }
         out.arm_angle_dropped |= !step.phi_defined;
-        let (mut dq, lambda2, sigma) = dls(&step, model, params);
+        // Joints at a position limit that the step would push past it are
+        // held, and the step is solved again without them (at most once
+        // per joint); each iteration starts with every joint free, so that
+        // one the task turns back from its limit moves again.
+        let mut frozen = [false; N_JOINTS];
+        let (mut dq, mut lambda2, sigma) = dls(&step, model, params, &frozen);
+        for _ in 0..N_JOINTS {
+            let mut more = false;
+            for i in 0..N_JOINTS {
+                let out_hi = dq[i] > 0.0 && q[i] >= bounds.limit_hi[i];
+                let out_lo = dq[i] < 0.0 && q[i] <= bounds.limit_lo[i];
+                if !frozen[i] && (out_hi || out_lo) {
+                    frozen[i] = true;
+                    more = true;
+                }
+            }
+            if !more {
+                break;
+            }
+            out.position_limited = true;
+            (dq, lambda2, _) = dls(&step, model, params, &frozen);
+        }
         out.damping = out.damping.max(lambda2);
         out.sigma_min = sigma;
         let big = dq.amax();
@@ -470,6 +545,10 @@ pub fn solve(
         if scale == 0.0 && dq.iter().all(|x| *x == 0.0) {
             break; // every joint is held: nothing more this call.
         }
+    }
+    if out.task_speed_limited {
+        // What is left is measured against the target, not this call's goal.
+        step = evaluate(model, base, &q, &full, &v);
     }
     out.q = q;
     out.residual = step.residual;

@@ -151,3 +151,90 @@ fn the_servo_tolerance_tracks_a_moving_reference_in_one_iteration() {
         assert!(mean_a <= 1.05 && mean_b >= 1.9, "{}: {mean_a} vs {mean_b} iterations a cycle", model.name);
     }
 }
+
+/// Joints at a position limit are taken out of the step (issue 28 item
+/// 4): the joints that can still move take the least-squares step, so a
+/// servo call never leaves the task farther than it found it. (Cutting a
+/// held joint's share from a step planned with it turned the rest of the
+/// step anywhere: in the polite episodes a tool was swung 60 cm off its
+/// command by the base joint while the wrist sat at its limit.)
+#[test]
+fn a_joint_held_at_its_limit_never_turns_the_tool_away_from_its_target() {
+    let base = Isometry3::identity();
+    let mut rng = common::rng(9);
+    for model in common::models() {
+        let v = model.arm_angle_reference;
+        let mut worse = Vec::new();
+        for _ in 0..400 {
+            let mut q = common::random_regular_q(&model, &mut rng, 0.1, 0.1);
+            // One or two joints exactly at a limit.
+            for _ in 0..rng.random_range(1..=2) {
+                let i = rng.random_range(0..7);
+                q[i] = if rng.random_bool(0.5) { model.q_min[i] } else { model.q_max[i] };
+            }
+            let pose = forward(&model, &base, &q);
+            let mut target = TaskTarget::of(&pose, &v);
+            // A teleop cycle's worth of motion and a little more: 1–5 mm.
+            let dir = controller::Vec3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize();
+            target.position += dir * rng.random_range(0.001..0.005);
+            let out = config_control::solve(&model, &base, &q, &target, &Params::servo(&model, 0.0025, 4));
+            for i in 0..7 {
+                assert!(out.q[i] >= model.q_min[i] - 1e-12 && out.q[i] <= model.q_max[i] + 1e-12);
+            }
+            let before = (target.position - pose.t).norm();
+            let got = forward(&model, &base, &out.q);
+            let after = (target.position - got.t).norm()
+                + so3::log(&(got.rotation() * pose.rotation().transpose())).norm() * 0.1;
+            if after > before * (1.0 + 1e-6) {
+                worse.push((before, after));
+            }
+        }
+        assert!(
+            worse.is_empty(),
+            "{}: {} of 400 steps left the tool farther from its target than they found it, e.g. {:?}",
+            model.name,
+            worse.len(),
+            worse.first()
+        );
+    }
+}
+
+/// The task-speed cap (`Params::task_speed`): a task error left by a held
+/// arm is closed no faster than the cap, where the joints' speed limits
+/// alone would take the tool there at up to a metre a second.
+#[test]
+fn a_left_over_task_error_is_closed_at_the_task_speed_cap() {
+    let base = Isometry3::identity();
+    let mut rng = common::rng(11);
+    let dt = 0.0025;
+    for model in common::models() {
+        let v = model.arm_angle_reference;
+        let mut faster_uncapped = 0;
+        for _ in 0..100 {
+            let q = common::random_regular_q(&model, &mut rng, 0.1, 0.1);
+            let pose = forward(&model, &base, &q);
+            let mut target = TaskTarget::of(&pose, &v);
+            let dir = controller::Vec3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize();
+            target.position += dir * 0.05;
+            target.rotation = so3::exp(&(dir * 0.2)) * target.rotation;
+            let capped = Params { task_speed: Some((0.1, 0.5)), ..Params::servo(&model, dt, 8) };
+            let out = config_control::solve(&model, &base, &q, &target, &capped);
+            let got = forward(&model, &base, &out.q);
+            let moved = (got.t - pose.t).norm();
+            let turned = so3::log(&(got.rotation() * pose.rotation().transpose())).norm();
+            assert!(out.task_speed_limited);
+            assert!(moved <= 0.1 * dt * (1.0 + 1e-3), "{}: the tool moved {moved} m in one call", model.name);
+            assert!(
+                turned <= 0.5 * dt * (1.0 + 1e-3),
+                "{}: the tool turned {turned} rad in one call",
+                model.name
+            );
+            // The residual is the target's, not the call's shortened goal.
+            assert!(out.residual.position > 0.04);
+            let free = config_control::solve(&model, &base, &q, &target, &Params::servo(&model, dt, 8));
+            let free_moved = (forward(&model, &base, &free.q).t - pose.t).norm();
+            faster_uncapped += usize::from(free_moved > 2.0 * moved);
+        }
+        assert!(faster_uncapped > 50, "{}: the cap changed nothing ({faster_uncapped} of 100)", model.name);
+    }
+}

@@ -405,6 +405,9 @@ pub struct CycleOutcome {
     /// The command to be sent failed the last check from the measured
     /// joints, and a HOLD at the measured pose went instead.
     pub unsent: Option<SentRefused>,
+    /// What configuration control reached this cycle and what held it
+    /// back (before the reach, limit and guard stages).
+    pub solve: Option<config_control::Outcome>,
 }
 
 /// Why the last check refused what was to be sent ([`Cycle::answer`]).
@@ -1224,6 +1227,7 @@ impl Cycle {
         };
         let params = self.solve_params(dt);
         let mut out = config_control::solve(&a.model, &a.base, &self.q_cmd, &cmd, &params);
+        self.outcome.solve = Some(out);
         // Within reach of the setpoint the unit last applied, so that a
         // command lost on the way never makes this one a jump.
         if let (Some(qa), false) = (applied, holding) {
@@ -1247,10 +1251,9 @@ impl Cycle {
             let oldest = self.ready_from.unwrap_or(self.seq);
             self.within_every_held(&mut out.q, Some(&q), oldest, b);
         }
-        // The last stage: whatever asked for this step, it may not carry any
-        // part of the arm nearer an obstacle than its floor.
         // Inside the unit's own margin at its joint limits (never pushed
-        // out of where the last command already was).
+        // out of where the last command already was). Configuration
+        // control solved within it; the reach stages above may not leave it.
         let m = self.config.limit_margin;
         if m > 0.0 {
             for i in 0..N_JOINTS {
@@ -1452,6 +1455,10 @@ impl Cycle {
         Params {
             reference: a.base.rotation * a.model.arm_angle_reference,
             tolerance: self.config.tolerance,
+            limit_margin: self.config.limit_margin,
+            // Twice the operator's rates: the reference and the
+            // perturbation together move slower than that.
+            task_speed: Some((2.0 * self.config.max_linear_rate, 2.0 * self.config.max_angular_rate)),
             ..Params::servo(&a.model, dt, self.config.iterations)
         }
     }
