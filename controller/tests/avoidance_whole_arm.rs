@@ -223,3 +223,65 @@ fn an_obstacle_the_arm_angle_cannot_turn_from_is_kept_off_by_the_tool() {
     assert!(shared > 0.10 - 0.005, "shared: {shared}");
     assert!(paper < 0.09, "the arm angle alone kept it too ({paper}): the case tests nothing");
 }
+
+/// The elbow zone with the arm stretched (issue 28 item 4): the elbow's
+/// point on the obstacle's side, the arm straight (the iiwa14's joint 4 at
+/// 0), so that neither the arm angle (no lever) nor the elbow's tool
+/// Jacobian (no finite derivative) can move it. The zone's share then
+/// takes the arm as one straight link from S and gives the whole distance
+/// to the tool: moved by it (configuration control, the arm angle held),
+/// the elbow's point gains distance from P. Almost straight (joint 4 at
+/// −0.1 rad), the arm angle is asked for at most a radian and the tool
+/// takes the rest.
+#[test]
+fn a_stretched_arms_elbow_is_moved_off_its_obstacle_by_the_tool() {
+    use controller::avoidance::{ARM_ANGLE_REACH, elbow_share};
+    use controller::detection::{Proximity, Zone};
+    use controller::kinematics::Segment;
+    let model = ArmModel::load("iiwa14").unwrap();
+    let v = model.arm_angle_reference;
+    let base = Isometry3::identity();
+    let prox_at = |pose: &controller::kinematics::ArmPose| {
+        let u = (pose.w - pose.s).normalize();
+        let side = u.cross(&Vec3::z()).normalize();
+        Proximity {
+            object: 0,
+            feature: 0,
+            category: Category::ArmVehicle,
+            segment: Segment::UpperArm,
+            s: 1.0,
+            distance: 0.02,
+            p: pose.e + side * 0.08,
+            q: pose.e,
+            link_radius: 0.06,
+            stand_off: 0.1,
+            zone: Zone::Elbow,
+        }
+    };
+    let q = JointVector::from_row_slice(&[0.3, 0.6, 0.0, 0.0, 0.0, 0.8, 0.0]);
+    let pose = forward(&model, &base, &q);
+    let prox = prox_at(&pose);
+    let pts = ArmPoints::with_reference(&pose, v);
+    let sh = elbow_share(&pts, &prox, 0.5, 0.01).expect("a stretched arm's elbow zone has a share");
+    let (phi, tool) = sh.split(0.01);
+    assert_eq!(phi, 0.0, "no lever: the arm angle takes nothing");
+    assert!(tool.norm() > 0.005, "the tool takes the distance: {tool:?}");
+    let mut target = TaskTarget::of(&pose, &v);
+    target.position += tool;
+    let cc = Params::servo(&model, 0.0025, 50);
+    let mut qq = q;
+    for _ in 0..40 {
+        qq = config_control::solve(&model, &base, &qq, &target, &cc).q;
+    }
+    let after = forward(&model, &base, &qq);
+    let gained = (after.e - prox.p).norm() - (prox.q - prox.p).norm();
+    assert!(gained > 0.004, "the elbow gained {:.2} mm", gained * 1e3);
+
+    let q = JointVector::from_row_slice(&[0.3, 0.6, 0.0, -0.1, 0.0, 0.8, 0.0]);
+    let pose = forward(&model, &base, &q);
+    let pts = ArmPoints::with_reference(&pose, v);
+    let sh = elbow_share(&pts, &prox_at(&pose), 0.5, 0.01).unwrap();
+    let (phi, tool) = sh.split(0.05);
+    assert!(phi.abs() <= ARM_ANGLE_REACH + 1e-12, "φ_f {phi}");
+    assert!(tool.norm() > 0.0, "the tool takes what the arm angle cannot");
+}

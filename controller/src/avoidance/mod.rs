@@ -581,12 +581,14 @@ pub fn elbow_tool_jacobian(
 /// ([`ArmPoints::v`]) and α below α₀ = [`AvoidanceParams::elbow_tool_below`],
 /// the zone's loop output D (the distance Q must gain, m) is shared with
 /// the tool position, whose metre moves Q away by b = (∂Q/∂T)ᵀn̂
-/// ([`elbow_tool_jacobian`]): with w = min(|α|/α₀, 1),
-/// `φ_f = w·sign(a)·D/r` (the paper's φ_f, scaled by w) and
-/// `x⃗_e = (1 − w)·D·b/max(|b|², 0.02)`. Where the arm angle has the
-/// authority (w = 1) this is exactly the paper's elbow zone; where it has
-/// none (w = 0) the tool gains Q the distance D, as the paper's loop
-/// assumes (docs/method.md §7: its gain stays within the sector [0, 1]).
+/// ([`elbow_tool_jacobian`]): with w = min(|α|/α₀, 1), the arm angle
+/// takes D_φ = clamp(w·D, ±φ₁·r) ([`ElbowShare::split`]), so
+/// `φ_f = sign(a)·D_φ/r` (the paper's φ_f where D_φ = D) and
+/// `x⃗_e = (D − D_φ)·b/max(|b|², 0.02)`. Where the arm angle has the
+/// authority (w = 1, and D within φ₁·r) this is exactly the paper's elbow
+/// zone; where it has none (w = 0) the tool gains Q the distance D, as
+/// the paper's loop assumes (docs/method.md §7: its gain stays within the
+/// sector [0, 1]).
 fn elbow(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Option<(Vec3, f64)> {
     let (g, lp) = (&z.params.gains, &z.params.loops);
     let (_, qp) = z.direction();
@@ -621,10 +623,10 @@ fn elbow(state: &mut ZoneState, st: &mut ZoneStatus, z: &ZoneInput<'_>) -> Optio
         let damper = g.k[6] * g.kp[6] * o.damper.x;
         st.spring = spring;
         st.damper = damper;
-        let d = spring + damper;
-        state.tool_target = sh.tool * d;
+        let (phi, tool) = sh.split(spring + damper);
+        state.tool_target = tool;
         if sh.phi != 0.0 {
-            (Vec3::new(sh.phi * d, 0.0, 0.0), lp.rate_limit / r)
+            (Vec3::new(phi, 0.0, 0.0), lp.rate_limit / r)
         } else {
             (Vec3::zeros(), lp.rate_limit)
         }
@@ -641,21 +643,42 @@ pub struct ElbowShare {
     pub b: Vec3,
     /// w = min(|α|/α₀, 1): the arm angle's part.
     pub w: f64,
-    /// φ_f per metre Q must gain: w·sign(a)/r (rad/m; 0 with no lever).
+    /// φ_f per metre of the arm angle's part: sign(a)/r (rad/m; 0 with no lever).
     pub phi: f64,
-    /// The tool's share per metre Q must gain: (1 − w)·b/max(|b|², 0.02).
+    /// The most of D the arm angle takes: φ₁·r (m; 0 with no lever), so
+    /// that an elbow near the S–W line (ρ, r small: the arm almost
+    /// stretched) is not asked to turn farther than φ₁ = [`ARM_ANGLE_REACH`].
+    pub reach: f64,
+    /// The tool position per metre of the tool's part: b/max(|b|², 0.02).
     pub tool: Vec3,
+}
+
+/// φ₁: the largest arm-angle perturbation the elbow zone's split asks for
+/// (rad). Turning φ by φ₁ moves Q along a circle of radius r; beyond a
+/// radian the chord gains less and less, and an almost stretched arm
+/// (r of a few cm) could not gain Q a stand-off that way at all.
+pub const ARM_ANGLE_REACH: f64 = 1.0;
+
+impl ElbowShare {
+    /// The split of D (m, the distance Q must gain): the arm angle takes
+    /// D_φ = clamp(w·D, ±φ₁·r) and the tool the rest, as
+    /// (φ_f, x⃗_e) = (sign(a)·D_φ/r, (D − D_φ)·b/max(|b|², 0.02)).
+    pub fn split(&self, d: f64) -> (f64, Vec3) {
+        let d_phi = (self.w * d).clamp(-self.reach, self.reach);
+        (self.phi * d_phi, self.tool * (d - d_phi))
+    }
 }
 
 /// The elbow zone's split for proximity `p` (its Q on the upper arm or
 /// forearm), the tool taking a share below authority `below` (α₀); `None`
-/// for the paper's elbow zone (`below` 0, no reference vector, φ
-/// undefined, or Q on P).
+/// for the paper's elbow zone (`below` 0, no reference vector, or Q on
+/// P). Where the elbow's
+/// tool Jacobian has no finite value (the arm stretched, φ undefined),
+/// the arm is taken as one straight link from S.
 pub fn elbow_share(pose: &ArmPoints, p: &Proximity, below: f64, min_lever: f64) -> Option<ElbowShare> {
-    if !(below > 0.0) {
+    if !(below > 0.0 && pose.v.norm() > 0.0) {
         return None;
     }
-    let jt = elbow_tool_jacobian(pose, p.segment, p.s)?;
     let qp = p.q - p.p;
     let qpn = qp.norm();
     let sw = pose.w - pose.s;
@@ -664,6 +687,15 @@ pub fn elbow_share(pose: &ArmPoints, p: &Proximity, below: f64, min_lever: f64) 
         return None;
     }
     let (n, u) = (qp / qpn, sw / swn);
+    // With the arm stretched (W at the reach of S, or φ undefined) the
+    // elbow's dependence on the tool has no finite derivative; the arm is
+    // then one straight link from S, and Q, at its fraction f of S–W,
+    // moves with W as f·δW (issue 28 item 4: an elbow touching an
+    // obstacle with the arm stretched is moved off it by the tool).
+    let jt = elbow_tool_jacobian(pose, p.segment, p.s).unwrap_or_else(|| {
+        let f = ((p.q - pose.s).dot(&u) / swn).clamp(0.0, 1.0);
+        nalgebra::Matrix3::identity() * f
+    });
     let qs = p.q - pose.s;
     let qh = qs - u * qs.dot(&u);
     let r = qh.norm();
@@ -678,8 +710,9 @@ pub fn elbow_share(pose: &ArmPoints, p: &Proximity, below: f64, min_lever: f64) 
         alpha,
         b,
         w,
-        phi: if lever { w * a.signum() / r } else { 0.0 },
-        tool: b * ((1.0 - w) / b.norm_squared().max(ELBOW_TOOL_FLOOR)),
+        phi: if lever { a.signum() / r } else { 0.0 },
+        reach: if lever { ARM_ANGLE_REACH * r } else { 0.0 },
+        tool: b / b.norm_squared().max(ELBOW_TOOL_FLOOR),
     };
     (share.phi.is_finite() && share.tool.iter().all(|x| x.is_finite())).then_some(share)
 }
