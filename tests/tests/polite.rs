@@ -267,13 +267,13 @@ fn polite_pushes_into_every_shipped_scene_measured_against_the_stand_off() {
         }
     }
     // What avoidance achieves today, held as a floor of its own so that a
-    // loss shows: half the engaged pushes kept within 1 cm of the stand-off
-    // (64 % over 1 000 seeds; 30 % with the paper's elbow zone,
-    // `STANDOFF_POLITE_PAPER_ELBOW=1`; none with avoidance planted out).
-    // The goal (issue 28 item 7) is every one, with no guard cycle and no
-    // stall: not met. The rest end at the guard's floor, held there.
+    // loss shows: three quarters of the engaged pushes kept within 1 cm of
+    // the stand-off (89 % over 1 000 seeds, 87 % over the suite's 100; 54 %
+    // there with the paper's elbow zone, `STANDOFF_POLITE_PAPER_ELBOW=1`;
+    // none with avoidance planted out). The goal (issue 28 item 7) is every
+    // one, with no guard cycle and no stall: not met.
     assert!(
-        kept * 2 >= engaged.len(),
+        kept * 4 >= engaged.len() * 3,
         "avoidance kept the stand-off in only {kept} of {} engaged pushes",
         engaged.len()
     );
