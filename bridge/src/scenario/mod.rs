@@ -141,7 +141,10 @@ pub fn write_outputs(
         _ => None,
     };
     let scene = cycle.as_ref().map(|c| plot::SceneView { db: &c.db, arm: c.config.arm });
-    for p in &s.spec.plots {
+    // Every scenario's clearance against time, listed or not.
+    let clearance = spec::PlotSpec { kind: spec::PlotKind::Clearance, plane: None, coordinates: None };
+    let listed = s.spec.plots.iter().any(|p| p.kind == spec::PlotKind::Clearance);
+    for p in s.spec.plots.iter().chain((!listed).then_some(&clearance)) {
         let (stem, svg) = plot::draw(p, &s.spec.name, &s.spec.title, off, on, scene.as_ref())
             .map_err(|message| ScenarioError::Run { name: s.spec.label(), message })?;
         render::write(dir, &stem, &svg)

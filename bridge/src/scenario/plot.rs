@@ -1,11 +1,13 @@
 //! Plots in the manner of the paper's Figures 15–22: reference against
 //! achieved coordinates, spring and damper parts with the intrusion,
-//! paths in a plane, the arm angle. Every line has its own style, the same
-//! in every plot and named in one legend above the panels (never over the
-//! data): the reference dashed grey, avoidance off thin red, avoidance on
-//! thick blue, the command light blue; obstacles solid black, safety
-//! boundaries dashed orange. Drawn with plotters as SVG, then outlined and
-//! rasterised ([`super::render`]).
+//! paths in a plane, the arm angle, and each object's clearance against
+//! time. Every line has its own style, the same in every plot and named in
+//! a legend above its own panel (never over the data): the reference
+//! dashed grey, avoidance off thin red, avoidance on thick blue, the
+//! command light blue, the spring part purple, the damper part green;
+//! obstacles solid black, safety boundaries dashed orange, the guard's
+//! floor dotted dark red. Tick labels never read "-0". Drawn with plotters
+//! as SVG, then outlined and rasterised ([`super::render`]).
 //!
 //! Where the quantity is a position or a distance the obstacle and the
 //! stand-off are drawn: the simulations' wall and boundary ([`Mark`]s),
@@ -32,9 +34,11 @@ enum Style {
     Off,
     Commanded,
     On,
+    Spring,
     Damper,
     Obstacle,
     Boundary,
+    Floor,
 }
 
 impl Style {
@@ -44,9 +48,11 @@ impl Style {
             Style::Off => RGBColor(200, 40, 40),
             Style::Commanded => RGBColor(140, 170, 235),
             Style::On => RGBColor(30, 80, 200),
+            Style::Spring => RGBColor(130, 60, 170),
             Style::Damper => RGBColor(20, 150, 60),
             Style::Obstacle => RGBColor(30, 30, 30),
             Style::Boundary => RGBColor(230, 126, 34),
+            Style::Floor => RGBColor(140, 20, 20),
         }
     }
 
@@ -58,8 +64,13 @@ impl Style {
         }
     }
 
-    fn dashed(self) -> bool {
-        matches!(self, Style::Reference | Style::Boundary)
+    /// Dash and gap lengths (px) of a dashed style.
+    fn dashes(self) -> Option<(u32, u32)> {
+        match self {
+            Style::Reference | Style::Boundary => Some((6, 4)),
+            Style::Floor => Some((2, 3)),
+            _ => None,
+        }
     }
 }
 
@@ -74,8 +85,11 @@ fn e<E: std::fmt::Debug>(x: E) -> Err {
     format!("{x:?}")
 }
 
-/// Header height: the title, then two rows of legend.
-const HEADER: u32 = 84;
+/// Header height: the title.
+const HEADER: u32 = 40;
+
+/// A legend row's height (px).
+const LEGEND_ROW: u32 = 20;
 
 /// Display units: cm for positions, degrees for angles.
 fn scale(i: usize) -> (f64, &'static str) {
@@ -113,34 +127,71 @@ fn rows(n: usize) -> u32 {
     u32::try_from(n.min(16)).unwrap_or(16)
 }
 
-/// A white canvas with the title and the legend on top; returns the area below.
-fn titled<'a>(
-    svg: &'a mut String,
-    size: (u32, u32),
-    title: &str,
-    legend: &[(String, Style)],
-) -> Result<(Area<'a>, Area<'a>), Err> {
+/// A white canvas with the title on top; returns the area below.
+fn titled<'a>(svg: &'a mut String, size: (u32, u32), title: &str) -> Result<(Area<'a>, Area<'a>), Err> {
     let root = SVGBackend::with_string(svg, size).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let (top, rest) = root.split_vertically(HEADER);
     top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (20, 8)).map_err(e)?;
-    let width = i32::try_from(size.0).unwrap_or(900);
-    let (mut x, mut y) = (24i32, 46i32);
-    for (label, style) in legend {
-        let w = 44 + 6 * i32::try_from(label.chars().count()).unwrap_or(40);
-        if x + w > width - 12 && x > 24 {
-            (x, y) = (24, y + 20);
-        }
+    Ok((root, rest))
+}
+
+/// The legend entries laid out in rows across `width`: (row, x) per entry.
+fn legend_layout(legend: &[(String, Style)], width: i32) -> Vec<(i32, i32)> {
+    let (mut x, mut row) = (24i32, 0i32);
+    legend
+        .iter()
+        .map(|(label, _)| {
+            let w = 44 + 6 * i32::try_from(label.chars().count()).unwrap_or(40);
+            if x + w > width - 12 && x > 24 {
+                (x, row) = (24, row + 1);
+            }
+            let at = (row, x);
+            x += w;
+            at
+        })
+        .collect()
+}
+
+/// A panel's own legend in a strip above it (its lines, each label
+/// once); returns the area left for the chart.
+fn legend_strip<'a>(area: &Area<'a>, lines: &[Line]) -> Result<Area<'a>, Err> {
+    let legend = legend_of(lines.iter());
+    let width = i32::try_from(area.dim_in_pixel().0).unwrap_or(900);
+    let at = legend_layout(&legend, width);
+    let rows = at.last().map_or(0, |(r, _)| r + 1);
+    let height = u32::try_from(rows).unwrap_or(0) * LEGEND_ROW + 6;
+    let (top, rest) = area.split_vertically(height);
+    for ((label, style), (row, x)) in legend.iter().zip(at) {
+        let y = 12 + row * i32::try_from(LEGEND_ROW).unwrap_or(20);
         let s = style.color().stroke_width(style.width());
-        if style.dashed() {
-            top.draw(&DashedPathElement::new(vec![(x, y), (x + 26, y)], 6, 4, s)).map_err(e)?;
-        } else {
-            top.draw(&PathElement::new(vec![(x, y), (x + 26, y)], s)).map_err(e)?;
+        match style.dashes() {
+            Some((on, off)) => {
+                top.draw(&DashedPathElement::new(vec![(x, y), (x + 26, y)], on, off, s)).map_err(e)?
+            }
+            None => top.draw(&PathElement::new(vec![(x, y), (x + 26, y)], s)).map_err(e)?,
         }
         top.draw_text(label, &("sans-serif", 13).into_font().color(&BLACK), (x + 32, y - 7)).map_err(e)?;
-        x += w;
     }
-    Ok((root, rest))
+    Ok(rest)
+}
+
+/// A tick label with as many decimals as the axis span needs, and never
+/// "-0" (a value that rounds to zero is written without its sign).
+fn tick(v: f64, span: f64) -> String {
+    // A tick step is about a tenth of the span: as many decimals as it needs.
+    let mut decimals = 0;
+    let mut step = if span > 0.0 && span.is_finite() { span / 10.0 } else { 0.1 };
+    while step < 1.0 && decimals < 4 {
+        step *= 10.0;
+        decimals += 1;
+    }
+    let text = format!("{v:.decimals$}");
+    if text.starts_with('-') && text[1..].chars().all(|c| c == '0' || c == '.') {
+        text[1..].to_owned()
+    } else {
+        text
+    }
 }
 
 /// The legend of a set of panels: each label once, in order.
@@ -162,7 +213,9 @@ fn chart(
     labels: (&str, &str),
     lines: &[Line],
 ) -> Result<(), Err> {
-    let mut c = ChartBuilder::on(area)
+    let area = legend_strip(area, lines)?;
+    let (xs, ys) = (x.end - x.start, y.end - y.start);
+    let mut c = ChartBuilder::on(&area)
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)
@@ -171,6 +224,8 @@ fn chart(
     c.configure_mesh()
         .x_desc(labels.0)
         .y_desc(labels.1)
+        .x_label_formatter(&|v| tick(*v, xs))
+        .y_label_formatter(&|v| tick(*v, ys))
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(e)?;
@@ -180,11 +235,12 @@ fn chart(
         lines.iter().partition(|l| matches!(l.2, Style::Reference));
     for (_, d, style) in runs.into_iter().chain(reference) {
         let s = style.color().stroke_width(style.width());
-        if style.dashed() {
-            c.draw_series(DashedLineSeries::new(d.iter().copied(), 6, 4, s)).map_err(e)?;
-        } else {
-            c.draw_series(LineSeries::new(d.iter().copied(), s)).map_err(e)?;
-        }
+        match style.dashes() {
+            Some((on, off)) => {
+                c.draw_series(DashedLineSeries::new(d.iter().copied(), on, off, s)).map_err(e)?
+            }
+            None => c.draw_series(LineSeries::new(d.iter().copied(), s)).map_err(e)?,
+        };
     }
     Ok(())
 }
@@ -235,8 +291,7 @@ fn coordinates(svg: &mut String, title: &str, off: &Run, on: &Run, coords: &[usi
             lines
         })
         .collect();
-    let legend = legend_of(panels.iter().flatten());
-    let (root, rest) = titled(svg, (900, HEADER + 230 * rows(coords.len())), title, &legend)?;
+    let (root, rest) = titled(svg, (900, HEADER + 250 * rows(coords.len())), title)?;
     for ((area, &c), lines) in rest.split_evenly((coords.len(), 1)).iter().zip(coords).zip(&panels) {
         let (_, unit) = scale(c);
         let (y0, y1) = range(ys(lines), 1.0);
@@ -260,7 +315,7 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
             let on_e = series(on, |s| s.intrusion[z] * 100.0);
             [
                 vec![
-                    ("spring part".to_owned(), series(on, |s| s.spring[z] * 100.0), Style::On),
+                    ("spring part".to_owned(), series(on, |s| s.spring[z] * 100.0), Style::Spring),
                     ("damper part".to_owned(), series(on, |s| s.damper[z] * 100.0), Style::Damper),
                 ],
                 vec![
@@ -276,12 +331,14 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
             ]
         })
         .collect();
-    let legend = legend_of(panels.iter().flatten().flatten());
-    let (root, rest) = titled(svg, (900, HEADER + 690 * rows(zones.len())), title, &legend)?;
+    let (root, rest) = titled(svg, (900, HEADER + 750 * rows(zones.len())), title)?;
     let areas = rest.split_evenly((3 * zones.len(), 1));
     for (i, (&z, [p, full, zoom])) in zones.iter().zip(&panels).enumerate() {
         let (y0, y1) = range(ys(p).chain([0.0]), 0.1);
-        chart(&areas[3 * i], 0.0..t_end, y0..y1, ("t (s)", &format!("{} parts (cm)", ZONES[z])), p)?;
+        // Every zone's parts are distances its point Q is to gain (the
+        // wrist's and the elbow's as Q's travel, not as angles).
+        let label = format!("{} parts, Q's travel (cm)", ZONES[z]);
+        chart(&areas[3 * i], 0.0..t_end, y0..y1, ("t (s)", &label), p)?;
         let (y0, y1) = range(ys(full).chain([0.0]), 0.1);
         chart(
             &areas[3 * i + 1],
@@ -300,6 +357,69 @@ fn parts(svg: &mut String, title: &str, off: &Run, on: &Run) -> Result<(), Err> 
             .collect();
         let label = format!("{} e, avoidance on (cm)", ZONES[z]);
         chart(&areas[3 * i + 2], 0.0..t_end, y, ("t (s)", &label), &clipped)?;
+    }
+    root.present().map_err(e)
+}
+
+/// The objects a clearance plot shows: those that came within the
+/// detection threshold in either run, nearest first, at most six.
+fn clearance_objects(off: &Run, on: &Run) -> Vec<usize> {
+    let least = |run: &Run, j: usize| {
+        run.distance.iter().filter_map(|d| d.get(j)).fold(f64::INFINITY, |a, b| a.min(*b))
+    };
+    let mut near: Vec<(usize, f64)> = (0..on.objects.len())
+        .map(|j| (j, least(off, j).min(least(on, j))))
+        .filter(|(_, d)| d.is_finite())
+        .collect();
+    near.sort_by(|a, b| a.1.total_cmp(&b.1));
+    near.into_iter().take(6).map(|(j, _)| j).collect()
+}
+
+/// Each near object's least distance to the arm against time (cm), with
+/// avoidance off and on, its stand-off d_r and the guard's floor
+/// (`floor_fraction`·d_r).
+fn clearance(svg: &mut String, title: &str, off: &Run, on: &Run, floor_fraction: f64) -> Result<(), Err> {
+    let objects = clearance_objects(off, on);
+    let t_end = on.samples.last().map_or(1.0, |s| s.t);
+    let dist = |run: &Run, j: usize| -> Vec<(f64, f64)> {
+        let step = every(run);
+        run.samples
+            .iter()
+            .zip(&run.distance)
+            .step_by(step)
+            .filter_map(|(s, d)| d.get(j).map(|d| (s.t, d * 100.0)))
+            .filter(|(_, v)| v.is_finite())
+            .collect()
+    };
+    let n = objects.len().max(1);
+    let (root, rest) = titled(svg, (900, HEADER + 250 * rows(n)), title)?;
+    let areas = rest.split_evenly((n, 1));
+    if objects.is_empty() {
+        let msg = "no object came within the detection threshold";
+        areas[0].draw_text(msg, &("sans-serif", 15).into_font().color(&BLACK), (24, 24)).map_err(e)?;
+    }
+    for (area, &j) in areas.iter().zip(&objects) {
+        let d_r = on.stand_off.get(j).copied().unwrap_or(0.0) * 100.0;
+        let lines = vec![
+            ("stand-off d_r".to_owned(), vec![(0.0, d_r), (t_end, d_r)], Style::Boundary),
+            (
+                format!("the guard's floor ({:.0} % of d_r)", floor_fraction * 100.0),
+                vec![(0.0, d_r * floor_fraction), (t_end, d_r * floor_fraction)],
+                Style::Floor,
+            ),
+            ("avoidance off".to_owned(), dist(off, j), Style::Off),
+            ("avoidance on".to_owned(), dist(on, j), Style::On),
+        ];
+        // From the surface (or below it, a signed wall distance) to twice
+        // the stand-off: what lies beyond is out of the zone, and clipped.
+        let low = ys(&lines).fold(0.0f64, f64::min);
+        let y = if low < 0.0 { low - 0.5 } else { 0.0 }..(d_r * 2.0).max(1.0);
+        let clipped: Vec<Line> = lines
+            .iter()
+            .flat_map(|(l, d, s)| within(d, &y).into_iter().map(move |part| (l.clone(), part, *s)))
+            .collect();
+        let label = format!("{}: distance (cm)", on.objects.get(j).map_or("?", String::as_str));
+        chart(area, 0.0..t_end, y, ("t (s)", &label), &clipped)?;
     }
     root.present().map_err(e)
 }
@@ -407,17 +527,25 @@ fn obstacle_lines(
             }
         }
         let d_r = on.stand_off.get(j).copied().unwrap_or(o.stand_off) * 100.0;
-        for (level, style, label) in [
+        // The object itself where the plane cuts it; where it does not (a
+        // frame in front of the path), where the tool-tip ball meets it.
+        let section = chains(contour(&vals, &xs, &ys, -radius * 100.0));
+        let (surface, label) = if section.is_empty() {
             (
-                0.0,
-                Style::Obstacle,
-                format!("obstacle, met by the tool-tip ball at {} = {:.1} cm", AXES[c], depth * 100.0),
-            ),
-            (d_r, Style::Boundary, "stand-off d_r from it".to_owned()),
-        ] {
-            for chain in chains(contour(&vals, &xs, &ys, level)) {
-                lines.push((label.clone(), chain, style));
-            }
+                chains(contour(&vals, &xs, &ys, 0.0)),
+                format!(
+                    "obstacle as the tool-tip ball (r {:.1} cm) meets it at {} = {:.1} cm",
+                    radius * 100.0,
+                    AXES[c],
+                    depth * 100.0
+                ),
+            )
+        } else {
+            (section, format!("obstacle, its section at {} = {:.1} cm", AXES[c], depth * 100.0))
+        };
+        lines.extend(surface.into_iter().map(|chain| (label.clone(), chain, Style::Obstacle)));
+        for chain in chains(contour(&vals, &xs, &ys, d_r)) {
+            lines.push(("the tool tip's stand-off d_r from it".to_owned(), chain, Style::Boundary));
         }
     }
     lines
@@ -454,7 +582,7 @@ fn path(
     let (y0, y1) = range(ys(&lines), 1.0);
     // Equal scales: widen the narrower range, and leave room for the
     // obstacles beside the path.
-    let half = (x1 - x0).max(y1 - y0) / 2.0 * 1.25;
+    let half = (x1 - x0).max(y1 - y0) / 2.0 * 1.5;
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let (xr, yr) = (cx - half..cx + half, cy - half..cy + half);
     if let Some(scene) = scene {
@@ -463,8 +591,7 @@ fn path(
             / f64_of(on.samples.len().max(1));
         lines.extend(obstacle_lines(scene, on, (a, b), (c, depth), (&xr, &yr)));
     }
-    let legend = legend_of(lines.iter());
-    let (root, area) = titled(svg, (760, 766 + HEADER), title, &legend)?;
+    let (root, area) = titled(svg, (760, 800 + HEADER), title)?;
     let labels = (format!("{} (cm)", AXES[a]), format!("{} (cm)", AXES[b]));
     chart(&area, xr, yr, (&labels.0, &labels.1), &lines)?;
     root.present().map_err(e)
@@ -496,6 +623,11 @@ pub fn draw(
             coordinates(&mut svg, &format!("{title}: reference and achieved φ"), off, on, &[6])?;
             format!("{scenario}-arm-angle")
         }
+        PlotKind::Clearance => {
+            let fraction = controller::guard::GuardParams::default().floor_fraction;
+            clearance(&mut svg, &format!("{title}: clearance per object"), off, on, fraction)?;
+            format!("{scenario}-clearance")
+        }
         PlotKind::Path => {
             let plane = spec.plane.as_deref().unwrap_or("xy");
             let idx = |c: u8| usize::from(c - b'x');
@@ -511,6 +643,36 @@ pub fn draw(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_clearance_plot_shows_the_near_objects_nearest_first_with_d_r_and_the_floor() {
+        let mut off = Run { objects: vec!["far".into(), "near".into(), "never".into()], ..Run::default() };
+        off.stand_off = vec![0.1, 0.1, 0.1];
+        for k in 0..100 {
+            let t = f64::from(k) * 0.01;
+            off.samples.push(Sample { t, ..Sample::default() });
+            off.distance.push(vec![0.3, 0.2 - t * 0.15, f64::INFINITY]);
+        }
+        let mut on = off.clone();
+        on.distance.iter_mut().for_each(|d| d[1] = d[1].max(0.1));
+        assert_eq!(clearance_objects(&off, &on), vec![1, 0], "within the threshold, nearest first");
+        let mut svg = String::new();
+        clearance(&mut svg, "t", &off, &on, 0.5).unwrap(); // ok: unit test
+        for want in ["near: distance (cm)", "far: distance (cm)", "stand-off d_r", "floor (50 % of d_r)"] {
+            assert!(svg.contains(want), "{want}");
+        }
+        assert!(!svg.contains("never"), "an object never near is not drawn");
+    }
+
+    #[test]
+    fn tick_labels_never_read_minus_zero_and_carry_the_decimals_the_span_needs() {
+        assert_eq!(tick(-0.0001, 0.3), "0.00");
+        assert_eq!(tick(-0.0, 10.0), "0");
+        assert_eq!(tick(-0.05, 0.3), "-0.05");
+        assert_eq!(tick(25.0, 50.0), "25");
+        assert_eq!(tick(2.5, 5.0), "2.5");
+        assert_eq!(tick(f64::NAN, f64::NAN), "NaN");
+    }
 
     #[test]
     fn a_contour_of_a_distance_field_is_its_level_set() {
@@ -539,18 +701,19 @@ mod tests {
     }
 
     #[test]
-    fn the_window_side_is_drawn_where_the_tool_tip_ball_meets_it_and_d_r_beyond() {
+    fn the_window_side_is_drawn_as_itself_and_the_stand_off_where_the_tool_tip_ball_keeps_d_r() {
         // Exp. 6's scene: the window's left side is a bar on y = −30 cm of
-        // radius 2.5 cm in the plane x = 115 cm. A ball of the tool's
-        // radius r in that plane meets it at y = −30 + 2.5 + r, and is
-        // d_r = 10 cm from it 10 cm further in (away from the corners).
+        // radius 2.5 cm in the plane x = 115 cm. Cut in that plane, the
+        // bar's surface is at y = −30 + 2.5; a ball of the tool's radius
+        // r there is d_r = 10 cm from it at y = −27.5 + r + 10 (away from
+        // the corners).
         let s = crate::scenario::builtin("exp6").unwrap(); // ok: unit test
         let (cycle, _, _) = crate::scenario::run::setup(&s.spec, None, true).unwrap(); // ok: unit test
         let scene = SceneView { db: &cycle.db, arm: cycle.config.arm };
         let r = cycle.db.arms[scene.arm].model.radii.tool * 100.0;
         let lines =
             obstacle_lines(&scene, &Run::default(), (1, 2), (0, 1.15), (&(-30.0..5.0), &(115.0..150.0)));
-        for (style, y_want) in [(Style::Obstacle, -27.5 + r), (Style::Boundary, -17.5 + r)] {
+        for (style, y_want) in [(Style::Obstacle, -27.5), (Style::Boundary, -17.5 + r)] {
             let ys: Vec<f64> = lines
                 .iter()
                 .filter(|l| l.2 == style)

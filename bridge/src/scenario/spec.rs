@@ -234,6 +234,10 @@ pub enum PlotKind {
     Parts,
     /// The arm angle: reference and achieved, with and without avoidance.
     ArmAngle,
+    /// Each object's least distance to the arm against time, with and
+    /// without avoidance, with its stand-off d_r and the guard's floor
+    /// (drawn for every scenario; listing it changes nothing).
+    Clearance,
 }
 
 /// A scenario file (`scenarios/*.toml`).
