@@ -464,6 +464,11 @@ impl Loader<'_> {
             (Some(d), true) => d.join(p),
             _ => p.to_path_buf(),
         };
+        // A bare name that is no file: the user meant a built-in model.
+        let bare = !name.contains(['/', '.']);
+        if bare && !p.exists() {
+            return Err(crate::model::ModelError::Unknown(name.to_owned()));
+        }
         ArmModel::from_file(&p)
     }
 

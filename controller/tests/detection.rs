@@ -506,6 +506,11 @@ fn broken_scenes_name_the_file_the_object_and_the_reason() {
             "unknown object `ghost`: the scene's objects are a/links",
         ),
         (format!("{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"iiwa14\"\nq = [0,0,0,0,0,0,500]\n"), "joint 7"),
+        // A misspelt built-in model: the known ones listed, not a missing file.
+        (
+            format!("{HEAD}\n[[arm]]\nname = \"a\"\nmodel = \"pandax\"\n"),
+            "unknown arm model `pandax`: use one of rrc-k1207i, iiwa14, panda",
+        ),
         (
             with_object("kind = \"sphere\"\ncenter = [0,0,0]\nradius = 0.1\nstand_off = 0.9"),
             "beyond the detection threshold",
