@@ -281,3 +281,37 @@ fn a_carried_near_set_gives_every_triangles_nearest_on_a_moving_segment() {
     assert!(reused > 2_000, "the set was reused in only {reused} queries");
     assert!(far > 200, "the cut-off ruled out only {far} queries");
 }
+
+/// A fine mesh passed closely along its surface (a 1 m square of
+/// 19 602 triangles, 1 cm apart; a 0.5 m segment 2 cm above it, parallel,
+/// moving across): hundreds of triangles lie within the widest margin, so
+/// the set narrows and rests (plain seeded searches) between refreshes;
+/// every answer is still every triangle's nearest.
+#[test]
+fn a_near_set_on_a_fine_mesh_narrows_and_rests_and_stays_exact() {
+    let n = 100;
+    let v: Vec<Vec3> = (0..n * n)
+        .map(|k| Vec3::new((k % n) as f64 / (n - 1) as f64, (k / n) as f64 / (n - 1) as f64, 0.0))
+        .collect();
+    let mut t = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let a = j * n + i;
+            t.push([a, a + 1, a + n + 1]);
+            t.push([a, a + n + 1, a + n]);
+        }
+    }
+    let mesh = TriangleMesh::new(&v, &t).unwrap();
+    let mut set = NearSet::default();
+    let mut held = 0;
+    for k in 0..600 {
+        let y = 0.2 + 0.001 * k as f64;
+        let seg = LineSegment::new(Vec3::new(0.25, y, 0.02), Vec3::new(0.75, y + 0.01, 0.02));
+        let brute = mesh.segment_distance_brute(&seg);
+        let got = mesh.segment_distance_near(&seg, 0.4, &mut set);
+        assert!((got.distance - brute.distance).abs() <= 1e-12, "query {k}: {got:?} against {brute:?}");
+        held += usize::from(!set.is_empty());
+    }
+    // Too many triangles are near for a set to hold them most of the time.
+    assert!(held < 300, "a set was held in {held} of 600 queries: the case does not narrow");
+}

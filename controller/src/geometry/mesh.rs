@@ -48,6 +48,17 @@ const NEAR_GATHER: usize = 256;
 /// (each end point), every point of it has moved at most m, so a triangle
 /// outside the set is still farther than d* + 2m − m = d* + m, while the
 /// old nearest triangle is within d* + m: the nearest is in the set.
+///
+/// A refresh gathers the triangles within d* + 2m of the widest margin m
+/// it may try, its **tier** (an index into the margins). On a fine mesh
+/// passing along a segment, thousands of triangles lie within a centimetre
+/// of it: gathering them every cycle cost as much as the whole mesh (a
+/// 10⁶-triangle sphere took 5.4 ms a cycle, docs/performance.md § Cost
+/// against the size of the scene). So a refresh that finds too many moves
+/// the next one a tier narrower, and past the narrowest it gathers nothing
+/// for [`NEAR_REST`] queries (each a plain search seeded with the last
+/// nearest triangle) before it tries the narrowest again; a set that fits
+/// at its tier lets the next refresh try one wider.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NearSet {
     at: LineSegment,
@@ -55,7 +66,16 @@ pub struct NearSet {
     margin: f64,
     len: usize,
     tris: [u32; NEAR_SET],
+    /// The widest margin a refresh may gather for (index into the margins;
+    /// their count: none, resting).
+    tier: usize,
+    /// Queries left to rest before gathering again.
+    rest: u32,
 }
+
+/// Queries a [`NearSet`] rests (gathers nothing) after its narrowest
+/// margin held too many triangles.
+const NEAR_REST: u32 = 32;
 
 impl Default for NearSet {
     fn default() -> Self {
@@ -64,6 +84,8 @@ impl Default for NearSet {
             margin: -1.0,
             len: 0,
             tris: [0; NEAR_SET],
+            tier: 0,
+            rest: 0,
         }
     }
 }
@@ -81,15 +103,18 @@ impl NearSet {
     }
 
     /// From the triangles a search gathered (index, distance: every one
-    /// within d* + 2·NEAR_MARGINS[0]), the set of the widest margin whose
-    /// triangles fit, the nearest first (so that a tie keeps the search's
-    /// choice); none if no margin's do.
-    fn fill(&mut self, gathered: &[(u32, f64)], nearest: u32, d: f64, seg: &LineSegment) {
-        for m in NEAR_MARGINS {
+    /// within d* + 2m of the tier's margin m), the set of the widest
+    /// margin from the tier on whose triangles fit, the nearest first (so
+    /// that a tie keeps the search's choice); none (false) if no margin's
+    /// do.
+    fn fill(&mut self, gathered: &[(u32, f64)], nearest: u32, d: f64, seg: &LineSegment) -> bool {
+        for (k, m) in NEAR_MARGINS.iter().copied().enumerate().skip(self.tier) {
             let within = |(_, di): &&(u32, f64)| *di <= d + 2.0 * m;
             if gathered.iter().filter(within).count() > NEAR_SET {
                 continue;
             }
+            // Fitted at its tier: the next refresh may try one wider.
+            self.tier = if k == self.tier { k.saturating_sub(1) } else { k };
             self.tris[0] = nearest;
             self.len = 1;
             for (i, _) in gathered.iter().filter(within) {
@@ -100,7 +125,18 @@ impl NearSet {
             }
             self.margin = m;
             self.at = *seg;
-            return;
+            return true;
+        }
+        false
+    }
+
+    /// A refresh found too many triangles near: narrow the next one, or
+    /// rest past the narrowest margin.
+    fn narrow(&mut self) {
+        self.tier += 1;
+        if self.tier >= NEAR_MARGINS.len() {
+            self.tier = NEAR_MARGINS.len() - 1;
+            self.rest = NEAR_REST;
         }
     }
 }
@@ -335,6 +371,15 @@ impl TriangleMesh {
         }
         set.margin = -1.0;
         let hint = if set.len > 0 { set.tris[0] } else { u32::MAX };
+        if set.rest > 0 {
+            set.rest -= 1;
+            let (best, found) = self.search(seg, cutoff, hint, None);
+            // Keep the seed for the next query.
+            if let Some(i) = found {
+                (set.tris[0], set.len) = (i, 1);
+            }
+            return best;
+        }
         self.search(seg, cutoff, hint, Some(set)).0
     }
 
@@ -354,7 +399,7 @@ impl TriangleMesh {
         hint: u32,
         gather: Option<&mut NearSet>,
     ) -> (Closest, Option<u32>) {
-        let w = if gather.is_some() { 2.0 * NEAR_MARGINS[0] } else { 0.0 };
+        let w = gather.as_ref().map_or(0.0, |set| 2.0 * NEAR_MARGINS[set.tier.min(NEAR_MARGINS.len() - 1)]);
         let mut sb = Aabb::empty();
         sb.grow(&seg.a);
         sb.grow(&seg.b);
@@ -421,10 +466,10 @@ impl TriangleMesh {
         }
         let Some(nearest) = found else { return (Closest::far(), None) };
         if let Some(set) = gather
-            && !overflow
             && !dropped
+            && (overflow || !set.fill(&gathered[..n], nearest, best.distance, seg))
         {
-            set.fill(&gathered[..n], nearest, best.distance, seg);
+            set.narrow();
         }
         (best, found)
     }
