@@ -16,6 +16,7 @@
 //! | [`log`] | lcm-logger event logs: writer and reader |
 //! | [`contract`] | what the decoders promise for any bytes (fuzz targets, regression test) |
 //! | [`trust`] | who may speak: one unit and one bridge locked by source, operator allow-lists |
+//! | [`units`] | the arm units by protocol: names, default channels, status rates (one table for the bridge and `sim-arm`) |
 
 // The wire and run-time crates document every public item (issue 14);
 // the others are to follow.
@@ -33,5 +34,6 @@ pub mod socket;
 pub mod transport;
 pub mod trust;
 pub mod types;
+pub mod units;
 
 pub use codec::{DecodeError, LcmType, decode};

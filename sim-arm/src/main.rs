@@ -84,12 +84,7 @@ struct Cli {
 }
 
 fn protocol_arg(s: &str) -> Result<Protocol, String> {
-    match s {
-        "standoff" => Ok(Protocol::Standoff),
-        "drake-iiwa" => Ok(Protocol::DrakeIiwa),
-        "drake-panda" => Ok(Protocol::DrakePanda),
-        other => Err(format!("unknown protocol `{other}`: known are standoff, drake-iiwa, drake-panda")),
-    }
+    standoff_lcm::units::UnitKind::parse(s).map(Protocol::of).map_err(|e| e.to_string())
 }
 
 fn parse_sweep(s: &str) -> anyhow::Result<Sweep> {
@@ -134,17 +129,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     };
     let iiwa = cli.protocol == Protocol::DrakeIiwa;
     let panda = cli.protocol == Protocol::DrakePanda;
-    let rate = cli.rate.unwrap_or(match cli.protocol {
-        Protocol::DrakeIiwa => 200.0,
-        Protocol::DrakePanda => 1000.0,
-        Protocol::Standoff => 400.0,
-    });
+    let rate = cli.rate.unwrap_or(cli.protocol.kind().status_rate_hz());
     anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 10_000.0, "--rate must be in (0, 10000] Hz");
-    let (status_default, command_default) = match cli.protocol {
-        Protocol::DrakeIiwa => ("IIWA_STATUS", "IIWA_COMMAND"),
-        Protocol::DrakePanda => ("PANDA_STATUS", "PANDA_COMMAND"),
-        Protocol::Standoff => ("STANDOFF_STATUS", "STANDOFF_COMMAND"),
-    };
+    let (status_default, command_default) = cli.protocol.kind().channels();
     anyhow::ensure!(
         cli.expire_sec.is_finite() && cli.expire_sec > 0.0 && cli.expire_sec <= 10.0,
         "--expire-sec must be in (0, 10] s"
@@ -172,11 +159,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         "{} at {} Hz ({} protocol) at {url}, status on {}, commands on {}{}",
         model.name,
         rate,
-        match cli.protocol {
-            Protocol::DrakeIiwa => "drake-iiwa",
-            Protocol::DrakePanda => "drake-panda",
-            Protocol::Standoff => "standoff",
-        },
+        cli.protocol.kind(),
         status_channel,
         command_channel,
         if sweep.is_some() { " (sweeping: commands ignored)" } else { "" }

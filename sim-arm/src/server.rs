@@ -64,6 +64,29 @@ pub enum Protocol {
     DrakePanda,
 }
 
+impl Protocol {
+    /// The wire crate's name for it: its `--protocol` spelling, default
+    /// channels and status rate (`standoff_lcm::units`, shared with the bridge).
+    pub fn kind(self) -> standoff_lcm::units::UnitKind {
+        use standoff_lcm::units::UnitKind;
+        match self {
+            Protocol::Standoff => UnitKind::Standoff,
+            Protocol::DrakeIiwa => UnitKind::DrakeIiwa,
+            Protocol::DrakePanda => UnitKind::DrakePanda,
+        }
+    }
+
+    /// The protocol of a unit kind.
+    pub fn of(kind: standoff_lcm::units::UnitKind) -> Self {
+        use standoff_lcm::units::UnitKind;
+        match kind {
+            UnitKind::Standoff => Protocol::Standoff,
+            UnitKind::DrakeIiwa => Protocol::DrakeIiwa,
+            UnitKind::DrakePanda => Protocol::DrakePanda,
+        }
+    }
+}
+
 /// The iiwa driver aborts on a command this soon (s) after its first status.
 pub const IIWA_START_GUARD: f64 = 0.25;
 

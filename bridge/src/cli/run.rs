@@ -243,7 +243,7 @@ pub use controller::avoidance::stability::{INNER_A, INNER_B};
 
 /// One of [`crate::protocol::UNITS`] (for `--unit`).
 pub fn unit_arg(s: &str) -> Result<String, String> {
-    if crate::protocol::UNITS.contains(&s) {
+    if crate::protocol::UnitKind::parse(s).is_ok() {
         Ok(s.to_owned())
     } else {
         Err(crate::protocol::UnknownUnit(s.to_owned()).to_string())
@@ -267,11 +267,8 @@ impl RunArgs {
 
     /// The status and command channels: as given, else the unit's defaults.
     pub fn channels(&self, unit: &str) -> (String, String) {
-        let (s, c) = match unit {
-            "drake-iiwa" => ("IIWA_STATUS", "IIWA_COMMAND"),
-            "drake-panda" => ("PANDA_STATUS", "PANDA_COMMAND"),
-            _ => ("STANDOFF_STATUS", "STANDOFF_COMMAND"),
-        };
+        use crate::protocol::UnitKind;
+        let (s, c) = UnitKind::parse(unit).unwrap_or(UnitKind::Standoff).channels();
         (
             self.status_channel.clone().unwrap_or_else(|| s.to_owned()),
             self.command_channel.clone().unwrap_or_else(|| c.to_owned()),

@@ -274,26 +274,23 @@ pub trait UnitProtocol: std::fmt::Debug + Send {
     }
 }
 
-/// The unit protocols `--unit` knows.
-pub const UNITS: [&str; 3] = ["standoff", "drake-iiwa", "drake-panda"];
+/// The unit protocols `--unit` knows (the wire crate's table,
+/// `standoff_lcm::units`, shared with `sim-arm`).
+pub const UNITS: [&str; 3] = standoff_lcm::units::NAMES;
+
+pub use standoff_lcm::units::{UnitKind, UnknownUnit};
 
 /// The adapter for `--unit NAME`, for an arm of `model`.
 pub fn by_name(
     name: &str,
     model: &controller::model::ArmModel,
 ) -> Result<Box<dyn UnitProtocol>, UnknownUnit> {
-    match name {
-        "standoff" => Ok(Box::new(standoff::Standoff::default())),
-        "drake-iiwa" => Ok(Box::new(drake_iiwa::DrakeIiwa::new(model))),
-        "drake-panda" => Ok(Box::new(drake_panda::DrakePanda::new(model))),
-        other => Err(UnknownUnit(other.to_owned())),
-    }
+    Ok(match UnitKind::parse(name)? {
+        UnitKind::Standoff => Box::new(standoff::Standoff::default()),
+        UnitKind::DrakeIiwa => Box::new(drake_iiwa::DrakeIiwa::new(model)),
+        UnitKind::DrakePanda => Box::new(drake_panda::DrakePanda::new(model)),
+    })
 }
-
-/// An unknown `--unit`.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown unit `{name}`: known are {known}", name = .0, known = UNITS.join(", "))]
-pub struct UnknownUnit(pub String);
 
 /// Copy `v` into a joint vector when it has exactly 7 finite values.
 fn joints(v: &[f64]) -> Result<JointVector, StatusRefused> {

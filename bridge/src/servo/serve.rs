@@ -208,14 +208,17 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         self.warned = true;
         let url = &self.cfg.url;
-        let start = match self.cfg.unit.as_str() {
-            "drake-iiwa" => format!("the iiwa driver, or `sim-arm --protocol drake-iiwa --lcm-url '{url}'`"),
-            "drake-panda" => {
+        use crate::protocol::UnitKind;
+        let start = match UnitKind::parse(&self.cfg.unit) {
+            Ok(UnitKind::DrakeIiwa) => {
+                format!("the iiwa driver, or `sim-arm --protocol drake-iiwa --lcm-url '{url}'`")
+            }
+            Ok(UnitKind::DrakePanda) => {
                 format!(
                     "the Panda driver (franka_driver_v4 or _v5 --control_mode=position), or `sim-arm --protocol drake-panda --lcm-url '{url}'`"
                 )
             }
-            _ => format!("the arm unit, e.g. `sim-arm --lcm-url '{url}'`"),
+            Ok(UnitKind::Standoff) | Err(_) => format!("the arm unit, e.g. `sim-arm --lcm-url '{url}'`"),
         };
         tracing::warn!(
             "no status on {} at {url} after {} s: start {start} (or check --lcm-url and --status-channel)",
