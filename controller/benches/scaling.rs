@@ -111,10 +111,21 @@ fn cycle_bench(c: &mut Criterion, group: &str, cases: &[(String, Database, Vec<J
                 db.arms[0].pose
             })
             .collect();
+        // How many objects a cycle reports within the threshold, on
+        // average: work no bound can skip, as the report lists them.
+        let mut fresh = Detector::new(&db);
+        let within: usize = poses
+            .iter()
+            .map(|p| {
+                db.arms[0].pose = *p;
+                fresh.detect(&db, 0, &[]).within.len()
+            })
+            .sum();
+        let name = format!("{name} ({:.1} within the threshold)", within as f64 / poses.len() as f64);
         let mut det = Detector::new(&db);
         let mut guard = Guard::new(&db, 0, None, GuardParams::default()).unwrap();
         let mut i = 0;
-        g.bench_function(BenchmarkId::new("detection + guard, moving", name), |b| {
+        g.bench_function(BenchmarkId::new("detection + guard, moving", &name), |b| {
             b.iter(|| {
                 let j = (i + 1) % poses.len();
                 db.arms[0].pose = poses[i];
@@ -126,7 +137,7 @@ fn cycle_bench(c: &mut Criterion, group: &str, cases: &[(String, Database, Vec<J
         });
         let mut det = Detector::new(&db);
         let mut i = 0;
-        g.bench_function(BenchmarkId::new("detection alone, moving", name), |b| {
+        g.bench_function(BenchmarkId::new("detection alone, moving", &name), |b| {
             b.iter(|| {
                 db.arms[0].pose = poses[i];
                 i = (i + 1) % poses.len();

@@ -315,3 +315,39 @@ fn a_near_set_on_a_fine_mesh_narrows_and_rests_and_stays_exact() {
     // Too many triangles are near for a set to hold them most of the time.
     assert!(held < 300, "a set was held in {held} of 600 queries: the case does not narrow");
 }
+
+/// Another arm's links move on their own: a carried bound must be lowered
+/// by their travel as well as the active arm's. Two iiwa14s 0.9 m apart,
+/// the active one still, the other swinging its base joint so that its
+/// links sweep in through the threshold and out again: the coherent
+/// report is the fresh one every cycle, and the other arm was seen.
+#[test]
+fn another_arm_sweeping_in_is_seen_as_a_fresh_query_sees_it() {
+    use controller::detection::Category;
+    let mut db = Database::new(0.10, 0.40, 0.10).unwrap();
+    let model = controller::model::ArmModel::load("iiwa14").unwrap();
+    let q = controller::JointVector::from_row_slice(&[0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0]);
+    db.add_arm("a", model.clone(), nalgebra::Isometry3::identity(), q, Some(0.10)).unwrap();
+    let base = nalgebra::Isometry3::translation(0.0, 0.9, 0.0);
+    db.add_arm("b", model, base, q, Some(0.10)).unwrap();
+    db.build_lists();
+    let mut warm = Detector::new(&db);
+    let mut fresh = Detector::new(&db);
+    fresh.set_coherent(false);
+    let mut seen = 0;
+    for n in 0..2_000 {
+        // Joint 1 of the other arm: ±1.4 rad about −π/2 (pointing at the
+        // active arm), at most 0.9 rad/s.
+        let t = n as f64 * 0.0025;
+        let mut qb = q;
+        qb[0] = -std::f64::consts::FRAC_PI_2 + 1.4 * (0.65 * t).sin();
+        db.set_joints(1, &qb).unwrap();
+        let r = warm.detect(&db, 0, &[]).clone();
+        let f = fresh.detect(&db, 0, &[]);
+        if let Some(d) = differ(&r, f) {
+            panic!("cycle {n}: coherent and fresh reports differ: {d}");
+        }
+        seen += usize::from(r.within.iter().any(|p| p.category == Category::ArmArm));
+    }
+    assert!(seen > 100 && seen < 1_900, "the other arm was within the threshold in {seen} of 2 000 cycles");
+}

@@ -233,6 +233,23 @@ struct Coherence {
     near: Vec<[NearSet; 4]>,
     /// Per list entry: its index in `near` (`u32::MAX`: not a mesh).
     near_of: Vec<u32>,
+    /// Per list entry: what the skip test needs of its feature, so that
+    /// an entry still bounded beyond the threshold is passed over without
+    /// touching the feature itself (a cycle reads a few bytes per entry,
+    /// not a feature's cache lines: docs/performance.md § Cost against the
+    /// size of the scene).
+    kind: Vec<EntryKind>,
+}
+
+/// What the skip test needs of a list entry's feature ([`Coherence::kind`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum EntryKind {
+    /// A fixed obstacle whose answers always bound (not a face).
+    Fixed,
+    /// A face: bounded only under the exact face test.
+    Face,
+    /// An arm's link (arm, segment index): its own travel counts.
+    Link(u32, u8),
 }
 
 /// Rounding allowance of a carried bound (m): a pair is skipped only when
@@ -295,10 +312,19 @@ impl Coherence {
         self.bound.resize(n, [f64::NEG_INFINITY; 4]);
         self.near_of.clear();
         self.near.clear();
+        self.kind.clear();
         if let Some(lists) = db.lists.get(arm) {
             for &(f, _) in &lists.features {
-                let mesh =
-                    matches!(db.features.get(f as usize).map(|x| &x.shape), Some(FeatureShape::Mesh(_)));
+                let shape = db.features.get(f as usize).map(|x| &x.shape);
+                self.kind.push(match shape {
+                    Some(FeatureShape::Face(_)) => EntryKind::Face,
+                    Some(FeatureShape::ArmLink { arm, segment }) => EntryKind::Link(
+                        u32::try_from(*arm).unwrap_or(u32::MAX),
+                        u8::try_from(*segment as usize).unwrap_or(u8::MAX),
+                    ),
+                    _ => EntryKind::Fixed,
+                });
+                let mesh = matches!(shape, Some(FeatureShape::Mesh(_)));
                 self.near_of.push(if mesh {
                     u32::try_from(self.near.len()).unwrap_or(u32::MAX)
                 } else {
@@ -349,6 +375,7 @@ impl Detector {
                 bound: Vec::with_capacity(n),
                 near: Vec::with_capacity(meshes),
                 near_of: Vec::with_capacity(n),
+                kind: Vec::with_capacity(n),
             },
         }
     }
@@ -394,7 +421,36 @@ impl Detector {
         if co.enabled {
             co.advance(db, arm, &portions);
         }
+        let exact_faces = db.face_method == FaceMethod::Exact;
         for (i, &(f, mask)) in lists.features.iter().enumerate() {
+            // Most entries, most cycles: every portion it is listed for is
+            // still bounded beyond the threshold. Tested first on the
+            // detector's own compact arrays.
+            if co.enabled
+                && co.valid
+                && let (Some(bound), Some(kind)) = (co.bound.get(i), co.kind.get(i))
+            {
+                let link = match *kind {
+                    EntryKind::Link(a, k) => co
+                        .link_travel
+                        .get(a as usize)
+                        .and_then(|t| t.get(k as usize))
+                        .copied()
+                        .unwrap_or(f64::NAN),
+                    _ => 0.0,
+                };
+                let bounded = *kind != EntryKind::Face || exact_faces;
+                if bounded
+                    && portions.iter().enumerate().all(|(pi, p)| match p {
+                        Some((k, _, _, _)) if mask & (1 << k) != 0 => {
+                            bound[pi] - co.travel[pi] - link > db.threshold + BOUND_SLACK
+                        }
+                        _ => true,
+                    })
+                {
+                    continue;
+                }
+            }
             let feat = &db.features[f as usize];
             // An arm link moves on its own: its travel counts too.
             let link = match feat.shape {
@@ -408,19 +464,6 @@ impl Detector {
                 (true, Some(bound)) => Some(Carried { bound, near, travel: &co.travel, link }),
                 _ => None,
             };
-            // Most entries, most cycles: every portion it is listed for is
-            // still bounded beyond the threshold.
-            if let Some(c) = &carried
-                && bounded(db, feat)
-                && portions.iter().enumerate().all(|(pi, p)| match p {
-                    Some((k, _, _, _)) if mask & (1 << k) != 0 => {
-                        c.bound[pi] - c.travel[pi] - c.link > db.threshold + BOUND_SLACK
-                    }
-                    _ => true,
-                })
-            {
-                continue;
-            }
             let mut best = nearest_per_zone(db, feat, mask, &caps, &portions, carried);
             if db.zone_rule == ZoneRule::NearestPoint {
                 keep_nearest_zone(&mut best);
