@@ -441,7 +441,15 @@ const LIMIT_ROOM: f64 = 0.5;
 /// In rrc-lab, straight along +x, or solved from the scene's initial pose,
 /// the configuration ends on joint 5's and 7's limits near the wrist
 /// singularity, and the tool misses the diamond's left peak by 4 cm even
-/// with nothing in the way.
+/// with nothing in the way. Arm angles, both tool turns and three seeds
+/// are tried until a start is [`START_CLEARANCE`] from every singularity
+/// and [`LIMIT_ROOM`] from every joint limit. The Panda's first
+/// acceptable start from the home pose had joints 1 and 3 0.46 and 0.70
+/// rad from their limits: on the diamond's right side they reached them
+/// and the arm was held at the leash for 1 111 cycles. The start found
+/// from a seed with the base turned 0.5 rad keeps the window at 10.00 cm
+/// and is never leashed. The criterion is about the start only; that this
+/// start also serves the whole diamond is measured, not guaranteed.
 pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
     let db = &cycle.db;
     let a = &db.arms[cycle.config.arm];
@@ -475,16 +483,27 @@ pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
     // first is out of the wrist's reach (the Panda's joint 6).
     let half = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI);
     let phi = home.arm_angle(&v).phi;
-    let solve = |r: &nalgebra::Rotation3<f64>, phi: f64| {
+    let solve = |r: &nalgebra::Rotation3<f64>, phi: f64, seed: &controller::JointVector| {
         let target = TaskTarget { position: centre, rotation: *r.matrix(), phi };
         config_control::solve(
             &a.model,
             &a.base,
-            &a.model.home_q,
+            seed,
             &target,
             &Params { max_iterations: 3000, reference: v, ..Params::for_model(&a.model) },
         )
     };
+    // Seeds: the home pose, and the home pose with its base joint turned
+    // a little either way (another branch of the same task coordinates
+    // can lie beyond a joint limit from one seed and not from another).
+    let seeds: Vec<controller::JointVector> = [0.0, 0.5, -0.5]
+        .iter()
+        .map(|d| {
+            let mut q = a.model.home_q;
+            q[0] = (q[0] + d).clamp(a.model.q_min[0], a.model.q_max[0]);
+            q
+        })
+        .collect();
     // How far a start is from every singularity (the least of the sines:
     // `controller::singularity`) and from its joint limits (the least room,
     // over `LIMIT_ROOM`, at most 1), where it is solved exactly.
@@ -496,13 +515,19 @@ pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
             .fold(f64::INFINITY, f64::min);
         (sing, room)
     };
-    let score = |(sing, room): (f64, f64)| sing.min((room / LIMIT_ROOM).min(1.0));
+    // Clear of both, each in its own measure: 1 when the start is at
+    // least START_CLEARANCE from every singularity and LIMIT_ROOM from
+    // every joint limit.
+    let score = |(sing, room): (f64, f64)| (sing / START_CLEARANCE).min(room / LIMIT_ROOM).min(1.0);
     let mut best: Option<(config_control::Outcome, (f64, f64))> = None;
     // The home arm angle first; where that start is near a singularity
-    // (the Panda's wrist, joint 6 at 0.01 rad), other arm angles too.
+    // (the Panda's wrist, joint 6 at 0.01 rad) or a joint limit, other
+    // arm angles and seeds too.
     'search: for dphi in [0.0, 0.4, -0.4, 0.8, -0.8, 1.2, -1.2] {
-        for r in [turn * align, turn * align * half] {
-            let out = solve(&r, phi + dphi);
+        for (r, seed) in
+            [turn * align, turn * align * half].into_iter().flat_map(|r| seeds.iter().map(move |q| (r, q)))
+        {
+            let out = solve(&r, phi + dphi, seed);
             let exact = out.residual.max() < 1e-6;
             let clear = if exact { clear_of(&out.q) } else { (-1.0, -1.0) };
             let better = best.as_ref().is_none_or(|(b, c)| {
@@ -515,7 +540,7 @@ pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
             if better {
                 best = Some((out, clear));
             }
-            if best.as_ref().is_some_and(|(_, c)| score(*c) >= START_CLEARANCE) {
+            if best.as_ref().is_some_and(|(_, c)| score(*c) >= 1.0) {
                 break 'search;
             }
         }
@@ -527,4 +552,34 @@ pub fn start_pose(cycle: &Cycle) -> anyhow::Result<controller::JointVector> {
         solve.residual.max()
     );
     Ok(solve.q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cycle::CycleConfig;
+
+    /// Each shipped demo arm starts with its tool in the window, clear of
+    /// every singularity by a sine of [`START_CLEARANCE`] and of every
+    /// joint limit by [`LIMIT_ROOM`]. (From the home pose alone the
+    /// Panda's joints 1 and 3 started 0.46 and 0.70 rad from their limits,
+    /// reached them on the diamond's right side and held the arm at the
+    /// leash for 1 111 cycles.)
+    #[test]
+    fn every_demo_arm_starts_clear_of_singularities_and_joint_limits() {
+        for scene in ["rrc-lab", "iiwa-table", "panda-shelf"] {
+            let db = controller::scene::Scene::load(scene).unwrap().database; // ok: unit test
+            let cycle = Cycle::new(db, CycleConfig::default()).unwrap(); // ok: unit test
+            let q = start_pose(&cycle).unwrap(); // ok: unit test
+            let a = &cycle.db.arms[0];
+            let v = a.base.rotation * a.model.arm_angle_reference;
+            let pose = controller::kinematics::forward(&a.model, &a.base, &q);
+            let sing = controller::singularity::SingularityMeasures::of(&pose, &pose.arm_angle(&v)).min();
+            let room = (0..controller::N_JOINTS)
+                .map(|i| (q[i] - a.model.q_min[i]).min(a.model.q_max[i] - q[i]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(sing >= START_CLEARANCE, "{scene}: a singularity's sine {sing:.3}");
+            assert!(room >= LIMIT_ROOM, "{scene}: {room:.3} rad from a joint limit at {q:?}");
+        }
+    }
 }
