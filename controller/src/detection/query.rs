@@ -423,42 +423,35 @@ impl Detector {
         }
         let exact_faces = db.face_method == FaceMethod::Exact;
         for (i, &(f, mask)) in lists.features.iter().enumerate() {
-            // Most entries, most cycles: every portion it is listed for is
-            // still bounded beyond the threshold. Tested first on the
-            // detector's own compact arrays.
-            if co.enabled
-                && co.valid
-                && let (Some(bound), Some(kind)) = (co.bound.get(i), co.kind.get(i))
-            {
-                let link = match *kind {
-                    EntryKind::Link(a, k) => co
-                        .link_travel
-                        .get(a as usize)
-                        .and_then(|t| t.get(k as usize))
-                        .copied()
-                        .unwrap_or(f64::NAN),
-                    _ => 0.0,
-                };
-                let bounded = *kind != EntryKind::Face || exact_faces;
-                if bounded
-                    && portions.iter().enumerate().all(|(pi, p)| match p {
-                        Some((k, _, _, _)) if mask & (1 << k) != 0 => {
-                            bound[pi] - co.travel[pi] - link > db.threshold + BOUND_SLACK
-                        }
-                        _ => true,
-                    })
-                {
-                    continue;
-                }
-            }
-            let feat = &db.features[f as usize];
+            let kind = co.kind.get(i).copied().unwrap_or(EntryKind::Fixed);
             // An arm link moves on its own: its travel counts too.
-            let link = match feat.shape {
-                FeatureShape::ArmLink { arm: a, segment } => {
-                    co.link_travel.get(a).map_or(f64::NAN, |t| t[segment as usize])
-                }
+            let link = match kind {
+                EntryKind::Link(a, k) => co
+                    .link_travel
+                    .get(a as usize)
+                    .and_then(|t| t.get(k as usize))
+                    .copied()
+                    .unwrap_or(f64::NAN),
                 _ => 0.0,
             };
+            // Most entries, most cycles: every portion it is listed for is
+            // still bounded beyond the threshold. Tested first on the
+            // detector's own compact arrays (the kind stands in for
+            // `bounded`, without reading the feature).
+            if co.enabled
+                && co.valid
+                && let Some(bound) = co.bound.get(i)
+                && (kind != EntryKind::Face || exact_faces)
+                && portions.iter().enumerate().all(|(pi, p)| match p {
+                    Some((k, _, _, _)) if mask & (1 << k) != 0 => {
+                        bound[pi] - co.travel[pi] - link > db.threshold + BOUND_SLACK
+                    }
+                    _ => true,
+                })
+            {
+                continue;
+            }
+            let feat = &db.features[f as usize];
             let near = co.near_of.get(i).and_then(|&k| co.near.get_mut(k as usize));
             let carried = match (co.enabled && co.valid, co.bound.get_mut(i)) {
                 (true, Some(bound)) => Some(Carried { bound, near, travel: &co.travel, link }),
