@@ -533,7 +533,10 @@ fn the_scene_format_doc_lists_every_key_the_parser_takes() {
         assert!(scene.database.objects.iter().any(|o| o.name == name), "the example's {name} is missing");
     }
     let names: Vec<&str> = tables.iter().map(|(h, _)| h.as_str()).collect();
-    assert_eq!(names, ["Top level", "`[bounding_box]`", "`[[arm]]`", "`[[object]]`", "`[[obstacle_list]]`"]);
+    assert_eq!(
+        names,
+        ["Top level", "`[bounding_box]`", "`[[arm]]`", "`[[object]]`", "`[[obstacle_list]]`", "`[[sensor]]`"]
+    );
     same_keys("docs/scene-format.md", &tables, &example, |t| {
         controller::scene::Scene::from_toml_str(t, "doc", None).map(|_| ()).map_err(|e| e.to_string())
     });

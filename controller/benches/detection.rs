@@ -103,7 +103,7 @@ fn whole_detection(c: &mut Criterion) {
             model.q_min[i] + u * (model.q_max[i] - model.q_min[i])
         });
         db.set_joints(arm, &q).unwrap();
-        let n = det.detect(&db, arm, &[]).within.len();
+        let n = det.detect(&db, arm).within.len();
         if n > busiest.0 {
             busiest = (n, q);
         }
@@ -113,9 +113,9 @@ fn whole_detection(c: &mut Criterion) {
     det.set_coherent(false);
     for (name, q) in [("home", home), ("busiest", busiest.1)] {
         db.set_joints(arm, &q).unwrap();
-        let n = det.detect(&db, arm, &[]).within.len();
+        let n = det.detect(&db, arm).within.len();
         c.bench_function(&format!("ranger left arm detection, {name} ({n} objects within threshold)"), |b| {
-            b.iter(|| black_box(det.detect(black_box(&db), arm, &[]).zones.nearest().map(|p| p.distance)))
+            b.iter(|| black_box(det.detect(black_box(&db), arm).zones.nearest().map(|p| p.distance)))
         });
     }
 }
@@ -145,7 +145,7 @@ fn moving_detection(c: &mut Criterion) {
         .iter()
         .map(|p| {
             db.arms[arm].pose = *p;
-            fresh.detect(&db, arm, &[]).within.len()
+            fresh.detect(&db, arm).within.len()
         })
         .sum();
     let mut g = c.benchmark_group(format!(
@@ -160,7 +160,7 @@ fn moving_detection(c: &mut Criterion) {
             b.iter(|| {
                 db.arms[arm].pose = poses[i];
                 i = (i + 1) % poses.len();
-                black_box(det.detect(black_box(&db), arm, &[]).zones.nearest().map(|p| p.distance))
+                black_box(det.detect(black_box(&db), arm).zones.nearest().map(|p| p.distance))
             })
         });
     }

@@ -40,7 +40,7 @@ fn at(p: Vec3) -> (controller::detection::Database, JointVector) {
 /// The nearest distance detection finds with the arm as `db` holds it.
 fn nearest(db: &controller::detection::Database) -> f64 {
     let mut det = Detector::new(db);
-    det.detect(db, 0, &[]).zones.nearest().map_or(db.threshold, |p| p.distance)
+    det.detect(db, 0).zones.nearest().map_or(db.threshold, |p| p.distance)
 }
 
 fn bench(c: &mut Criterion) {

@@ -118,7 +118,7 @@ fn cycle_bench(c: &mut Criterion, group: &str, cases: &[(String, Database, Vec<J
             .iter()
             .map(|p| {
                 db.arms[0].pose = *p;
-                fresh.detect(&db, 0, &[]).within.len()
+                fresh.detect(&db, 0).within.len()
             })
             .sum();
         let name = format!("{name} ({:.1} within the threshold)", within as f64 / poses.len() as f64);
@@ -129,7 +129,7 @@ fn cycle_bench(c: &mut Criterion, group: &str, cases: &[(String, Database, Vec<J
             b.iter(|| {
                 let j = (i + 1) % poses.len();
                 db.arms[0].pose = poses[i];
-                let near = det.detect(&db, 0, &[]).zones.nearest().map_or(db.threshold, |p| p.distance);
+                let near = det.detect(&db, 0).zones.nearest().map_or(db.threshold, |p| p.distance);
                 let q = guard.step(&db, &qs[i], &qs[j], Some(near), DT);
                 i = j;
                 black_box(q)
@@ -141,7 +141,7 @@ fn cycle_bench(c: &mut Criterion, group: &str, cases: &[(String, Database, Vec<J
             b.iter(|| {
                 db.arms[0].pose = poses[i];
                 i = (i + 1) % poses.len();
-                black_box(det.detect(&db, 0, &[]).zones.nearest().map(|p| p.distance))
+                black_box(det.detect(&db, 0).zones.nearest().map(|p| p.distance))
             })
         });
     }

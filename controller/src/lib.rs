@@ -17,6 +17,7 @@
 //! | [`geometry`] | exact distances: segment–segment, –polygon, –box, –sphere, –polyhedron, –mesh (BVH), hollow bounding box | §8 |
 //! | [`detection`] | the collision detection database, obstacle lists, zones | §8, §2 |
 //! | [`scene`] | scene files (TOML) into a detection database | §8 |
+//! | [`sensing`] | proximity sensors on the arm: readings judged and turned into sensed obstacles | §8 (sensor-based) |
 //! | [`trajectory`] | trapezoidal profiles in the 7 task coordinates | §9 (Test buttons) |
 //!
 //! Units are SI throughout: metres, radians, seconds. Model files may be
@@ -37,6 +38,7 @@ pub mod guard;
 pub mod kinematics;
 pub mod model;
 pub mod scene;
+pub mod sensing;
 pub mod singularity;
 pub mod so3;
 pub mod trajectory;

@@ -31,6 +31,17 @@
 //! radius = 0.02
 //! stand_off = 0.10
 //!
+//! [[sensor]]                 # optional: a proximity sensor on an arm (docs/sensing.md)
+//! name = "tip"
+//! arm = "left"
+//! segment = "tool"           # upper_arm | forearm | tool
+//! at = 1.0                   # along it: 0 proximal end, 1 distal end
+//! toward = [0, 0, -1]        # where it looks, with the arm at its scene pose
+//! half_angle = 12.5          # the cone's (angle_unit)
+//! range = [0.02, 0.40]       # least and greatest range (length_unit)
+//! rate = 100                 # Hz
+//! noise = 0.002              # range noise, 1σ (length_unit)
+//!
 //! [[obstacle_list]]          # optional: replace a segment's automatic list
 //! arm = "left"
 //! segment = "tool"           # upper_arm | forearm | tool
@@ -134,6 +145,31 @@ struct RawScene {
     object: Vec<toml::Spanned<RawObject>>,
     #[serde(default)]
     obstacle_list: Vec<toml::Spanned<RawList>>,
+    #[serde(default)]
+    sensor: Vec<toml::Spanned<RawSensor>>,
+}
+
+/// A `[[sensor]]`: a proximity sensor on an arm (`crate::sensing`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensor {
+    name: String,
+    arm: String,
+    segment: String,
+    at: f64,
+    toward: [f64; 3],
+    link: Option<usize>,
+    half_angle: f64,
+    range: [f64; 2],
+    #[serde(default = "default_sensor_rate")]
+    rate: f64,
+    #[serde(default)]
+    noise: f64,
+    stand_off: Option<f64>,
+}
+
+fn default_sensor_rate() -> f64 {
+    100.0
 }
 
 /// What a scenario file adds to its scene: its `[[object]]` and
@@ -267,6 +303,14 @@ impl Scene {
         };
         Loader { file, dir, text, extra }.build(raw, added)
     }
+}
+
+/// A segment by its name in scene files.
+fn segment_named(name: &str) -> Result<Segment, String> {
+    Segment::ALL
+        .into_iter()
+        .find(|s| s.name() == name)
+        .ok_or_else(|| format!("segment `{name}` is not one of upper_arm, forearm, tool"))
 }
 
 struct Loader<'a> {
@@ -403,24 +447,51 @@ impl Loader<'_> {
             )
             .map_err(|e| self.err("bounding_box", e))?;
         }
+        for spanned in &raw.sensor {
+            self.add_sensor(&mut db, spanned.get_ref(), &self.at(&spanned.span()), lu, au)?;
+        }
         db.build_lists();
         for spanned in &raw.obstacle_list {
             let l = spanned.get_ref();
             let what = format!("obstacle_list for arm `{}` ({})", l.arm, self.at(&spanned.span()));
-            let seg = match l.segment.as_str() {
-                "upper_arm" => Segment::UpperArm,
-                "forearm" => Segment::Forearm,
-                "tool" => Segment::Tool,
-                other => {
-                    return Err(
-                        self.err(&what, format!("segment `{other}` is not one of upper_arm, forearm, tool"))
-                    );
-                }
-            };
+            let seg = segment_named(&l.segment).map_err(|e| self.err(&what, e))?;
             db.override_list(&l.arm, seg, &l.objects).map_err(|e| self.err(&what, e))?;
         }
         let units = raw.arm.iter().chain(&added.obstacle_arm).map(|a| a.get_ref().unit.clone()).collect();
         Ok(Scene { name: raw.name, description: raw.description, database: db, units })
+    }
+
+    /// One `[[sensor]]`, placed with its arm at the scene's pose.
+    fn add_sensor(
+        &self,
+        db: &mut Database,
+        r: &RawSensor,
+        at: &str,
+        lu: f64,
+        au: f64,
+    ) -> Result<(), SceneError> {
+        let what = format!("sensor `{}` ({at})", r.name);
+        let arm = db.arm_index(&r.arm).map_err(|e| self.err(&what, e))?;
+        let segment = segment_named(&r.segment).map_err(|e| self.err(&what, e))?;
+        self.finite(&format!("{what}: toward"), &r.toward)?;
+        let mount = crate::sensing::Mount {
+            segment,
+            at: r.at,
+            toward: Vec3::new(r.toward[0], r.toward[1], r.toward[2]),
+            link: r.link,
+        };
+        db.add_sensor(
+            &r.name,
+            arm,
+            &mount,
+            r.half_angle * au,
+            (r.range[0] * lu, r.range[1] * lu),
+            r.rate,
+            r.noise * lu,
+            r.stand_off.map(|d| d * lu),
+        )
+        .map_err(|e| self.err(&what, e))?;
+        Ok(())
     }
 
     /// One `[[arm]]`: its model, base pose and joints (home by default).

@@ -5,7 +5,7 @@
 
 mod common;
 
-use controller::detection::{Category, Database, Detector, FeatureShape, SensorReading, Zone, ZoneRule};
+use controller::detection::{Category, Database, Detector, FeatureShape, Zone, ZoneRule};
 use controller::geometry::LineSegment;
 use controller::geometry::sphere::Sphere;
 use controller::kinematics::Segment;
@@ -61,7 +61,7 @@ fn under_the_papers_rule_zones_follow_where_the_nearest_arm_point_lies() {
     let (db, q_tip, q_wrist, q_elbow) = three_spheres(ZoneRule::NearestPoint);
     let y = Vec3::y();
     let mut det = Detector::new(&db);
-    let r = det.detect(&db, 0, &[]).clone();
+    let r = det.detect(&db, 0).clone();
     let m = ArmModel::load("iiwa14").unwrap();
     let tip = r.zones.tool_tip.expect("tool-tip zone");
     assert_eq!(db.objects[tip.object].name, "tip");
@@ -99,7 +99,7 @@ fn under_the_portion_rule_each_zone_sees_the_obstacle_nearest_its_own_part() {
     let a = db.arms[0].pose;
     let (w, t) = (a.w, a.t);
     let tool_dir = (t - w).normalize();
-    let r = Detector::new(&db).detect(&db, 0, &[]).clone();
+    let r = Detector::new(&db).detect(&db, 0).clone();
     let m = ArmModel::load("iiwa14").unwrap();
     let tip = r.zones.tool_tip.expect("tool-tip zone");
     assert_eq!(db.objects[tip.object].name, "wrist");
@@ -145,7 +145,7 @@ fn an_obstacle_sliding_along_the_tool_changes_each_zones_distance_continuously()
             let c = w + (t - w) * (i as f64 / steps as f64) + Vec3::y() * 0.12;
             db.add_object("ball", Category::ArmVehicle, None, sphere(c, 0.02)).unwrap();
             db.build_lists();
-            let r = Detector::new(&db).detect(&db, 0, &[]).clone();
+            let r = Detector::new(&db).detect(&db, 0).clone();
             let ball = |z: Option<controller::detection::Proximity>| {
                 z.filter(|p| db.objects[p.object].name == "ball").map(|p| p.distance)
             };
@@ -199,7 +199,7 @@ fn each_zones_distance_is_the_nearest_to_its_part_of_the_arm() {
                     (1, LineSegment::new(caps[1].a, caps[1].b)),
                 ],
             ];
-            let report = det.detect(&db, arm, &[]).clone();
+            let report = det.detect(&db, arm).clone();
             for (zi, zone) in Zone::ALL.into_iter().enumerate() {
                 let pairs = all_pairs_over(&db, arm, &parts[zi]);
                 let oracle = pairs.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
@@ -250,7 +250,7 @@ fn beyond_the_threshold_nothing_is_reported() {
     db.add_object("far", Category::ArmVehicle, None, sphere(t + Vec3::new(0.0, 0.0, 1.0), 0.05)).unwrap();
     db.build_lists();
     let mut det = Detector::new(&db);
-    let r = det.detect(&db, 0, &[]);
+    let r = det.detect(&db, 0);
     // Only the arm's own upper arm (seen by its tool link) may be within 0.5 m.
     assert!(r.within.iter().all(|p| p.category == Category::SelfCollision), "{:?}", r.within);
 }
@@ -294,6 +294,12 @@ fn all_pairs_over(db: &Database, arm: usize, pieces: &[(usize, LineSegment)]) ->
                 FeatureShape::Box(b) => controller::geometry::obb::segment_box(&seg, b).distance,
                 FeatureShape::Mesh(m) => m.segment_distance_brute(&seg).distance,
                 FeatureShape::Wall { bounds, wall } => bounds.wall(&seg, *wall).distance,
+                FeatureShape::Sensed { slot } => match db.sensed[*slot] {
+                    b if b.present => {
+                        controller::geometry::segment::point_segment(&seg, &b.center).distance - b.radius
+                    }
+                    _ => f64::INFINITY,
+                },
             } - cap.radius;
             best = best.min(d);
         }
@@ -317,7 +323,7 @@ fn obstacle_lists_never_leave_out_anything_reachable() {
             }
             for arm in 0..db.arms.len() {
                 let truth = all_pairs_min(&db, arm);
-                let report = det.detect(&db, arm, &[]).clone();
+                let report = det.detect(&db, arm).clone();
                 for (f, d) in truth {
                     if d <= db.threshold {
                         let obj = db.features[f].object;
@@ -358,7 +364,7 @@ fn the_other_arm_is_a_moving_obstacle() {
     let mut det = Detector::new(&db);
     let arm1 = db.arm_index("arm1").unwrap();
     let before =
-        det.detect(&db, 0, &[]).within.iter().find(|p| p.category == Category::ArmArm).map(|p| p.distance);
+        det.detect(&db, 0).within.iter().find(|p| p.category == Category::ArmArm).map(|p| p.distance);
     // Swing arm1 toward arm0 (joint 1 turns the whole arm about the vertical).
     let mut q = db.arms[arm1].pose.q;
     let mut closest = f64::INFINITY;
@@ -366,7 +372,7 @@ fn the_other_arm_is_a_moving_obstacle() {
         q[0] = -std::f64::consts::PI + k as f64 * 0.1745;
         q[1] = 1.2;
         db.set_joints(arm1, &q).unwrap();
-        if let Some(p) = det.detect(&db, 0, &[]).within.iter().find(|p| p.category == Category::ArmArm) {
+        if let Some(p) = det.detect(&db, 0).within.iter().find(|p| p.category == Category::ArmArm) {
             closest = closest.min(p.distance);
             // Its P follows arm1's capsules: it lies on one of them (at their surface).
             let oa = &db.arms[arm1];
@@ -379,27 +385,6 @@ fn the_other_arm_is_a_moving_obstacle() {
         }
     }
     assert!(closest < before.unwrap_or(f64::INFINITY), "moving arm1 never came closer");
-}
-
-#[test]
-fn sensor_readings_feed_the_same_zones() {
-    let mut db = iiwa_db(-0.4, 0.1);
-    db.build_lists();
-    let mut det = Detector::new(&db);
-    let reading = SensorReading {
-        segment: Segment::Forearm,
-        s: 0.5,
-        distance: 0.07,
-        direction: Vec3::new(0.0, 1.0, 0.0),
-        stand_off: 0.1,
-    };
-    let bad = SensorReading { distance: f64::NAN, ..reading };
-    let r = det.detect(&db, 0, &[reading, bad]);
-    let e = r.zones.elbow.expect("sensor in elbow zone");
-    assert_eq!(e.category, Category::Sensor);
-    assert!((e.distance - 0.07).abs() < 1e-12);
-    assert_eq!(r.rejected_sensors, 1);
-    assert_eq!(e.zone, Zone::Elbow);
 }
 
 #[test]
@@ -425,9 +410,9 @@ fn the_papers_face_test_only_sees_a_distal_end_inside_the_face() {
         .unwrap();
     db.build_lists();
     let mut det = Detector::new(&db);
-    let exact: Vec<usize> = det.detect(&db, 0, &[]).within.iter().map(|p| p.object).collect();
+    let exact: Vec<usize> = det.detect(&db, 0).within.iter().map(|p| p.object).collect();
     db.face_method = controller::detection::FaceMethod::PaperEndpoint;
-    let paper = det.detect(&db, 0, &[]).clone();
+    let paper = det.detect(&db, 0).clone();
     let under = db.object_index("under").unwrap();
     let aside = db.object_index("aside").unwrap();
     assert!(exact.contains(&under) && exact.contains(&aside));
@@ -532,7 +517,7 @@ fn the_shipped_scenes_load_and_their_arms_start_clear() {
         let db = Scene::load(name).unwrap().database;
         let mut det = Detector::new(&db);
         for arm in 0..db.arms.len() {
-            let r = det.detect(&db, arm, &[]);
+            let r = det.detect(&db, arm);
             if let Some(n) = r.zones.nearest() {
                 assert!(
                     n.distance > n.stand_off,

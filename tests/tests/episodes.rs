@@ -59,7 +59,7 @@ fn episode(seed: u64) -> Episode {
     let mut oracle = db;
     let mut det = Detector::new(&oracle);
     let margin = |oracle: &controller::detection::Database, det: &mut Detector, cycle: &Cycle| {
-        det.detect(oracle, arm, &[])
+        det.detect(oracle, arm)
             .within
             .iter()
             .map(|p| p.distance - cycle.guard().floor(p.object))

@@ -45,7 +45,7 @@ impl Nearest {
         if f.active >= self.db.arms.len() {
             return f.zones;
         }
-        let report = self.detector.detect(&self.db, f.active, &[]);
+        let report = self.detector.detect(&self.db, f.active);
         std::array::from_fn(|k| {
             f.zones[k].or_else(|| {
                 report.zones.get(Zone::ALL[k]).map(|p| ZoneLine {

@@ -136,7 +136,8 @@ pub fn obstacles(db: &Database) -> Vec<ObjectShapes> {
                         shapes.push(Shape::Bounds { min: bounds.min.into(), max: bounds.max.into() });
                     }
                 }
-                FeatureShape::ArmLink { .. } => {}
+                // Moving: drawn per frame (arms), or from readings (sensed).
+                FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } => {}
             }
         }
         if !shapes.is_empty() {
@@ -182,7 +183,9 @@ mod tests {
             for (i, o) in db.objects.iter().enumerate() {
                 let static_features = db.features[o.features.clone()]
                     .iter()
-                    .filter(|f| !matches!(f.shape, FeatureShape::ArmLink { .. }))
+                    .filter(|f| {
+                        !matches!(f.shape, FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. })
+                    })
                     .count();
                 let entry = drawn.iter().find(|d| d.object == i);
                 assert_eq!(static_features > 0, entry.is_some(), "{name}: {}", o.name);

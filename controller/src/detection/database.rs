@@ -69,6 +69,13 @@ pub enum FeatureShape {
         /// Which wall (0..6).
         wall: usize,
     },
+    /// A sensed obstacle: the ball a proximity sensor's last reading
+    /// proves ([`Database::sensed`], `crate::sensing`); it moves from
+    /// reading to reading, so no bound is carried for it.
+    Sensed {
+        /// Its slot in [`Database::sensed`].
+        slot: usize,
+    },
     /// An arm's segment capsule, following that arm's joint state.
     ArmLink {
         /// The arm's index in [`Database::arms`].
@@ -218,6 +225,11 @@ pub struct Database {
     /// obstacle in each zone"; the default, 3, lets a zone answer every
     /// face of a corner at once: docs/avoidance.md § Corners).
     pub objects_per_zone: usize,
+    /// The proximity sensors on the arms (`crate::sensing`).
+    pub sensors: Vec<crate::sensing::ProximitySensor>,
+    /// The sensed obstacles, by slot: what each sensor's last reading
+    /// proves ([`Database::set_sensed`]).
+    pub sensed: Vec<crate::sensing::SensedBall>,
     /// Bumped by every method that changes objects, features or lists, so
     /// that a [`super::Detector`] knows its bounds from earlier cycles no
     /// longer hold ([`Database::revision`]).
@@ -276,6 +288,8 @@ impl Database {
             face_method: FaceMethod::Exact,
             zone_rule: ZoneRule::Portions,
             objects_per_zone: super::OBJECTS_PER_ZONE,
+            sensors: Vec::new(),
+            sensed: Vec::new(),
             revision: 0,
         };
         if db.stand_off > db.threshold {
@@ -383,7 +397,7 @@ impl Database {
         for shape in shapes {
             let (center, radius) = bounding_sphere(&shape);
             let finite = center.iter().all(|x| x.is_finite()) && radius.is_finite();
-            if !finite && !matches!(shape, FeatureShape::Wall { .. }) {
+            if !finite && !matches!(shape, FeatureShape::Wall { .. } | FeatureShape::Sensed { .. }) {
                 return Err(DatabaseError::BadObject {
                     object: name.into(),
                     reason: "non-finite geometry".into(),
@@ -399,6 +413,78 @@ impl Database {
             arm: None,
         });
         Ok(id)
+    }
+
+    /// Declare a proximity sensor on arm `arm` ([`crate::sensing`]): its
+    /// readings become the object `sensed/NAME` (category
+    /// [`Category::Sensor`]) of stand-off `stand_off` (the default d_r if
+    /// `None`). Returns the sensor's index. Call before
+    /// [`Database::build_lists`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_sensor(
+        &mut self,
+        name: &str,
+        arm: usize,
+        mount: &crate::sensing::Mount,
+        half_angle: f64,
+        range: (f64, f64),
+        rate: f64,
+        noise: f64,
+        stand_off: Option<f64>,
+    ) -> Result<usize, DatabaseError> {
+        let bad = |reason: String| DatabaseError::BadObject { object: format!("sensed/{name}"), reason };
+        if self.sensors.iter().any(|s| s.name == name) {
+            return Err(DatabaseError::DuplicateName(name.to_owned()));
+        }
+        let a = self.arms.get(arm).ok_or_else(|| bad(format!("no arm {arm}")))?;
+        if !(half_angle.is_finite() && half_angle > 0.0 && half_angle <= std::f64::consts::FRAC_PI_4) {
+            return Err(bad(format!("half_angle {half_angle} rad must be in (0, π/4]")));
+        }
+        let (min_range, max_range) = range;
+        if !(min_range.is_finite() && max_range.is_finite() && 0.0 <= min_range && min_range < max_range) {
+            return Err(bad(format!("range [{min_range}, {max_range}] m must be finite with 0 ≤ min < max")));
+        }
+        if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
+            return Err(bad(format!("rate {rate} Hz must be in (0, 10000]")));
+        }
+        if !(noise.is_finite() && noise >= 0.0) {
+            return Err(bad(format!("noise {noise} m must be finite and ≥ 0")));
+        }
+        let (link, origin, direction) =
+            crate::sensing::place(mount, &a.pose, &a.model).map_err(|e| bad(e.to_string()))?;
+        let slot = self.sensed.len();
+        let object = self.add_object(
+            &format!("sensed/{name}"),
+            Category::Sensor,
+            stand_off,
+            vec![FeatureShape::Sensed { slot }],
+        )?;
+        self.sensed.push(crate::sensing::SensedBall::default());
+        self.sensors.push(crate::sensing::ProximitySensor {
+            name: name.to_owned(),
+            arm,
+            link,
+            origin,
+            direction,
+            half_angle,
+            min_range,
+            max_range,
+            rate,
+            noise,
+            object,
+            slot,
+        });
+        Ok(self.sensors.len() - 1)
+    }
+
+    /// Set sensed obstacle `slot` (allocation-free; no revision bump: no
+    /// detector carries a bound for a sensed obstacle). A ball that is not
+    /// finite is held as absent.
+    pub fn set_sensed(&mut self, slot: usize, ball: crate::sensing::SensedBall) {
+        let ok = ball.center.iter().all(|x| x.is_finite()) && ball.radius.is_finite() && ball.radius >= 0.0;
+        if let Some(s) = self.sensed.get_mut(slot) {
+            *s = if ok { ball } else { crate::sensing::SensedBall::default() };
+        }
     }
 
     /// The hollow bounding box: an object `bounding_box` of six walls.
@@ -579,7 +665,7 @@ fn bounding_sphere(shape: &FeatureShape) -> (Vec3, f64) {
         FeatureShape::Box(b) => (b.center, b.half.norm()),
         FeatureShape::Mesh(m) => of_points(m.triangles().iter().flat_map(|t| t.vertices().iter())),
         FeatureShape::Wall { bounds, .. } => ((bounds.min + bounds.max) / 2.0, f64::INFINITY),
-        FeatureShape::ArmLink { .. } => (Vec3::zeros(), f64::INFINITY),
+        FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } => (Vec3::zeros(), f64::INFINITY),
     }
 }
 

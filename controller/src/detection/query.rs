@@ -8,7 +8,7 @@ use crate::geometry::obb::segment_box;
 use crate::geometry::polygon::{paper_endpoint_projection, segment_polygon};
 use crate::geometry::polyhedron::segment_polyhedron_within;
 use crate::geometry::segment::{PreparedSegment, prepared_segment_segment};
-use crate::geometry::sphere::segment_sphere;
+use crate::geometry::sphere::{Sphere, segment_sphere};
 use crate::geometry::{Closest, LineSegment};
 use crate::kinematics::Segment;
 
@@ -148,30 +148,13 @@ impl Zones {
     }
 }
 
-/// A distance measured by an external proximity sensor on the active arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorReading {
-    /// Where the sensor sits: segment and parameter along it.
-    pub segment: Segment,
-    /// Its parameter along that segment, 0..1.
-    pub s: f64,
-    /// Measured surface-to-surface distance (m).
-    pub distance: f64,
-    /// Unit direction from the obstacle toward the arm (world).
-    pub direction: Vec3,
-    /// Stand-off distance to keep from what it sees (m).
-    pub stand_off: f64,
-}
-
 /// What one query found.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct DetectionReport {
     /// The nearest obstacle per zone.
     pub zones: Zones,
-    /// Each object (and sensor reading) within the threshold, once, at its nearest.
+    /// Each object (sensed ones too) within the threshold, once, at its nearest.
     pub within: Vec<Proximity>,
-    /// Sensor readings refused (non-finite, bad direction, no room).
-    pub rejected_sensors: usize,
 }
 
 /// Runs queries against a [`Database`], with all scratch space allocated
@@ -250,6 +233,8 @@ enum EntryKind {
     Face,
     /// An arm's link (arm, segment index): its own travel counts.
     Link(u32, u8),
+    /// A sensed obstacle: measured afresh every query.
+    Sensed,
 }
 
 /// Rounding allowance of a carried bound (m): a pair is skipped only when
@@ -322,6 +307,7 @@ impl Coherence {
                         u32::try_from(*arm).unwrap_or(u32::MAX),
                         u8::try_from(*segment as usize).unwrap_or(u8::MAX),
                     ),
+                    Some(FeatureShape::Sensed { .. }) => EntryKind::Sensed,
                     _ => EntryKind::Fixed,
                 });
                 let mesh = matches!(shape, Some(FeatureShape::Mesh(_)));
@@ -361,7 +347,6 @@ impl Detector {
             report: DetectionReport {
                 zones: Zones::default(),
                 within: Vec::with_capacity(db.objects.len() + MAX_SENSORS),
-                rejected_sensors: 0,
             },
             coherence: Coherence {
                 enabled: true,
@@ -401,9 +386,9 @@ impl Detector {
         &self.report
     }
 
-    /// Detect for arm `arm` (its pose as last set in `db`), with optional
-    /// external sensor readings. Allocation-free.
-    pub fn detect(&mut self, db: &Database, arm: usize, sensors: &[SensorReading]) -> &DetectionReport {
+    /// Detect for arm `arm` (its pose as last set in `db`, sensed
+    /// obstacles as last set there: `crate::sensing`). Allocation-free.
+    pub fn detect(&mut self, db: &Database, arm: usize) -> &DetectionReport {
         if self.per_object.len() != db.objects.len() {
             // The database grew since `new`: resize once (not a per-cycle path).
             self.per_object.resize(db.objects.len(), None);
@@ -412,7 +397,6 @@ impl Detector {
         let report = &mut self.report;
         report.zones = Zones::default();
         report.within.clear();
-        report.rejected_sensors = 0;
         let a = &db.arms[arm];
         let Some(lists) = db.lists.get(arm) else { return &self.report };
         let caps = a.pose.capsules(&a.model);
@@ -442,6 +426,7 @@ impl Detector {
                 && co.valid
                 && let Some(bound) = co.bound.get(i)
                 && (kind != EntryKind::Face || exact_faces)
+                && kind != EntryKind::Sensed
                 && portions.iter().enumerate().all(|(pi, p)| match p {
                     Some((k, _, _, _)) if mask & (1 << k) != 0 => {
                         bound[pi] - co.travel[pi] - link > db.threshold + BOUND_SLACK
@@ -453,7 +438,7 @@ impl Detector {
             }
             let feat = &db.features[f as usize];
             let near = co.near_of.get(i).and_then(|&k| co.near.get_mut(k as usize));
-            let carried = match (co.enabled && co.valid, co.bound.get_mut(i)) {
+            let carried = match (co.enabled && co.valid && kind != EntryKind::Sensed, co.bound.get_mut(i)) {
                 (true, Some(bound)) => Some(Carried { bound, near, travel: &co.travel, link }),
                 _ => None,
             };
@@ -477,7 +462,6 @@ impl Detector {
         for p in self.per_object.iter().flatten() {
             report.within.push(*p);
         }
-        add_sensors(report, sensors, &caps, a.pose.t, db);
         &self.report
     }
 }
@@ -629,56 +613,6 @@ fn proximity_of(
     }
 }
 
-/// External sensor readings into the report: checked (a bad one is
-/// counted and left out), placed on their segment, zoned like the arm's
-/// points (tool tip within D of T).
-fn add_sensors(
-    report: &mut DetectionReport,
-    sensors: &[SensorReading],
-    caps: &[crate::kinematics::Capsule; 3],
-    t: Vec3,
-    db: &Database,
-) {
-    for (i, r) in sensors.iter().enumerate() {
-        let ok = r.distance.is_finite()
-            && r.s.is_finite()
-            && (0.0..=1.0).contains(&r.s)
-            && r.stand_off.is_finite()
-            && r.direction.iter().all(|x| x.is_finite())
-            && (r.direction.norm() - 1.0).abs() < 1e-6;
-        if !ok || report.within.len() == report.within.capacity() {
-            report.rejected_sensors += 1;
-            continue;
-        }
-        if !(r.distance <= db.threshold) {
-            continue;
-        }
-        let k = Segment::ALL.iter().position(|s| *s == r.segment).unwrap_or(0);
-        let cap = &caps[k];
-        let q = cap.a + (cap.b - cap.a) * r.s;
-        let zone = match r.segment {
-            Segment::Tool if (q - t).norm() <= db.tool_zone => Zone::ToolTip,
-            Segment::Tool => Zone::Wrist,
-            _ => Zone::Elbow,
-        };
-        let prox = Proximity {
-            object: usize::MAX,
-            feature: i,
-            category: Category::Sensor,
-            segment: r.segment,
-            s: r.s,
-            distance: r.distance,
-            p: q - r.direction * (r.distance + cap.radius),
-            q,
-            link_radius: cap.radius,
-            stand_off: r.stand_off,
-            zone,
-        };
-        report.zones.offer(prox, db.objects_per_zone);
-        report.within.push(prox);
-    }
-}
-
 /// One part of the arm a zone watches: (capsule index, centre-line
 /// piece, the piece prepared for segment–segment queries, zone).
 type Portion = (usize, LineSegment, PreparedSegment, Zone);
@@ -770,6 +704,12 @@ fn nearest(
             if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
         }
         FeatureShape::Wall { bounds, wall } => Ok((bounds.wall(seg, *wall), 0.0)),
+        FeatureShape::Sensed { slot } => match db.sensed.get(*slot) {
+            Some(b) if b.present => {
+                Ok((segment_sphere(seg, &Sphere { center: b.center, radius: b.radius }), 0.0))
+            }
+            _ => Err(f64::INFINITY),
+        },
         FeatureShape::ArmLink { arm, segment } => {
             let o = &db.arms[*arm];
             // The querying arm's own links are where its query puts them.
@@ -893,8 +833,10 @@ pub fn margins(
     for &(f, mask) in &lists.features {
         let feat = &db.features[f as usize];
         let floor = floors.get(feat.object).copied().unwrap_or(0.0);
+        // Other arms' links and sensed obstacles move on their own.
         let (own, other) = match feat.shape {
             FeatureShape::ArmLink { arm: a, .. } => (a == arm, a != arm),
+            FeatureShape::Sensed { .. } => (false, true),
             _ => (false, false),
         };
         for (k, cap) in caps.iter().enumerate() {
