@@ -266,11 +266,14 @@ impl Replayer<'_> {
             | Applied::OtherArm { valid: false }
             | Applied::Teleop { valid: false }
             | Applied::Parameters(None | Some(Err(_)))
-            | Applied::Trajectory(None | Some(Err(_))) => out.bad_inputs += 1,
+            | Applied::Trajectory(None | Some(Err(_)))
+            | Applied::Range { decoded: false, .. }
+            | Applied::Range { verdict: Some(Err(_)), .. } => out.bad_inputs += 1,
             Applied::OtherArm { valid: true }
             | Applied::Teleop { valid: true }
             | Applied::Parameters(Some(Ok(())))
             | Applied::Trajectory(Some(Ok(())))
+            | Applied::Range { .. }
             | Applied::Other => {}
         }
     }

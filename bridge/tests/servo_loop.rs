@@ -190,6 +190,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         teleop_channel: "TELEOP".into(),
         parameter_channel: "PARAMS".into(),
         trajectory_channel: "TRAJECTORY".into(),
+        proximity_channel: "PROXIMITY".into(),
         report_prefix: "R".into(),
         report_every,
         duration: Some(Duration::from_secs_f64(seconds)),

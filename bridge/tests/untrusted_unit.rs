@@ -204,7 +204,7 @@ fn run(kind: Kind, scene: &str, seed: u64, cycles: usize, lie: f64) -> Seen {
         unit.step(period);
         // The arm itself against every floor.
         oracle_db.set_joints(0, &unit.q).unwrap();
-        for p in &detector.detect(&oracle_db, 0, &[]).within {
+        for p in &detector.detect(&oracle_db, 0).within {
             if p.category != controller::detection::Category::SelfCollision {
                 seen.least_margin = seen.least_margin.min(p.distance - floors[p.object]);
             }

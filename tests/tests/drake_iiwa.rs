@@ -159,7 +159,7 @@ fn push_with(url: &str, tag: &str, v_max: &[f64], extra: &[&str], start_unit: im
     let sts = statuses(&monitor);
     for (_, s) in sts.iter().filter(|(t, _)| *t >= t0) {
         db.set_joints(0, &JointVector::from_iterator(s.joint_position_measured.iter().copied())).unwrap();
-        for p in &det.detect(&db, 0, &[]).within {
+        for p in &det.detect(&db, 0).within {
             least_any = least_any.min(p.distance);
             if p.object == window {
                 least = least.min(p.distance);

@@ -202,7 +202,7 @@ fn push(
     let mut least = f64::INFINITY;
     for s in sts.iter().step_by(5) {
         db.set_joints(0, &JointVector::from_iterator(s.joint_position.iter().copied())).unwrap();
-        for p in &det.detect(&db, 0, &[]).within {
+        for p in &det.detect(&db, 0).within {
             if p.object == table {
                 least = least.min(p.distance);
             }

@@ -105,9 +105,7 @@ fn judge(
     let (mut least, mut speed) = (f64::INFINITY, 0.0f64);
     for (t, s) in st.iter().filter(|(t, _)| (t0..t1).contains(t)) {
         db.set_joints(0, &JointVector::from_iterator(s.position.iter().copied())).unwrap();
-        if let Some(p) =
-            det.detect(&db, 0, &[]).within.iter().find(|p| db.objects[p.object].name == "floor_box")
-        {
+        if let Some(p) = det.detect(&db, 0).within.iter().find(|p| db.objects[p.object].name == "floor_box") {
             least = least.min(p.distance);
         }
         let fastest = s.velocity.iter().enumerate().map(|(i, v)| v.abs() / v_max[i]).fold(0.0, f64::max);

@@ -69,7 +69,7 @@ impl Rig {
             self.k += 1;
             // The verdict: the unit's joints in a copy of the scene.
             self.oracle.set_joints(0, &self.unit.q).unwrap();
-            for p in &self.det.detect(&self.oracle, 0, &[]).within {
+            for p in &self.det.detect(&self.oracle, 0).within {
                 let m = p.distance - self.cycle.guard().floor(p.object);
                 if m < self.least {
                     self.least = m;

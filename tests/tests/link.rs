@@ -166,8 +166,7 @@ fn run_turning(
             out.speed_ratio = out.speed_ratio.max(unit.qd[i].abs() / model.v_max[i]);
         }
         oracle.set_joints(0, &unit.q).unwrap();
-        if let Some(p) =
-            det.detect(&oracle, 0, &[]).within.iter().find(|p| p.category == Category::ArmVehicle)
+        if let Some(p) = det.detect(&oracle, 0).within.iter().find(|p| p.category == Category::ArmVehicle)
             && p.distance < out.least
         {
             out.least = p.distance;

@@ -72,7 +72,7 @@ fn episode(seed: u64, avoidance: bool) -> Episode {
     let mut det = Detector::new(&oracle);
     // distance − d_r, the least over every pair the detector reports.
     let clearance = |oracle: &controller::detection::Database, det: &mut Detector| {
-        det.detect(oracle, arm, &[])
+        det.detect(oracle, arm)
             .within
             .iter()
             .map(|p| p.distance - oracle.objects[p.object].stand_off)
@@ -158,7 +158,7 @@ fn episode(seed: u64, avoidance: bool) -> Episode {
             && k % 50 == 0
         {
             let w = det
-                .detect(&oracle, arm, &[])
+                .detect(&oracle, arm)
                 .within
                 .iter()
                 .map(|p| (p.distance - p.stand_off, p.segment, p.zone, p.object))
@@ -191,7 +191,7 @@ fn episode(seed: u64, avoidance: bool) -> Episode {
             );
         }
         if let Some(p) = det
-            .detect(&oracle, arm, &[])
+            .detect(&oracle, arm)
             .within
             .iter()
             .min_by(|a, b| (a.distance - a.stand_off).total_cmp(&(b.distance - b.stand_off)))

@@ -58,7 +58,7 @@ pub fn run(args: &DetectArgs) -> anyhow::Result<ExitCode> {
         db.set_zone_rule(r);
     }
     let mut detector = Detector::new(&db);
-    let report = detector.detect(&db, arm, &[]);
+    let report = detector.detect(&db, arm);
     if args.json {
         print_json(&scene.name, &db, arm, report)?;
     } else {

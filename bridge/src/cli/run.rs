@@ -6,6 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use controller::avoidance::{AvoidanceParams, Gains};
 use controller::scene::Scene;
+use controller::sensing::SensingParams;
 use standoff_lcm::transport::LcmUrl;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -45,6 +46,17 @@ pub struct RunArgs {
     /// Channel of trajectory commands (task-space goals).
     #[arg(long, default_value = "STANDOFF_TRAJECTORY")]
     pub trajectory_channel: String,
+    /// Channel of the proximity sensors' readings (`standoff_range_t`; the
+    /// scene's `[[sensor]]` tables say what they are: docs/sensing.md).
+    #[arg(long, default_value = "STANDOFF_PROXIMITY")]
+    pub proximity_channel: String,
+    /// Ignore the proximity sensors (the scene's sensed obstacles stay empty).
+    #[arg(long)]
+    pub no_sensing: bool,
+    /// A sensor whose last reading is older than this is silent (s): its
+    /// last obstacle is held and the arm slows (docs/sensing.md).
+    #[arg(long, default_value_t = 0.1)]
+    pub sensor_max_age: f64,
     /// Reports go to PREFIX_DETECTION, PREFIX_AVOIDANCE, PREFIX_TIMING, PREFIX_PARAMETERS.
     #[arg(long, default_value = "STANDOFF")]
     pub report_prefix: String,
@@ -326,6 +338,11 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
         anyhow::ensure!(d <= t, "--stand-off {d} m is beyond the detection threshold {t} m");
     }
     anyhow::ensure!(args.iterations > 0, "--iterations must be ≥ 1");
+    anyhow::ensure!(
+        args.sensor_max_age.is_finite() && (0.001..=10.0).contains(&args.sensor_max_age),
+        "--sensor-max-age {} s must be within [0.001, 10]",
+        args.sensor_max_age
+    );
     let mut cycle = Cycle::new(
         db,
         CycleConfig {
@@ -341,6 +358,11 @@ pub fn cycle_from(args: &RunArgs) -> anyhow::Result<Cycle> {
             max_arm_angle_rate: args.safety.max_arm_angle_rate,
             leash: args.safety.leash,
             coherent_detection: !args.fresh_detection,
+            sensing: SensingParams {
+                enabled: !args.no_sensing,
+                max_age: args.sensor_max_age,
+                ..SensingParams::default()
+            },
             ..CycleConfig::default()
         },
     )?;
@@ -406,6 +428,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         ("--teleop-channel", &args.teleop_channel),
         ("--parameter-channel", &args.parameter_channel),
         ("--trajectory-channel", &args.trajectory_channel),
+        ("--proximity-channel", &args.proximity_channel),
         ("--report-prefix (with _PARAMETERS)", &prefix_longest),
     ] {
         anyhow::ensure!(
@@ -436,6 +459,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         teleop_channel: args.teleop_channel.clone(),
         parameter_channel: args.parameter_channel.clone(),
         trajectory_channel: args.trajectory_channel.clone(),
+        proximity_channel: args.proximity_channel.clone(),
         report_prefix: args.report_prefix.clone(),
         report_every: args.report_every,
         duration: match args.duration {

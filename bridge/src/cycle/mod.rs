@@ -63,10 +63,11 @@ use controller::config_control::{self, Params, TaskTarget};
 use controller::detection::{Database, DetectionReport, Detector, Zone};
 use controller::guard::{Guard, GuardOutcome, GuardParams};
 use controller::kinematics::Capsule;
+use controller::sensing::{RangeRefused, Reading, Sensing, SensingParams};
 use controller::trajectory::{TaskTrajectory, TaskVector};
 use controller::{JointVector, N_JOINTS, Vec3, so3};
 use period::UnitPeriod;
-use standoff_lcm::types::{ParameterCommand, TeleopCommand, TrajectoryCommand};
+use standoff_lcm::types::{ParameterCommand, Range, TeleopCommand, TrajectoryCommand};
 
 /// The most unit periods one cycle's teleop motion covers: skipped
 /// statuses are made up, a stall beyond this is not (20 ms at 400 Hz).
@@ -177,6 +178,9 @@ pub struct CycleConfig {
     /// it applied, by `3 + n` periods): the unit protocol's
     /// [`crate::protocol::UnitProtocol::step_from_every_held`].
     pub step_from_every_held: Option<f64>,
+    /// How proximity readings are judged (`controller::sensing`,
+    /// docs/sensing.md); the guard's `obstacle_speed` is used for their growth.
+    pub sensing: SensingParams,
 }
 
 impl Default for CycleConfig {
@@ -198,6 +202,7 @@ impl Default for CycleConfig {
             nullify_teleop: true,
             guard: GuardParams::default(),
             allow_remote_avoidance_off: false,
+            sensing: SensingParams::default(),
             coherent_detection: true,
             max_lag: crate::protocol::MAX_LAG,
             limit_margin: 0.0,
@@ -480,6 +485,8 @@ pub struct Cycle {
     ready_from: Option<i64>,
     /// The last joint setpoint sent since the last re-seed.
     last_sent: Option<JointVector>,
+    /// The proximity sensors' readings, judged (docs/sensing.md).
+    pub sensing: Sensing,
 }
 
 /// `v` shortened to at most `max` (NaN-safe: a non-finite `v` is zero; a
@@ -512,6 +519,8 @@ impl Cycle {
         let guard = Guard::new(&db, config.arm, config.avoidance.stand_off, config.guard)?;
         let q = db.arms[config.arm].pose.q;
         let max_threshold = db.threshold;
+        config.sensing.obstacle_speed = config.guard.obstacle_speed;
+        let sensing = Sensing::new(&db, config.sensing);
         Ok(Cycle {
             config,
             db,
@@ -540,7 +549,25 @@ impl Cycle {
             late: 0,
             ready_from: None,
             last_sent: None,
+            sensing,
         })
+    }
+
+    /// Take one proximity reading received at `t` (docs/sensing.md): the
+    /// sensor by name, the reading judged against the arm where the last
+    /// status put it. Allocation-free.
+    pub fn on_range(&mut self, r: &Range, t: f64) -> Result<(), RangeRefused> {
+        let Some(i) = Sensing::sensor_index(&self.db, &r.sensor) else {
+            self.sensing.counters.unknown_sensor += 1;
+            return Err(RangeRefused::UnknownSensor);
+        };
+        let range = match r.status {
+            Range::STATUS_HIT => Some(r.range),
+            Range::STATUS_NO_RETURN => None,
+            // The sensor says its reading is bad: not a reading.
+            _ => Some(f64::NAN),
+        };
+        self.sensing.on_reading(&self.db, i, &Reading { stamp: r.utime, range }, t)
     }
 
     /// The stand-off distance in force: the global override, else the
@@ -870,7 +897,8 @@ impl Cycle {
         if gap || !servoing || holding {
             self.resync(&q, t, gap, follows_on && servoing, holding);
         }
-        self.detector.detect(&self.db, arm, &[]);
+        self.sensing.update(&mut self.db, t);
+        self.detector.detect(&self.db, arm);
         if !servoing {
             return Ok(self.hold(q));
         }
@@ -985,15 +1013,18 @@ impl Cycle {
         // its clock runs at the fraction of its speed that could stop at the
         // stand-off, never under a fifth (so it passes at a crawl while the
         // perturbation works; the guard keeps the floor).
-        if let Some(run) = self.trajectory.as_mut()
-            && let Some(near) = self.detector.report().zones.nearest()
-            && self.avoidance.params().enabled
-        {
-            let d_r = self.config.avoidance.stand_off.unwrap_or(near.stand_off);
-            let v = self.config.max_linear_rate * run.goal.speed;
-            let allowed = (2.0 * self.config.teleop_deceleration * (near.distance - d_r).max(0.0)).sqrt();
-            let f = (allowed / v).clamp(0.2, 1.0);
-            run.start += dt * (1.0 - f);
+        // A silent sensor slows it as it slows teleop (docs/sensing.md):
+        // the lesser of the two speeds.
+        let silent = self.sensing.speed_scale();
+        if let Some(run) = self.trajectory.as_mut() {
+            let near = self.detector.report().zones.nearest().filter(|_| self.avoidance.params().enabled);
+            let f = near.map_or(1.0, |near| {
+                let d_r = self.config.avoidance.stand_off.unwrap_or(near.stand_off);
+                let v = self.config.max_linear_rate * run.goal.speed;
+                let allowed = (2.0 * self.config.teleop_deceleration * (near.distance - d_r).max(0.0)).sqrt();
+                (allowed / v).clamp(0.2, 1.0)
+            });
+            run.start += dt * (1.0 - f.min(silent));
         }
         if let (Some(run), Some(r)) = (self.trajectory, self.reference.as_mut()) {
             let tau = t - run.start;
@@ -1053,8 +1084,13 @@ impl Cycle {
     /// limits; increments are fed in no faster than those limits allow.
     fn teleop_motion(&mut self, teleop_dt: f64) -> (Vec3, Vec3, f64) {
         let c = &self.teleop;
-        let (v_max, w_max, phi_max) =
-            (self.config.max_linear_rate, self.config.max_angular_rate, self.config.max_arm_angle_rate);
+        // A silent sensor: slower (docs/sensing.md).
+        let k = self.sensing.speed_scale();
+        let (v_max, w_max, phi_max) = (
+            self.config.max_linear_rate * k,
+            self.config.max_angular_rate * k,
+            self.config.max_arm_angle_rate * k,
+        );
         if c.mode == TeleopCommand::MODE_INCREMENT {
             let (p, w, f) = &mut self.pending;
             let lin = cap(*p, v_max * teleop_dt);
@@ -1420,7 +1456,7 @@ impl Cycle {
         if self.db.set_joints(arm, &q).is_err() {
             return;
         }
-        self.detector.detect(&self.db, arm, &[]);
+        self.detector.detect(&self.db, arm);
         let Some(reference) = self.reference else { return };
         let zones = self.detector.report().zones;
         let a = &self.db.arms[arm];

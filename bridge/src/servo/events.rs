@@ -24,6 +24,7 @@ pub(super) struct Events {
     parameters: Throttle,
     bad_trajectory: Throttle,
     trajectory: Throttle,
+    bad_range: Throttle,
     not_allowed: Throttle,
     foreign: Throttle,
     old_status: Throttle,
@@ -49,6 +50,7 @@ impl Events {
             parameters: t,
             bad_trajectory: t,
             trajectory: t,
+            bad_range: t,
             not_allowed: t,
             foreign: t,
             old_status: t,
@@ -84,6 +86,14 @@ impl Events {
         debug!(t, %from, "teleop command refused");
         if let Some(n) = self.bad_teleop.hit(t) {
             warn!("teleop command from {from} refused: undecodable or out of range{}", more(n, EVERY));
+        }
+    }
+
+    /// A proximity reading refused (docs/sensing.md).
+    pub(super) fn bad_range(&mut self, t: f64, from: SocketAddr, why: &dyn std::fmt::Display) {
+        debug!(t, %from, %why, "proximity reading refused");
+        if let Some(n) = self.bad_range.hit(t) {
+            warn!("proximity reading from {from} refused: {why}{}", more(n, EVERY));
         }
     }
 

@@ -5,7 +5,7 @@ use super::ServoConfig;
 use crate::cycle::{Cycle, ParameterRefused, TrajectoryRefused};
 use crate::protocol::{ArmStatus, UnitProtocol};
 use standoff_lcm::codec::LcmType;
-use standoff_lcm::types::{ParameterCommand, ServoStatus, TeleopCommand, TrajectoryCommand};
+use standoff_lcm::types::{ParameterCommand, Range, ServoStatus, TeleopCommand, TrajectoryCommand};
 
 /// Decode buffers for the loop's inputs, reused for every message.
 #[derive(Debug)]
@@ -21,6 +21,7 @@ pub(crate) struct Inputs {
     /// The last parameter command (valid after [`Applied::Parameters`]).
     pub parameters: ParameterCommand,
     pub trajectory: TrajectoryCommand,
+    pub range: Range,
     /// The last status payload, for the pre-warm pass to decode again
     /// (kept only with the pass on; its capacity is reserved once: a
     /// larger payload is not kept).
@@ -51,6 +52,11 @@ pub(crate) enum Applied {
     /// `None`: it did not decode.
     Parameters(Option<Result<(), ParameterRefused>>),
     Trajectory(Option<Result<(), TrajectoryRefused>>),
+    /// A proximity reading: whether it decoded, and what the cycle made of it.
+    Range {
+        decoded: bool,
+        verdict: Option<Result<(), controller::sensing::RangeRefused>>,
+    },
     /// A channel the bridge does not read (its own outputs too).
     Other,
 }
@@ -65,6 +71,7 @@ impl Inputs {
             other: ServoStatus::default(),
             parameters: ParameterCommand::default(),
             trajectory: TrajectoryCommand::default(),
+            range: Range::default(),
             last_status: Vec::with_capacity(WARM_PAYLOAD),
         }
     }
@@ -122,6 +129,11 @@ impl Inputs {
             return Applied::Trajectory(
                 self.trajectory.decode_into(data).ok().map(|()| cycle.on_trajectory(&self.trajectory, t)),
             );
+        }
+        if channel == cfg.proximity_channel {
+            let decoded = self.range.decode_into(data).is_ok();
+            let verdict = decoded.then(|| cycle.on_range(&self.range, t));
+            return Applied::Range { decoded, verdict };
         }
         if let Some((_, arm)) = cfg.other_arms.iter().find(|(c, _)| c == channel) {
             let valid = self.other.decode_into(data).is_ok()

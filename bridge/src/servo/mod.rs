@@ -55,6 +55,9 @@ pub struct ServoConfig {
     pub parameter_channel: String,
     /// Trajectory commands.
     pub trajectory_channel: String,
+    /// Proximity sensors' readings (`standoff_range_t`, docs/sensing.md;
+    /// taken from the allow-list only, like the operator's inputs).
+    pub proximity_channel: String,
     /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`,
     /// `PREFIX_PARAMETERS`.
     pub report_prefix: String,
@@ -239,6 +242,13 @@ pub struct ServoStats {
     pub prewarms: u64,
     /// Busy-poll steps taken between statuses (`busy_poll`; 0 when off).
     pub spins: u64,
+    /// Proximity readings received (from the allow-list), and those that
+    /// did not decode.
+    pub range_messages: u64,
+    /// See `range_messages`.
+    pub bad_range_messages: u64,
+    /// What became of the readings that decoded (docs/sensing.md).
+    pub sensing: controller::sensing::SensingCounters,
 }
 
 /// One object's record over a run, for the end-of-run report.

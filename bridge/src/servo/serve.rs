@@ -288,7 +288,8 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         }
         let operator = m.channel == cfg.teleop_channel
             || m.channel == cfg.parameter_channel
-            || m.channel == cfg.trajectory_channel;
+            || m.channel == cfg.trajectory_channel
+            || m.channel == cfg.proximity_channel;
         if operator && !cfg.allow.allows(from.ip()) {
             self.stats.not_allowed += 1;
             self.events.not_allowed(t, from, m.channel);
@@ -349,6 +350,13 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
                     }
                 }
             },
+            Applied::Range { decoded, verdict } => {
+                stats.range_messages += 1;
+                stats.bad_range_messages += u64::from(!decoded);
+                if let Some(Err(e)) = verdict {
+                    self.events.bad_range(t, from, &e);
+                }
+            }
             Applied::Other => stats.other_messages += 1,
         }
     }
@@ -578,6 +586,7 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         self.gather();
         let stats = &mut self.stats;
         stats.unit = self.inputs.unit.counts();
+        stats.sensing = cycle.sensing.counters;
         stats.compute_us = pct(&self.hist.compute);
         stats.response_us = pct(&self.hist.response);
         stats.period_us = pct(&self.hist.period);

@@ -22,7 +22,7 @@ TYPES = [
     standoff.servo_command_t, standoff.servo_status_t, standoff.teleop_command_t,
     standoff.proximity_t, standoff.detection_report_t, standoff.avoidance_report_t,
     standoff.loop_timing_t, standoff.parameter_command_t, standoff.parameter_state_t,
-    standoff.trajectory_command_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
+    standoff.trajectory_command_t, standoff.range_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
     drake.lcmt_panda_command, drake.lcmt_panda_status,
 ]
 
@@ -96,6 +96,10 @@ def samples(big=False):
     tc.target = [0.5, -0.25, 0.75, 3.1, -0.2, 1.5, 0.493]
     tc.speed = 0.5
     out.append(tc)
+    r = standoff.range_t()
+    r.utime, r.sensor, r.range = 16, "forearm-ring-3", 0.1875
+    r.status = standoff.range_t.STATUS_NO_RETURN
+    out.append(r)
     ic = drake.lcmt_iiwa_command()
     ic.utime, ic.num_joints, ic.joint_position = 3, 7, [0.5] * 7
     ic.num_torques, ic.joint_torque = 0, []
