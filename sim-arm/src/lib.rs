@@ -9,6 +9,7 @@
 //! | [`mod@unit`] | the unit itself, pure: dynamics, states, watchdog, refusals (`bridge scenario` runs it in process) |
 //! | [`pacer`] | absolute-deadline pacing on `clock_nanosleep` |
 //! | [`server`] | the unit on the wire: receiver thread + servo thread |
+//! | [`world`] | `--world`: obstacles the bridge may not know, and the proximity sensors' readings of them (parry3d ray casts) |
 
 #![deny(missing_docs)]
 // Casts that can lose digits are refused; each is a checked conversion or
@@ -18,3 +19,4 @@
 pub mod pacer;
 pub mod server;
 pub mod unit;
+pub mod world;

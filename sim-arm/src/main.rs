@@ -78,6 +78,31 @@ struct Cli {
     /// host's clock is dropped (s; the driver's --expire_sec, default 0.1).
     #[arg(long, default_value_t = 0.1)]
     expire_sec: f64,
+    /// A world (a scene file or shipped scene) whose obstacles the bridge
+    /// may not know: the proximity sensors its `[[sensor]]` tables declare
+    /// on this arm publish what they read of it (docs/sensing.md).
+    #[arg(long)]
+    world: Option<String>,
+    /// The world's arm that is this unit (default: its first).
+    #[arg(long)]
+    world_arm: Option<String>,
+    /// Channel the proximity readings go to.
+    #[arg(long, default_value = "STANDOFF_PROXIMITY")]
+    proximity_channel: String,
+    /// The chance that a reading is not sent (0..1).
+    #[arg(long, default_value_t = 0.0)]
+    sensor_dropout: f64,
+    /// Readings without each sensor's noise σ.
+    #[arg(long)]
+    no_sensor_noise: bool,
+    /// For tests: KIND:SENSOR:FROM:TO, KIND one of silent, nan, stuck,
+    /// short (every fifth reading spuriously short); times in s of the
+    /// unit's clock. May be repeated.
+    #[arg(long)]
+    sensor_fault: Vec<String>,
+    /// Seed of the sensors' noise and dropouts.
+    #[arg(long, default_value_t = 1)]
+    sensor_seed: u64,
     /// Opt in to SCHED_FIFO (priority 85) for the servo thread and locked memory; warns when not permitted.
     #[arg(long)]
     realtime: bool,
@@ -188,7 +213,42 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         lie_echo,
         expire: cli.expire_sec,
     };
-    let stats = sim_arm::server::run(cfg, Arc::clone(&stop))?;
+    let sensors = match &cli.world {
+        None => {
+            anyhow::ensure!(cli.sensor_fault.is_empty(), "--sensor-fault needs --world");
+            None
+        }
+        Some(file) => {
+            let world = sim_arm::world::World::load(file, cli.world_arm.as_deref())
+                .with_context(|| format!("--world {file}"))?;
+            anyhow::ensure!(
+                world.model.name == cfg.model.name,
+                "--world {file}: its arm is a {}, this unit a {} (--world-arm picks another)",
+                world.model.name,
+                cfg.model.name
+            );
+            anyhow::ensure!(
+                cli.sensor_dropout.is_finite() && (0.0..=1.0).contains(&cli.sensor_dropout),
+                "--sensor-dropout must be within [0, 1]"
+            );
+            let faults =
+                cli.sensor_fault.iter().map(|f| world.parse_fault(f)).collect::<Result<Vec<_>, _>>()?;
+            tracing::info!(
+                "world {file}: {} proximity sensors on {}",
+                world.sensors.len(),
+                cli.proximity_channel
+            );
+            let feed = sim_arm::world::Feed::new(
+                world,
+                faults,
+                cli.sensor_dropout,
+                !cli.no_sensor_noise,
+                cli.sensor_seed,
+            );
+            Some((feed, cli.proximity_channel.clone()))
+        }
+    };
+    let stats = sim_arm::server::run_with(cfg, sensors, Arc::clone(&stop))?;
     stop.store(true, Ordering::Relaxed);
     let _ = watcher.join();
     eprintln!("sim-arm: {}", serde_json::to_string(&stats)?);

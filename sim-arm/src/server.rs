@@ -161,6 +161,11 @@ pub struct Stats {
     pub ignored_commands: u64,
     /// Status datagrams the socket refused to send.
     pub send_errors: u64,
+    /// `--world`: proximity readings published, and those dropped
+    /// (`--sensor-dropout`, a silent fault).
+    pub proximity_published: u64,
+    /// See `proximity_published`.
+    pub proximity_dropped: u64,
 }
 
 /// The locked bridge must be silent this long (s) before another source's
@@ -238,6 +243,16 @@ impl Inbox {
 
 /// Serve until `stop` is set or the duration elapses.
 pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
+    run_with(cfg, None, stop)
+}
+
+/// [`run`], also publishing the proximity readings of `sensors` (the
+/// world's feed and its channel: `--world`) after each period's step.
+pub fn run_with(
+    cfg: Config,
+    mut sensors: Option<(crate::world::Feed, String)>,
+    stop: Arc<AtomicBool>,
+) -> anyhow::Result<Stats> {
     anyhow::ensure!(cfg.rate_hz.is_finite() && cfg.rate_hz > 0.0, "rate must be > 0 Hz");
     // Statuses go out from a port of our own, which the bridge locks onto;
     // the receiver thread has the same sockets.
@@ -300,6 +315,13 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         if out.publish(&cfg, &unit, &mut socket).is_err() {
             stats.send_errors += 1;
         }
+        if let Some((feed, channel)) = sensors.as_mut() {
+            feed.tick(t + dt, &unit.q, |bytes| {
+                if socket.publish(channel, bytes).is_err() {
+                    stats.send_errors += 1;
+                }
+            });
+        }
         stats.cycles += 1;
     }
     stop.store(true, Ordering::Relaxed);
@@ -309,6 +331,10 @@ pub fn run(cfg: Config, stop: Arc<AtomicBool>) -> anyhow::Result<Stats> {
         Err(p) => p.into_inner(),
     };
     tally(&mut stats, &pacer, &unit, &ib, &socket);
+    if let Some((feed, _)) = &sensors {
+        stats.proximity_published = feed.published;
+        stats.proximity_dropped = feed.dropped;
+    }
     Ok(stats)
 }
 
