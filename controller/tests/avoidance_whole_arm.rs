@@ -58,7 +58,7 @@ fn run_with(avoid: bool, share: bool, obstacle: Vec3, push: Vec3, dphi: f64, dro
             phi: origin.phi + dphi * f,
         };
         let pose = db.arms[0].pose;
-        let report = det.detect(&db, 0, &[]);
+        let report = det.detect(&db, 0);
         if let Some(p) = report.within.iter().find(|p| p.category == Category::ArmVehicle) {
             least = least.min(p.distance);
         }

@@ -86,8 +86,8 @@ fn run_sequence(db: &mut Database, arm: usize, steps: usize, seed: f64) -> Seen 
             let q = wander(db, a, seed + a as f64 * 3.1, t);
             db.set_joints(a, &q).unwrap();
         }
-        let r = warm.detect(db, arm, &[]).clone();
-        let f = fresh.detect(db, arm, &[]);
+        let r = warm.detect(db, arm).clone();
+        let f = fresh.detect(db, arm);
         if let Some(d) = differ(&r, f) {
             panic!("cycle {n} (t = {t:.4} s): coherent and fresh reports differ: {d}");
         }
@@ -137,8 +137,8 @@ fn a_coherent_query_survives_changes_of_threshold_and_tool_zone_between_cycles()
         // The threshold and D are plain fields: change them under way.
         db.threshold = 0.3 + 0.2 * (t * 3.0).sin();
         db.tool_zone = 0.02 + 0.05 * (t * 2.0).cos().abs();
-        let r = warm.detect(&db, arm, &[]).clone();
-        if let Some(d) = differ(&r, fresh.detect(&db, arm, &[])) {
+        let r = warm.detect(&db, arm).clone();
+        if let Some(d) = differ(&r, fresh.detect(&db, arm)) {
             panic!("cycle {n}: {d}");
         }
     }
@@ -177,8 +177,8 @@ fn against_a_10k_triangle_mesh_the_carried_search_finds_every_triangles_nearest(
         if db.set_joints(0, &q).is_err() {
             continue;
         }
-        let r = warm.detect(&db, 0, &[]).clone();
-        if let Some(d) = differ(&r, fresh.detect(&db, 0, &[])) {
+        let r = warm.detect(&db, 0).clone();
+        if let Some(d) = differ(&r, fresh.detect(&db, 0)) {
             panic!("cycle {n}: {d}");
         }
         // The mesh query alone, seeded by its own last answer, against
@@ -223,17 +223,17 @@ fn a_database_edited_behind_the_detectors_back_gives_stale_answers_until_it_is_t
     let mut warm = Detector::new(&db);
     let mut fresh = Detector::new(&db);
     fresh.set_coherent(false);
-    assert!(differ(warm.detect(&db, arm, &[]), fresh.detect(&db, arm, &[])).is_none());
+    assert!(differ(warm.detect(&db, arm), fresh.detect(&db, arm)).is_none());
     assert!(!fresh.report().within.iter().any(|p| p.object == obj), "the probe starts beyond the threshold");
     // Teleport the probe onto the elbow without telling anyone.
     db.features[f].shape = FeatureShape::Sphere(Sphere { center: near + out * 0.15, radius: 0.01 });
     db.features[f].center = near + out * 0.15;
-    let stale = warm.detect(&db, arm, &[]).clone();
-    let truth = fresh.detect(&db, arm, &[]).clone();
+    let stale = warm.detect(&db, arm).clone();
+    let truth = fresh.detect(&db, arm).clone();
     assert!(truth.within.iter().any(|p| p.object == obj), "the fresh query sees the probe");
     assert!(differ(&stale, &truth).is_some(), "the carried bound hid the probe, and the check sees it");
     warm.forget();
-    assert!(differ(warm.detect(&db, arm, &[]), &truth).is_none(), "told, it sees the probe");
+    assert!(differ(warm.detect(&db, arm), &truth).is_none(), "told, it sees the probe");
 }
 
 #[test]
@@ -342,8 +342,8 @@ fn another_arm_sweeping_in_is_seen_as_a_fresh_query_sees_it() {
         let mut qb = q;
         qb[0] = -std::f64::consts::FRAC_PI_2 + 1.4 * (0.65 * t).sin();
         db.set_joints(1, &qb).unwrap();
-        let r = warm.detect(&db, 0, &[]).clone();
-        let f = fresh.detect(&db, 0, &[]);
+        let r = warm.detect(&db, 0).clone();
+        let f = fresh.detect(&db, 0);
         if let Some(d) = differ(&r, f) {
             panic!("cycle {n}: coherent and fresh reports differ: {d}");
         }

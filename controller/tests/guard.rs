@@ -154,7 +154,7 @@ fn case(seed: u64, model_name: &str, max_step: f64, fast: bool) -> (f64, f64, bo
     // step without a query), or without.
     let near = fast.then(|| {
         let mut det = controller::detection::Detector::new(&w.db);
-        det.detect(&w.db, 0, &[]).zones.nearest().map_or(w.db.threshold, |p| p.distance)
+        det.detect(&w.db, 0).zones.nearest().map_or(w.db.threshold, |p| p.distance)
     });
     let qg = guard.step(&w.db, &q0, &q1, near, DT);
     // A slid step may move a joint as far as one step at its speed limit.
@@ -308,7 +308,7 @@ fn far_from_everything_a_step_is_not_touched_and_costs_no_query() {
     // 0.2 mrad on every joint in 2.5 ms: 0.08 rad/s.
     let q1 = q + JointVector::repeat(0.0002);
     let mut det = controller::detection::Detector::new(&w.db);
-    let near = det.detect(&w.db, 0, &[]).zones.nearest().map(|p| p.distance);
+    let near = det.detect(&w.db, 0).zones.nearest().map(|p| p.distance);
     assert!(near.is_some_and(|d| d > 0.2), "{near:?}");
     let out = guard.step(&w.db, &q, &q1, Some(near.unwrap_or(w.db.threshold)), DT);
     assert_eq!(out, q1);
