@@ -268,8 +268,11 @@ pub struct Guard {
     /// Margins are looked for up to this (m).
     horizon: f64,
     /// The last accepted configuration and its margins (reused as the next
-    /// step's start when the next step starts there).
+    /// step's start when the next step starts there and no sensed obstacle
+    /// has moved since: [`Database::sensed_revision`]).
     last: Option<(JointVector, Margins)>,
+    /// The database's sensed revision when `last` was taken.
+    last_sensed: u64,
     /// What the last step did.
     pub outcome: GuardOutcome,
 }
@@ -326,6 +329,7 @@ impl Guard {
             points,
             horizon,
             last: None,
+            last_sensed: 0,
             outcome: GuardOutcome::default(),
         })
     }
@@ -431,6 +435,10 @@ impl Guard {
             return *q_to;
         }
         let full = Sweep { delta, bend: self.bends(&dq) };
+        if db.sensed_revision() != self.last_sensed {
+            self.last = None;
+            self.last_sensed = db.sensed_revision();
+        }
         let m0 = match self.last {
             Some((q, m)) if q == *q_from => m,
             _ => self.margins_at(db, &start),

@@ -25,7 +25,7 @@
 //!   than the last one (by the sender's stamp) or from an unknown sensor is
 //!   refused and counted ([`RangeRefused`]); so is a range that has not
 //!   changed by a bit in [`SensingParams::stuck_after`] readings while the
-//!   sensor moved more than [`STUCK_TRAVEL`] (a stuck sensor). A range
+//!   sensor moved more than [`STUCK_TRAVEL`] along its axis (a stuck sensor). A range
 //!   that jumps nearer than the last by more than
 //!   [`SensingParams::confirm_jump`] waits for the next reading to confirm
 //!   it (a spurious short range is dropped and counted). A ball that lies
@@ -185,7 +185,7 @@ pub struct SensingParams {
     /// grows by this times its age.
     pub obstacle_speed: f64,
     /// This many bit-identical ranges in a row, while the sensor moved more
-    /// than [`STUCK_TRAVEL`], make a stuck sensor.
+    /// than [`STUCK_TRAVEL`] along its axis, make a stuck sensor.
     pub stuck_after: u32,
     /// A ball within the arm's own capsules grown by this is the arm itself (m).
     pub self_margin: f64,
@@ -203,7 +203,7 @@ impl Default for SensingParams {
             enabled: true,
             max_age: 0.1,
             obstacle_speed: 0.25,
-            stuck_after: 25,
+            stuck_after: 10,
             self_margin: 0.01,
             confirm_jump: 0.05,
             silent_speed_scale: 0.25,
@@ -211,9 +211,10 @@ impl Default for SensingParams {
     }
 }
 
-/// How far a sensor must move, with its range bit-identical, to be found
-/// stuck (m).
-pub const STUCK_TRAVEL: f64 = 0.02;
+/// How far a sensor must move along its own axis, with its range
+/// bit-identical, to be found stuck (m): toward or away from what it
+/// sees, a true range changes (a slide across a surface may keep it).
+pub const STUCK_TRAVEL: f64 = 0.01;
 
 /// One reading of one sensor, as it arrives.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -292,8 +293,8 @@ struct Track {
     ball: Option<(Vec3, f64, f64)>,
     /// A short range waiting to be confirmed: (its ball, range).
     pending: Option<(Vec3, f64, f64)>,
-    /// The last range's bits, how many in a row, and the origin at the first.
-    same: Option<(u64, u32, Vec3)>,
+    /// The last range's bits, how many in a row, and the origin and axis at the first.
+    same: Option<(u64, u32, Vec3, Vec3)>,
 }
 
 /// The readings of a scene's sensors, judged and turned into the
@@ -363,11 +364,13 @@ impl Sensing {
             }
             let bits = range.to_bits();
             let same = match track.same {
-                Some((b, n, at)) if b == bits => (b, n.saturating_add(1), at),
-                _ => (bits, 1, o),
+                Some((b, n, at, axis)) if b == bits => (b, n.saturating_add(1), at, axis),
+                _ => (bits, 1, o, u),
             };
             track.same = Some(same);
-            if same.1 >= self.params.stuck_after && (o - same.2).norm() > STUCK_TRAVEL {
+            // Along its own axis: toward or away from what it sees (a
+            // slide across keeps a true range the same).
+            if same.1 >= self.params.stuck_after && (o - same.2).dot(&same.3).abs() > STUCK_TRAVEL {
                 c.stuck += 1;
                 return Err(RangeRefused::Stuck(same.1));
             }

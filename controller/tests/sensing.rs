@@ -186,7 +186,7 @@ fn bad_readings_are_refused_and_counted() {
 }
 
 #[test]
-fn a_stuck_range_is_refused_once_the_sensor_moves_and_not_while_it_is_still() {
+fn a_stuck_range_is_refused_once_the_sensor_moves_along_its_axis_and_not_otherwise() {
     let mut s = scene();
     let db = &mut s.database;
     let params = SensingParams::default();
@@ -196,7 +196,20 @@ fn a_stuck_range_is_refused_once_the_sensor_moves_and_not_while_it_is_still() {
     for k in 0..100 {
         sensing.on_reading(db, 1, &Reading { stamp: k, range: Some(0.25) }, 0.0).unwrap();
     }
-    // Moving 1 mm of the forearm per reading with the range frozen.
+    // The base turning moves the tip sensor (looking down) across its
+    // axis: a slide over a surface keeps a true range. Never stuck.
+    let q_start = q;
+    for k in 0..300 {
+        q[0] += 0.002;
+        db.set_joints(0, &q).unwrap();
+        let (_, u) = db.sensors[0].ray(&db.arms[0].pose);
+        assert!(u.z < -0.99);
+        sensing.on_reading(db, 0, &Reading { stamp: k, range: Some(0.25) }, 0.0).unwrap();
+    }
+    q = q_start;
+    db.set_joints(0, &q).unwrap();
+    // The same turn moves the side sensor (looking along +x) along its
+    // axis, about 1.3 mm per reading, with the range frozen.
     let mut refused = None;
     for k in 100..400 {
         q[0] += 0.002;

@@ -230,6 +230,8 @@ pub struct Database {
     /// The sensed obstacles, by slot: what each sensor's last reading
     /// proves ([`Database::set_sensed`]).
     pub sensed: Vec<crate::sensing::SensedBall>,
+    /// Bumped by [`Database::set_sensed`] whenever a sensed obstacle changes.
+    sensed_revision: u64,
     /// Bumped by every method that changes objects, features or lists, so
     /// that a [`super::Detector`] knows its bounds from earlier cycles no
     /// longer hold ([`Database::revision`]).
@@ -290,6 +292,7 @@ impl Database {
             objects_per_zone: super::OBJECTS_PER_ZONE,
             sensors: Vec::new(),
             sensed: Vec::new(),
+            sensed_revision: 0,
             revision: 0,
         };
         if db.stand_off > db.threshold {
@@ -483,8 +486,18 @@ impl Database {
     pub fn set_sensed(&mut self, slot: usize, ball: crate::sensing::SensedBall) {
         let ok = ball.center.iter().all(|x| x.is_finite()) && ball.radius.is_finite() && ball.radius >= 0.0;
         if let Some(s) = self.sensed.get_mut(slot) {
-            *s = if ok { ball } else { crate::sensing::SensedBall::default() };
+            let new = if ok { ball } else { crate::sensing::SensedBall::default() };
+            if *s != new {
+                *s = new;
+                self.sensed_revision += 1;
+            }
         }
+    }
+
+    /// How many times a sensed obstacle has changed ([`Database::set_sensed`]):
+    /// margins measured before are stale.
+    pub fn sensed_revision(&self) -> u64 {
+        self.sensed_revision
     }
 
     /// The hollow bounding box: an object `bounding_box` of six walls.
