@@ -1065,6 +1065,7 @@ impl Cycle {
         }
         let (lin, ang, phi) = self.teleop_motion(teleop_dt);
         let lin = self.brake_teleop(lin, teleop_dt);
+        let phi = self.brake_arm_angle(phi, teleop_dt);
         let lin = self.leash(position, lin);
         let (ang, phi) = self.leash_angles(ang, phi);
         if lin.norm() > 0.0 || ang.norm() > 0.0 || phi != 0.0 {
@@ -1171,6 +1172,39 @@ impl Cycle {
             }
         }
         lin
+    }
+
+    /// The same brake for the operator's arm-angle motion: an elbow-zone
+    /// point Q swings with φ about S→W, `∂Q/∂φ = u × (Q − S)` (the
+    /// right-hand rule of the arm angle, docs/method.md §1), so a φ step
+    /// that carries Q toward its obstacle faster than it could stop at the
+    /// stand-off is cut to what could, and to nothing inside the stand-off.
+    /// The elbow zone's own perturbation meanwhile swings the elbow away.
+    /// Only with avoidance on and `nullify_teleop`.
+    fn brake_arm_angle(&self, mut phi: f64, teleop_dt: f64) -> f64 {
+        let nullify = self.avoidance.params().enabled && self.config.nullify_teleop;
+        if !nullify || phi == 0.0 {
+            return phi;
+        }
+        let a = &self.db.arms[self.config.arm];
+        let sw = a.pose.w - a.pose.s;
+        let Some(u) = sw.try_normalize(1e-9) else { return phi };
+        let decel = self.config.teleop_deceleration;
+        for p in self.detector.report().zones.all(Zone::Elbow) {
+            let Some(n) = (p.q - p.p).try_normalize(1e-12) else { continue };
+            // m of approach per rad of φ.
+            let rate = -(u.cross(&(p.q - a.pose.s))).dot(&n);
+            let into = rate * phi;
+            if !(into > 0.0) {
+                continue;
+            }
+            let d_r = self.config.avoidance.stand_off.unwrap_or(p.stand_off);
+            let allowed = (2.0 * decel * (p.distance - d_r).max(0.0)).sqrt() * teleop_dt;
+            if into > allowed {
+                phi *= allowed / into;
+            }
+        }
+        phi
     }
 
     /// The leash for the angles: a teleop turn that would take the
