@@ -248,5 +248,73 @@ fn mesh_scaling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, segment_pairs, whole_detection, moving_detection, moving_mesh, mesh_scaling);
+/// The demo scene (rrc-lab, arm0 moving) with 0 and 8 proximity sensors
+/// on the arm (docs/sensing.md), each holding a sensed obstacle 15 cm off
+/// its cone's axis: coherent detection per cycle, and the sensing stage
+/// itself (8 readings judged, 8 obstacles written).
+fn sensed_detection(c: &mut Criterion) {
+    use controller::sensing::{Reading, Sensing, SensingParams};
+    let base = controller::scene::builtin_text("rrc-lab").unwrap();
+    let mut text = base.to_owned();
+    for k in 0..8 {
+        let (segment, at) = [("upper_arm", 0.5), ("forearm", 0.5), ("tool", 0.5), ("tool", 1.0)][k % 4];
+        let a = k as f64 * std::f64::consts::FRAC_PI_4;
+        text += &format!(
+            "[[sensor]]\nname = \"s{k}\"\narm = \"arm0\"\nsegment = \"{segment}\"\nat = {at}\ntoward = [{}, {}, 0.3]\nhalf_angle = 12.5\nrange = [0.02, 0.6]\n",
+            a.cos(),
+            a.sin()
+        );
+    }
+    let mut g = c.benchmark_group("rrc-lab arm0, moving, coherent detection");
+    for n in [0usize, 8] {
+        let src = if n == 0 { base.to_owned() } else { text.clone() };
+        let mut db = Scene::from_toml_str(&src, "bench", None).unwrap().database;
+        let arm = 0;
+        let home = db.arms[arm].pose.q;
+        let poses: Vec<_> = (0..4_000)
+            .map(|i| {
+                let t = i as f64 * 0.0025;
+                let q = controller::JointVector::from_fn(|j, _| home[j] + 0.2 * (0.5 * t + j as f64).sin());
+                db.set_joints(arm, &q).unwrap();
+                db.arms[arm].pose
+            })
+            .collect();
+        let mut sensing = Sensing::new(&db, SensingParams::default());
+        let mut det = Detector::new(&db);
+        let mut i = 0usize;
+        let mut stamp = 0;
+        g.bench_function(
+            format!("{n} proximity sensors (readings judged, obstacles written, detection)"),
+            |b| {
+                b.iter(|| {
+                    db.arms[arm].pose = poses[i];
+                    i = (i + 1) % poses.len();
+                    stamp += 1;
+                    for k in 0..n {
+                        let range = 0.15 + 0.001 * (stamp % 7) as f64;
+                        let _ = sensing.on_reading(
+                            &db,
+                            k,
+                            &Reading { stamp, range: Some(range) },
+                            stamp as f64 * 0.0025,
+                        );
+                    }
+                    sensing.update(&mut db, stamp as f64 * 0.0025);
+                    black_box(det.detect(black_box(&db), arm).zones.nearest().map(|p| p.distance))
+                })
+            },
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    segment_pairs,
+    whole_detection,
+    moving_detection,
+    moving_mesh,
+    mesh_scaling,
+    sensed_detection
+);
 criterion_main!(benches);
