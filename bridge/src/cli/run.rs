@@ -173,7 +173,8 @@ pub struct SafetyArgs {
     /// How far the unit may lag off the commanded path (m, any arm point).
     #[arg(long, default_value_t = 0.002)]
     pub servo_error: f64,
-    /// How fast other arms' links may move (m/s), for the guard's margins.
+    /// How fast other arms' links and sensed obstacles may move (m/s), for
+    /// the guard's margins and the growth of a sensed obstacle (docs/sensing.md).
     #[arg(long, default_value_t = 0.25)]
     pub obstacle_speed: f64,
     /// The deceleration (m/s², at any arm point) a stop can be relied on for:
