@@ -100,6 +100,10 @@ struct Cli {
     /// unit's clock. May be repeated.
     #[arg(long)]
     sensor_fault: Vec<String>,
+    /// For tests: OBJECT:VX:VY:VZ:FROM:TO, a world object moving at that
+    /// velocity (m/s) between two times of the unit's clock (s). May be repeated.
+    #[arg(long, allow_hyphen_values = true)]
+    world_motion: Vec<String>,
     /// Seed of the sensors' noise and dropouts.
     #[arg(long, default_value_t = 1)]
     sensor_seed: u64,
@@ -215,12 +219,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     };
     let sensors = match &cli.world {
         None => {
-            anyhow::ensure!(cli.sensor_fault.is_empty(), "--sensor-fault needs --world");
+            anyhow::ensure!(
+                cli.sensor_fault.is_empty() && cli.world_motion.is_empty(),
+                "--sensor-fault and --world-motion need --world"
+            );
             None
         }
         Some(file) => {
-            let world = sim_arm::world::World::load(file, cli.world_arm.as_deref())
+            let mut world = sim_arm::world::World::load(file, cli.world_arm.as_deref())
                 .with_context(|| format!("--world {file}"))?;
+            for m in &cli.world_motion {
+                world.add_motion(m)?;
+            }
             anyhow::ensure!(
                 world.model.name == cfg.model.name,
                 "--world {file}: its arm is a {}, this unit a {} (--world-arm picks another)",

@@ -67,9 +67,30 @@ fn p(v: &Vec3) -> na::Point3<f64> {
     na::Point3::new(v.x, v.y, v.z)
 }
 
+/// An object of the world moving at a constant velocity between two times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    /// The object (its name in the world file).
+    pub object: String,
+    /// Its velocity (m/s, world).
+    pub velocity: Vec3,
+    /// From (s of the unit's clock).
+    pub from: f64,
+    /// To (s); it stays where it got to after.
+    pub to: f64,
+}
+
+impl Motion {
+    /// How far it has moved by `t` (m).
+    pub fn offset(&self, t: f64) -> Vec3 {
+        self.velocity * (t.min(self.to) - self.from).max(0.0)
+    }
+}
+
 /// The world: solids, the bounding box's walls, the sensors and the arm they ride on.
 pub struct World {
     solids: Vec<(String, na::Isometry3<f64>, Solid)>,
+    motions: Vec<Motion>,
     walls: Option<HollowBox>,
     /// The sensors on the simulated arm.
     pub sensors: Vec<ProximitySensor>,
@@ -152,14 +173,55 @@ impl World {
             }
         }
         let sensors = db.sensors.iter().filter(|s| s.arm == a).cloned().collect();
-        Ok(World { solids, walls, sensors, model: inst.model.clone(), base: inst.base })
+        Ok(World { solids, motions: Vec::new(), walls, sensors, model: inst.model.clone(), base: inst.base })
+    }
+
+    /// `KIND`-less motion spec `OBJECT:VX:VY:VZ:FROM:TO` (m/s, s): the
+    /// object moves at that velocity between the two times.
+    pub fn add_motion(&mut self, text: &str) -> Result<(), WorldError> {
+        let bad = |why: &str| WorldError::Fault(text.to_owned(), why.to_owned());
+        let parts: Vec<&str> = text.split(':').collect();
+        let [object, vx, vy, vz, from, to] = parts[..] else {
+            return Err(bad("expected OBJECT:VX:VY:VZ:FROM:TO"));
+        };
+        if !self.solids.iter().any(|(n, _, _)| n == object) {
+            return Err(bad("no such object in the world"));
+        }
+        let num = |x: &str| {
+            x.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| bad("not a finite number"))
+        };
+        let (from, to) = (num(from)?, num(to)?);
+        if from > to {
+            return Err(bad("FROM ≤ TO"));
+        }
+        let velocity = Vec3::new(num(vx)?, num(vy)?, num(vz)?);
+        self.motions.push(Motion { object: object.to_owned(), velocity, from, to });
+        Ok(())
+    }
+
+    /// Where object `name` has moved by `t` (m).
+    pub fn offset(&self, name: &str, t: f64) -> Vec3 {
+        self.motions.iter().filter(|m| m.object == name).map(|m| m.offset(t)).sum()
     }
 
     /// The nearest hit along the ray from `o` in unit direction `u`, within `max` (m).
     pub fn cast(&self, o: &Vec3, u: &Vec3, max: f64) -> Option<f64> {
+        self.cast_at(0.0, o, u, max)
+    }
+
+    /// [`World::cast`] with the objects where their motions put them at `t` (s).
+    pub fn cast_at(&self, time: f64, o: &Vec3, u: &Vec3, max: f64) -> Option<f64> {
         let ray = Ray::new(p(o), na::Vector3::new(u.x, u.y, u.z));
         let mut best: Option<f64> = None;
-        for (_, at, s) in &self.solids {
+        for (name, at, s) in &self.solids {
+            let moved;
+            let at = if self.motions.is_empty() {
+                at
+            } else {
+                let d = self.offset(name, time);
+                moved = na::Translation3::new(d.x, d.y, d.z) * at;
+                &moved
+            };
             if let Some(t) = s.cast(at, &ray, max) {
                 best = Some(best.map_or(t, |b| b.min(t)));
             }
@@ -185,15 +247,20 @@ impl World {
     /// What sensor `s` reads with the arm at `pose`, noise-free: the
     /// nearest hit of its cone's rays within its range.
     pub fn sense(&self, s: &ProximitySensor, pose: &ArmPose) -> Option<f64> {
+        self.sense_at(0.0, s, pose)
+    }
+
+    /// [`World::sense`] with the objects where their motions put them at `time` (s).
+    pub fn sense_at(&self, time: f64, s: &ProximitySensor, pose: &ArmPose) -> Option<f64> {
         let (o, u) = s.ray(pose);
         let (e1, e2) = basis(&u);
-        let mut best = self.cast(&o, &u, s.max_range);
+        let mut best = self.cast_at(time, &o, &u, s.max_range);
         for ring in [0.5, 1.0] {
             let a = s.half_angle * ring;
             for k in 0..8 {
                 let th = f64::from(k) * std::f64::consts::FRAC_PI_4;
                 let d = u * a.cos() + (e1 * th.cos() + e2 * th.sin()) * a.sin();
-                if let Some(t) = self.cast(&o, &d, s.max_range) {
+                if let Some(t) = self.cast_at(time, &o, &d, s.max_range) {
                     best = Some(best.map_or(t, |b| b.min(t)));
                 }
             }
@@ -351,7 +418,7 @@ impl Feed {
             let s = &self.world.sensors[i];
             self.next[i] = t + 1.0 / s.rate;
             self.count[i] += 1;
-            let clean = self.world.sense(s, &pose);
+            let clean = self.world.sense_at(t, s, &pose);
             let (sigma, min_range, max_range) = (s.noise, s.min_range, s.max_range);
             let fault =
                 self.faults.iter().find(|f| f.sensor == i && (f.from..=f.to).contains(&t)).map(|f| f.kind);

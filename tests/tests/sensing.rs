@@ -90,12 +90,18 @@ struct Case<'a> {
     obstacle: (&'a dyn parry3d_f64::shape::Shape, na::Isometry3<f64>),
     teleop: TeleopCommand,
     secs: f64,
+    /// The obstacle's motion (`--world-motion`'s OBJECT:VX:VY:VZ:FROM:TO),
+    /// and the same as (velocity, from, to) for the oracle.
+    motion: Option<(&'a str, Vec3, f64, f64)>,
 }
 
 fn run(case: &Case<'_>, sensing: bool, faults: &[(&str, &str, f64, f64)], dropout: f64) -> Run {
     let bridge_scene = Scene::from_toml_str(&case.bridge, "bridge.toml", None).unwrap();
     let world_scene = Scene::from_toml_str(&case.world, "world.toml", None).unwrap();
-    let world = World::of(&world_scene, None).unwrap();
+    let mut world = World::of(&world_scene, None).unwrap();
+    if let Some((spec, ..)) = case.motion {
+        world.add_motion(spec).unwrap();
+    }
     let faults: Vec<Fault> = faults
         .iter()
         .map(|(kind, sensor, from, to)| world.parse_fault(&format!("{kind}:{sensor}:{from}:{to}")).unwrap())
@@ -139,6 +145,14 @@ fn run(case: &Case<'_>, sensing: bool, faults: &[(&str, &str, f64, f64)], dropou
         feed.tick(t + DT, &unit.q, |b| inbox.push(b.to_vec()));
         // Clearance from the unit's joints and the world's obstacle, by parry.
         let pose = forward(&model, &base, &unit.q);
+        // Where the oracle's own arithmetic puts the obstacle.
+        let at = match case.motion {
+            Some((_, v, from, to)) => {
+                let m = v * ((t + DT).min(to) - from).max(0.0);
+                na::Translation3::new(m.x, m.y, m.z) * at
+            }
+            None => at,
+        };
         let d = pose
             .capsules(&model)
             .iter()
@@ -183,6 +197,7 @@ fn drive(sensing: bool, secs: f64, faults: &[(&str, f64, f64)], dropout: f64) ->
             ..Default::default()
         },
         secs,
+        motion: None,
     };
     let faults: Vec<(&str, &str, f64, f64)> = faults.iter().map(|&(k, a, b)| (k, "tip", a, b)).collect();
     run(&case, sensing, &faults, dropout)
@@ -323,6 +338,7 @@ fn a_post_beside_the_elbow_is_kept_off_by_the_elbow_zone_on_its_sensors_alone() 
         obstacle: (&bar, na::Isometry3::identity()),
         teleop: swing,
         secs: 11.0,
+        motion: None,
     };
     let modelled = Case { bridge: scene_text(&format!("{sensors}{post}")), ..case };
     let m = run(&modelled, false, &[], 0.0);
@@ -337,5 +353,42 @@ fn a_post_beside_the_elbow_is_kept_off_by_the_elbow_zone_on_its_sensors_alone() 
     assert!(off.least < 0.01, "without sensing the elbow reaches the post: {:.4} m", off.least);
     assert!(on.least >= 0.10 - 0.01, "with sensing the stand-off holds: {:.4} m", on.least);
     assert_eq!(on.guard_cycles, 0);
+    assert_eq!(on.refused, 0);
+}
+
+#[test]
+fn a_box_rising_at_a_quarter_metre_a_second_is_retreated_from() {
+    // The arm is held (no teleop); a box the bridge does not know starts
+    // 45 cm under the tool tip and rises at 0.25 m/s for 1.3 s, to stop
+    // 6 cm under where the tool's capsule was: the tool must back off it.
+    let bridge = scene_text("");
+    let t0 = Scene::from_toml_str(&bridge, "bridge.toml", None).unwrap().database.arms[0].pose.t;
+    let c = Vec3::new(t0.x, t0.y, t0.z - 0.45 - 0.1);
+    let table = format!(
+        "[[object]]\nname = \"rising\"\nkind = \"box\"\ncenter = [{}, {}, {}]\nhalf_extents = [0.2, 0.2, 0.1]\n",
+        c.x, c.y, c.z
+    );
+    let cuboid = Cuboid::new(na::Vector3::new(0.2, 0.2, 0.1));
+    let r_tool = controller::model::ArmModel::load("rrc-k1207i").unwrap().radii.tool;
+    let (from, to) = (1.0, 1.0 + (0.45 - r_tool - 0.06) / 0.25);
+    let spec = format!("rising:0:0:0.25:{from}:{to}");
+    let case = Case {
+        world: scene_text(&table),
+        bridge,
+        obstacle: (&cuboid, na::Isometry3::translation(c.x, c.y, c.z)),
+        teleop: TeleopCommand::default(),
+        secs: 6.0,
+        motion: Some((&spec, Vec3::new(0.0, 0.0, 0.25), from, to)),
+    };
+    let on = run(&case, true, &[], 0.0);
+    let off = run(&case, false, &[], 0.0);
+    eprintln!("rising box, sensing on: {on:?}\nsensing off: {off:?}");
+    assert!(
+        (off.last - 0.06).abs() < 0.005,
+        "without sensing the held tool stays 6 cm over it: {:.4}",
+        off.last
+    );
+    assert!(on.least >= 0.10 - 0.02, "with sensing the tool backs off: least {:.4} m", on.least);
+    assert!(on.last >= 0.10 - 0.005, "and ends outside the stand-off: {:.4} m", on.last);
     assert_eq!(on.refused, 0);
 }
