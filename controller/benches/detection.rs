@@ -308,6 +308,71 @@ fn sensed_detection(c: &mut Criterion) {
     g.finish();
 }
 
+/// A depth camera's cloud under and around the demo arm's tool (a table
+/// plane 20 cm under the tool tip and a box standing on it): building it
+/// (one frame, off the servo thread) and a cycle's coherent detection with
+/// it, for 0, 10³, 10⁴ and 10⁵ points (docs/sensing.md § Point clouds).
+fn cloud_detection(c: &mut Criterion) {
+    use controller::geometry::cloud::PointCloud;
+    let base = controller::scene::builtin_text("rrc-lab").unwrap();
+    let text = format!("{base}\n[[camera]]\nname = \"cell\"\n");
+    let frame = |n: usize, t: Vec3| -> Vec<Vec3> {
+        let side = (n as f64 * 0.8).sqrt().max(1.0) as usize;
+        let mut v = Vec::with_capacity(n);
+        for i in 0..n {
+            if i < side * side {
+                // The table: 1.2 × 1.2 m.
+                let (a, b) = ((i % side) as f64 / side as f64, (i / side) as f64 / side as f64);
+                v.push(Vec3::new(t.x - 0.6 + 1.2 * a, t.y - 0.6 + 1.2 * b, t.z - 0.2));
+            } else {
+                // A 20 cm box's volume beside the tool.
+                let k = (i - side * side) as f64;
+                v.push(Vec3::new(
+                    t.x + 0.25 + 0.2 * (k * 0.618).fract(),
+                    t.y + 0.2 * (k * 0.382).fract(),
+                    t.z - 0.2 + 0.2 * (k * 0.7213).fract(),
+                ));
+            }
+        }
+        v
+    };
+    let mut g = c.benchmark_group("point cloud");
+    for n in [1_000usize, 10_000, 100_000] {
+        let pts = frame(n, Vec3::new(1.0, 0.0, 1.0));
+        let mut cloud = PointCloud::new();
+        g.bench_function(format!("build, {n} points"), |b| {
+            b.iter(|| cloud.rebuild(black_box(&pts).iter().copied()))
+        });
+    }
+    for n in [0usize, 1_000, 10_000, 100_000] {
+        let mut db = Scene::from_toml_str(&text, "bench", None).unwrap().database;
+        let arm = 0;
+        let t = db.arms[arm].pose.t;
+        let mut cloud = PointCloud::new();
+        cloud.rebuild(frame(n, t));
+        db.swap_cloud(0, &mut cloud, 0.0, 1);
+        let home = db.arms[arm].pose.q;
+        let poses: Vec<_> = (0..4_000)
+            .map(|i| {
+                let t = i as f64 * 0.0025;
+                let q = controller::JointVector::from_fn(|j, _| home[j] + 0.2 * (0.5 * t + j as f64).sin());
+                db.set_joints(arm, &q).unwrap();
+                db.arms[arm].pose
+            })
+            .collect();
+        let mut det = Detector::new(&db);
+        let mut i = 0usize;
+        g.bench_function(format!("rrc-lab arm0 moving, coherent detection with {n} cloud points"), |b| {
+            b.iter(|| {
+                db.arms[arm].pose = poses[i];
+                i = (i + 1) % poses.len();
+                black_box(det.detect(black_box(&db), arm).zones.nearest().map(|p| p.distance))
+            })
+        });
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     segment_pairs,
@@ -315,6 +380,7 @@ criterion_group!(
     moving_detection,
     moving_mesh,
     mesh_scaling,
-    sensed_detection
+    sensed_detection,
+    cloud_detection
 );
 criterion_main!(benches);

@@ -94,7 +94,7 @@
 //! the setpoints within `servo_error`; statuses report the true joints;
 //! other arms move at most `obstacle_speed`.
 
-use crate::detection::{Database, Margins, margins};
+use crate::detection::{Database, Margins, margins, margins_hinted};
 use crate::kinematics::{ArmPose, forward};
 use crate::{JointVector, N_JOINTS, Vec3};
 
@@ -273,6 +273,8 @@ pub struct Guard {
     last: Option<(JointVector, Margins)>,
     /// The database's sensed revision when `last` was taken.
     last_sensed: u64,
+    /// Per point cloud and capsule: where its nearest-point search starts.
+    cloud_hints: Vec<[u32; 3]>,
     /// What the last step did.
     pub outcome: GuardOutcome,
 }
@@ -330,6 +332,7 @@ impl Guard {
             horizon,
             last: None,
             last_sensed: 0,
+            cloud_hints: vec![[u32::MAX; 3]; db.clouds.len()],
             outcome: GuardOutcome::default(),
         })
     }
@@ -401,7 +404,14 @@ impl Guard {
     fn margins_at(&mut self, db: &Database, pose: &ArmPose) -> Margins {
         self.outcome.queries += 1;
         let a = &db.arms[self.arm];
-        margins(db, self.arm, &pose.capsules(&a.model), &self.floors, self.horizon)
+        margins_hinted(
+            db,
+            self.arm,
+            &pose.capsules(&a.model),
+            &self.floors,
+            self.horizon,
+            &mut self.cloud_hints,
+        )
     }
 
     /// Guard the step from `q_from` (the unit's setpoint: the last command)

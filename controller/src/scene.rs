@@ -147,6 +147,25 @@ struct RawScene {
     obstacle_list: Vec<toml::Spanned<RawList>>,
     #[serde(default)]
     sensor: Vec<toml::Spanned<RawSensor>>,
+    #[serde(default)]
+    camera: Vec<toml::Spanned<RawCamera>>,
+}
+
+/// A `[[camera]]`: a depth camera of the cell (`crate::sensing::Camera`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    name: String,
+    point_radius: Option<f64>,
+    #[serde(default = "default_cloud_age")]
+    max_age: f64,
+    pose_xyz: Option<[f64; 3]>,
+    pose_rpy: Option<[f64; 3]>,
+    stand_off: Option<f64>,
+}
+
+fn default_cloud_age() -> f64 {
+    0.2
 }
 
 /// A `[[sensor]]`: a proximity sensor on an arm (`crate::sensing`).
@@ -449,6 +468,30 @@ impl Loader<'_> {
         }
         for spanned in &raw.sensor {
             self.add_sensor(&mut db, spanned.get_ref(), &self.at(&spanned.span()), lu, au)?;
+        }
+        for spanned in &raw.camera {
+            let c = spanned.get_ref();
+            let what = format!("camera `{}` ({})", c.name, self.at(&spanned.span()));
+            let pose = match (c.pose_xyz, c.pose_rpy) {
+                (None, None) => None,
+                (xyz, rpy) => {
+                    let (xyz, rpy) = (xyz.unwrap_or_default(), rpy.unwrap_or_default());
+                    self.finite(&format!("{what}: pose_xyz"), &xyz)?;
+                    self.finite(&format!("{what}: pose_rpy"), &rpy)?;
+                    let r = Vec3::new(rpy[0], rpy[1], rpy[2]) * au;
+                    Some(Isometry3::from_parts(
+                        Translation3::from(Vec3::new(xyz[0], xyz[1], xyz[2]) * lu),
+                        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                            so3::from_rpy(r.x, r.y, r.z),
+                        )),
+                    ))
+                }
+            };
+            // Default: 1 cm, whatever the file's unit.
+            let point_radius = c.point_radius.map_or(0.01, |r| r * lu);
+            let camera =
+                crate::sensing::Camera { name: c.name.clone(), point_radius, max_age: c.max_age, pose };
+            db.add_camera(camera, c.stand_off.map(|d| d * lu)).map_err(|e| self.err(&what, e))?;
         }
         db.build_lists();
         for spanned in &raw.obstacle_list {

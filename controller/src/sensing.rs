@@ -173,6 +173,39 @@ pub struct SensedBall {
     pub radius: f64,
 }
 
+/// A depth camera of the cell (docs/sensing.md § Point clouds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    /// Its name (clouds name it; unique).
+    pub name: String,
+    /// Each point is grown by this (m): the camera's depth noise and
+    /// pixel footprint.
+    pub point_radius: f64,
+    /// A cloud older than this (s) is stale: the camera is silent.
+    pub max_age: f64,
+    /// Where the camera is mounted (world), if the scene says: a cloud
+    /// whose pose is farther than [`POSE_TOLERANCE`] from it is refused.
+    pub pose: Option<nalgebra::Isometry3<f64>>,
+}
+
+/// How far a cloud's camera pose may be from the declared one: 2 cm, 2°.
+pub const POSE_TOLERANCE: (f64, f64) = (0.02, 2.0 * std::f64::consts::PI / 180.0);
+
+/// A camera and its last cloud, as the database holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensedCloud {
+    /// The camera.
+    pub camera: Camera,
+    /// Its object in the database.
+    pub object: usize,
+    /// Its last cloud (world frame, the arm's own points filtered out).
+    pub cloud: crate::geometry::cloud::PointCloud,
+    /// When it arrived (the cycle's clock, s).
+    pub arrived: Option<f64>,
+    /// The sender's stamp (µs).
+    pub stamp: Option<i64>,
+}
+
 /// How readings are judged.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensingParams {
@@ -450,6 +483,14 @@ impl Sensing {
                 (false, _) => None,
             };
             db.set_sensed(slot, ball.unwrap_or_default());
+        }
+        // A camera whose last cloud is stale: its cloud is kept, and counts silent.
+        for c in &db.clouds {
+            match c.arrived {
+                Some(at) if t - at <= c.camera.max_age => {}
+                _ if p.enabled => silent += 1,
+                _ => {}
+            }
         }
         if silent > 0 {
             self.counters.silent_cycles += 1;

@@ -300,6 +300,11 @@ fn all_pairs_over(db: &Database, arm: usize, pieces: &[(usize, LineSegment)]) ->
                     }
                     _ => f64::INFINITY,
                 },
+                FeatureShape::Cloud { slot } => {
+                    let c = &db.clouds[*slot];
+                    c.cloud.nearest_brute(&seg, f64::INFINITY).map_or(f64::INFINITY, |n| n.distance)
+                        - c.camera.point_radius
+                }
             } - cap.radius;
             best = best.min(d);
         }

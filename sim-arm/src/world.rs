@@ -167,7 +167,9 @@ impl World {
                         walls = Some(*bounds);
                         continue;
                     }
-                    FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } => continue,
+                    FeatureShape::ArmLink { .. }
+                    | FeatureShape::Sensed { .. }
+                    | FeatureShape::Cloud { .. } => continue,
                 };
                 solids.push((o.name.clone(), solid.0, solid.1));
             }

@@ -137,7 +137,7 @@ pub fn obstacles(db: &Database) -> Vec<ObjectShapes> {
                     }
                 }
                 // Moving: drawn per frame (arms), or from readings (sensed).
-                FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } => {}
+                FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } | FeatureShape::Cloud { .. } => {}
             }
         }
         if !shapes.is_empty() {

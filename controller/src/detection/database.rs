@@ -76,6 +76,13 @@ pub enum FeatureShape {
         /// Its slot in [`Database::sensed`].
         slot: usize,
     },
+    /// A sensed point cloud (a depth camera's, [`Database::clouds`]): its
+    /// points grown by the camera's point radius; replaced frame by frame,
+    /// so no bound is carried for it.
+    Cloud {
+        /// Its slot in [`Database::clouds`].
+        slot: usize,
+    },
     /// An arm's segment capsule, following that arm's joint state.
     ArmLink {
         /// The arm's index in [`Database::arms`].
@@ -230,6 +237,8 @@ pub struct Database {
     /// The sensed obstacles, by slot: what each sensor's last reading
     /// proves ([`Database::set_sensed`]).
     pub sensed: Vec<crate::sensing::SensedBall>,
+    /// The depth cameras' clouds, by slot (`crate::sensing`, [`Database::swap_cloud`]).
+    pub clouds: Vec<crate::sensing::SensedCloud>,
     /// Bumped by [`Database::set_sensed`] whenever a sensed obstacle changes.
     sensed_revision: u64,
     /// Bumped by every method that changes objects, features or lists, so
@@ -292,6 +301,7 @@ impl Database {
             objects_per_zone: super::OBJECTS_PER_ZONE,
             sensors: Vec::new(),
             sensed: Vec::new(),
+            clouds: Vec::new(),
             sensed_revision: 0,
             revision: 0,
         };
@@ -400,7 +410,12 @@ impl Database {
         for shape in shapes {
             let (center, radius) = bounding_sphere(&shape);
             let finite = center.iter().all(|x| x.is_finite()) && radius.is_finite();
-            if !finite && !matches!(shape, FeatureShape::Wall { .. } | FeatureShape::Sensed { .. }) {
+            if !finite
+                && !matches!(
+                    shape,
+                    FeatureShape::Wall { .. } | FeatureShape::Sensed { .. } | FeatureShape::Cloud { .. }
+                )
+            {
                 return Err(DatabaseError::BadObject {
                     object: name.into(),
                     reason: "non-finite geometry".into(),
@@ -492,6 +507,62 @@ impl Database {
                 self.sensed_revision += 1;
             }
         }
+    }
+
+    /// Declare a depth camera (docs/sensing.md § Point clouds): its clouds
+    /// become the object `cloud/NAME` of stand-off `stand_off`, each point
+    /// grown by `point_radius` (m). Returns its slot.
+    pub fn add_camera(
+        &mut self,
+        camera: crate::sensing::Camera,
+        stand_off: Option<f64>,
+    ) -> Result<usize, DatabaseError> {
+        let bad =
+            |reason: String| DatabaseError::BadObject { object: format!("cloud/{}", camera.name), reason };
+        if self.clouds.iter().any(|c| c.camera.name == camera.name) {
+            return Err(DatabaseError::DuplicateName(camera.name));
+        }
+        if !(camera.point_radius.is_finite() && (0.0..=0.1).contains(&camera.point_radius)) {
+            return Err(bad(format!("point_radius {} m must be within [0, 0.1]", camera.point_radius)));
+        }
+        if !(camera.max_age.is_finite() && camera.max_age > 0.0 && camera.max_age <= 10.0) {
+            return Err(bad(format!("max_age {} s must be within (0, 10]", camera.max_age)));
+        }
+        let slot = self.clouds.len();
+        let object = self.add_object(
+            &format!("cloud/{}", camera.name),
+            Category::Sensor,
+            stand_off,
+            vec![FeatureShape::Cloud { slot }],
+        )?;
+        self.clouds.push(crate::sensing::SensedCloud {
+            camera,
+            object,
+            cloud: crate::geometry::cloud::PointCloud::new(),
+            arrived: None,
+            stamp: None,
+        });
+        Ok(slot)
+    }
+
+    /// Put `cloud` (built off the servo thread) in slot `slot`, arrived at
+    /// `t` (the cycle's clock) with the sender's stamp `stamp`; the cloud
+    /// it replaces is handed back in `cloud`, for the builder to reuse (no
+    /// allocation or freeing here). False (nothing changed) for a slot that
+    /// is not there.
+    pub fn swap_cloud(
+        &mut self,
+        slot: usize,
+        cloud: &mut crate::geometry::cloud::PointCloud,
+        t: f64,
+        stamp: i64,
+    ) -> bool {
+        let Some(c) = self.clouds.get_mut(slot) else { return false };
+        std::mem::swap(&mut c.cloud, cloud);
+        c.arrived = Some(t);
+        c.stamp = Some(stamp);
+        self.sensed_revision += 1;
+        true
     }
 
     /// How many times a sensed obstacle has changed ([`Database::set_sensed`]):
@@ -678,7 +749,9 @@ fn bounding_sphere(shape: &FeatureShape) -> (Vec3, f64) {
         FeatureShape::Box(b) => (b.center, b.half.norm()),
         FeatureShape::Mesh(m) => of_points(m.triangles().iter().flat_map(|t| t.vertices().iter())),
         FeatureShape::Wall { bounds, .. } => ((bounds.min + bounds.max) / 2.0, f64::INFINITY),
-        FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } => (Vec3::zeros(), f64::INFINITY),
+        FeatureShape::ArmLink { .. } | FeatureShape::Sensed { .. } | FeatureShape::Cloud { .. } => {
+            (Vec3::zeros(), f64::INFINITY)
+        }
     }
 }
 

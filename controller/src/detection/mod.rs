@@ -57,8 +57,8 @@ pub use database::{
     ArmInstance, Database, DatabaseError, FaceMethod, Feature, FeatureShape, Object, ObstacleLists, ZoneRule,
 };
 pub use query::{
-    DetectionReport, Detector, Margins, OBJECTS_PER_ZONE, Proximity, Zone, Zones, margins, point_distance,
-    same_obstacle,
+    DetectionReport, Detector, Margins, OBJECTS_PER_ZONE, Proximity, Zone, Zones, margins, margins_hinted,
+    point_distance, same_obstacle,
 };
 
 /// What an obstacle is to the active arm (the paper's three categories,

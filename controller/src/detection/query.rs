@@ -188,6 +188,10 @@ pub struct Detector {
     per_object: Vec<Option<Proximity>>,
     report: DetectionReport,
     coherence: Coherence,
+    /// Per point cloud (by slot) and arm portion: the point last found
+    /// nearest, where the next search starts
+    /// ([`crate::geometry::cloud::PointCloud::nearest_hinted`]).
+    cloud_hints: Vec<[u32; 4]>,
 }
 
 /// What the detector carries from one query to the next.
@@ -307,7 +311,7 @@ impl Coherence {
                         u32::try_from(*arm).unwrap_or(u32::MAX),
                         u8::try_from(*segment as usize).unwrap_or(u8::MAX),
                     ),
-                    Some(FeatureShape::Sensed { .. }) => EntryKind::Sensed,
+                    Some(FeatureShape::Sensed { .. } | FeatureShape::Cloud { .. }) => EntryKind::Sensed,
                     _ => EntryKind::Fixed,
                 });
                 let mesh = matches!(shape, Some(FeatureShape::Mesh(_)));
@@ -344,6 +348,7 @@ impl Detector {
             .unwrap_or(0);
         Detector {
             per_object: vec![None; db.objects.len()],
+            cloud_hints: vec![[u32::MAX; 4]; db.clouds.len()],
             report: DetectionReport {
                 zones: Zones::default(),
                 within: Vec::with_capacity(db.objects.len() + MAX_SENSORS),
@@ -394,6 +399,10 @@ impl Detector {
             self.per_object.resize(db.objects.len(), None);
         }
         self.per_object.iter_mut().for_each(|p| *p = None);
+        if self.cloud_hints.len() < db.clouds.len() {
+            // Cameras added since `new`: once, not per cycle.
+            self.cloud_hints.resize(db.clouds.len(), [u32::MAX; 4]);
+        }
         let report = &mut self.report;
         report.zones = Zones::default();
         report.within.clear();
@@ -442,7 +451,12 @@ impl Detector {
                 (true, Some(bound)) => Some(Carried { bound, near, travel: &co.travel, link }),
                 _ => None,
             };
-            let mut best = nearest_per_zone(db, feat, mask, &caps, &portions, carried);
+            // Hints are carried only when bounds are (`set_coherent`).
+            let hints = match feat.shape {
+                FeatureShape::Cloud { slot } if co.enabled => self.cloud_hints.get_mut(slot),
+                _ => None,
+            };
+            let mut best = nearest_per_zone(db, feat, mask, &caps, &portions, carried, hints);
             if db.zone_rule == ZoneRule::NearestPoint {
                 keep_nearest_zone(&mut best);
             }
@@ -497,6 +511,7 @@ fn nearest_per_zone(
     caps: &[crate::kinematics::Capsule; 3],
     portions: &[Option<Portion>; 4],
     mut carried: Option<Carried<'_>>,
+    mut hints: Option<&mut [u32; 4]>,
 ) -> [Option<Best>; 3] {
     let mut best: [Option<Best>; 3] = [None; 3];
     let bounded = bounded(db, feat);
@@ -520,6 +535,19 @@ fn nearest_per_zone(
             continue;
         }
         let near = carried.as_mut().and_then(|c| c.near.as_mut()).map(|n| &mut n[pi]);
+        // A point cloud, from where the last search found its nearest point.
+        if let (FeatureShape::Cloud { slot }, Some(h)) = (&feat.shape, hints.as_mut())
+            && let Some(c) = db.clouds.get(*slot)
+        {
+            let extra = c.camera.point_radius;
+            if let Some(n) = c.cloud.nearest_hinted(seg, limit + caps[k].radius + extra, &mut h[pi]) {
+                let d = n.distance - caps[k].radius - extra;
+                if best[zi].is_none_or(|b| d < b.0) {
+                    best[zi] = Some((d, n, k, extra));
+                }
+            }
+            continue;
+        }
         let found = nearest(
             db,
             db.face_method,
@@ -704,6 +732,13 @@ fn nearest(
             if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
         }
         FeatureShape::Wall { bounds, wall } => Ok((bounds.wall(seg, *wall), 0.0)),
+        FeatureShape::Cloud { slot } => match db.clouds.get(*slot) {
+            Some(c) => {
+                let extra = c.camera.point_radius;
+                c.cloud.nearest(seg, cutoff + extra).map(|n| (n, extra)).ok_or(threshold)
+            }
+            None => Err(f64::INFINITY),
+        },
         FeatureShape::Sensed { slot } => match db.sensed.get(*slot) {
             Some(b) if b.present => {
                 Ok((segment_sphere(seg, &Sphere { center: b.center, radius: b.radius }), 0.0))
@@ -826,6 +861,20 @@ pub fn margins(
     floors: &[f64],
     horizon: f64,
 ) -> Margins {
+    margins_hinted(db, arm, caps, floors, horizon, &mut [])
+}
+
+/// [`margins`], with each point cloud's search started from the point
+/// `hints[slot][capsule]` found last (and left at the one found now;
+/// slots beyond `hints` go unhinted): the same answer, faster.
+pub fn margins_hinted(
+    db: &Database,
+    arm: usize,
+    caps: &[crate::kinematics::Capsule; 3],
+    floors: &[f64],
+    horizon: f64,
+    hints: &mut [[u32; 3]],
+) -> Margins {
     let mut m = Margins::far(horizon);
     let Some(lists) = db.lists.get(arm) else { return m };
     let segs = caps.map(|c| LineSegment::new(c.a, c.b));
@@ -836,7 +885,7 @@ pub fn margins(
         // Other arms' links and sensed obstacles move on their own.
         let (own, other) = match feat.shape {
             FeatureShape::ArmLink { arm: a, .. } => (a == arm, a != arm),
-            FeatureShape::Sensed { .. } => (false, true),
+            FeatureShape::Sensed { .. } | FeatureShape::Cloud { .. } => (false, true),
             _ => (false, false),
         };
         for (k, cap) in caps.iter().enumerate() {
@@ -852,6 +901,22 @@ pub fn margins(
             };
             // Only a margin below the best so far matters.
             let limit = *slot + floor;
+            if let FeatureShape::Cloud { slot: cs } = feat.shape
+                && let (Some(cloud), Some(h)) = (db.clouds.get(cs), hints.get_mut(cs))
+            {
+                let extra = cloud.camera.point_radius;
+                if let Some(c) = cloud.cloud.nearest_hinted(&segs[k], limit + cap.radius + extra, &mut h[k]) {
+                    let margin = c.distance - cap.radius - extra - floor;
+                    if margin < *slot {
+                        *slot = margin;
+                        m.object[which] = u32::try_from(feat.object).unwrap_or(u32::MAX);
+                        let n = c.on_segment - c.on_obstacle;
+                        let len = n.norm();
+                        m.witness[which] = (c.s, if len > 0.0 { n / len } else { Vec3::zeros() });
+                    }
+                }
+                continue;
+            }
             let Ok((c, extra)) = nearest(
                 db,
                 FaceMethod::Exact,

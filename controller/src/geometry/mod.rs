@@ -9,6 +9,7 @@
 //! −radius (it is not a penetration depth).
 
 pub mod bounding_box;
+pub mod cloud;
 pub mod gjk;
 pub mod mesh;
 pub mod obb;
