@@ -535,7 +535,15 @@ fn the_scene_format_doc_lists_every_key_the_parser_takes() {
     let names: Vec<&str> = tables.iter().map(|(h, _)| h.as_str()).collect();
     assert_eq!(
         names,
-        ["Top level", "`[bounding_box]`", "`[[arm]]`", "`[[object]]`", "`[[obstacle_list]]`", "`[[sensor]]`"]
+        [
+            "Top level",
+            "`[bounding_box]`",
+            "`[[arm]]`",
+            "`[[object]]`",
+            "`[[obstacle_list]]`",
+            "`[[sensor]]`",
+            "`[[camera]]`"
+        ]
     );
     same_keys("docs/scene-format.md", &tables, &example, |t| {
         controller::scene::Scene::from_toml_str(t, "doc", None).map(|_| ()).map_err(|e| e.to_string())

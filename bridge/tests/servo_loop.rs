@@ -191,6 +191,7 @@ fn config(seconds: f64, report_every: u64) -> ServoConfig {
         parameter_channel: "PARAMS".into(),
         trajectory_channel: "TRAJECTORY".into(),
         proximity_channel: "PROXIMITY".into(),
+        clouds: None,
         report_prefix: "R".into(),
         report_every,
         duration: Some(Duration::from_secs_f64(seconds)),

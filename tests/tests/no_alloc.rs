@@ -303,6 +303,7 @@ mod serve_loop {
             parameter_channel: "PARAMS".into(),
             trajectory_channel: "TRAJECTORY".into(),
             proximity_channel: "PROXIMITY".into(),
+            clouds: None,
             report_prefix: "R".into(),
             // Reports are decimated and allocate by design: none in the window.
             report_every: 1_000_000,

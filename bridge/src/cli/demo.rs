@@ -233,6 +233,7 @@ fn demo_run_args(args: &DemoArgs, scene: &str, url_text: &str, duration: f64) ->
         parameter_channel: "STANDOFF_PARAMETER_COMMAND".into(),
         trajectory_channel: "STANDOFF_TRAJECTORY".into(),
         proximity_channel: "STANDOFF_PROXIMITY".into(),
+        cloud_url: "udpm://239.255.76.67:7668?ttl=0".into(),
         no_sensing: false,
         sensor_max_age: 0.1,
         report_prefix: "STANDOFF".into(),

@@ -50,7 +50,13 @@ pub struct RunArgs {
     /// scene's `[[sensor]]` tables say what they are: docs/sensing.md).
     #[arg(long, default_value = "STANDOFF_PROXIMITY")]
     pub proximity_channel: String,
-    /// Ignore the proximity sensors (the scene's sensed obstacles stay empty).
+    /// Where depth-camera clouds come in (`standoff_point_cloud_t` on
+    /// STANDOFF_CLOUD; a URL of their own, so that their fragments never
+    /// reach the servo loop's socket). Used when the scene declares a
+    /// `[[camera]]`.
+    #[arg(long, default_value = "udpm://239.255.76.67:7668?ttl=0")]
+    pub cloud_url: String,
+    /// Ignore the proximity sensors and cameras (the scene's sensed obstacles stay empty).
     #[arg(long)]
     pub no_sensing: bool,
     /// A sensor whose last reading is older than this is silent (s): its
@@ -461,6 +467,7 @@ pub fn servo_config(args: &RunArgs, cycle: &Cycle) -> anyhow::Result<ServoConfig
         parameter_channel: args.parameter_channel.clone(),
         trajectory_channel: args.trajectory_channel.clone(),
         proximity_channel: args.proximity_channel.clone(),
+        clouds: None,
         report_prefix: args.report_prefix.clone(),
         report_every: args.report_every,
         duration: match args.duration {
@@ -564,6 +571,27 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let progress = std::sync::Arc::new(Progress::new());
     cfg.progress = Some(progress.clone());
     let (stop, watcher) = standoff_runtime::rt::stop_on_signals();
+    // Depth cameras: their clouds on a thread and a URL of their own.
+    let clouds = if cycle.db.clouds.is_empty() || args.no_sensing {
+        None
+    } else {
+        let url = LcmUrl::parse(&args.cloud_url).context("--cloud-url")?;
+        let a = &cycle.db.arms[cycle.config.arm];
+        let cameras = crate::servo::cloud::Cameras {
+            cameras: cycle.db.clouds.iter().map(|c| c.camera.clone()).collect(),
+            model: a.model.clone(),
+            base: a.base,
+        };
+        let cloud_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (link, handle) = crate::servo::cloud::spawn(&url, cameras, std::sync::Arc::clone(&cloud_stop))?;
+        tracing::info!(
+            "{} depth cameras: clouds on {} at {url}",
+            cycle.db.clouds.len(),
+            crate::servo::cloud::CLOUD_CHANNEL
+        );
+        cfg.clouds = Some(link);
+        Some((cloud_stop, handle))
+    };
     tracing::info!(
         "serving arm {} of {} at {}: statuses on {}, commands on {} (unit protocol {}, avoidance {}, guard {})",
         cycle.db.arms[cycle.config.arm].name,
@@ -617,6 +645,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let stats = servo.join().map_err(|_| anyhow::anyhow!("the servo thread panicked"))??;
+    if let Some((cloud_stop, handle)) = clouds {
+        cloud_stop.store(true, Ordering::Relaxed);
+        let _ = handle.join();
+    }
     let _ = watcher.join();
     print_summary(&stats);
     finish_view(view)?;

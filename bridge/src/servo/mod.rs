@@ -23,6 +23,7 @@
 //! same stamps `--record` writes, so a recording replays to the same
 //! commands (`bridge replay`, [`crate::replay`]).
 
+pub mod cloud;
 mod events;
 mod inputs;
 mod record;
@@ -58,6 +59,8 @@ pub struct ServoConfig {
     /// Proximity sensors' readings (`standoff_range_t`, docs/sensing.md;
     /// taken from the allow-list only, like the operator's inputs).
     pub proximity_channel: String,
+    /// Depth-camera clouds, built on a thread of their own ([`cloud`]).
+    pub clouds: Option<cloud::CloudLink>,
     /// Reports go to `PREFIX_DETECTION`, `PREFIX_AVOIDANCE`, `PREFIX_TIMING`,
     /// `PREFIX_PARAMETERS`.
     pub report_prefix: String,
@@ -249,6 +252,17 @@ pub struct ServoStats {
     pub bad_range_messages: u64,
     /// What became of the readings that decoded (docs/sensing.md).
     pub sensing: controller::sensing::SensingCounters,
+    /// Depth-camera clouds: built and taken, refused, dropped behind, the
+    /// arm's own points dropped, the longest build (µs).
+    pub clouds_built: u64,
+    /// See `clouds_built`.
+    pub clouds_refused: u64,
+    /// See `clouds_built`.
+    pub clouds_dropped: u64,
+    /// See `clouds_built`.
+    pub cloud_self_points: u64,
+    /// See `clouds_built`.
+    pub cloud_max_build_us: u64,
 }
 
 /// One object's record over a run, for the end-of-run report.

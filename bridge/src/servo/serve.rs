@@ -417,6 +417,10 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
             self.unit_state = Some(state);
         }
         cycle.set_link_hold(self.lock.contested(t, CONTESTED_HOLD));
+        if let Some(c) = &self.cfg.clouds {
+            c.joints.publish(&self.inputs.status.position);
+            c.take(&mut cycle.db, t);
+        }
         let speak = match cycle.answer(self.inputs.unit.as_mut(), &self.inputs.status, t, &mut self.payload) {
             Ok(speak) => speak,
             Err(e) => {
@@ -587,6 +591,15 @@ impl<'a, L: Link, C: Clock> Loop<'a, L, C> {
         let stats = &mut self.stats;
         stats.unit = self.inputs.unit.counts();
         stats.sensing = cycle.sensing.counters;
+        if let Some(c) = &self.cfg.clouds {
+            let n = &c.counters;
+            let get = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
+            stats.clouds_built = get(&n.built);
+            stats.clouds_refused = get(&n.refused);
+            stats.clouds_dropped = get(&n.dropped);
+            stats.cloud_self_points = get(&n.self_points);
+            stats.cloud_max_build_us = get(&n.max_build_us);
+        }
         stats.compute_us = pct(&self.hist.compute);
         stats.response_us = pct(&self.hist.response);
         stats.period_us = pct(&self.hist.period);

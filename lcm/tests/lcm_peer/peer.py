@@ -22,7 +22,7 @@ TYPES = [
     standoff.servo_command_t, standoff.servo_status_t, standoff.teleop_command_t,
     standoff.proximity_t, standoff.detection_report_t, standoff.avoidance_report_t,
     standoff.loop_timing_t, standoff.parameter_command_t, standoff.parameter_state_t,
-    standoff.trajectory_command_t, standoff.range_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
+    standoff.trajectory_command_t, standoff.range_t, standoff.point_cloud_t, drake.lcmt_iiwa_command, drake.lcmt_iiwa_status,
     drake.lcmt_panda_command, drake.lcmt_panda_status,
 ]
 
@@ -100,6 +100,15 @@ def samples(big=False):
     r.utime, r.sensor, r.range = 16, "forearm-ring-3", 0.1875
     r.status = standoff.range_t.STATUS_NO_RETURN
     out.append(r)
+    pcl = standoff.point_cloud_t()
+    pcl.utime, pcl.camera, pcl.frame = 17, "cell", "world"
+    pcl.position, pcl.orientation = [1.5, -0.25, 2.0], [0.5, 0.5, -0.5, 0.5]
+    n = 5000 if big else 3
+    pcl.num_points = n
+    pcl.x = [0.0009765625 * k for k in range(n)]
+    pcl.y = [-0.5 + 0.00048828125 * (k % 1024) for k in range(n)]
+    pcl.z = [1.25] * n
+    out.append(pcl)
     ic = drake.lcmt_iiwa_command()
     ic.utime, ic.num_joints, ic.joint_position = 3, 7, [0.5] * 7
     ic.num_torques, ic.joint_torque = 0, []
