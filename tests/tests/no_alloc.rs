@@ -81,6 +81,108 @@ unsafe impl GlobalAlloc for Counting {
 static A: Counting = Counting;
 
 #[test]
+fn sensed_obstacles_allocate_nothing_per_cycle() {
+    // rrc-lab with 8 proximity sensors and a depth camera: every cycle a
+    // reading of each sensor decoded from the wire and judged, the sensed
+    // obstacles written, a frame swapped in every 13th cycle (built before,
+    // as the cloud thread does; each 1 mm off the last), detection,
+    // avoidance and the guard.
+    let mut text = controller::scene::builtin_text("rrc-lab").unwrap().to_owned();
+    for k in 0..8 {
+        let (segment, at) = [("upper_arm", 0.5), ("forearm", 0.5), ("tool", 0.5), ("tool", 1.0)][k % 4];
+        let a = k as f64 * std::f64::consts::FRAC_PI_4;
+        text += &format!(
+            "[[sensor]]\nname = \"s{k}\"\narm = \"arm0\"\nsegment = \"{segment}\"\nat = {at}\ntoward = [{}, {}, 0.3]\nhalf_angle = 12.5\nrange = [0.02, 0.6]\n",
+            a.cos(),
+            a.sin()
+        );
+    }
+    text += "[[camera]]\nname = \"cell\"\n";
+    let mut db = Scene::from_toml_str(&text, "sensed", None).unwrap().database;
+    let t0 = db.arms[0].pose.t;
+    let frames: Vec<controller::geometry::cloud::PointCloud> = (0..3)
+        .map(|f| {
+            let mut c = controller::geometry::cloud::PointCloud::new();
+            c.rebuild((0..20_000).map(|i| {
+                let (a, b) = (f64::from(i % 200) / 200.0, f64::from(i / 200) / 100.0);
+                controller::Vec3::new(t0.x - 0.5 + a, t0.y - 0.5 + b, t0.z - 0.25 - 0.001 * f64::from(f))
+            }));
+            c
+        })
+        .collect();
+    let mut spare = frames[0].clone();
+    db.swap_cloud(0, &mut spare, 0.0, 0);
+    let mut frames = frames.into_iter().cycle();
+    let model = db.arms[0].model.clone();
+    let q0 = db.arms[0].pose.q;
+    let mut cycle = Cycle::new(db, CycleConfig::default()).unwrap();
+    let mut unit = ArmUnit::new(model, q0, UnitParams::default());
+    let mut status = ServoStatus::default();
+    let mut adapter = Standoff::default();
+    let mut arm = ArmStatus::default();
+    let mut to_unit = ServoCommand::default();
+    let (mut wire, mut payload) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
+    // The unit's status text changes as it changes state ("ready (hold)"):
+    // its buffer grows once to the longest; grow it before counting.
+    let long = ServoStatus { message: "x".repeat(256), ..ServoStatus::default() };
+    let _ = adapter.read(&long.to_bytes(), 0.0, &mut arm);
+    let mut range = standoff_lcm::types::Range::default();
+    let readings: Vec<Vec<u8>> = (0..8)
+        .map(|k| {
+            standoff_lcm::types::Range { sensor: format!("s{k}"), range: 0.2, status: 0, utime: 0 }.to_bytes()
+        })
+        .collect();
+    // The same bytes with a fresh stamp each cycle: patch the utime in place.
+    let mut readings = readings;
+    let teleop =
+        TeleopCommand { enable: true, tool: [0.03, 0.02, -0.04, 0.0, 0.0, 0.0], ..Default::default() };
+    let dt = 0.0025;
+    let mut n = 0;
+    let mut next_frame = frames.next().unwrap();
+    for k in 0..2500usize {
+        let t = k as f64 * dt;
+        let counted = k >= 500;
+        ON.store(counted, Ordering::Relaxed);
+        let before = COUNT.load(Ordering::Relaxed);
+        if k.is_multiple_of(8) {
+            cycle.on_teleop(&teleop, t).unwrap();
+        }
+        for r in &mut readings {
+            // utime is the first field after the 8-byte fingerprint.
+            r[8..16].copy_from_slice(&(k as i64 + 1).to_be_bytes());
+            range.decode_into(r).unwrap();
+            range.range = 0.2 + 0.001 * (k % 5) as f64;
+            let _ = cycle.on_range(&range, t);
+        }
+        if k.is_multiple_of(13) {
+            cycle.db.swap_cloud(0, &mut next_frame, t, k as i64);
+        }
+        ON.store(false, Ordering::Relaxed);
+        if k.is_multiple_of(13) {
+            // The cloud thread's part: the old frame back, a new one built (not counted).
+            next_frame = frames.next().unwrap();
+        }
+        unit.status(k as i64, k as i64, &mut status);
+        wire.clear();
+        status.encode(&mut wire);
+        ON.store(counted, Ordering::Relaxed);
+        adapter.read(&wire, t, &mut arm).unwrap();
+        assert!(cycle.answer(&mut adapter, &arm, t, &mut payload).unwrap());
+        n += COUNT.load(Ordering::Relaxed) - before;
+        ON.store(false, Ordering::Relaxed);
+        to_unit.decode_into(&payload).unwrap();
+        unit.command(&to_unit, dt).unwrap();
+        unit.step(dt);
+    }
+    assert!(cycle.sensing.counters.accepted > 15_000, "{:?}", cycle.sensing.counters);
+    assert!(
+        cycle.detection().within.iter().any(|p| cycle.db.objects[p.object].name == "cloud/cell"),
+        "the cloud is within the threshold"
+    );
+    assert_eq!(n, 0, "{n} allocations in 2 000 sensed cycles");
+}
+
+#[test]
 fn two_thousand_cycles_allocate_nothing() {
     let db = Scene::load("rrc-lab").unwrap().database;
     let model = db.arms[0].model.clone();
