@@ -501,11 +501,14 @@ fn a_watchdog_hold_resyncs_the_reference_to_the_held_arm() {
 /// Teleop turning the arm angle (or the tool about x) far past what the
 /// arm can reach, for `secs`: the largest gap between the command and the
 /// achieved value (rad), and whether the cycle said it held.
-fn turn_past_reach(angle_leash: f64, roll: bool, secs: f64) -> (f64, bool) {
+fn turn_past_reach(angle_leash: f64, roll: bool, secs: f64, brake: bool) -> (f64, bool) {
     let (db, _) = scene();
     let model = db.arms[0].model.clone();
     let q0 = db.arms[0].pose.q;
-    let config = CycleConfig { angle_leash, ..CycleConfig::default() };
+    // `brake` off: the arm angle's swing brings the elbow toward the box,
+    // where the arm-angle brake stops the command before the leash is
+    // needed; off, the leash alone is measured.
+    let config = CycleConfig { angle_leash, nullify_teleop: brake, ..CycleConfig::default() };
     let mut cycle = Cycle::new(db, config).unwrap();
     let mut unit = ArmUnit::new(model, q0, UnitParams::default());
     let tc = TeleopCommand {
@@ -547,14 +550,19 @@ fn a_teleop_turn_the_arm_cannot_follow_holds_at_the_leash_instead_of_winding_awa
     // 1 rad/s of roll for 10 s (the tool cannot roll about world x here):
     // the command stays within the 0.3 rad leash of the arm, give or take
     // the servo's lag when the arm stops short, and the cycle says it held.
+    // Teleop braking off, so that the leash alone acts.
     for roll in [false, true] {
-        let (gap, held) = turn_past_reach(0.3, roll, if roll { 10.0 } else { 8.0 });
+        let (gap, held) = turn_past_reach(0.3, roll, if roll { 10.0 } else { 8.0 }, false);
         assert!(held, "roll {roll}: never held");
         assert!(gap < 0.35, "roll {roll}: the command ran {gap} rad ahead of the arm");
     }
     // Without the leash (π) the arm angle's command winds on ahead.
-    let (gap, _) = turn_past_reach(std::f64::consts::PI, false, 8.0);
+    let (gap, _) = turn_past_reach(std::f64::consts::PI, false, 8.0, false);
     assert!(gap > 0.6, "without the leash the gap stayed at {gap} rad");
+    // With braking (the default) the elbow's approach to the box stops the
+    // swing first: the command does not wind away either.
+    let (gap, _) = turn_past_reach(0.3, false, 8.0, true);
+    assert!(gap < 0.35, "braked: the command ran {gap} rad ahead of the arm");
 }
 
 /// The floor box of [`scene`] and a side wall 25 cm along +x of the tool,
