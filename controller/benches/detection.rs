@@ -248,6 +248,20 @@ fn mesh_scaling(c: &mut Criterion) {
     g.finish();
 }
 
+/// 4 000 poses (10 s at 400 Hz) of arm `arm` wandering 0.2 rad about its
+/// pose in `db` (each joint ≤ 0.1 rad/s); `db` is left at the last.
+fn wander(db: &mut controller::detection::Database, arm: usize) -> Vec<controller::kinematics::ArmPose> {
+    let home = db.arms[arm].pose.q;
+    (0..4_000)
+        .map(|i| {
+            let t = i as f64 * 0.0025;
+            let q = controller::JointVector::from_fn(|j, _| home[j] + 0.2 * (0.5 * t + j as f64).sin());
+            db.set_joints(arm, &q).unwrap();
+            db.arms[arm].pose
+        })
+        .collect()
+}
+
 /// The demo scene (rrc-lab, arm0 moving) with 0 and 8 proximity sensors
 /// on the arm (docs/sensing.md), each holding a sensed obstacle 15 cm off
 /// its cone's axis: coherent detection per cycle, and the sensing stage
@@ -270,15 +284,7 @@ fn sensed_detection(c: &mut Criterion) {
         let src = if n == 0 { base.to_owned() } else { text.clone() };
         let mut db = Scene::from_toml_str(&src, "bench", None).unwrap().database;
         let arm = 0;
-        let home = db.arms[arm].pose.q;
-        let poses: Vec<_> = (0..4_000)
-            .map(|i| {
-                let t = i as f64 * 0.0025;
-                let q = controller::JointVector::from_fn(|j, _| home[j] + 0.2 * (0.5 * t + j as f64).sin());
-                db.set_joints(arm, &q).unwrap();
-                db.arms[arm].pose
-            })
-            .collect();
+        let poses = wander(&mut db, arm);
         let mut sensing = Sensing::new(&db, SensingParams::default());
         let mut det = Detector::new(&db);
         let mut i = 0usize;
@@ -351,15 +357,7 @@ fn cloud_detection(c: &mut Criterion) {
         let mut cloud = PointCloud::new();
         cloud.rebuild(frame(n, t));
         db.swap_cloud(0, &mut cloud, 0.0, 1);
-        let home = db.arms[arm].pose.q;
-        let poses: Vec<_> = (0..4_000)
-            .map(|i| {
-                let t = i as f64 * 0.0025;
-                let q = controller::JointVector::from_fn(|j, _| home[j] + 0.2 * (0.5 * t + j as f64).sin());
-                db.set_joints(arm, &q).unwrap();
-                db.arms[arm].pose
-            })
-            .collect();
+        let poses = wander(&mut db, arm);
         let mut det = Detector::new(&db);
         let mut i = 0usize;
         g.bench_function(format!("rrc-lab arm0 moving, coherent detection with {n} cloud points"), |b| {

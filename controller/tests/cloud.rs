@@ -10,6 +10,8 @@ use controller::geometry::LineSegment;
 use controller::geometry::cloud::PointCloud;
 use controller::scene::Scene;
 
+mod common;
+
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
@@ -90,24 +92,8 @@ fn a_rebuild_of_the_same_size_reuses_its_memory() {
 }
 
 fn camera_scene(extra: &str) -> Result<Scene, controller::scene::SceneError> {
-    let text = format!(
-        r#"
-name = "camera"
-length_unit = "m"
-angle_unit = "deg"
-tool_zone = 0.1
-detection_threshold = 0.4
-stand_off = 0.1
-[[arm]]
-name = "arm"
-model = "rrc-k1207i"
-base_rpy = [0.0, -90.0, 0.0]
-[[camera]]
-name = "cell"
-point_radius = 0.01
-{extra}
-"#
-    );
+    let text = common::one_arm_scene("camera", "rrc-k1207i", "[0.0, -90.0, 0.0]")
+        + &format!("[[camera]]\nname = \"cell\"\npoint_radius = 0.01\n{extra}\n");
     Scene::from_toml_str(&text, "camera.toml", None)
 }
 

@@ -13,6 +13,8 @@ use controller::scene::Scene;
 use controller::sensing::{RangeRefused, Reading, Sensing, SensingParams, cap_radius};
 use controller::{JointVector, Vec3};
 
+mod common;
+
 /// An upright RRC arm and two sensors: one on its tool tip looking along
 /// the tool, one on the forearm looking along +y (across it).
 fn scene() -> Scene {
@@ -21,19 +23,7 @@ fn scene() -> Scene {
 }
 
 fn scene_of(model: &str, base_rpy: &str, side: &str) -> Scene {
-    let text = r#"
-name = "sensed"
-length_unit = "m"
-angle_unit = "deg"
-tool_zone = 0.1
-detection_threshold = 0.4
-stand_off = 0.1
-
-[[arm]]
-name = "arm"
-model = "MODEL"
-base_rpy = RPY
-
+    let sensors = r#"
 [[sensor]]
 name = "tip"
 arm = "arm"
@@ -54,7 +44,7 @@ half_angle = 10.0
 range = [0.02, 0.6]
 stand_off = 0.08
 "#;
-    let text = text.replace("MODEL", model).replace("RPY", base_rpy).replace("SIDE", side);
+    let text = common::one_arm_scene("sensed", model, base_rpy) + &sensors.replace("SIDE", side);
     Scene::from_toml_str(&text, "sensed.toml", None).unwrap()
 }
 
@@ -308,29 +298,12 @@ fn the_arm_itself_seen_by_a_sensor_is_not_an_obstacle() {
     let (up, fore) =
         (a.pose.capsule(Segment::UpperArm, &a.model), a.pose.capsule(Segment::Forearm, &a.model));
     let toward = (fore.a + fore.b) / 2.0 - (up.a + up.b) / 2.0;
-    let text = format!(
-        r#"
-name = "self"
-length_unit = "m"
-angle_unit = "deg"
-tool_zone = 0.1
-detection_threshold = 0.4
-stand_off = 0.1
-[[arm]]
-name = "arm"
-model = "rrc-k1207i"
-base_rpy = [0.0, -90.0, 0.0]
-[[sensor]]
-name = "back"
-arm = "arm"
-segment = "upper_arm"
-at = 0.5
-toward = [{}, {}, {}]
-half_angle = 10.0
-range = [0.0, 1.0]
-"#,
-        toward.x, toward.y, toward.z
-    );
+    let text = common::one_arm_scene("self", "rrc-k1207i", "[0.0, -90.0, 0.0]")
+        + &format!(
+            "[[sensor]]\nname = \"back\"\narm = \"arm\"\nsegment = \"upper_arm\"\nat = 0.5\n\
+             toward = [{}, {}, {}]\nhalf_angle = 10.0\nrange = [0.0, 1.0]\n",
+            toward.x, toward.y, toward.z
+        );
     let mut s = Scene::from_toml_str(&text, "self.toml", None).unwrap();
     let db = &mut s.database;
     let mut sensing = Sensing::new(db, SensingParams::default());

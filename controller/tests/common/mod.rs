@@ -62,3 +62,14 @@ pub fn unit(i: usize) -> JointVector {
 }
 
 pub const _N: usize = N_JOINTS;
+
+/// The top of a scene file in metres and degrees (D 10 cm, threshold
+/// 40 cm, d_r 10 cm) with one arm `arm` of `model` at the origin, base
+/// rotated by `base_rpy` (degrees): the sensing tests' cells.
+pub fn one_arm_scene(name: &str, model: &str, base_rpy: &str) -> String {
+    format!(
+        "name = \"{name}\"\nlength_unit = \"m\"\nangle_unit = \"deg\"\ntool_zone = 0.1\n\
+         detection_threshold = 0.4\nstand_off = 0.1\n\
+         [[arm]]\nname = \"arm\"\nmodel = \"{model}\"\nbase_rpy = {base_rpy}\n"
+    )
+}
