@@ -153,8 +153,11 @@ fn run(port: u16, sensing: bool, sense: Sense) -> (f64, serde_json::Value) {
 
 #[test]
 fn a_box_only_the_world_knows_is_kept_off_by_the_tip_sensor_over_the_wire() {
-    let (on, s_on) = run(18711, true, Sense::Ranger);
-    let (off, s_off) = run(18712, false, Sense::Ranger);
+    // The two runs at once, each on its own ports.
+    let ((on, s_on), (off, s_off)) = std::thread::scope(|s| {
+        let off = s.spawn(|| run(18712, false, Sense::Ranger));
+        (run(18711, true, Sense::Ranger), off.join().unwrap())
+    });
     eprintln!(
         "least clearance from the unit's statuses: {:.2} cm sensing, {:.2} cm without\nsensing: {}\nguard cycles {} / {}",
         on * 100.0,
@@ -176,8 +179,10 @@ fn a_box_only_the_world_knows_is_kept_off_by_a_pybullet_depth_camera() {
     // No sensor on the arm: a camera of the cell (PyBullet's renderer of
     // the world file, 160 x 120 at 20 Hz) sees the box; its clouds come
     // on their own URL to the bridge's cloud thread.
-    let (on, s_on) = run(18713, true, Sense::Camera);
-    let (off, s_off) = run(18714, false, Sense::Camera);
+    let ((on, s_on), (off, s_off)) = std::thread::scope(|s| {
+        let off = s.spawn(|| run(18714, false, Sense::Camera));
+        (run(18713, true, Sense::Camera), off.join().unwrap())
+    });
     eprintln!(
         "least clearance from the unit's statuses: {:.2} cm with the camera, {:.2} cm without\n\
          clouds built {} refused {} dropped {}, longest build {} µs; guard cycles {} / {}",
