@@ -231,8 +231,12 @@ pub fn spawn(
             let (slot, pose) = match verdict.and_then(|()| check(&msg, &cameras)) {
                 Ok(v) => v,
                 Err(e) => {
-                    c.refused.fetch_add(1, Ordering::Relaxed);
-                    tracing::warn!("point cloud refused: {e}");
+                    // Said the first time and every hundredth after (a bad
+                    // camera at 30 Hz would flood the log).
+                    let n = c.refused.fetch_add(1, Ordering::Relaxed);
+                    if n % 100 == 0 {
+                        tracing::warn!("point cloud refused ({} so far): {e}", n + 1);
+                    }
                     continue;
                 }
             };
