@@ -23,7 +23,8 @@
 //!   obstacles), and the guard treats it as a moving obstacle.
 //! - A reading that is not finite, outside `[min_range, max_range]`, older
 //!   than the last one (by the sender's stamp) or from an unknown sensor is
-//!   refused and counted ([`RangeRefused`]); so is a range that has not
+//!   refused and counted ([`RangeRefused`]; [`RESTART_AFTER`] in a row
+//!   stamped before it are a restarted sensor, taken afresh); so is a range that has not
 //!   changed by a bit in [`SensingParams::stuck_after`] readings while the
 //!   sensor moved more than [`STUCK_TRAVEL`] along its axis (a stuck sensor). A range
 //!   that jumps nearer than the last by more than
@@ -306,7 +307,15 @@ pub struct SensingCounters {
     pub self_hits: u64,
     /// Cycles in which some sensor was silent.
     pub silent_cycles: u64,
+    /// Sensors taken as restarted: [`RESTART_AFTER`] readings in a row
+    /// stamped before the last taken one.
+    pub restarts: u64,
 }
+
+/// A sensor whose stamps run this many readings in a row before its last
+/// taken one has restarted (its clock began again): it is taken afresh,
+/// not refused for ever.
+pub const RESTART_AFTER: u32 = 10;
 
 impl SensingCounters {
     /// Every refused reading.
@@ -328,6 +337,8 @@ struct Track {
     pending: Option<(Vec3, f64, f64)>,
     /// The last range's bits, how many in a row, and the origin and axis at the first.
     same: Option<(u64, u32, Vec3, Vec3)>,
+    /// Readings in a row stamped before the last taken one.
+    behind: u32,
 }
 
 /// The readings of a scene's sensors, judged and turned into the
@@ -378,9 +389,16 @@ impl Sensing {
         };
         let c = &mut self.counters;
         if track.stamp.is_some_and(|last| r.stamp <= last) {
-            c.out_of_order += 1;
-            return Err(RangeRefused::OutOfOrder(r.stamp));
+            track.behind += 1;
+            if track.behind < RESTART_AFTER {
+                c.out_of_order += 1;
+                return Err(RangeRefused::OutOfOrder(r.stamp));
+            }
+            // Its clock began again: forget the old stream.
+            c.restarts += 1;
+            *track = Track::default();
         }
+        track.behind = 0;
         let Some(a) = db.arms.get(s.arm) else {
             c.unknown_sensor += 1;
             return Err(RangeRefused::UnknownSensor);

@@ -169,10 +169,23 @@ fn bad_readings_are_refused_and_counted() {
     assert_eq!(sensing.on_reading(db, 0, &r(5, Some(0.3)), 0.0), Err(RangeRefused::OutOfOrder(5)));
     let c = sensing.counters;
     assert_eq!((c.non_finite, c.out_of_range, c.unknown_sensor, c.out_of_order, c.accepted), (2, 3, 1, 2, 1));
+    let c = sensing.counters;
     assert_eq!(c.refused(), 8);
     // None of the refused ones put anything in the database.
     sensing.update(db, 0.0);
     assert!(!db.sensed[0].present, "0.3 m from nothing waits for confirmation");
+    // A sensor whose clock began again: after ten readings in a row
+    // stamped before the last taken one (the two above count), it is
+    // taken afresh, not refused for ever.
+    let mut refused = 0;
+    for k in 0..20 {
+        if sensing.on_reading(db, 0, &Reading { stamp: k, range: Some(0.3) }, 0.0).is_err() {
+            refused += 1;
+        }
+    }
+    assert_eq!(refused, 7, "the restarted stream's first readings are refused, then it is taken");
+    assert_eq!(sensing.counters.restarts, 1);
+    assert_eq!(sensing.counters.refused(), 15);
 }
 
 #[test]

@@ -240,10 +240,12 @@ pub fn spawn(
                     continue;
                 }
             };
+            // Until the servo thread has measured the arm, its own points
+            // cannot be told apart: no frame (the camera counts as silent).
+            let Some(q) = joints.read() else { continue };
             let started = std::time::Instant::now();
             let mut cloud: PointCloud = spare.try_recv().unwrap_or_default();
-            let caps =
-                joints.read().map(|q| forward(&cameras.model, &cameras.base, &q).capsules(&cameras.model));
+            let caps = Some(forward(&cameras.model, &cameras.base, &q).capsules(&cameras.model));
             let mut own = 0u64;
             let points = world_points(&msg, &pose, caps.as_ref(), &mut own);
             cloud.rebuild(points);
