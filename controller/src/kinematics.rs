@@ -27,6 +27,14 @@ pub struct Capsule {
     pub radius: f64,
 }
 
+impl Capsule {
+    /// Whether `p` lies within the capsule grown by `margin` (m).
+    pub fn holds(&self, p: &Vec3, margin: f64) -> bool {
+        let seg = crate::geometry::LineSegment::new(self.a, self.b);
+        crate::geometry::segment::point_segment(&seg, p).distance < self.radius + margin
+    }
+}
+
 /// The three arm segments of the paper's Figure 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Segment {

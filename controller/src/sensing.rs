@@ -439,12 +439,7 @@ impl Sensing {
         let centre = o + u * range;
         let radius = cap_radius(range, s.half_angle, s.noise);
         // The arm itself (the cone grazing its own links).
-        let caps = a.pose.capsules(&a.model);
-        let own = caps.iter().any(|k| {
-            let seg = crate::geometry::LineSegment::new(k.a, k.b);
-            crate::geometry::segment::point_segment(&seg, &centre).distance
-                < k.radius + self.params.self_margin
-        });
+        let own = a.pose.capsules(&a.model).iter().any(|k| k.holds(&centre, self.params.self_margin));
         if own {
             c.self_hits += 1;
             track.ball = None;

@@ -196,12 +196,7 @@ fn world_points<'a>(
 ) -> impl Iterator<Item = controller::Vec3> + 'a {
     m.x.iter().zip(&m.y).zip(&m.z).filter_map(move |((x, y), z)| {
         let p = (pose * nalgebra::Point3::new(f64::from(*x), f64::from(*y), f64::from(*z))).coords;
-        let mine = caps.is_some_and(|caps| {
-            caps.iter().any(|k| {
-                let seg = controller::geometry::LineSegment::new(k.a, k.b);
-                controller::geometry::segment::point_segment(&seg, &p).distance < k.radius + SELF_MARGIN
-            })
-        });
+        let mine = caps.is_some_and(|caps| caps.iter().any(|k| k.holds(&p, SELF_MARGIN)));
         *own += u64::from(mine);
         (!mine).then_some(p)
     })
@@ -272,7 +267,7 @@ mod tests {
     use super::*;
 
     fn cameras(mount: Option<Isometry3<f64>>) -> Cameras {
-        let model = controller::model::ArmModel::load("rrc-k1207i").unwrap();
+        let model = controller::model::ArmModel::load("rrc-k1207i").unwrap(); // ok: test, a shipped model
         Cameras {
             cameras: vec![controller::sensing::Camera {
                 name: "cell".into(),
@@ -301,7 +296,7 @@ mod tests {
     #[test]
     fn a_cloud_is_checked_before_it_is_built() {
         let c = cameras(Some(Isometry3::translation(1.0, 0.0, 0.5)));
-        assert_eq!(check(&message(), &c).unwrap().0, 0);
+        assert_eq!(check(&message(), &c).unwrap().0, 0); // ok: test, the message is valid
         let bad = |f: &dyn Fn(&mut CloudMessage)| {
             let mut m = message();
             f(&mut m);

@@ -535,32 +535,25 @@ fn nearest_per_zone(
             continue;
         }
         let near = carried.as_mut().and_then(|c| c.near.as_mut()).map(|n| &mut n[pi]);
-        // A point cloud, from where the last search found its nearest point.
-        if let (FeatureShape::Cloud { slot }, Some(h)) = (&feat.shape, hints.as_mut())
-            && let Some(c) = db.clouds.get(*slot)
-        {
-            let extra = c.camera.point_radius;
-            if let Some(n) = c.cloud.nearest_hinted(seg, limit + caps[k].radius + extra, &mut h[pi]) {
-                let d = n.distance - caps[k].radius - extra;
-                if best[zi].is_none_or(|b| d < b.0) {
-                    best[zi] = Some((d, n, k, extra));
-                }
+        // A point cloud from where the last search found its nearest point.
+        let found = match (&feat.shape, hints.as_mut()) {
+            (FeatureShape::Cloud { slot }, Some(h)) => {
+                cloud_nearest(db, *slot, seg, caps[k].radius, limit, &mut h[pi])
             }
-            continue;
-        }
-        let found = nearest(
-            db,
-            db.face_method,
-            &feat.shape,
-            seg,
-            prepared,
-            caps[k].radius,
-            limit,
-            &feat.center,
-            feat.radius,
-            None,
-            near,
-        );
+            _ => nearest(
+                db,
+                db.face_method,
+                &feat.shape,
+                seg,
+                prepared,
+                caps[k].radius,
+                limit,
+                &feat.center,
+                feat.radius,
+                None,
+                near,
+            ),
+        };
         let lower = match found {
             Ok((c, extra)) => {
                 let d = c.distance - caps[k].radius - extra;
@@ -732,13 +725,10 @@ fn nearest(
             if c.distance.is_finite() { Ok((c, 0.0)) } else { Err(threshold) }
         }
         FeatureShape::Wall { bounds, wall } => Ok((bounds.wall(seg, *wall), 0.0)),
-        FeatureShape::Cloud { slot } => match db.clouds.get(*slot) {
-            Some(c) => {
-                let extra = c.camera.point_radius;
-                c.cloud.nearest(seg, cutoff + extra).map(|n| (n, extra)).ok_or(threshold)
-            }
-            None => Err(f64::INFINITY),
-        },
+        FeatureShape::Cloud { slot } => {
+            let mut unhinted = u32::MAX;
+            cloud_nearest(db, *slot, seg, r, threshold, &mut unhinted)
+        }
         FeatureShape::Sensed { slot } => match db.sensed.get(*slot) {
             Some(b) if b.present => {
                 Ok((segment_sphere(seg, &Sphere { center: b.center, radius: b.radius }), 0.0))
@@ -756,6 +746,23 @@ fn nearest(
             Ok((prepared_segment_segment(prepared, &other), cap.radius))
         }
     }
+}
+
+/// [`nearest`] for point cloud `slot`, its search started from point
+/// `hint` and leaving there the point found (`PointCloud::nearest_hinted`):
+/// the nearest point within `threshold` of the capsule of radius `r`
+/// about `seg`, and the cloud's point radius; `Err` as [`nearest`]'s.
+fn cloud_nearest(
+    db: &Database,
+    slot: usize,
+    seg: &LineSegment,
+    r: f64,
+    threshold: f64,
+    hint: &mut u32,
+) -> Result<(Closest, f64), f64> {
+    let Some(c) = db.clouds.get(slot) else { return Err(f64::INFINITY) };
+    let extra = c.camera.point_radius;
+    c.cloud.nearest_hinted(seg, threshold + r + extra, hint).map(|n| (n, extra)).ok_or(threshold)
 }
 
 /// The surface distance between object `object` and a ball of `radius` at
@@ -901,37 +908,27 @@ pub fn margins_hinted(
             };
             // Only a margin below the best so far matters.
             let limit = *slot + floor;
-            if let FeatureShape::Cloud { slot: cs } = feat.shape
-                && let (Some(cloud), Some(h)) = (db.clouds.get(cs), hints.get_mut(cs))
-            {
-                let extra = cloud.camera.point_radius;
-                if let Some(c) = cloud.cloud.nearest_hinted(&segs[k], limit + cap.radius + extra, &mut h[k]) {
-                    let margin = c.distance - cap.radius - extra - floor;
-                    if margin < *slot {
-                        *slot = margin;
-                        m.object[which] = u32::try_from(feat.object).unwrap_or(u32::MAX);
-                        let n = c.on_segment - c.on_obstacle;
-                        let len = n.norm();
-                        m.witness[which] = (c.s, if len > 0.0 { n / len } else { Vec3::zeros() });
-                    }
-                }
-                continue;
-            }
-            let Ok((c, extra)) = nearest(
-                db,
-                FaceMethod::Exact,
-                &feat.shape,
-                &segs[k],
-                &prepared[k],
-                cap.radius,
-                limit,
-                &feat.center,
-                feat.radius,
-                Some((arm, caps)),
-                None,
-            ) else {
-                continue;
+            let hint = match feat.shape {
+                FeatureShape::Cloud { slot } => hints.get_mut(slot).map(|h| (slot, &mut h[k])),
+                _ => None,
             };
+            let found = match hint {
+                Some((cs, h)) => cloud_nearest(db, cs, &segs[k], cap.radius, limit, h),
+                None => nearest(
+                    db,
+                    FaceMethod::Exact,
+                    &feat.shape,
+                    &segs[k],
+                    &prepared[k],
+                    cap.radius,
+                    limit,
+                    &feat.center,
+                    feat.radius,
+                    Some((arm, caps)),
+                    None,
+                ),
+            };
+            let Ok((c, extra)) = found else { continue };
             let d = c.distance - cap.radius - extra;
             let margin = d - floor;
             if margin < *slot {
